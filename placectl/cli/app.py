@@ -1,5 +1,54 @@
+"""``placectl``: the user's command line. Each command module registers itself on ``app``."""
+
+from __future__ import annotations
+
+import os
+import sys
+import traceback
+
+import click
 import typer
-app = typer.Typer()
-@app.command()
-def encode(): print("hi")
-def main(): app()
+
+from placectl.errors import ExitCode, PlaceError
+
+app = typer.Typer(
+    name="placectl",
+    help="Teach a UR5 a precision placement from one demonstration.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def _register() -> None:
+    from placectl.cli import encode_cmd  # noqa: F401  (registers commands)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; every error becomes one line on stderr and a distinct exit code (README)."""
+    _register()
+    try:
+        rv = app(args=argv, prog_name="placectl", standalone_mode=False)
+        code = int(rv) if isinstance(rv, int) else 0
+    except PlaceError as err:
+        print(f"placectl: error: {err}", file=sys.stderr)
+        code = int(err.exit_code)
+    except click.exceptions.Abort:
+        print("placectl: aborted", file=sys.stderr)
+        code = 130
+    except click.exceptions.Exit as exc:
+        code = exc.exit_code
+    except click.ClickException as exc:
+        print(f"placectl: error: {exc.format_message()}", file=sys.stderr)
+        code = int(ExitCode.USAGE)
+    except KeyboardInterrupt:
+        print("placectl: interrupted", file=sys.stderr)
+        code = 130
+    except Exception as exc:  # noqa: BLE001 - the last line of defence: one line, no traceback
+        if os.environ.get("PLACE_DEBUG"):
+            traceback.print_exc()
+        print(f"placectl: internal error: {type(exc).__name__}: {exc} (set PLACE_DEBUG=1 for a traceback)", file=sys.stderr)
+        code = int(ExitCode.INTERNAL)
+    if argv is None:
+        sys.exit(code)
+    return code

@@ -1,12 +1,55 @@
-"""encode_demo: file bytes -> DMP sequence. Contract shared by the CLI and the encoder service."""
+"""encode_demo: file bytes -> DMP sequence. The one entry point shared by the CLI and the service."""
 
 from __future__ import annotations
 
+import numpy as np
+
+from placectl.encoder.convert import sequence_to_model
+from placectl.encoder.demonstration import POSE_DOFS, POSE_FRAME, POSE_UNITS, Demonstration
+from placectl.encoder.dmp import DmpConstants, DmpSequence
+from placectl.encoder.fit import fit_sequence
+from placectl.encoder.plan import Planner
+from placectl.encoder.reading import load_demo
+from placectl.encoder.segment import auto_split, manual_split
+from placectl.schemas.dmp import TrajectoryModel
 from placectl.schemas.encode import EncodeOptions, EncodeResult
 
 DEFAULT_MAX_BYTES = 64 * 1024 * 1024
 
 
-def encode_demo(data: bytes, options: EncodeOptions, *, source: str = "<demo>", max_bytes: int = DEFAULT_MAX_BYTES) -> EncodeResult:
-    """Read, segment and fit a demonstration. Raises a PlaceError subclass on bad input."""
-    raise NotImplementedError("being written")
+def constants_from(options: EncodeOptions) -> DmpConstants:
+    return DmpConstants(K=options.K, D=options.D, n_basis=options.n_basis, basis_spacing=options.basis_spacing)
+
+
+def encode_pose(demo: Demonstration, options: EncodeOptions) -> DmpSequence:
+    """Segment (manual or automatic, segment.py) and fit (fit.py) a read demonstration."""
+    n = demo.pose.shape[0]
+    if options.split_s is not None:
+        bounds = manual_split(options.split_s, n, demo.dt_s)
+    else:
+        bounds = auto_split(demo.pose, demo.dt_s, min_segment_s=options.min_segment_s, max_segments=options.max_segments)
+    return fit_sequence(
+        demo.pose, demo.dt_s, bounds, constants_from(options), options.fit,
+        dofs=POSE_DOFS, units=POSE_UNITS, frame=POSE_FRAME, source_sha256=demo.source_sha256,
+    )
+
+
+def reproduction_rms(seq: DmpSequence, pose: np.ndarray) -> np.ndarray:
+    """(n_dof,) RMS of demonstration minus the sequence's own rollout on the same grid."""
+    plan = Planner.for_sequence(seq).plan(with_acc=False)
+    return np.sqrt(np.mean((plan.pos[0] - pose) ** 2, axis=0))
+
+
+def encode_demo(
+    data: bytes, options: EncodeOptions, *, source: str = "<demo>", max_bytes: int = DEFAULT_MAX_BYTES
+) -> EncodeResult:
+    """Read, segment and fit a demonstration file. Raises a PlaceError subclass on bad input."""
+    demo = load_demo(data, options.read, source=source, max_bytes=max_bytes)
+    seq = encode_pose(demo, options)
+    rms = reproduction_rms(seq, demo.pose)
+    return EncodeResult(
+        sequence=sequence_to_model(seq),
+        demo=TrajectoryModel(t0_s=0.0, dt_s=demo.dt_s, dofs=list(POSE_DOFS), positions=demo.pose),
+        rms={name: float(v) for name, v in zip(POSE_DOFS, rms)},
+        read=demo.report,
+    )

@@ -1,0 +1,45 @@
+"""Figures for users (matplotlib, headless). Like the thesis's Fig. 8-8: demo vs DMP per DoF."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from placectl.encoder.convert import sequence_from_model
+from placectl.encoder.plan import Planner
+from placectl.schemas.encode import EncodeResult
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_encoding(result: EncodeResult, path: Path) -> None:
+    """Demonstration and DMP reproduction per DoF with the segment boundaries as vertical lines."""
+    plt = _pyplot()
+    seq = sequence_from_model(result.sequence)
+    plan = Planner.for_sequence(seq).plan(with_acc=False)
+    demo = np.asarray(result.demo.positions)
+    t = plan.t_s
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    for j, ax in enumerate(axes.T.ravel()):
+        ax.plot(t, demo[:, j], color="0.6", lw=2.0, label="demonstration")
+        ax.plot(t, plan.pos[0, :, j], color="C0", lw=1.0, label="DMP sequence")
+        for b in plan.bounds[1:-1]:
+            ax.axvline(t[b], color="C3", lw=0.8, ls="--")
+        ax.set_ylabel(f"{seq.dofs[j]} [{seq.units[j]}]")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    axes[0, 0].legend(loc="best", fontsize=8)
+    rms = ", ".join(f"{k} {v:.1e}" for k, v in result.rms.items())
+    fig.suptitle(f"{len(seq.segments)} DMPs, fit {seq.fit_method}; RMS {rms}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,156 @@
+"""Dynamic Movement Primitives of the thesis, chapter 3 (pure numpy).
+
+Transformation system (Eq. 3-1), one per DoF::
+
+    tau * dv/dt = K (g - x) - D v - K (g - x0) s + K f(s)
+    tau * dx/dt = v
+
+forcing term (Eq. 3-2) ``f(s) = sum_i w_i psi_i(s) s / sum_i psi_i(s)`` with Gaussian bases
+(Eq. 7-6) ``psi_i(s) = exp(-0.5 (s - c_i)^2 / w_i^2)`` and the canonical system (Eq. 3-3)
+``tau ds/dt = -alpha s``, shared by all DoF of a segment, so ``s(t) = exp(-alpha t / tau)``.
+
+Constants: appendix E prints D = 100 and K = 20. With Eq. 3-1 the damping ratio is
+D / (2 sqrt(K)), so that pair would be over-damped (ratio 11); section 3.1 requires a critically
+damped system, which the pair K = 100, D = 20 gives (ratio 1). We use K = 100, D = 20.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+K_DEFAULT = 100.0  # appendix E's D (swapped, see module docstring)
+D_DEFAULT = 20.0  # appendix E's K
+ALPHA_DEFAULT = -math.log(0.01)  # appendix E: s(tau) = 0.01
+N_BASIS_DEFAULT = 15  # appendix E
+INTERSECTION_HEIGHT_DEFAULT = 0.5  # appendix E
+
+
+@dataclass(frozen=True)
+class DmpConstants:
+    """Meta-parameters shared by all segments of a sequence."""
+
+    K: float = K_DEFAULT
+    D: float = D_DEFAULT
+    alpha: float = ALPHA_DEFAULT
+    n_basis: int = N_BASIS_DEFAULT
+    intersection_height: float = INTERSECTION_HEIGHT_DEFAULT
+    basis_spacing: str = "time"  # "time": centres equally spaced in time; "phase": in s (dmpbbo)
+
+    @property
+    def damping_ratio(self) -> float:
+        return self.D / (2.0 * math.sqrt(self.K))
+
+
+@dataclass(frozen=True)
+class DmpSegment:
+    """One DMP: start/goal (n_dof,), weights (n_dof, n_basis), bases in phase, tau [s]."""
+
+    start_s: float
+    end_s: float
+    tau_s: float
+    x0: np.ndarray
+    goal: np.ndarray
+    weights: np.ndarray
+    centers: np.ndarray
+    widths: np.ndarray
+    K: float
+    D: float
+    alpha: float
+
+    @property
+    def n_dof(self) -> int:
+        return int(self.weights.shape[0])
+
+    @property
+    def n_basis(self) -> int:
+        return int(self.weights.shape[1])
+
+
+@dataclass(frozen=True)
+class DmpSequence:
+    """Segments run back to back (thesis 5.2); x0 of segment k is the goal of segment k-1.
+
+    start_pos: (n_dof,) where the first segment starts; start_vel: (n_dof,) [unit/s].
+    dt_s: plan grid step; every segment spans a whole number of steps.
+    """
+
+    segments: tuple[DmpSegment, ...]
+    start_pos: np.ndarray
+    start_vel: np.ndarray
+    dt_s: float
+    dofs: tuple[str, ...]
+    units: tuple[str, ...]
+    frame: str
+    fit_method: str
+    source_sha256: str
+
+    @property
+    def n_dof(self) -> int:
+        return len(self.dofs)
+
+    @property
+    def steps(self) -> tuple[int, ...]:
+        """Plan steps of each segment."""
+        return tuple(int(round((seg.end_s - seg.start_s) / self.dt_s)) for seg in self.segments)
+
+    @property
+    def duration_s(self) -> float:
+        return sum(self.steps) * self.dt_s
+
+    def weights(self) -> np.ndarray:
+        """(n_segments, n_dof, n_basis) weights of all segments."""
+        return np.stack([seg.weights for seg in self.segments])
+
+    def goals(self) -> np.ndarray:
+        """(n_segments, n_dof) goals of all segments."""
+        return np.stack([seg.goal for seg in self.segments])
+
+
+def basis_centers_widths(constants: DmpConstants) -> tuple[np.ndarray, np.ndarray]:
+    """Centres c_i and widths w_i (Eq. 7-7) of the Gaussian bases in phase s.
+
+    The centres are linearly spaced between a min and a max value (thesis 7.1.4, dmpbbo): in time
+    (``basis_spacing="time"``: t_i = i/(N-1) tau mapped through s = exp(-alpha t / tau)) or in phase
+    (``"phase"``: between s(tau) and 1). Eq. 7-7 uses each centre's gap to its neighbour, so that
+    neighbouring Gaussians intersect at ``intersection_height``; the last reuses the previous gap.
+    Returns (n_basis,), (n_basis,), centres in decreasing s (increasing time).
+    """
+    n = constants.n_basis
+    if constants.basis_spacing == "time":
+        centers = np.exp(-constants.alpha * np.linspace(0.0, 1.0, n))
+    elif constants.basis_spacing == "phase":
+        centers = np.linspace(1.0, math.exp(-constants.alpha), n)
+    else:
+        raise ValueError(f"basis_spacing must be 'time' or 'phase', got {constants.basis_spacing!r}")
+    gaps = np.abs(np.diff(centers))
+    gaps = np.append(gaps, gaps[-1])
+    widths = np.sqrt(gaps**2 / (-8.0 * math.log(constants.intersection_height)))
+    return centers, widths
+
+
+def phase(t_s: np.ndarray, tau_s: float, alpha: float) -> np.ndarray:
+    """s(t) = exp(-alpha t / tau), the solution of Eq. 3-3 with s(0) = 1. Same shape as t_s."""
+    return np.exp(-alpha * np.asarray(t_s, dtype=float) / tau_s)
+
+
+def forcing_features(s: np.ndarray, centers: np.ndarray, widths: np.ndarray) -> np.ndarray:
+    """phi_i(s) = psi_i(s) s / sum_j psi_j(s) (Eq. 3-2, 4-3, bases of Eq. 7-6).
+
+    s: (P,) phase; returns (P, n_basis) so that f(s) = phi(s) @ w.
+    """
+    s = np.asarray(s, dtype=float)[:, None]
+    psi = np.exp(-0.5 * (s - centers[None, :]) ** 2 / widths[None, :] ** 2)
+    total = np.maximum(psi.sum(axis=1, keepdims=True), 1e-300)
+    return psi * s / total
+
+
+def acceleration(x: np.ndarray, v: np.ndarray, s: np.ndarray, f: np.ndarray, seg: DmpSegment) -> np.ndarray:
+    """d2x/dt2 from Eq. 3-1: (K(g-x) - D v - K(g-x0)s + K f) / tau^2, broadcasting over samples.
+
+    x, f: (..., n_dof) [unit]; v: (..., n_dof) DMP velocity (tau dx/dt); s: broadcastable phase.
+    """
+    tau_vdot = seg.K * (seg.goal - x) - seg.D * v - seg.K * (seg.goal - seg.x0) * s + seg.K * f
+    return tau_vdot / seg.tau_s**2
