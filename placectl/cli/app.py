@@ -6,8 +6,8 @@ import os
 import sys
 import traceback
 
-import click
 import typer
+from typer.exceptions import Abort, Exit, TyperException
 
 from placectl.errors import ExitCode, PlaceError
 
@@ -18,6 +18,11 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+
+
+@app.callback()
+def _root() -> None:
+    """Teach a UR5 a precision placement from one demonstration (see README)."""
 
 
 def _register() -> None:
@@ -33,12 +38,12 @@ def main(argv: list[str] | None = None) -> int:
     except PlaceError as err:
         print(f"placectl: error: {err}", file=sys.stderr)
         code = int(err.exit_code)
-    except click.exceptions.Abort:
+    except Abort:
         print("placectl: aborted", file=sys.stderr)
         code = 130
-    except click.exceptions.Exit as exc:
+    except Exit as exc:
         code = exc.exit_code
-    except click.ClickException as exc:
+    except TyperException as exc:  # usage errors: bad flags, missing arguments
         print(f"placectl: error: {exc.format_message()}", file=sys.stderr)
         code = int(ExitCode.USAGE)
     except KeyboardInterrupt:

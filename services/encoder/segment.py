@@ -5,11 +5,12 @@ names automatic splitting as required before industrial use (9.2). Our automatic
 
 1. speed(t) = |dp/dt| + 0.1 m/rad * |d(rpy)/dt|, from a Savitzky-Golay derivative over 0.25 s (so
    white sensor noise does not create minima);
-2. candidate splits are the local minima of speed whose prominence is at least
-   ``MIN_PROMINENCE`` of the peak speed: the pauses and hesitations between sub-movements, where a
-   human changes what they are doing (velocity-based segmentation);
-3. each segment lasts at least ``min_segment_s``; of the candidates, the most prominent are kept, at
-   most ``max_segments - 1`` splits.
+2. candidate splits are the local minima of speed where it drops to at most 40 % of the smaller of
+   the two neighbouring peaks (relative depth ``MIN_DEPTH``, so a slow rotation between fast
+   translations counts as much as a fast one): the pauses and hesitations between sub-movements,
+   where a human changes what they are doing (velocity-based segmentation);
+3. each segment lasts at least ``min_segment_s``; of the candidates, the deepest are kept, at most
+   ``max_segments - 1`` splits.
 
 A movement without such pauses stays one DMP.
 """
@@ -23,7 +24,8 @@ from placectl.errors import OptionError
 
 ANGULAR_LENGTH_M = 0.1  # metres per radian when adding angular to linear speed
 SMOOTH_S = 0.25
-MIN_PROMINENCE = 0.25
+NOISE_PROMINENCE = 0.02  # minima shallower than this share of the peak speed are noise
+MIN_DEPTH = 0.6  # a split point's speed is at most 40 % of the smaller neighbouring peak
 
 
 def combined_speed(pose: np.ndarray, dt_s: float) -> np.ndarray:
@@ -43,16 +45,25 @@ def auto_split(pose: np.ndarray, dt_s: float, *, min_segment_s: float, max_segme
     min_len = max(2, int(round(min_segment_s / dt_s)))
     if max_segments <= 1 or n < 2 * min_len or speed.max() <= 0:
         return [0, n - 1]
-    minima, props = find_peaks(-speed, prominence=MIN_PROMINENCE * speed.max(), distance=min_len)
-    keep = (minima >= min_len) & (minima <= n - 1 - min_len)
-    minima, prominence = minima[keep], props["prominences"][keep]
+    minima, _ = find_peaks(-speed, prominence=NOISE_PROMINENCE * speed.max())
+    depth = np.array([_relative_depth(speed, minima, k) for k in range(minima.size)])
+    keep = (depth >= MIN_DEPTH) & (minima >= min_len) & (minima <= n - 1 - min_len)
     chosen: list[int] = []
-    for i in minima[np.argsort(-prominence, kind="stable")]:
+    for k in np.flatnonzero(keep)[np.argsort(-depth[keep], kind="stable")]:
         if len(chosen) == max_segments - 1:
             break
-        if all(abs(int(i) - j) >= min_len for j in chosen):
-            chosen.append(int(i))
+        if all(abs(int(minima[k]) - j) >= min_len for j in chosen):
+            chosen.append(int(minima[k]))
     return [0, *sorted(chosen), n - 1]
+
+
+def _relative_depth(speed: np.ndarray, minima: np.ndarray, k: int) -> float:
+    """1 - speed at minimum k / the smaller of the highest speeds between it and its neighbours."""
+    lo = 0 if k == 0 else minima[k - 1]
+    hi = speed.size if k == minima.size - 1 else minima[k + 1] + 1
+    i = minima[k]
+    peak = min(speed[lo : i + 1].max(), speed[i:hi].max())
+    return 0.0 if peak <= 0 else 1.0 - speed[i] / peak
 
 
 def manual_split(split_s: list[float], n_points: int, dt_s: float) -> list[int]:

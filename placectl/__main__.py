@@ -1,0 +1,3 @@
+from placectl.cli.app import main
+
+main()
