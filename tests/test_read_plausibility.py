@@ -1,0 +1,119 @@
+"""Plausibility of a demonstration's numbers: units (mm, degrees, ms) and ranges, with hints that help."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from placectl.encoder.reading import load_demo
+from placectl.encoder.synthetic import human_like_pose, write_demo
+from placectl.schemas.encode import ReadOptions
+
+from test_bad_input import HEADER, good_lines, map_rows, refuse, with_line
+
+
+def test_positions_in_millimetres_are_detected():
+    message = refuse(map_rows(good_lines(), lambda v: v[:1] + [1000 * p for p in v[1:4]] + v[4:]))
+    assert message.startswith("demo.csv:2: position (x, y, z) = (")
+    assert "beyond the UR5's reach" in message
+    assert "looks like millimetres: pass --length-unit mm" in message
+
+
+def test_rotation_vector_glitch_gets_no_unit_hint():
+    lines = good_lines()
+    fields = lines[20].split(",")
+    fields[4:7] = ["90", "0", "0"]
+    message = refuse(with_line(lines, 21, ",".join(fields)))
+    assert message.startswith("demo.csv:21: rotation vector (rx, ry, rz) = (90, 0, 0) has norm 90 rad")
+    assert "degrees" not in message
+
+
+def test_metres_read_as_millimetres():
+    message = refuse(with_line(good_lines(), 1, HEADER), length_unit="mm")
+    assert "looks like metres: drop --length-unit mm" in message
+
+
+def test_radians_read_as_degrees_get_a_note():
+    d = load_demo(with_line(good_lines(), 1, HEADER), ReadOptions(angle_unit="deg"))
+    assert any("are they radians?" in n for n in d.report.notes)
+
+
+def test_position_glitch_in_millimetres_range_gets_no_unit_hint():
+    lines = good_lines()
+    fields = lines[11].split(",")
+    fields[1] = "450"
+    message = refuse(with_line(lines, 12, ",".join(fields)))
+    assert message.startswith("demo.csv:12: position") and "millimetres" not in message
+
+
+def test_position_beyond_reach_without_unit_hint():
+    lines = good_lines()
+    fields = lines[11].split(",")
+    fields[1] = "3.5"
+    message = refuse(with_line(lines, 12, ",".join(fields)))
+    assert message.startswith("demo.csv:12: position (x, y, z) = (3.5,")
+    assert "millimetres" not in message
+
+
+def test_rotation_vectors_in_degrees_are_detected():
+    deg = 180 / math.pi
+    message = refuse(map_rows(good_lines(), lambda v: v[:4] + [deg * a for a in v[4:]]))
+    assert message.startswith("demo.csv:2: rotation vector (rx, ry, rz) = (")
+    assert "beyond 2 pi" in message
+    assert "looks like degrees: pass --angle-unit deg" in message
+
+
+def test_flipped_rotation_vector_up_to_2pi_is_fine_but_beyond_is_not():
+    lines = good_lines()
+    fields = lines[20].split(",")
+    fields[4:7] = ["6.2", "0", "0"]
+    load_demo(with_line(lines, 21, ",".join(fields)), ReadOptions())
+    fields[4:7] = ["6.3", "0", "0"]
+    message = refuse(with_line(lines, 21, ",".join(fields)))
+    assert message == "demo.csv:21: rotation vector (rx, ry, rz) = (6.3, 0, 0) has norm 6.3 rad, beyond 2 pi"
+
+
+def test_rpy_angles_in_degrees_are_detected():
+    lines = good_lines("rpy")
+    deg = 180 / math.pi
+    message = refuse(map_rows(lines, lambda v: v[:4] + [deg * a for a in v[4:]]))
+    assert message.startswith(
+        "demo.csv:2: column 'roll': angle 174.434 is beyond +-2 pi rad (roll, pitch, yaw = "
+    )
+    assert "looks like degrees: pass --angle-unit deg" in message
+
+
+def test_time_in_milliseconds_is_detected():
+    message = refuse(map_rows(good_lines(), lambda v: [1000 * v[0]] + v[1:]))
+    assert message == (
+        "demo.csv: column 'timestamp': the median time step is 40 s, which is far too slow for a recorded "
+        "demonstration: looks like milliseconds: pass --time-unit ms"
+    )
+
+
+def test_time_in_microseconds_gets_no_millisecond_hint():
+    message = refuse(map_rows(good_lines(), lambda v: [1e6 * v[0]] + v[1:]))
+    assert "far too slow" in message and "--time-unit" not in message
+
+
+def test_rate_too_slow():
+    t_s, pose = human_like_pose(np.random.default_rng(4), duration_s=2.0, rate_hz=25.0)
+    message = refuse(write_demo(t_s, pose, quirks={"no_time"}), rate_hz=0.5)
+    assert message == "demo.csv: --rate 0.5 Hz is far too slow for a recorded demonstration"
+
+
+def test_time_jump_is_refused_not_interpolated():
+    """A glitched time stamp must not make the resampled grid (and memory) explode."""
+    message = refuse(map_rows(good_lines(), lambda v: [v[0] + (1e9 if v[0] > 1.0 else 0.0)] + v[1:]))
+    assert message.startswith("demo.csv:28: column 'timestamp': time jumps by 1e+09 s after line 27")
+
+
+def test_recording_too_long():
+    lines = good_lines()
+    rows = [lines[0]] + [f"{0.9 * i},{lines[1 + i % 50].split(',', 1)[1]}" for i in range(4002)]
+    data = ("\n".join(rows) + "\n").encode()
+    message = refuse(data)
+    assert message.startswith(
+        "demo.csv: column 'timestamp': the recording lasts 3600.9 s, over the limit of 3600 s"
+    )
