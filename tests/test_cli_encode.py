@@ -90,7 +90,7 @@ def test_file_over_the_size_limit_is_refused_before_reading(tmp_path, capsys, mo
     monkeypatch.setenv("PLACE_MAX_DEMO_BYTES", "1000")
     code = main(["encode", str(EXAMPLE)])
     assert code == ExitCode.BAD_INPUT
-    assert "limit is 1000 bytes" in capsys.readouterr().err
+    assert "over the limit of 1000 bytes" in capsys.readouterr().err
 
 
 def test_option_values_out_of_range_are_refused_with_what_is_valid(capsys):

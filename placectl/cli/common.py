@@ -48,7 +48,7 @@ def read_demo_file(path: Path, max_bytes: int) -> bytes:
         raise DemoError("is a directory, expected a CSV file", source=src)
     size = path.stat().st_size
     if size > max_bytes:
-        raise DemoTooLargeError(f"file is {size} bytes; the limit is {max_bytes} bytes (PLACE_MAX_DEMO_BYTES)", source=src)
+        raise DemoTooLargeError(f"file is {size} bytes, over the limit of {max_bytes} bytes (PLACE_MAX_DEMO_BYTES)", source=src)
     try:
         with path.open("rb") as fh:
             return fh.read(max_bytes + 1)
