@@ -81,26 +81,24 @@ def segment_response(seg: DmpSegment, dt_s: float, steps: int) -> SegmentRespons
     A = np.array([[0.0, 1.0 / tau], [-seg.K / tau, -seg.D / tau]])
     b = np.array([0.0, 1.0 / tau])
     Ad, F = _step_maps(A, b, dt_s)
-
-    def unit_inputs(t: np.ndarray) -> np.ndarray:
-        """u = K(1-s) g + K s x0 + K phi(s) w, one column per unit input [g, x0, w]."""
-        s = phase(t, tau, seg.alpha)
-        return seg.K * np.column_stack([1.0 - s, s, forcing_features(s, seg.centers, seg.widths)])
-
-    t_grid = np.arange(steps + 1) * dt_s
-    s = phase(t_grid, tau, seg.alpha)
-    phi = forcing_features(s, seg.centers, seg.widths)
-    u_grid, u_mid = seg.K * np.column_stack([1.0 - s, s, phi]), unit_inputs(t_grid[:-1] + 0.5 * dt_s)
-    u0, u1 = u_grid[:-1], u_grid[1:]
+    # phase and features at the grid points and the step midpoints, in one evaluation
+    t_half = np.arange(2 * steps + 1) * (0.5 * dt_s)
+    s_half = phase(t_half, tau, seg.alpha)
+    phi_half = forcing_features(s_half, seg.centers, seg.widths)
+    U = seg.K * np.column_stack([1.0 - s_half, s_half, phi_half])  # unit inputs [g, x0, w]
+    u0, u_mid, u1 = U[0:-1:2], U[1::2], U[2::2]
     p0, p1, p2 = u0, (-3.0 * u0 + 4.0 * u_mid - u1) / dt_s, 4.0 * (u0 - 2.0 * u_mid + u1) / dt_s**2
-    # state increment per step e_n = F @ [p0, p1, p2], then z_{n+1} = Ad z_n + e_n; a zero row gives step P
-    e_x = np.vstack([F[0, 0] * p0 + F[0, 1] * p1 + F[0, 2] * p2, np.zeros((1, p0.shape[1]))])
-    e_v = np.vstack([F[1, 0] * p0 + F[1, 1] * p1 + F[1, 2] * p2, np.zeros((1, p0.shape[1]))])
-
+    # state increment per step e_n = F @ [p0, p1, p2]; z_{n+1} = Ad z_n + e_n, z_0 = 0. With
+    # y = e filtered by 1/den, x_n = y_x[n-1] - a22 y_x[n-2] + a12 y_v[n-2] (and v likewise).
+    e = np.concatenate([F[0, 0] * p0 + F[0, 1] * p1 + F[0, 2] * p2, F[1, 0] * p0 + F[1, 1] * p1 + F[1, 2] * p2], axis=1)
     (a11, a12), (a21, a22) = Ad
-    den = np.array([1.0, -(a11 + a22), a11 * a22 - a12 * a21])
-    x_in = lfilter([0.0, 1.0, -a22], den, e_x, axis=0) + lfilter([0.0, 0.0, a12], den, e_v, axis=0)
-    v_in = lfilter([0.0, 0.0, a21], den, e_x, axis=0) + lfilter([0.0, 1.0, -a11], den, e_v, axis=0)
+    y = lfilter([1.0], [1.0, -(a11 + a22), a11 * a22 - a12 * a21], e, axis=0)
+    m = p0.shape[1]
+    y1 = np.vstack([np.zeros((1, 2 * m)), y])  # y[n-1] for n = 0..P
+    y2 = np.vstack([np.zeros((2, 2 * m)), y[:-1]])  # y[n-2]
+    x_in = y1[:, :m] - a22 * y2[:, :m] + a12 * y2[:, m:]
+    v_in = y1[:, m:] - a11 * y2[:, m:] + a21 * y2[:, :m]
+    t_grid, s, phi = t_half[::2], s_half[::2], phi_half[::2]
 
     E = _expm2(A, t_grid)  # (P+1, 2, 2) state transition from the segment start
     return SegmentResponse(
