@@ -1,0 +1,65 @@
+"""``place-router``: a Zenoh router in a Python process (there is no zenohd on PyPI).
+
+    place-router [--listen tcp/127.0.0.1:7447[,...]] [--config router.json5]
+
+Environment: PLACE_ZENOH_LISTEN (comma separated), PLACE_ZENOH_CONFIG. Multicast scouting is off
+unless the config file turns it on. Prints ``place-router listening on <endpoints>`` on stderr once
+the listeners are up, runs until SIGINT or SIGTERM, closes the session and exits 0. Exit code 4 if
+it cannot listen, 2 for bad settings.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from placectl.settings_util import CommaList, install_stop_handlers, run_main, settings_from
+from placectl.zenoh_config import DEFAULT_LISTEN, build_config, open_session
+
+PROG = "place-router"
+ENV_NAMES = {"listen": "PLACE_ZENOH_LISTEN", "config": "PLACE_ZENOH_CONFIG"}
+
+
+class RouterSettings(BaseModel):
+    """What the router listens on and which zenoh config file it starts from."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    listen: CommaList = Field(default=(DEFAULT_LISTEN,), min_length=1, description="endpoints to listen on")
+    config: Path | None = Field(default=None, description="json5 zenoh config file, applied before the flags")
+
+
+def parse_settings(argv: Sequence[str] | None = None) -> RouterSettings:
+    """Flags over PLACE_* environment variables over defaults."""
+    parser = argparse.ArgumentParser(prog=PROG, description="Zenoh router for placectl services.")
+    parser.add_argument("--listen", help=f"comma-separated endpoints (default {DEFAULT_LISTEN}; env PLACE_ZENOH_LISTEN)")
+    parser.add_argument("--config", help="json5 zenoh config file (env PLACE_ZENOH_CONFIG)")
+    return settings_from(RouterSettings, parser.parse_args(argv), ENV_NAMES)
+
+
+def run(settings: RouterSettings) -> int:
+    """Open the router session, announce it, wait for a stop signal, close."""
+    stop = install_stop_handlers()
+    config = build_config(listen=list(settings.listen), mode="router", config_path=settings.config)
+    session = open_session(config)
+    try:
+        print(f"{PROG} listening on {', '.join(settings.listen)}", file=sys.stderr, flush=True)
+        while not stop.wait(0.5):
+            pass
+    finally:
+        session.close()
+    print(f"{PROG} stopped", file=sys.stderr, flush=True)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console-script entry point."""
+    return run_main(PROG, parse_settings, run, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,144 @@
+"""The versioned msgpack envelope every placectl message travels in.
+
+    OK reply / request:  {"v": 1, "type": "<message type>", "body": {...model fields...}}
+    error reply:         {"v": 1, "type": "error", "code": "<WireCode value>", "message": "<one line>"}
+
+``type`` names come from the catalogue ``schemas/messages.py:MESSAGE_TYPES`` (a registry dict, not
+a ClassVar, so models defined elsewhere such as ``EncodeResult`` need not know about the wire).
+Bodies are ``model.model_dump(mode="python")`` packed with ``use_bin_type=True``; numpy arrays are
+``{dtype, shape, data(bytes)}`` (schemas/arrays.py).
+
+Decoding is bounded and total: any input either yields a validated model or raises
+:class:`~placectl.errors.BadMessageError` (:class:`MessageTooLargeError` for oversize input) or, for
+an error envelope, :class:`~placectl.errors.RemoteError` with the sender's code. Size is checked before
+unpacking, msgpack's own limits bound every string, binary, array and map, and ext types are refused.
+"""
+
+from __future__ import annotations
+
+from typing import Any, TypeVar
+
+import msgpack
+from pydantic import BaseModel, ValidationError
+
+from placectl.errors import BadMessageError, PlaceError, RemoteError, WireCode, wire_code_of
+from placectl.schemas.messages import MESSAGE_TYPES
+from placectl.settings_util import first_error_line
+
+WIRE_VERSION = 1
+ERROR_TYPE = "error"
+MAX_ERROR_CHARS = 2000
+DEFAULT_MAX_ARRAY_LEN = 100_000
+DEFAULT_MAX_MAP_LEN = 10_000
+
+M = TypeVar("M", bound=BaseModel)
+
+
+class MessageTooLargeError(BadMessageError):
+    """A message larger than the receiver accepts (sent back as ``too_large``)."""
+
+    wire_code = WireCode.TOO_LARGE
+
+
+def message_type_of(cls: type[BaseModel]) -> str:
+    """The registered ``type`` name of a message class; TypeError for an unregistered class (a bug)."""
+    for name, registered in MESSAGE_TYPES.items():
+        if registered is cls:
+            return name
+    raise TypeError(f"{cls.__name__} is not a registered message type; registered: {', '.join(MESSAGE_TYPES)}")
+
+
+def encode_message(model: BaseModel) -> bytes:
+    """Pack a registered message model into its envelope."""
+    envelope = {"v": WIRE_VERSION, "type": message_type_of(type(model)), "body": model.model_dump(mode="python")}
+    return msgpack.packb(envelope, use_bin_type=True)
+
+
+def _one_line(text: str) -> str:
+    line = " ".join(text.split())
+    return line if len(line) <= MAX_ERROR_CHARS else line[: MAX_ERROR_CHARS - 3] + "..."
+
+
+def encode_error(err: BaseException) -> bytes:
+    """Pack an exception as an error envelope: a PlaceError keeps its code, anything else is ``internal``."""
+    if isinstance(err, PlaceError):
+        message = str(err)
+    else:
+        message = f"internal error: {type(err).__name__}: {err}" if str(err) else f"internal error: {type(err).__name__}"
+    envelope = {"v": WIRE_VERSION, "type": ERROR_TYPE, "code": wire_code_of(err).value, "message": _one_line(message)}
+    return msgpack.packb(envelope, use_bin_type=True)
+
+
+def _unpack(data: bytes, *, max_bytes: int, max_array_len: int, max_map_len: int) -> Any:
+    unpacker = msgpack.Unpacker(
+        raw=False,
+        strict_map_key=True,
+        use_list=True,
+        max_buffer_size=max(1, len(data)),
+        max_bin_len=max_bytes,
+        max_str_len=max_bytes,
+        max_array_len=max_array_len,
+        max_map_len=max_map_len,
+        max_ext_len=0,
+    )
+    try:
+        unpacker.feed(data)
+        obj = unpacker.unpack()
+    except msgpack.OutOfData:
+        raise BadMessageError(f"truncated message: {len(data)} bytes end inside a msgpack value") from None
+    except Exception as exc:  # noqa: BLE001 - any parser failure is the sender's fault, reported as one line
+        raise BadMessageError(f"not a msgpack message: {_one_line(str(exc)) or type(exc).__name__}") from None
+    if unpacker.tell() != len(data):
+        raise BadMessageError(f"message has {len(data) - unpacker.tell()} bytes of trailing data after the envelope")
+    return obj
+
+
+def _remote_error(envelope: dict) -> RemoteError:
+    code, message = envelope.get("code"), envelope.get("message")
+    if set(envelope) != {"v", "type", "code", "message"} or not isinstance(code, str) or not isinstance(message, str):
+        return RemoteError(WireCode.BAD_MESSAGE, "malformed error reply: expected keys v, type, code, message (strings)")
+    try:
+        wire_code = WireCode(code)
+    except ValueError:
+        return RemoteError(WireCode.INTERNAL, f"{_one_line(message)} (unknown error code {code[:40]!r})")
+    return RemoteError(wire_code, _one_line(message) or f"remote error {code}")
+
+
+def decode_message(
+    data: bytes | bytearray | memoryview,
+    expected: type[M],
+    *,
+    max_bytes: int,
+    max_array_len: int = DEFAULT_MAX_ARRAY_LEN,
+    max_map_len: int = DEFAULT_MAX_MAP_LEN,
+) -> M:
+    """Unpack and validate one message of type ``expected``; raise RemoteError for an error envelope."""
+    name = message_type_of(expected)
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise BadMessageError(f"expected message bytes, got {type(data).__name__}")
+    data = bytes(data)
+    if len(data) > max_bytes:
+        raise MessageTooLargeError(f"message of {len(data)} bytes exceeds the limit of {max_bytes} bytes")
+    envelope = _unpack(data, max_bytes=max_bytes, max_array_len=max_array_len, max_map_len=max_map_len)
+    if not isinstance(envelope, dict) or "v" not in envelope:
+        raise BadMessageError(f"not a placectl message: expected a map with keys v, type, body; got {type(envelope).__name__}")
+    version = envelope["v"]
+    if type(version) is not int or version != WIRE_VERSION:
+        raise BadMessageError(f"message version {version!r} not supported: expected version {WIRE_VERSION}")
+    kind = envelope.get("type")
+    if kind == ERROR_TYPE:
+        raise _remote_error(envelope)
+    if kind != name:
+        shown = kind[:60] if isinstance(kind, str) else kind
+        raise BadMessageError(f"expected a {name!r} message, got type {shown!r}")
+    if set(envelope) != {"v", "type", "body"} or not isinstance(envelope["body"], dict):
+        raise BadMessageError(f"malformed {name!r} message: expected exactly the keys v, type, body (a map)")
+    try:
+        return expected.model_validate(envelope["body"])
+    except ValidationError as exc:
+        raise BadMessageError(f"invalid {name!r} message: {first_error_line(exc)}") from None
+
+
+def message_json_schemas() -> dict[str, dict]:
+    """The JSON Schema of the body of every registered message, by type name."""
+    return {name: cls.model_json_schema() for name, cls in MESSAGE_TYPES.items()}
