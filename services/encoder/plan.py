@@ -26,20 +26,28 @@ from placectl.encoder.dmp import DmpSegment, DmpSequence, acceleration, forcing_
 def _expm2(A: np.ndarray, t: np.ndarray) -> np.ndarray:
     """e^{A t} for a real 2x2 matrix A and times t (T,), by Cayley-Hamilton. Returns (T, 2, 2)."""
     t = np.asarray(t, dtype=float)
-    mu = 0.5 * np.trace(A)
-    delta = mu * mu - np.linalg.det(A)  # eigenvalues mu +- sqrt(delta)
-    N = A - mu * np.eye(2)
-    scale = abs(delta) * float(np.max(t, initial=0.0)) ** 2
-    if scale < 1e-10:  # (near-)critically damped: series of sinh(qt)/q to second order
-        c = 1.0 + delta * t**2 / 2.0
-        sq = t * (1.0 + delta * t**2 / 6.0)
+    (a, b), (c_, d) = A
+    mu = 0.5 * (a + d)
+    delta = mu * mu - (a * d - b * c_)  # eigenvalues mu +- sqrt(delta)
+    n00, n11 = a - mu, d - mu
+    t_max = float(t[-1]) if t.size else 0.0
+    if abs(delta) * t_max**2 < 1e-10:  # (near-)critically damped: series of sinh(qt)/q to second order
+        t2 = t * t
+        cosh_q = 1.0 + 0.5 * delta * t2
+        sinhc_q = t * (1.0 + delta * t2 / 6.0)
     elif delta > 0:
         q = np.sqrt(delta)
-        c, sq = np.cosh(q * t), np.sinh(q * t) / q
+        cosh_q, sinhc_q = np.cosh(q * t), np.sinh(q * t) / q
     else:
         q = np.sqrt(-delta)
-        c, sq = np.cos(q * t), np.sin(q * t) / q
-    return np.exp(mu * t)[:, None, None] * (c[:, None, None] * np.eye(2) + sq[:, None, None] * N)
+        cosh_q, sinhc_q = np.cos(q * t), np.sin(q * t) / q
+    e = np.exp(mu * t)
+    out = np.empty(t.shape + (2, 2))
+    out[:, 0, 0] = e * (cosh_q + sinhc_q * n00)
+    out[:, 0, 1] = e * (sinhc_q * b)
+    out[:, 1, 0] = e * (sinhc_q * c_)
+    out[:, 1, 1] = e * (cosh_q + sinhc_q * n11)
+    return out
 
 
 @dataclass(frozen=True)
@@ -67,7 +75,16 @@ def _step_maps(A: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, n
     M = np.zeros((5, 5))
     M[:2, :2], M[:2, 2] = A, b
     M[2, 3] = M[3, 4] = 1.0
-    E = expm(M * dt_s)
+    Mh = M * dt_s
+    if np.abs(Mh).sum(axis=1).max() < 1.0:  # Taylor series converges fast: |term k| <= norm^k / k!
+        E, term = np.eye(5), np.eye(5)
+        for k in range(1, 30):
+            term = term @ Mh / k
+            E += term
+            if np.abs(term).max() < 1e-17:
+                break
+    else:
+        E = expm(Mh)
     return E[:2, :2], E[:2, 2:]
 
 
@@ -87,13 +104,19 @@ def segment_response(seg: DmpSegment, dt_s: float, steps: int) -> SegmentRespons
     phi_half = forcing_features(s_half, seg.centers, seg.widths)
     U = seg.K * np.column_stack([1.0 - s_half, s_half, phi_half])  # unit inputs [g, x0, w]
     u0, u_mid, u1 = U[0:-1:2], U[1::2], U[2::2]
-    p0, p1, p2 = u0, (-3.0 * u0 + 4.0 * u_mid - u1) / dt_s, 4.0 * (u0 - 2.0 * u_mid + u1) / dt_s**2
-    # state increment per step e_n = F @ [p0, p1, p2]; z_{n+1} = Ad z_n + e_n, z_0 = 0. With
-    # y = e filtered by 1/den, x_n = y_x[n-1] - a22 y_x[n-2] + a12 y_v[n-2] (and v likewise).
-    e = np.concatenate([F[0, 0] * p0 + F[0, 1] * p1 + F[0, 2] * p2, F[1, 0] * p0 + F[1, 1] * p1 + F[1, 2] * p2], axis=1)
+    # The quadratic through u0, u_mid, u1 is p0 + p1 sigma + p2 sigma^2 / 2 with p0 = u0,
+    # p1 = (-3 u0 + 4 u_mid - u1) / h, p2 = 4 (u0 - 2 u_mid + u1) / h^2; the state increment of a
+    # step is e_n = F @ [p0, p1, p2], regrouped here by sample: e_n = c0 u0 + c1 u_mid + c2 u1.
+    h = dt_s
+    c0 = F[:, 0] - 3.0 * F[:, 1] / h + 4.0 * F[:, 2] / h**2
+    c1 = 4.0 * F[:, 1] / h - 8.0 * F[:, 2] / h**2
+    c2 = -F[:, 1] / h + 4.0 * F[:, 2] / h**2
+    e = np.concatenate([c0[0] * u0 + c1[0] * u_mid + c2[0] * u1, c0[1] * u0 + c1[1] * u_mid + c2[1] * u1], axis=1)
+    # z_{n+1} = Ad z_n + e_n, z_0 = 0. With y = e filtered by 1/den,
+    # x_n = y_x[n-1] - a22 y_x[n-2] + a12 y_v[n-2] (and v likewise).
     (a11, a12), (a21, a22) = Ad
     y = lfilter([1.0], [1.0, -(a11 + a22), a11 * a22 - a12 * a21], e, axis=0)
-    m = p0.shape[1]
+    m = u0.shape[1]
     y1 = np.vstack([np.zeros((1, 2 * m)), y])  # y[n-1] for n = 0..P
     y2 = np.vstack([np.zeros((2, 2 * m)), y[:-1]])  # y[n-2]
     x_in = y1[:, :m] - a22 * y2[:, :m] + a12 * y2[:, m:]
