@@ -139,12 +139,20 @@ def phase(t_s: np.ndarray, tau_s: float, alpha: float) -> np.ndarray:
 def forcing_features(s: np.ndarray, centers: np.ndarray, widths: np.ndarray) -> np.ndarray:
     """phi_i(s) = psi_i(s) s / sum_j psi_j(s) (Eq. 3-2, 4-3, bases of Eq. 7-6).
 
-    s: (P,) phase; returns (P, n_basis) so that f(s) = phi(s) @ w.
+    s: (P,) phase; returns (P, n_basis) so that f(s) = phi(s) @ w. Gaussians below e^-300 are set
+    to exactly 0: with time-spaced bases the exponent reaches -1e5, and exp() of such values yields
+    subnormal numbers that make it (and everything downstream) 100x slower.
     """
-    s = np.asarray(s, dtype=float)[:, None]
-    psi = np.exp(-0.5 * (s - centers[None, :]) ** 2 / widths[None, :] ** 2)
-    total = np.maximum(psi.sum(axis=1, keepdims=True), 1e-300)
-    return psi * s / total
+    s = np.asarray(s, dtype=float)
+    a = np.subtract(s[:, None], centers[None, :])
+    np.square(a, out=a)
+    a *= -0.5 / widths[None, :] ** 2
+    negligible = a < -300.0
+    np.maximum(a, -300.0, out=a)
+    np.exp(a, out=a)
+    a[negligible] = 0.0
+    a *= (s / np.maximum(a.sum(axis=1), 1e-300))[:, None]
+    return a
 
 
 def acceleration(x: np.ndarray, v: np.ndarray, s: np.ndarray, f: np.ndarray, seg: DmpSegment) -> np.ndarray:
