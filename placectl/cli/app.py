@@ -6,6 +6,8 @@ import os
 import sys
 import traceback
 
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering (--render); must precede importing mujoco
+
 import typer
 from typer.exceptions import Abort, Exit, TyperException
 
@@ -26,7 +28,7 @@ def _root() -> None:
 
 
 def _register() -> None:
-    from placectl.cli import encode_cmd  # noqa: F401  (registers commands)
+    from placectl.cli import encode_cmd, sim_cmd  # noqa: F401  (registers commands)
 
 
 def main(argv: list[str] | None = None) -> int:
