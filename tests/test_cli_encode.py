@@ -57,7 +57,7 @@ def test_human_output_names_what_reading_did():
     proc = run_cli("encode", str(EXAMPLE))
     assert proc.returncode == 0
     assert "segment 1:" in proc.stdout and "reproduction RMS" in proc.stdout
-    assert "duplicate" in proc.stderr and "resampled" in proc.stderr
+    assert "rotation-vector sign flips" in proc.stderr and "trimmed" in proc.stderr
 
 
 @pytest.mark.parametrize(
