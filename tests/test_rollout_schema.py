@@ -1,0 +1,205 @@
+"""Rollout request / reply / worker info schemas and the scene model: shapes, messages, round trips (no Zenoh)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from placectl.errors import BadMessageError
+from placectl.schemas.dmp import DmpSegmentModel, DmpSequenceModel, TrajectoryModel
+from placectl.schemas.messages import MESSAGE_TYPES
+from placectl.schemas.rollout import (
+    MAX_SAMPLES,
+    RolloutReply,
+    RolloutRequest,
+    SampleResultModel,
+    WorkerInfo,
+    worker_info_key,
+    workers_info_selector,
+)
+from placectl.schemas.scene import JigPoseModel, SceneModel
+from placectl.schemas.wire import decode_message, encode_message, message_json_schemas
+
+MAX = 1 << 24
+DOFS = ["x", "y", "z", "roll", "pitch", "yaw"]
+N_SEG, N_DOF, N_BASIS, DT_S = 2, 6, 5, 0.008
+SEG_S = ((0.0, 0.4), (0.4, 1.0))  # 50 + 75 steps -> 126 plan points
+
+
+def make_sequence(n_basis: tuple[int, ...] = (N_BASIS, N_BASIS)) -> DmpSequenceModel:
+    rng = np.random.default_rng(3)
+    segments = [
+        DmpSegmentModel(
+            start_s=a, end_s=b, tau_s=b - a, x0=rng.normal(size=N_DOF), goal=rng.normal(size=N_DOF),
+            weights=rng.normal(size=(N_DOF, n)), centers=np.linspace(1, 0.01, n), widths=np.full(n, 3.0),
+            K=100.0, D=20.0, alpha=4.6,
+        )
+        for (a, b), n in zip(SEG_S, n_basis)
+    ]  # fmt: skip
+    return DmpSequenceModel(
+        dofs=DOFS, units=["m"] * 3 + ["rad"] * 3, frame="ur_base", dt_s=DT_S, start_velocity=np.zeros(N_DOF),
+        segments=segments, fit_method="traj", source_sha256="a" * 64,
+    )  # fmt: skip
+
+
+def make_request(B: int = 2, **changes: object) -> RolloutRequest:
+    rng = np.random.default_rng(4)
+    fields: dict[str, object] = dict(
+        job_id="job-1", iteration=3, first_sample=8, sequence=make_sequence(),
+        demo=TrajectoryModel(t0_s=0.0, dt_s=DT_S, dofs=DOFS, positions=rng.normal(size=(126, N_DOF))),
+        weights=rng.normal(size=(B, N_SEG, N_DOF, N_BASIS)), goals=rng.normal(size=(B, N_SEG, N_DOF)),
+    )  # fmt: skip
+    fields.update(changes)
+    return RolloutRequest(**fields)
+
+
+def make_result(n_seg: int = N_SEG, with_pose: bool = False) -> SampleResultModel:
+    return SampleResultModel(
+        placed=False, executed=False, ik_fraction=0.0, reason="parameters are not finite numbers",
+        pose_error=np.full(6, np.nan), peak_force_n=0.0, cost=1000.0, segment_costs=np.arange(n_seg, dtype=float),
+        tool_pose=np.linspace(0, 1, 12 * 6).reshape(12, 6) if with_pose else None,
+    )  # fmt: skip
+
+
+def error_of(**changes: object) -> str:
+    with pytest.raises(ValidationError) as info:
+        make_request(**changes)
+    return str(info.value)
+
+
+# ---------------------------------------------------------------- request shapes
+
+
+def test_valid_request_and_its_sample_count() -> None:
+    req = make_request(B=3)
+    assert req.n_samples == 3 and req.scene == SceneModel() and req.target_end_pose is None
+    assert not req.include_trajectories
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"weights": np.zeros((2, N_SEG, N_DOF, 4))}, "weights must have shape (B, 2, 6, 5) with 1 <= B <= 256 for this sequence, got (2, 2, 6, 4)"),
+        ({"weights": np.zeros((N_SEG, N_DOF, N_BASIS))}, "weights must have shape (B, 2, 6, 5) with 1 <= B <= 256 for this sequence, got (2, 6, 5)"),
+        ({"weights": np.zeros((0, N_SEG, N_DOF, N_BASIS)), "goals": np.zeros((0, N_SEG, N_DOF))}, "got (0, 2, 6, 5)"),
+        ({"weights": np.zeros((MAX_SAMPLES + 1, N_SEG, N_DOF, N_BASIS)), "goals": np.zeros((MAX_SAMPLES + 1, N_SEG, N_DOF))}, "with 1 <= B <= 256"),
+        ({"goals": np.zeros((3, N_SEG, N_DOF))}, "goals must have shape (2, 2, 6) to match weights, got (3, 2, 6)"),
+        ({"weights": np.zeros((2, N_SEG, N_DOF, N_BASIS), dtype=np.float32)}, "weights must be float64, got float32"),
+        ({"target_end_pose": np.zeros(5)}, "target_end_pose must be a float array of shape (6,), got (5,)"),
+        ({"target_end_pose": np.full(6, np.nan)}, "target_end_pose contains NaN or infinite values"),
+        ({"demo": TrajectoryModel(t0_s=0.0, dt_s=DT_S, dofs=DOFS, positions=np.zeros((125, 6)))},
+         "demo must be on the sequence's plan grid: 126 rows 0.008 s apart, got 125 rows 0.008 s apart"),
+        ({"demo": TrajectoryModel(t0_s=0.0, dt_s=0.01, dofs=DOFS, positions=np.zeros((126, 6)))}, "got 126 rows 0.01 s apart"),
+        ({"sequence": make_sequence((5, 6))}, "sequence segments have different basis counts [5, 6]"),
+        ({"job_id": "job/*"}, "invalid job id 'job/*': use 1-64 characters of A-Z a-z 0-9 _ - ."),
+        ({"iteration": -1}, "iteration"),
+        ({"first_sample": -2}, "first_sample"),
+    ],
+)  # fmt: skip
+def test_bad_requests_say_what_was_expected(changes: dict, message: str) -> None:
+    assert message in error_of(**changes)
+
+
+def test_sequence_must_be_a_tool_pose_sequence() -> None:
+    seq = make_sequence().model_copy(update={"dofs": ["a", "b", "c", "d", "e", "f"]})
+    assert "sequence.dofs must be x, y, z, roll, pitch, yaw" in error_of(sequence=seq)
+
+
+def test_nan_and_inf_parameters_pass_the_schema() -> None:
+    weights = np.zeros((2, N_SEG, N_DOF, N_BASIS))
+    weights[0, 1, 2, 3] = np.nan
+    goals = np.zeros((2, N_SEG, N_DOF))
+    goals[1, 0, 0] = np.inf
+    req = make_request(weights=weights, goals=goals)
+    back = decode_message(encode_message(req), RolloutRequest, max_bytes=MAX)
+    assert np.isnan(back.weights[0, 1, 2, 3]) and np.isinf(back.goals[1, 0, 0])
+
+
+def test_json_input_of_nested_lists_is_float64() -> None:
+    req = make_request(weights=np.zeros((1, N_SEG, N_DOF, N_BASIS)).tolist(), goals=np.zeros((1, N_SEG, N_DOF)).tolist())
+    assert req.weights.dtype == np.float64 and req.n_samples == 1
+
+
+# ---------------------------------------------------------------- scene
+
+
+def test_scene_defaults_are_the_simulators() -> None:
+    from placectl.sim_worker.convert import scene_config_from_model
+    from placectl.sim_worker.scene import JigPose, SceneConfig
+
+    assert scene_config_from_model(SceneModel()) == SceneConfig()
+    assert JigPoseModel().pos_m == JigPose().pos_m and JigPoseModel().yaw_rad == JigPose().yaw_rad
+    moved = scene_config_from_model(SceneModel(jig_offset_m=(0.02, 0.0, -0.01)))
+    assert moved.jig_pose == JigPose().moved((0.02, 0.0, -0.01))
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"jig_offset_m": (0.21, 0, 0)}, {"jig_offset_m": (0, -0.3, 0)}, {"jig_offset_m": (math.nan, 0, 0)}, {"jig_offset_m": (0, 0)},
+     {"jig_pose": {"pos_m": (math.inf, 0, 0)}}, {"jig_pose": {"yaw_rad": math.nan}}, {"extra": 1}],
+)  # fmt: skip
+def test_bad_scenes_are_refused(kwargs: dict) -> None:
+    with pytest.raises(ValidationError):
+        SceneModel(**kwargs)
+
+
+def test_offset_limit_is_named() -> None:
+    with pytest.raises(ValidationError, match="less than or equal to 0.2"):
+        SceneModel(jig_offset_m=(0.25, 0, 0))
+
+
+# ---------------------------------------------------------------- wire
+
+
+def test_request_round_trip_is_bitwise() -> None:
+    req = make_request(scene=SceneModel(jig_offset_m=(0.02, 0, 0)), target_end_pose=np.arange(6.0), include_trajectories=True)
+    data = encode_message(req)
+    back = decode_message(data, RolloutRequest, max_bytes=MAX)
+    assert encode_message(back) == data
+    assert back.scene.jig_offset_m == (0.02, 0.0, 0.0) and back.include_trajectories
+
+
+def test_reply_round_trip_keeps_nan_and_trajectories() -> None:
+    reply = RolloutReply(job_id="job-1", iteration=3, first_sample=8, worker_id="host-12",
+                         results=[make_result(), make_result(with_pose=True)], elapsed_s=0.25)  # fmt: skip
+    data = encode_message(reply)
+    back = decode_message(data, RolloutReply, max_bytes=MAX)
+    assert encode_message(back) == data
+    assert np.isnan(back.results[0].pose_error).all() and back.results[0].tool_pose is None
+    assert back.results[1].tool_pose.shape == (12, 6)
+
+
+def test_a_request_is_not_a_reply() -> None:
+    with pytest.raises(BadMessageError, match="expected a 'rollout_reply' message, got type 'rollout_request'"):
+        decode_message(encode_message(make_request()), RolloutReply, max_bytes=MAX)
+
+
+def test_bad_results_and_ids_are_refused() -> None:
+    with pytest.raises(ValidationError, match="pose_error must have shape"):
+        SampleResultModel.model_validate({**make_result().model_dump(), "pose_error": np.zeros(5)})
+    with pytest.raises(ValidationError, match="invalid worker id"):
+        RolloutReply(job_id="j", iteration=0, first_sample=0, worker_id="a b", results=[make_result()], elapsed_s=0.0)
+    with pytest.raises(ValidationError, match="at least 1 item"):
+        RolloutReply(job_id="j", iteration=0, first_sample=0, worker_id="w", results=[], elapsed_s=0.0)
+
+
+def test_worker_info_round_trip_and_keys() -> None:
+    info = WorkerInfo(worker_id="host-12", host="host", pid=12, busy=True, served=3, failed=1, refused=0, queued=2,
+                      max_queued=2, started_at=1.7e9, load_1m=0.5)  # fmt: skip
+    assert decode_message(encode_message(info), WorkerInfo, max_bytes=MAX) == info
+    assert worker_info_key("host-12") == "place/worker/host-12/info"
+    assert workers_info_selector() == "place/worker/*/info"
+
+
+def test_message_types_are_registered_and_json_schemas_export() -> None:
+    for name, cls in (("rollout_request", RolloutRequest), ("rollout_reply", RolloutReply), ("worker_info", WorkerInfo)):
+        assert MESSAGE_TYPES[name] is cls
+    schemas = message_json_schemas()
+    for name in ("rollout_request", "rollout_reply", "worker_info"):
+        json.dumps(schemas[name])  # JSON-serialisable
+    assert {"weights", "goals", "sequence", "scene"} <= set(schemas["rollout_request"]["properties"])
+    assert json.loads(make_request(B=1).model_dump_json())["weights"][0][0][0][0] == make_request(B=1).weights[0, 0, 0, 0]
