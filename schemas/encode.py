@@ -41,6 +41,7 @@ class EncodeOptions(BaseModel):
     n_basis: int = Field(default=15, ge=2, le=200)
     fit: FitMethod = "traj"
     basis_spacing: BasisSpacing = "time"
+    smooth_s: float | None = Field(default=None, gt=0, le=5.0, description="Savitzky-Golay window [s] applied before encoding (noisy recordings); None = off")
     K: float = Field(default=100.0, gt=0, le=1e6)
     D: float = Field(default=20.0, gt=0, le=1e6)
 

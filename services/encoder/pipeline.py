@@ -11,6 +11,7 @@ from placectl.encoder.fit import fit_sequence
 from placectl.encoder.plan import Planner
 from placectl.encoder.reading import load_demo
 from placectl.encoder.segment import auto_split, manual_split
+from placectl.encoder.smoothing import smooth_pose
 from placectl.schemas.dmp import TrajectoryModel
 from placectl.schemas.encode import EncodeOptions, EncodeResult
 
@@ -24,14 +25,20 @@ def constants_from(options: EncodeOptions) -> DmpConstants:
 def encode_pose(demo: Demonstration, options: EncodeOptions) -> DmpSequence:
     """Segment (manual or automatic, segment.py) and fit (fit.py) a read demonstration."""
     n = demo.pose.shape[0]
+    pose = reference_pose(demo, options)
     if options.split_s is not None:
         bounds = manual_split(options.split_s, n, demo.dt_s)
     else:
-        bounds = auto_split(demo.pose, demo.dt_s, min_segment_s=options.min_segment_s, max_segments=options.max_segments)
+        bounds = auto_split(pose, demo.dt_s, min_segment_s=options.min_segment_s, max_segments=options.max_segments)
     return fit_sequence(
-        demo.pose, demo.dt_s, bounds, constants_from(options), options.fit,
+        pose, demo.dt_s, bounds, constants_from(options), options.fit,
         dofs=POSE_DOFS, units=POSE_UNITS, frame=POSE_FRAME, source_sha256=demo.source_sha256,
     )
+
+
+def reference_pose(demo: Demonstration, options: EncodeOptions) -> np.ndarray:
+    """(P, 6) what the DMPs are fitted to: the recording, smoothed when ``smooth_s`` is set."""
+    return demo.pose if options.smooth_s is None else smooth_pose(demo.pose, demo.dt_s, options.smooth_s)
 
 
 def reproduction_rms(seq: DmpSequence, pose: np.ndarray) -> np.ndarray:
@@ -46,10 +53,11 @@ def encode_demo(
     """Read, segment and fit a demonstration file. Raises a PlaceError subclass on bad input."""
     demo = load_demo(data, options.read, source=source, max_bytes=max_bytes)
     seq = encode_pose(demo, options)
-    rms = reproduction_rms(seq, demo.pose)
+    pose = reference_pose(demo, options)
+    rms = reproduction_rms(seq, pose)
     return EncodeResult(
         sequence=sequence_to_model(seq),
-        demo=TrajectoryModel(t0_s=0.0, dt_s=demo.dt_s, dofs=list(POSE_DOFS), positions=demo.pose),
+        demo=TrajectoryModel(t0_s=0.0, dt_s=demo.dt_s, dofs=list(POSE_DOFS), positions=pose),
         rms={name: float(v) for name, v in zip(POSE_DOFS, rms)},
         read=demo.report,
     )

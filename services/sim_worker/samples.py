@@ -20,8 +20,8 @@ import numpy as np
 
 from placectl.encoder.dmp import DmpSequence
 from placectl.encoder.plan import Planner
-from placectl.sim_worker.cost import CostWeights, cost_7_10
-from placectl.sim_worker.precheck import Margins, end_within_margins, explain_margin_failure
+from placectl.sim_worker.cost import CostWeights, cost_7_10, placement_shaping
+from placectl.sim_worker.precheck import Margins, end_within_margins, explain_margin_failure, pose_diff
 from placectl.sim_worker.rollout import SimOptions, Simulator
 from placectl.sim_worker.scene import SceneConfig
 
@@ -45,9 +45,13 @@ class SampleResult:
 
 @dataclass(frozen=True)
 class EvaluatorOptions:
+    """shaping: weight of cost.placement_shaping added to a not-placed sample's last segment (0 = the
+    thesis's binary final cost)."""
+
     sim: SimOptions = field(default_factory=SimOptions)
     cost: CostWeights = field(default_factory=CostWeights)
     margins: Margins = field(default_factory=Margins)
+    shaping: float = 0.0
 
 
 class SampleEvaluator:
@@ -86,6 +90,12 @@ class SampleEvaluator:
             outcomes[b] = self.simulator.run(pos[b], seq.dt_s)
             placed[b] = outcomes[b].placed
         costs = cost_7_10(pos, demo_pose, np.asarray(planner.plan(with_acc=False).bounds), placed, self.options.cost, dt_s=seq.dt_s)
+        segment_costs = np.array(costs.per_segment)
+        if self.options.shaping > 0:
+            pose_error = np.array([np.full(6, np.nan) if o is None else o.evaluation.pose_error for o in outcomes])
+            latch = np.array([0.0 if o is None else o.evaluation.latch_m for o in outcomes])
+            shaped = placement_shaping(pose_error, latch, pose_diff(pos[:, -1], target[None]), self.options.margins.as_array())
+            segment_costs[:, -1] += np.where(placed, 0.0, self.options.shaping * shaped)
 
         results = []
         for b in range(W.shape[0]):
@@ -104,8 +114,8 @@ class SampleEvaluator:
                     reason=reason,
                     pose_error=np.full(6, np.nan) if out is None else out.evaluation.pose_error,
                     peak_force_n=0.0 if out is None else out.evaluation.peak_force_n,
-                    cost=float(costs.total[b]),
-                    segment_costs=np.asarray(costs.per_segment[b]),
+                    cost=float(segment_costs[b].sum()),
+                    segment_costs=segment_costs[b],
                     tool_pose=pos[b] if out is None else _executed_pose(out, pos[b]),
                 )
             )
