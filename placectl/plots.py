@@ -43,3 +43,42 @@ def plot_encoding(result: EncodeResult, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_learned(demo_pose: np.ndarray, initial, learned, path: Path) -> None:
+    """Demonstration, initial DMPs and learned DMPs per DoF (as the thesis's Fig. 8-14)."""
+    plt = _pyplot()
+    a = Planner.for_sequence(initial).plan(with_acc=False)
+    b = Planner.for_sequence(learned).plan(with_acc=False)
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    for j, ax in enumerate(axes.T.ravel()):
+        ax.plot(a.t_s, demo_pose[:, j], color="0.6", lw=2.0, label="demonstration")
+        ax.plot(a.t_s, a.pos[0, :, j], color="C1", lw=1.0, label="initial DMPs")
+        ax.plot(b.t_s, b.pos[0, :, j], color="C0", lw=1.0, label="learned DMPs")
+        for bound in a.bounds[1:-1]:
+            ax.axvline(a.t_s[bound], color="C3", lw=0.8, ls="--")
+        ax.set_ylabel(f"{initial.dofs[j]} [{initial.units[j]}]")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    axes[0, 0].legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_cost_history(history, path: Path) -> None:
+    """Best and current cost per iteration (as the thesis's cycle-cost plots, Fig. 5-3, 8-9)."""
+    plt = _pyplot()
+    it = [p.iteration for p in history]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(it, [p.current_cost for p in history], color="C1", lw=1.0, label="iteration's mean cost")
+    ax.plot(it, [p.best_cost for p in history], color="C0", lw=1.5, label="best so far")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("cost (Eq. 7-10)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

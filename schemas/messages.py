@@ -12,6 +12,7 @@ from __future__ import annotations
 from pydantic import BaseModel, ConfigDict, Field
 
 from placectl.schemas.encode import EncodeOptions, EncodeResult
+from placectl.schemas.rollout import RolloutReply, RolloutRequest, WorkerInfo
 
 
 class EncodeRequest(BaseModel):
@@ -27,5 +28,8 @@ class EncodeRequest(BaseModel):
 MESSAGE_TYPES: dict[str, type[BaseModel]] = {
     "encode_request": EncodeRequest,
     "encode_result": EncodeResult,
+    "rollout_request": RolloutRequest,
+    "rollout_reply": RolloutReply,
+    "worker_info": WorkerInfo,
 }
 """type name -> model class. ``error`` is reserved for the error envelope."""

@@ -177,18 +177,3 @@ class WorkerInfo(BaseModel):
     max_queued: int = Field(ge=0, description="requests that may wait before new ones are refused")
     started_at: float = Field(description="when the worker started, Unix time [s]")
     load_1m: float | None = Field(default=None, description="the host's 1-minute load average (None where unknown)")
-
-
-def _register_message_types() -> None:
-    """Add this module's messages to MESSAGE_TYPES unless schemas/messages.py already lists them."""
-    from placectl.schemas import messages
-
-    registry = getattr(messages, "MESSAGE_TYPES", None)
-    if registry is None:  # messages.py is importing this module: it will list them itself
-        return
-    for name, cls in (("rollout_request", RolloutRequest), ("rollout_reply", RolloutReply), ("worker_info", WorkerInfo)):
-        if registry.setdefault(name, cls) is not cls:
-            raise TypeError(f"message type {name!r} is already registered for {registry[name].__name__}")
-
-
-_register_message_types()

@@ -208,7 +208,8 @@ def active_mask(layout: ParamLayout, subspace: str) -> np.ndarray:
 
 
 def make_optimizer(name: str, layout: ParamLayout, theta0: np.ndarray, *, seed: int = 0, popsize: int = 10,
-                   subspace: str = "all"):
+                   subspace: str = "all", sigma0: float = 1.0):
+    """sigma0: the modern optimisers' initial exploration in units of appendix E's sigmas."""
     if name == "thesis":
         return ThesisPgpe(layout, theta0, symmetric=True)
     if name == "thesis-basic":
@@ -216,5 +217,5 @@ def make_optimizer(name: str, layout: ParamLayout, theta0: np.ndarray, *, seed: 
     if name == "pgpe":
         return ModernPgpe(layout, theta0, popsize=popsize, active=active_mask(layout, subspace))
     if name == "cma":
-        return CmaEs(layout, theta0, popsize=popsize, seed=seed + 1, active=active_mask(layout, subspace))
+        return CmaEs(layout, theta0, popsize=popsize, seed=seed + 1, active=active_mask(layout, subspace), sigma0=sigma0)
     raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {name!r}")
