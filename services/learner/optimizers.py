@@ -109,7 +109,7 @@ class ModernPgpe:
         self.z = np.zeros(d)
         self.sigma = np.ones(d)
         self.pairs = max(1, popsize // 2)
-        self.max_speed = 0.5 * np.sqrt(self.active.sum()) if max_speed is None else max_speed
+        self.max_speed = 0.1 * np.sqrt(self.active.sum()) if max_speed is None else max_speed  # measured on a bowl: 0.5 oscillates
         self.step = 0.5 * self.max_speed
         self.momentum, self.sigma_lr, self.sigma_max_change = momentum, sigma_lr, sigma_max_change
         self.clipup = ClipUpState(np.zeros(d))
