@@ -38,6 +38,31 @@ class ProgressPrinter:
             self.stream.write("\n")
 
 
+class StopOnInterrupt:
+    """The first Ctrl-C asks the search to stop after the current iteration (outputs are still
+    written); a second one aborts."""
+
+    def __init__(self) -> None:
+        import signal
+
+        self.requested = False
+        self._previous = signal.signal(signal.SIGINT, self._handle)
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print("\nstopping after this iteration (Ctrl-C again to abort)", file=sys.stderr)
+
+    def __call__(self) -> bool:
+        return self.requested
+
+    def restore(self) -> None:
+        import signal
+
+        signal.signal(signal.SIGINT, self._previous)
+
+
 @app.command()
 def learn(
     demo: Path = typer.Argument(..., help="demonstration CSV"),
@@ -87,9 +112,11 @@ def learn(
     )
     printer = ProgressPrinter()
     limit = max_demo_bytes()
+    stop = StopOnInterrupt()
     try:
-        job = run_job(read_demo_file(demo, limit), spec, source=str(demo), on_progress=printer)
+        job = run_job(read_demo_file(demo, limit), spec, source=str(demo), on_progress=printer, should_stop=stop)
     finally:
+        stop.restore()
         printer.close()
     r = job.result
     summary = {

@@ -11,6 +11,7 @@ import multiprocessing as mp
 import numpy as np
 
 from placectl.learner.problem import Problem
+from placectl.sim_worker.cost import CostWeights
 from placectl.sim_worker.samples import EvaluatorOptions, SampleEvaluator
 
 
@@ -19,7 +20,8 @@ class LocalEvaluator:
 
     def __init__(self, problem: Problem) -> None:
         self.problem = problem
-        self.evaluator = SampleEvaluator(problem.scene, EvaluatorOptions(shaping=problem.shaping))
+        options = EvaluatorOptions(shaping=problem.shaping, cost=CostWeights(jerk_weight=problem.jerk_weight))
+        self.evaluator = SampleEvaluator(problem.scene, options)
 
     def __call__(self, weights: np.ndarray, goals: np.ndarray) -> list:
         p = self.problem

@@ -36,6 +36,7 @@ class Switches:
     jig_frame: bool = False
     known_target: bool = False
     shaping: float = 0.0  # weight of the dense placement cost (cost.placement_shaping); 0 = binary
+    jerk_weight: float = 0.0  # the jerk term of 8.2.2 (cost.CostWeights.jerk_weight)
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,7 @@ class Problem:
     target_end_pose: np.ndarray
     scene: SceneConfig
     shaping: float = 0.0
+    jerk_weight: float = 0.0
 
 
 def prepare(seq: DmpSequence, demo_pose: np.ndarray, switches: Switches, jig_offset_m=(0.0, 0.0, 0.0),
@@ -70,7 +72,7 @@ def prepare(seq: DmpSequence, demo_pose: np.ndarray, switches: Switches, jig_off
         target[3:] = demo_pose[-1, 3:] + _wrap(target[3:] - demo_pose[-1, 3:])  # same branch as the demo
         last = seq.segments[-1]
         seq = replace(seq, segments=seq.segments[:-1] + (replace(last, goal=target.copy()),))
-    return Problem(seq, demo_pose, target, scene, switches.shaping)
+    return Problem(seq, demo_pose, target, scene, switches.shaping, switches.jerk_weight)
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
