@@ -49,3 +49,18 @@ def test_the_thesis_baseline_does_not_place_the_partial_demonstration_and_exits_
 def test_bad_learning_options_are_refused(args, message):
     proc = run_cli("learn", str(EXAMPLES / "demo_clean.csv"), *args)
     assert proc.returncode == ExitCode.BAD_INPUT and message in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_the_result_does_not_depend_on_the_number_of_worker_processes():
+    from placectl.learner.job import JobSpec, run_job
+    from placectl.learner.loop import LearnConfig
+
+    data = (EXAMPLES / "demo_partial.csv").read_bytes()
+    runs = []
+    for workers in (1, 2):
+        spec = JobSpec(config=LearnConfig(optimizer="thesis", max_rollouts=9, stop_on_placed=False), seed=4, workers=workers)
+        runs.append(run_job(data, spec))
+    a, b = (r.result for r in runs)
+    assert a.best_cost == b.best_cost and a.rollouts == b.rollouts == 9
+    assert [p.current_cost for p in a.history] == [p.current_cost for p in b.history]
+    assert (a.best_theta == b.best_theta).all()
