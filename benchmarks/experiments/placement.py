@@ -27,13 +27,17 @@ import multiprocessing as mp  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+ALL = {"smooth_s": 0.6, "jig_frame": True, "known_target": True, "shaping": 1.0}
 CONFIGS = {
     # name: (optimizer, switches, subspace)
     "thesis": ("thesis", {}, "all"),
-    "thesis+switches": ("thesis", {"smooth_s": 0.3, "jig_frame": True, "known_target": True, "shaping": 1.0}, "all"),
-    "pgpe+switches": ("pgpe", {"smooth_s": 0.3, "jig_frame": True, "known_target": True, "shaping": 1.0}, "goals"),
-    "cma+switches": ("cma", {"smooth_s": 0.3, "jig_frame": True, "known_target": True, "shaping": 1.0}, "goals"),
     "cma (no switches)": ("cma", {}, "all"),
+    "cma + smoothing": ("cma", {"smooth_s": 0.6, "shaping": 1.0}, "goals"),
+    "cma + known target": ("cma", {"known_target": True, "shaping": 1.0}, "goals"),
+    "cma + jig-frame goals": ("cma", {"jig_frame": True, "shaping": 1.0}, "goals"),
+    "thesis + all switches": ("thesis", ALL, "all"),
+    "pgpe + all switches": ("pgpe", ALL, "goals"),
+    "cma + all switches": ("cma", ALL, "goals"),
 }
 EXPERIMENTS = {"clean": "E2", "noisy": "E3", "partial": "E4", "shifted": "E5"}
 

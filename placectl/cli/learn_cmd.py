@@ -72,7 +72,7 @@ def learn(
     seed: int = typer.Option(0, "--seed", help="seed of the search: the same seed gives the same result"),
     jig_offset_m: Optional[str] = typer.Option(None, "--jig-offset", help="DX,DY,DZ [m]: the jig moved since the demonstration"),
     workers: int = typer.Option(1, "--workers", help="processes for rollouts"),
-    smooth: Optional[float] = typer.Option(0.3, "--smooth", help="Savitzky-Golay window [s] before encoding; 0 = off"),
+    smooth: Optional[float] = typer.Option(0.6, "--smooth", help="Savitzky-Golay window [s] before encoding; 0 = off"),
     jig_frame: bool = typer.Option(True, "--jig-frame/--no-jig-frame", help="goals move with the jig"),
     known_target: bool = typer.Option(True, "--known-target/--no-known-target", help="the last goal is the jig's placed pose"),
     shaping: float = typer.Option(1.0, "--shaping", help="weight of the dense placement cost; 0 = the thesis's binary cost"),

@@ -2,7 +2,8 @@
 
 Switches beyond the thesis (each measured against it in benchmarks/experiments/):
 
-- ``smooth_s``: smooth the recording before encoding (encoder option, smoothing.py);
+- ``smooth_s``: smooth the recording before encoding (encoder option, smoothing.py; 0.6 s measured:
+  0.3 s left enough wobble for 3 of 10 noisy recordings to hit the jig at over 100 N);
 - ``jig_frame``: the demonstration's goals are relative to the jig (its pose is known, thesis 6.2.2),
   so when the jig has moved every segment's goal moves with it and the reference trajectory of the cost
   moves too, blending in over the first segment (the robot still starts where it is). Thesis 8.2.5
