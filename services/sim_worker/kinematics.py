@@ -13,6 +13,21 @@ solution; every waypoint is checked (DESIGN.md section 4: small damping wanders 
 poses, so the residual is always checked; crossing a wrist singularity asks for joint speeds far above
 3.15 rad/s, so the speed is checked too): residual, joint limits, joint speed |dq| / dt.
 
+Fast path (``IkOptions.method = "auto"``, the default; about 15x faster): a trajectory is first
+solved in closed form for all waypoints at once (:mod:`.ur5_analytic_ik`, UR's DH parameters),
+anchored at waypoint 0 on the solution the damped least squares finds from the seed (a far seed can
+lead the DLS to another branch than the nearest one), then every waypoint is checked as above
+(residual in the Pinocchio model's FK, vectorised; joint limits; joint speed). Up to the first waypoint
+that fails, the closed-form solution is the result: it is the exact solution nearest the previous
+waypoint's, which the warm-started DLS converges to as well (equal to about 1e-10 rad; near a
+singularity the DLS's joints are only as good as its 1e-10 residual over the Jacobian's smallest
+singular value, the closed form's stay exact). From that waypoint on the DLS solves as it always did,
+warm-started from the last good closed-form q, so first_failure, reason and ik_fraction are the DLS's.
+This assumes the DLS converges wherever the closed form passes, which the default iteration options
+give (a warm-started waypoint needs 1-3 of 100 iterations); with a small ``max_iters`` or a large
+``damping``, or a URDF that is not UR's UR5 geometry (the checks then send every waypoint to the DLS),
+use ``method = "dls"``, which solves every waypoint by DLS.
+
 A :class:`Ur5Kinematics` holds one ``pinocchio.Data``: use one instance per thread.
 """
 
@@ -22,12 +37,14 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pinocchio as pin
 
 from placectl.encoder.rotations import rpy_to_matrix
 from placectl.errors import OptionError
+from placectl.sim_worker import ur5_analytic_ik
 from placectl.sim_worker.ur5_description import (
     BASE_FRAME,
     JOINT_NAMES,
@@ -39,6 +56,9 @@ from placectl.sim_worker.ur5_description import (
 )
 
 NOT_A_POSE = "pose is not a finite 4x4 rigid transform"
+IK_METHODS = ("auto", "dls")
+# The closed-form solution of waypoint 0 must be the DLS's (same branch, same turn of each joint).
+ANCHOR_TOL_RAD = 1e-6
 
 
 @dataclass(frozen=True)
@@ -53,8 +73,11 @@ class IkOptions:
     damping: float = 1e-8  # lambda^2 floor [rad^2 scale]
     max_step_rad: float = 0.5  # per iteration, largest joint change
     max_speed_rad_s: float = UR5_MAX_JOINT_SPEED_RAD_S
+    method: Literal["auto", "dls"] = "auto"  # trajectories: closed form checked, DLS from a failure on
 
     def __post_init__(self) -> None:
+        if self.method not in IK_METHODS:
+            raise OptionError(f"IkOptions: method must be one of {IK_METHODS}, got {self.method!r}")
         positive = ("converge_pos_m", "converge_rot_rad", "accept_pos_m", "accept_rot_rad")
         if self.max_iters < 1 or min(getattr(self, n) for n in positive) <= 0.0:
             raise OptionError("IkOptions: max_iters must be >= 1 and tolerances > 0")
@@ -129,6 +152,7 @@ class Ur5Kinematics:
         self.q_lower_rad = self.model.lowerPositionLimit.copy()
         self.q_upper_rad = self.model.upperPositionLimit.copy()
         self._eye = np.eye(N_JOINTS)
+        self._chain = _serial_chain(self.model, self.tool_frame_id, self._oMbase)
 
     def T_base_tool0(self, q_rad: np.ndarray) -> np.ndarray:
         """(6,) joint angles [rad] -> (4, 4) pose of tool0 in UR's base frame [m]."""
@@ -168,7 +192,9 @@ class Ur5Kinematics:
 
         Waypoint 0 starts from ``q_seed_rad`` (6,); its speed is not checked (the seed need not be where
         the robot is). With ``stop_at_failure`` (what a rollout needs) solving stops at the first failing
-        waypoint; otherwise it goes on, warm-starting from the failed waypoint's best guess.
+        waypoint; otherwise it goes on, warm-starting from the failed waypoint's best guess. With
+        ``options.method == "auto"`` the waypoints before the first one the closed-form solution fails
+        at are taken from it (module docstring), the rest solved by DLS exactly as with ``"dls"``.
         """
         opts = IkOptions() if options is None else options
         targets = np.asarray(T_base_tool0_targets, dtype=np.float64)
@@ -183,9 +209,14 @@ class Ur5Kinematics:
         first_failure: int | None = None
         reason = ""
         valid, targets = _check_poses(targets)
-        q_prev = _check_q(q_seed_rad)
+        q_seed = _check_q(q_seed_rad)
         t0 = time.perf_counter()
-        for i in range(n):
+        start = 0
+        if opts.method == "auto":
+            start = self._closed_form_prefix(targets, valid, q_seed, dt_s, opts, q_out, pos_err, rot_err, ok, speed)
+        q_prev = q_seed if start == 0 else q_out[start - 1].copy()
+        i = start - 1
+        for i in range(start, n):
             if not valid[i]:
                 why = NOT_A_POSE
                 q = q_prev
@@ -212,6 +243,53 @@ class Ur5Kinematics:
             a.flags.writeable = False
         fraction = 1.0 if first_failure is None else first_failure / n
         return IkTrajectoryResult(*arrays, first_failure, reason, fraction, elapsed_us / solved)
+
+    def _closed_form_prefix(
+        self, targets: np.ndarray, valid: np.ndarray, q_seed: np.ndarray, dt_s: float, opts: IkOptions,
+        q_out: np.ndarray, pos_err: np.ndarray, rot_err: np.ndarray, ok: np.ndarray, speed: np.ndarray,
+    ) -> int:
+        """Fill waypoints [0, k) with the closed-form solution, k the first waypoint it fails at; return k.
+
+        Anchor: waypoint 0 is solved by DLS from the seed as the DLS path would, and the closed form
+        continues from the branch (and turn of each joint) the DLS converged to. Checks per waypoint, as
+        the DLS path's plus two: pose valid, a closed-form solution exists and is not within
+        |sin wrist_2| < 1e-3 of the wrist singularity (ill-conditioned there: left to the DLS), anchored
+        at 0, residual (the Pinocchio model's FK) within the accept tolerances, joint limits, joint speed
+        from the previous waypoint. No DLS polish: the closed-form residual in the Pinocchio model is a
+        few 1e-12 m and rad (the DH and the URDF's rounded pi/2 differ by 1e-11), far inside them.
+        """
+        if not valid[0]:
+            return 0
+        q0, pos0, rot0, _ = self._iterate(self._oMbase * pin.SE3(targets[0]), q_seed, opts)
+        if self._check_pose_result(q0, pos0, rot0, opts):
+            return 0  # the DLS path fails at waypoint 0: let it say so
+        closed = ur5_analytic_ik.solve_trajectory(targets, q0)
+        q = closed.q_rad
+        if not np.all(np.abs(q[0] - q0) <= ANCHOR_TOL_RAD):
+            return 0
+        pe, re = self._residuals(q, targets)
+        sp = np.zeros(len(q))
+        sp[1:] = np.abs(np.diff(q, axis=0)).max(axis=1) / dt_s
+        good = (
+            valid & (closed.status == ur5_analytic_ik.OK)
+            & (pe <= opts.accept_pos_m) & (re <= opts.accept_rot_rad)
+            & np.all((q >= self.q_lower_rad) & (q <= self.q_upper_rad), axis=1)
+            & (sp <= opts.max_speed_rad_s)
+        )
+        k = len(q) if good.all() else int(np.argmin(good))
+        q_out[:k], pos_err[:k], rot_err[:k], speed[:k], ok[:k] = q[:k], pe[:k], re[:k], sp[:k], True
+        return k
+
+    def _residuals(self, q_rad: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 6) joints, (N, 4, 4) targets in base -> position [m] and rotation angle [rad] residuals (N,)
+        of tool0, as :meth:`_iterate` measures them, by the Pinocchio model's FK vectorised over the
+        waypoints (:func:`_chain_fk`, equal to pinocchio.forwardKinematics to rounding)."""
+        R, p = _chain_fk(self._chain, q_rad)
+        dp = targets[:, :3, 3] - p
+        Rd = np.swapaxes(R, 1, 2) @ targets[:, :3, :3]
+        vee = np.stack([Rd[:, 2, 1] - Rd[:, 1, 2], Rd[:, 0, 2] - Rd[:, 2, 0], Rd[:, 1, 0] - Rd[:, 0, 1]], axis=1)
+        angle = np.arctan2(0.5 * np.linalg.norm(vee, axis=1), 0.5 * (np.trace(Rd, axis1=1, axis2=2) - 1.0))
+        return np.linalg.norm(dp, axis=1), angle
 
     def _iterate(
         self, oMtarget: pin.SE3, q_seed: np.ndarray, opts: IkOptions
@@ -258,6 +336,44 @@ class Ur5Kinematics:
             return (f"joint {j + 1} ({JOINT_NAMES[j]}) at {q[j]:.3f} rad outside "
                     f"[{self.q_lower_rad[j]:.3f}, {self.q_upper_rad[j]:.3f}] rad (joint limit)")
         return ""
+
+
+def _serial_chain(model: pin.Model, frame_id: int, oMbase: pin.SE3) -> tuple:
+    """The model's kinematic chain base -> frame as constants for :func:`_chain_fk`.
+
+    Per joint (a serial chain of revolute joints, as in ur5_robot.urdf): the joint placement's rotation
+    P and the Rodrigues terms P K, P K^2 of its axis (P Rot(a, q) = P + sin q P K + (1 - cos q) P K^2),
+    and its translation; then base's inverse placement first and the frame's placement last.
+    """
+    frame = model.frames[frame_id]
+    axes = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
+    joints = []
+    for j in range(1, model.njoints):
+        kind = model.joints[j].shortname()
+        if model.parents[j] != j - 1 or kind not in axes:
+            raise OptionError(f"not a serial chain of revolute joints: joint {model.names[j]} ({kind})")
+        a = np.array(axes[kind])
+        K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+        P = model.jointPlacements[j]
+        joints.append((P.rotation.copy(), P.rotation @ K, P.rotation @ K @ K, P.translation.copy()))
+    if frame.parentJoint != model.njoints - 1:
+        raise OptionError(f"frame {frame.name} is not on the chain's last joint")
+    base_inv = oMbase.inverse()
+    return base_inv.rotation.copy(), base_inv.translation.copy(), joints, frame.placement.rotation.copy(), \
+        frame.placement.translation.copy()
+
+
+def _chain_fk(chain: tuple, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 6) joints [rad] -> rotations (N, 3, 3) and positions (N, 3) [m] of the chain's frame in base:
+    the products pinocchio.forwardKinematics forms, for all waypoints at once."""
+    R0, p0, joints, Rf, pf = chain
+    n = q_rad.shape[0]
+    R, p = np.broadcast_to(R0, (n, 3, 3)), np.broadcast_to(p0, (n, 3))
+    c, s = np.cos(q_rad), np.sin(q_rad)
+    for j, (P, PK, PK2, t) in enumerate(joints):
+        p = p + R @ t
+        R = R @ (P + s[:, j, None, None] * PK + (1.0 - c[:, j, None, None]) * PK2)
+    return R @ Rf, p + R @ pf
 
 
 def _near_wrist_singularity(q: np.ndarray) -> bool:
