@@ -15,6 +15,7 @@ Liveliness tokens (``place/alive/**`` lists every live process):
 
     place/alive/encoder/<instance_id>     one per encoder process
     place/alive/worker/<worker_id>        one per sim worker process
+    place/alive/gateway/<instance_id>     one per gateway process
 
 Identifiers put into keys pass :func:`validate_id` first: 1-64 characters of ``A-Z a-z 0-9 _ - .``,
 not starting with ``.``, never containing ``..``; so no wildcard (``*``, ``**``, ``$*``), separator
@@ -81,3 +82,23 @@ def job_progress_key(job_id: str) -> str:
 def gateway_key(op: str) -> str:
     """Queryable of one gateway operation."""
     return f"{PREFIX}/gateway/{validate_id(op, what='gateway operation')}"
+
+
+def gateway_selector() -> str:
+    """Matches every gateway operation's queryable."""
+    return f"{PREFIX}/gateway/*"
+
+
+def gateway_token_key(instance_id: str) -> str:
+    """Liveliness token of one gateway process."""
+    return f"{PREFIX}/alive/gateway/{validate_id(instance_id, what='gateway instance id')}"
+
+
+def gateway_tokens_selector() -> str:
+    """Matches the liveliness tokens of every gateway."""
+    return f"{PREFIX}/alive/gateway/*"
+
+
+def jobs_progress_selector() -> str:
+    """Matches the progress publications of every job."""
+    return f"{PREFIX}/job/*/progress"

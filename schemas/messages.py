@@ -12,6 +12,29 @@ from __future__ import annotations
 from pydantic import BaseModel, ConfigDict, Field
 
 from placectl.schemas.encode import EncodeOptions, EncodeResult
+from placectl.schemas.jobs import (
+    CancelReply,
+    CancelRequest,
+    CheckpointRequest,
+    ClaimReply,
+    ClaimRequest,
+    EventsReply,
+    EventsRequest,
+    FinishRequest,
+    JobAck,
+    ListReply,
+    ListRequest,
+    ProgressEvent,
+    ProgressRequest,
+    RenewReply,
+    RenewRequest,
+    ResultReply,
+    ResultRequest,
+    ShowReply,
+    ShowRequest,
+    SubmitReply,
+    SubmitRequest,
+)
 from placectl.schemas.rollout import RolloutReply, RolloutRequest, WorkerInfo
 
 
@@ -31,5 +54,26 @@ MESSAGE_TYPES: dict[str, type[BaseModel]] = {
     "rollout_request": RolloutRequest,
     "rollout_reply": RolloutReply,
     "worker_info": WorkerInfo,
+    "job_submit_request": SubmitRequest,
+    "job_submit_reply": SubmitReply,
+    "job_list_request": ListRequest,
+    "job_list_reply": ListReply,
+    "job_show_request": ShowRequest,
+    "job_show_reply": ShowReply,
+    "job_cancel_request": CancelRequest,
+    "job_cancel_reply": CancelReply,
+    "job_events_request": EventsRequest,
+    "job_events_reply": EventsReply,
+    "job_progress_event": ProgressEvent,
+    "job_result_request": ResultRequest,
+    "job_result_reply": ResultReply,
+    "job_claim_request": ClaimRequest,
+    "job_claim_reply": ClaimReply,
+    "job_renew_request": RenewRequest,
+    "job_renew_reply": RenewReply,
+    "job_progress_request": ProgressRequest,
+    "job_checkpoint_request": CheckpointRequest,
+    "job_finish_request": FinishRequest,
+    "job_ack": JobAck,
 }
 """type name -> model class. ``error`` is reserved for the error envelope."""

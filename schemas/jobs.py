@@ -1,0 +1,298 @@
+"""Messages of the gateway (``place-gateway``): job submission, the job list, progress events, learners' leases.
+
+    place/gateway/<op>              one queryable per operation, request -> reply (table GATEWAY_OPS)
+    place/job/<job_id>/progress     every ProgressEvent of a job, published as it is stored
+
+Users submit, list, show, cancel, read events and results; learners claim a job for a lease, renew it,
+report progress and checkpoints, and finish it. Events are numbered 0, 1, 2, ... per job ("submitted" is
+0), replayable from any number (EventsRequest). Every identifier passes ``keys.validate_id`` (no wildcard
+can reach a key). JobOptions mirror ``placectl learn``'s flags (placectl/cli/learn_cmd.py).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from typing import Annotated, Literal
+
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+
+from placectl.errors import InputError
+from placectl.schemas.keys import validate_id
+
+MAX_STATE_BYTES = 64 * 1024 * 1024  # a learner's checkpoint or result
+MAX_EVENT_FIELDS = 64
+MAX_REPORT_FIELDS = 56  # a learner's report; the gateway adds a few fields to the event it makes of it
+MAX_EVENT_TEXT_CHARS = 2000
+MAX_EVENTS_PER_REPLY = 1000
+MAX_LIST_JOBS = 1000
+MAX_LEASE_S = 3600.0
+MAX_JIG_OFFSET_M = 0.2
+
+
+def _id_checker(what: str):
+    def check(value: str) -> str:
+        try:
+            return validate_id(value, what=what)
+        except InputError as err:  # pydantic reports ValueErrors as validation errors, not other exceptions
+            raise ValueError(str(err)) from None
+    return check
+
+
+JobId = Annotated[str, AfterValidator(_id_checker("job id"))]
+JobKey = Annotated[str, AfterValidator(_id_checker("job key"))]
+ClientId = Annotated[str, AfterValidator(_id_checker("client id"))]
+LearnerId = Annotated[str, AfterValidator(_id_checker("learner id"))]
+Scalar = str | bool | int | float | None
+OffsetM = Annotated[float, Field(ge=-MAX_JIG_OFFSET_M, le=MAX_JIG_OFFSET_M)]
+
+
+def _data_checker(max_fields: int):
+    def check(data: dict[str, Scalar]) -> dict[str, Scalar]:
+        if len(data) > max_fields:
+            raise ValueError(f"at most {max_fields} fields, got {len(data)}")
+        for name, value in data.items():
+            if not 1 <= len(name) <= 100:
+                raise ValueError("field names must be 1-100 characters")
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"field {name!r} is {value}: numbers must be finite (JSON)")
+            if isinstance(value, str) and len(value) > MAX_EVENT_TEXT_CHARS:
+                raise ValueError(f"field {name!r} is longer than {MAX_EVENT_TEXT_CHARS} characters")
+        return data
+    return check
+
+
+# Flat JSON-able data of an event: names -> str, bool, int, finite float or None; a learner's report has fewer fields.
+EventData = Annotated[dict[str, Scalar], AfterValidator(_data_checker(MAX_EVENT_FIELDS))]
+ReportData = Annotated[dict[str, Scalar], AfterValidator(_data_checker(MAX_REPORT_FIELDS))]
+
+
+def _check_split(v: list[float] | None) -> list[float] | None:
+    if v is not None and any(b <= a for a, b in zip(v, v[1:])):
+        raise ValueError("split times must be strictly increasing")
+    return v
+
+
+class Message(BaseModel):
+    """Base of the gateway's messages: immutable, unknown fields refused."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class JobState(str, enum.Enum):
+    """Where a job is. queued -> running -> placed | not_placed | failed; cancelled from queued or running."""
+
+    QUEUED = "queued"
+    RUNNING = "running"
+    PLACED = "placed"
+    NOT_PLACED = "not_placed"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+
+
+ACTIVE_STATES = (JobState.QUEUED, JobState.RUNNING)
+
+
+class JobOptions(Message):
+    """What to learn and how: the flags of ``placectl learn`` (without --workers: the sim workers are shared)."""
+
+    optimizer: Literal["thesis", "thesis-basic", "pgpe", "cma"] = "cma"
+    iterations: int = Field(default=150, ge=0, le=100_000, description="iteration budget")
+    budget: int | None = Field(default=300, ge=1, le=1_000_000, description="rollout budget; None = iterations only")
+    seed: int = Field(default=0, ge=0, le=2**63 - 1, description="the same seed gives the same result")
+    jig_offset_m: tuple[OffsetM, OffsetM, OffsetM] = Field(default=(0.0, 0.0, 0.0), description="the jig moved since the demonstration [m]")
+    split_s: Annotated[list[Annotated[float, Field(gt=0, allow_inf_nan=False)]] | None, AfterValidator(_check_split)] = Field(
+        default=None, max_length=100, description="manual split times [s]; None = automatic"
+    )
+    smooth_s: float | None = Field(default=0.6, ge=0, le=5.0, allow_inf_nan=False, description="Savitzky-Golay window [s]; 0 or None = off")
+    jig_frame: bool = Field(default=True, description="goals move with the jig")
+    known_target: bool = Field(default=True, description="the last goal is the jig's placed pose")
+    shaping: float = Field(default=1.0, ge=0, le=1e6, allow_inf_nan=False, description="weight of the dense cost; 0 = binary")
+    subspace: Literal["all", "goals", "last"] = Field(default="goals", description="what pgpe / cma learn")
+    keep_going: bool = Field(default=False, description="do not stop at the first placement")
+
+
+class SubmitRequest(Message):
+    """A new job. With ``key``, a resubmission by the same client re-attaches to the job it created."""
+
+    demo: bytes = Field(description="the demonstration file, raw bytes as read from disk")
+    filename: str = Field(default="<demo>", min_length=1, max_length=4096, description="used in messages")
+    options: JobOptions = JobOptions()
+    key: JobKey | None = Field(default=None, description="client-chosen idempotency key, unique per client")
+    client: ClientId = Field(description="who submits: the per-client limit and the key's namespace")
+
+
+class SubmitReply(Message):
+    job_id: JobId
+    created: bool = Field(description="False when the key re-attached to an existing job")
+    state: JobState
+
+
+class JobSummary(Message):
+    """One job as listed; times are Unix seconds."""
+
+    job_id: JobId
+    key: JobKey | None
+    client: ClientId
+    filename: str
+    state: JobState
+    created_at: float
+    updated_at: float
+    iterations: int = 0
+    rollouts: int = 0
+    best_cost: float | None = None
+    placed: bool | None = None
+    first_placed_rollout: int | None = None
+    claimed_by: LearnerId | None = None
+    error: str | None = None
+
+
+class ListRequest(Message):
+    state: JobState | None = None
+    client: ClientId | None = None
+    limit: int = Field(default=100, ge=1, le=MAX_LIST_JOBS)
+
+
+class ListReply(Message):
+    jobs: list[JobSummary] = Field(description="newest first")
+
+
+class ShowRequest(Message):
+    job_id: JobId
+
+
+class ShowReply(Message):
+    job: JobSummary
+    options: JobOptions
+    demo_bytes: int
+    demo_sha256: str
+    claims: int = Field(description="how many times a learner claimed it")
+    lease_expires_at: float | None
+    checkpoint_iteration: int | None
+    next_seq: int = Field(description="the number the next event will get")
+
+
+class CancelRequest(Message):
+    job_id: JobId
+
+
+class CancelReply(Message):
+    job_id: JobId
+    cancelled: bool = Field(description="False when the job had already finished (its state is unchanged)")
+    state: JobState
+    message: str
+
+
+class ProgressEvent(Message):
+    """One numbered event of a job; published on ``place/job/<job_id>/progress`` and replayable."""
+
+    job_id: JobId
+    seq: int = Field(ge=0)
+    kind: Literal["submitted", "claimed", "progress", "checkpoint", "finished", "cancelled", "requeued"]
+    at: float = Field(description="Unix time [s]")
+    data: EventData = {}
+
+
+class EventsRequest(Message):
+    job_id: JobId
+    from_seq: int = Field(default=0, ge=0, description="first event number to return")
+    max_events: int = Field(default=MAX_EVENTS_PER_REPLY, ge=1, le=MAX_EVENTS_PER_REPLY)
+
+
+class EventsReply(Message):
+    job_id: JobId
+    events: list[ProgressEvent]
+    next_seq: int = Field(description="the number the job's next event will get")
+    state: JobState
+
+
+class ClaimRequest(Message):
+    """A learner asks for work: the oldest queued job, or one whose learner's lease expired."""
+
+    learner_id: LearnerId
+    lease_s: float | None = Field(default=None, gt=0, le=MAX_LEASE_S, description="None = the gateway's default")
+
+
+class ClaimedJob(Message):
+    job_id: JobId
+    demo: bytes
+    filename: str
+    options: JobOptions
+    checkpoint: bytes | None = Field(description="the last checkpoint's state (resume from it), None for a fresh job")
+    checkpoint_iteration: int | None
+    lease_s: float
+    claims: int = Field(description="1 for the first learner, more after requeues")
+
+
+class ClaimReply(Message):
+    job: ClaimedJob | None = Field(description="None: no work now")
+
+
+class RenewRequest(Message):
+    job_id: JobId
+    learner_id: LearnerId
+    lease_s: float | None = Field(default=None, gt=0, le=MAX_LEASE_S)
+
+
+class RenewReply(Message):
+    """``ok`` False: the learner no longer holds the job and must stop (``cancelled`` says why, if so)."""
+
+    ok: bool
+    cancelled: bool
+    lease_expires_at: float | None
+    message: str
+
+
+class ProgressRequest(Message):
+    """A learner's progress report (an event of kind "progress"). Only RenewRequest extends the lease."""
+
+    job_id: JobId
+    learner_id: LearnerId
+    data: ReportData
+
+
+class CheckpointRequest(Message):
+    """The learner's resumable state after ``iteration``; only the latest is kept."""
+
+    job_id: JobId
+    learner_id: LearnerId
+    iteration: int = Field(ge=0)
+    state: bytes = Field(max_length=MAX_STATE_BYTES, description="opaque to the gateway")
+    progress: ReportData = {}
+
+
+class FinishRequest(Message):
+    job_id: JobId
+    learner_id: LearnerId
+    state: Literal["placed", "not_placed", "failed"]
+    result: bytes = Field(default=b"", max_length=MAX_STATE_BYTES, description="opaque JSON: learned DMPs etc.")
+    summary: ReportData = {}
+    error: str | None = Field(default=None, max_length=MAX_EVENT_TEXT_CHARS)
+
+
+class JobAck(Message):
+    """A stored progress report, checkpoint or finish: the number of the event it appended."""
+
+    job_id: JobId
+    seq: int
+
+
+class ResultRequest(Message):
+    job_id: JobId
+
+
+class ResultReply(Message):
+    job_id: JobId
+    state: JobState
+    result: bytes | None = Field(description="None until the job finished (and for cancelled jobs)")
+    summary: EventData = {}
+    error: str | None = None
+
+
+GATEWAY_OPS: dict[str, tuple[type[Message], type[Message]]] = {
+    "submit": (SubmitRequest, SubmitReply), "list": (ListRequest, ListReply), "show": (ShowRequest, ShowReply),
+    "cancel": (CancelRequest, CancelReply), "events": (EventsRequest, EventsReply), "result": (ResultRequest, ResultReply),
+    "claim": (ClaimRequest, ClaimReply), "renew": (RenewRequest, RenewReply), "progress": (ProgressRequest, JobAck),
+    "checkpoint": (CheckpointRequest, JobAck), "finish": (FinishRequest, JobAck),
+}  # fmt: skip
+"""operation (the last chunk of ``place/gateway/<op>``) -> (request, reply) message classes."""

@@ -1,0 +1,99 @@
+"""The gateway's requests without Zenoh: decode and check one request, run it on the store, encode the answer.
+
+:func:`decode_request` is the check at the door (size, envelope, schema; for a submission also the
+demonstration itself, read with the encoder's reader so a malformed file is refused at once with the
+reader's one-line ``file:line:`` error, code ``bad_input``). :func:`run_op` calls the store.
+:func:`answer` turns any outcome into reply bytes and never raises.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+import sys
+import traceback
+from collections.abc import Callable
+
+from pydantic import BaseModel
+
+from placectl.encoder.reading import load_demo
+from placectl.errors import PlaceError, UnavailableError
+from placectl.gateway.settings import PROG, GatewaySettings
+from placectl.gateway.store import JobStore
+from placectl.schemas.encode import ReadOptions
+from placectl.schemas.jobs import GATEWAY_OPS, MAX_STATE_BYTES, ClaimReply, ListReply, Message, SubmitRequest
+from placectl.schemas.wire import MessageTooLargeError, decode_message, encode_error, encode_message
+
+ENVELOPE_OVERHEAD_BYTES = 1024 * 1024  # options, ids, progress fields and framing around the bytes fields
+SMALL_REQUEST_BYTES = 1024 * 1024
+BLOB_OPS = ("checkpoint", "finish")
+
+
+def max_request_bytes(op: str, settings: GatewaySettings) -> int:
+    """The largest request accepted for ``op``: a demo, a checkpoint or result, or a small request."""
+    if op == "submit":
+        return settings.max_demo_bytes + ENVELOPE_OVERHEAD_BYTES
+    if op in BLOB_OPS:
+        return MAX_STATE_BYTES + ENVELOPE_OVERHEAD_BYTES
+    return SMALL_REQUEST_BYTES
+
+
+def decode_request(op: str, payload: bytes, settings: GatewaySettings) -> Message:
+    """Validated request of ``op``; BadMessageError / MessageTooLargeError / DemoError otherwise."""
+    request_cls = GATEWAY_OPS[op][0]
+    limit_bytes = max_request_bytes(op, settings)
+    if len(payload) > limit_bytes:
+        what = f"demo files up to {settings.max_demo_bytes} bytes (PLACE_MAX_DEMO_BYTES)" if op == "submit" else f"up to {limit_bytes} bytes"
+        raise MessageTooLargeError(f"{op} request of {len(payload)} bytes is larger than this gateway accepts: {what}")
+    request = decode_message(payload, request_cls, max_bytes=limit_bytes)
+    if isinstance(request, SubmitRequest):
+        load_demo(request.demo, ReadOptions(), source=request.filename, max_bytes=settings.max_demo_bytes)
+    return request
+
+
+def run_op(op: str, req, store: JobStore, settings: GatewaySettings) -> BaseModel:
+    """Perform one decoded request on the store; the reply model."""
+    lease_s = getattr(req, "lease_s", None) or settings.lease_s
+    if op == "submit":
+        return store.submit(client=req.client, demo=req.demo, filename=req.filename, options=req.options, key=req.key)
+    if op == "list":
+        return ListReply(jobs=store.list(state=req.state, client=req.client, limit=req.limit))
+    if op == "show":
+        return store.get(req.job_id)
+    if op == "cancel":
+        return store.cancel(req.job_id)
+    if op == "events":
+        return store.events(req.job_id, req.from_seq, req.max_events)
+    if op == "result":
+        return store.result(req.job_id)
+    if op == "claim":
+        return ClaimReply(job=store.claim(req.learner_id, lease_s))
+    if op == "renew":
+        return store.renew(req.job_id, req.learner_id, lease_s)
+    if op == "progress":
+        return store.progress(req.job_id, req.learner_id, req.data)
+    if op == "checkpoint":
+        return store.checkpoint(req.job_id, req.learner_id, req.iteration, req.state, req.progress)
+    if op == "finish":
+        return store.finish(req.job_id, req.learner_id, req.state, req.result, req.summary, req.error)
+    raise AssertionError(f"unknown gateway operation {op!r}")  # GATEWAY_OPS and this table disagree: a bug
+
+
+def failure_reply(op: str, err: BaseException) -> bytes:
+    """The error reply for ``err``: refusals keep their code; database trouble is ``unavailable``; anything
+    else is ``internal`` and its traceback goes to stderr."""
+    if isinstance(err, sqlite3.OperationalError):  # locked, disk full, I/O: the store, not the request
+        print(f"{PROG}: job database error during {op}: {err}", file=sys.stderr, flush=True)
+        err = UnavailableError(f"the gateway's job database failed during {op} ({err}); retry later")
+    elif not isinstance(err, PlaceError):
+        print(f"{PROG}: unexpected error during {op}:", file=sys.stderr)
+        traceback.print_exception(err, file=sys.stderr)
+        sys.stderr.flush()
+    return encode_error(err)
+
+
+def answer(op: str, work: Callable[[], BaseModel]) -> tuple[bool, bytes]:
+    """(ok, reply bytes) of ``work()``. Never raises."""
+    try:
+        return True, encode_message(work())
+    except Exception as err:  # noqa: BLE001 - every failure is answered, never raised into zenoh
+        return False, failure_reply(op, err)

@@ -1,0 +1,63 @@
+"""Settings of ``place-gateway``: flags over PLACE_* environment variables over defaults."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from placectl.gateway.store import DEFAULT_MAX_DEMO_BYTES, DEFAULT_MAX_JOBS_PER_CLIENT, StoreLimits
+from placectl.schemas.jobs import MAX_LEASE_S
+from placectl.settings_util import CommaList, settings_from
+from placectl.zenoh_config import DEFAULT_CONNECT
+
+PROG = "place-gateway"
+DEFAULT_DB = Path("placectl-jobs.sqlite3")
+DEFAULT_LEASE_S = 30.0
+ENV_NAMES = {
+    "connect": "PLACE_ZENOH_CONNECT",
+    "config": "PLACE_ZENOH_CONFIG",
+    "connect_timeout_s": "PLACE_ZENOH_CONNECT_TIMEOUT_S",
+    "db": "PLACE_GATEWAY_DB",
+    "max_demo_bytes": "PLACE_MAX_DEMO_BYTES",
+    "max_jobs_per_client": "PLACE_MAX_JOBS_PER_CLIENT",
+    "lease_s": "PLACE_GATEWAY_LEASE_S",
+    "max_queued": "PLACE_GATEWAY_MAX_QUEUED",
+}
+
+
+class GatewaySettings(BaseModel):
+    """Where the gateway connects, where it keeps the jobs, and what it accepts."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    connect: CommaList | None = Field(
+        default=None, min_length=1, description=f"router endpoints; None = the config file's, else {DEFAULT_CONNECT}"
+    )
+    config: Path | None = Field(default=None, description="json5 zenoh config file, applied before the flags")
+    connect_timeout_s: float = Field(default=10.0, gt=0, le=3600, description="bound on reaching the router at start")
+    db: Path = Field(default=DEFAULT_DB, description="the SQLite job database (created if missing)")
+    max_demo_bytes: int = Field(default=DEFAULT_MAX_DEMO_BYTES, ge=1, le=1024**3, description="largest demo file accepted")
+    max_jobs_per_client: int = Field(default=DEFAULT_MAX_JOBS_PER_CLIENT, ge=1, le=100_000, description="queued + running jobs per client")
+    lease_s: float = Field(default=DEFAULT_LEASE_S, gt=0, le=MAX_LEASE_S, description="a learner's lease unless it asks for another")
+    max_queued: int = Field(default=256, ge=1, le=100_000, description="requests waiting for the store; more are refused")
+
+    def limits(self) -> StoreLimits:
+        return StoreLimits(max_demo_bytes=self.max_demo_bytes, max_jobs_per_client=self.max_jobs_per_client)
+
+
+def parse_settings(argv: Sequence[str] | None = None, environ: Mapping[str, str] | None = None) -> GatewaySettings:
+    """Parse ``place-gateway`` flags; unset flags fall back to the environment, then the defaults."""
+    parser = argparse.ArgumentParser(prog=PROG, description="Job gateway: submission, job store, progress (queryables place/gateway/<op>).")
+    parser.add_argument("--connect", help=f"comma-separated router endpoints (env PLACE_ZENOH_CONNECT; default {DEFAULT_CONNECT})")
+    parser.add_argument("--config", help="json5 zenoh config file (env PLACE_ZENOH_CONFIG)")
+    parser.add_argument("--connect-timeout-s", dest="connect_timeout_s", type=float, help="env PLACE_ZENOH_CONNECT_TIMEOUT_S (default 10)")
+    parser.add_argument("--db", help=f"SQLite job database (env PLACE_GATEWAY_DB; default ./{DEFAULT_DB})")
+    parser.add_argument("--max-demo-bytes", dest="max_demo_bytes", type=int, help="env PLACE_MAX_DEMO_BYTES (default 64 MiB)")
+    parser.add_argument("--max-jobs-per-client", dest="max_jobs_per_client", type=int,
+                        help=f"env PLACE_MAX_JOBS_PER_CLIENT (default {DEFAULT_MAX_JOBS_PER_CLIENT})")  # fmt: skip
+    parser.add_argument("--lease-s", dest="lease_s", type=float, help=f"env PLACE_GATEWAY_LEASE_S (default {DEFAULT_LEASE_S:g})")
+    parser.add_argument("--max-queued", dest="max_queued", type=int, help="env PLACE_GATEWAY_MAX_QUEUED (default 256)")
+    return settings_from(GatewaySettings, parser.parse_args(argv), ENV_NAMES, environ)

@@ -1,0 +1,268 @@
+"""The job store: jobs, their numbered events, checkpoints and results in one SQLite file (stdlib sqlite3).
+
+Every operation is one ``BEGIN IMMEDIATE`` transaction, so it happens entirely or not at all and two
+connections (two threads, or two processes on one file) are serialised by SQLite's write lock. The
+store answers with the gateway's reply models (schemas/jobs.py); refusals are PlaceErrors with one-line
+messages. Every identifier passes ``validate_id`` before it reaches a query.
+
+The learners' side (claim, renew, progress, checkpoint, finish, lease expiry) is in
+:mod:`placectl.gateway.leases`; this module is submission, listing and reading. ``clock`` gives the
+time [Unix s] so that tests can expire leases without sleeping. A JobStore is used from one thread
+(its connection belongs to that thread); events committed by its operations are kept for
+:meth:`JobStore.drain_events`, so the gateway can publish exactly what was stored.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import secrets
+import sqlite3
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from pydantic import ValidationError
+
+from placectl.errors import DemoTooLargeError, InputError, NotFoundError, OptionError, RefusedError
+from placectl.gateway.leases import LeaseOps
+from placectl.gateway.store_schema import open_database
+from placectl.schemas.jobs import (
+    ACTIVE_STATES,
+    MAX_EVENTS_PER_REPLY,
+    MAX_LIST_JOBS,
+    CancelReply,
+    EventsReply,
+    JobOptions,
+    JobState,
+    JobSummary,
+    ProgressEvent,
+    ResultReply,
+    ShowReply,
+    SubmitReply,
+)
+from placectl.schemas.keys import validate_id
+from placectl.settings_util import first_error_line
+
+DEFAULT_MAX_DEMO_BYTES = 64 * 1024 * 1024
+DEFAULT_MAX_JOBS_PER_CLIENT = 20
+JOB_ID_PREFIX = "job-"
+
+Clock = Callable[[], float]
+
+
+@dataclass(frozen=True)
+class StoreLimits:
+    """What one store accepts (the gateway's settings)."""
+
+    max_demo_bytes: int = DEFAULT_MAX_DEMO_BYTES
+    max_jobs_per_client: int = DEFAULT_MAX_JOBS_PER_CLIENT
+
+
+def new_job_id() -> str:
+    """``job-`` and 12 random hex digits (a key chunk: passes validate_id)."""
+    return JOB_ID_PREFIX + secrets.token_hex(6)
+
+
+def summary_of(row: sqlite3.Row) -> JobSummary:
+    """A jobs row as the listed summary."""
+    return JobSummary(
+        job_id=row["job_id"], key=row["key"], client=row["client"], filename=row["filename"], state=row["state"],
+        created_at=row["created_at"], updated_at=row["updated_at"], iterations=row["iterations"], rollouts=row["rollouts"],
+        best_cost=row["best_cost"], placed=None if row["placed"] is None else bool(row["placed"]),
+        first_placed_rollout=row["first_placed_rollout"], claimed_by=row["claimed_by"], error=row["error"],
+    )  # fmt: skip
+
+
+class JobStore(LeaseOps):
+    """Jobs in one SQLite file. Open with a path; :meth:`close` when done (or use ``with``).
+
+    Users: submit, get, list, cancel, events, result. Learners (LeaseOps): claim, renew, progress,
+    checkpoint, finish; requeue_expired.
+    """
+
+    def __init__(self, path: str | Path, *, limits: StoreLimits = StoreLimits(), clock: Clock = time.time) -> None:
+        self.path, self.limits, self._clock = Path(path), limits, clock
+        self._conn = open_database(self.path)
+        self._txn_events: list[ProgressEvent] = []
+        self._committed_events: list[ProgressEvent] = []
+
+    # ------------------------------------------------------------ plumbing
+
+    def close(self) -> None:
+        self._conn.close()
+
+    def __enter__(self) -> JobStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def now(self) -> float:
+        return float(self._clock())
+
+    @contextlib.contextmanager
+    def transaction(self) -> Iterator[sqlite3.Connection]:
+        """One write transaction: committed on leaving the block, rolled back on an exception."""
+        self._conn.execute("BEGIN IMMEDIATE")
+        try:
+            yield self._conn
+            self._conn.execute("COMMIT")
+        except BaseException:
+            self._txn_events.clear()
+            if self._conn.in_transaction:
+                self._conn.execute("ROLLBACK")
+            raise
+        self._committed_events.extend(self._txn_events)
+        self._txn_events.clear()
+
+    def drain_events(self) -> list[ProgressEvent]:
+        """The events committed since the last call, in order (the gateway publishes them)."""
+        events, self._committed_events = self._committed_events, []
+        return events
+
+    def row(self, job_id: str) -> sqlite3.Row:
+        """The jobs row of ``job_id``; NotFoundError if there is none."""
+        row = self._conn.execute("SELECT * FROM jobs WHERE job_id = ?", (validate_id(job_id, what="job id"),)).fetchone()
+        if row is None:
+            raise NotFoundError(f"no job {job_id!r} in this gateway's store: give a job id as submit or list returned it")
+        return row
+
+    def append_event(self, job_id: str, kind: str, data: dict | None = None) -> ProgressEvent:
+        """Append the job's next event (number = the job's next_seq); inside a transaction of the caller's
+        or in its own one."""
+        validate_id(job_id, what="job id")
+        if not self._conn.in_transaction:
+            with self.transaction():
+                return self.append_event(job_id, kind, data)
+        try:
+            event = ProgressEvent(job_id=job_id, seq=0, kind=kind, at=self.now(), data=data or {})
+        except ValidationError as exc:
+            raise InputError(f"event of job {job_id}: {first_error_line(exc)}") from None
+        got = self._conn.execute(
+            "UPDATE jobs SET next_seq = next_seq + 1 WHERE job_id = ? RETURNING next_seq - 1", (job_id,)
+        ).fetchone()
+        if got is None:
+            raise NotFoundError(f"no job {job_id!r} in this gateway's store: give a job id as submit or list returned it")
+        event = event.model_copy(update={"seq": int(got[0])})
+        self._conn.execute(
+            "INSERT INTO events (job_id, seq, kind, at, data) VALUES (?, ?, ?, ?, ?)",
+            (job_id, event.seq, event.kind, event.at, json.dumps(event.data, allow_nan=False)),
+        )
+        self._txn_events.append(event)
+        return event
+
+    # ------------------------------------------------------------ users' operations
+
+    def submit(self, *, client: str, demo: bytes, filename: str, options: JobOptions, key: str | None = None) -> SubmitReply:
+        """Store a new queued job; with ``key``, the same client's resubmission re-attaches (created False)."""
+        validate_id(client, what="client id")
+        if key is not None:
+            validate_id(key, what="job key")
+        if len(demo) > self.limits.max_demo_bytes:
+            raise DemoTooLargeError(
+                f"file is {len(demo)} bytes, over the gateway's limit of {self.limits.max_demo_bytes} bytes (PLACE_MAX_DEMO_BYTES)",
+                source=filename,
+            )
+        sha256, options_json = hashlib.sha256(demo).hexdigest(), options.model_dump_json()
+        with self.transaction() as conn:
+            if key is not None:
+                old = conn.execute("SELECT * FROM jobs WHERE client = ? AND key = ?", (client, key)).fetchone()
+                if old is not None:
+                    if (old["demo_sha256"], old["options"]) != (sha256, options_json):
+                        raise RefusedError(
+                            f"key {key!r} of client {client!r} names job {old['job_id']} submitted with another "
+                            "demonstration or other options; resubmit the same request to re-attach, or use a new key"
+                        )
+                    return SubmitReply(job_id=old["job_id"], created=False, state=old["state"])
+            active = conn.execute(
+                f"SELECT COUNT(*) FROM jobs WHERE client = ? AND state IN ({','.join('?' * len(ACTIVE_STATES))})",
+                (client, *(s.value for s in ACTIVE_STATES)),
+            ).fetchone()[0]
+            limit = self.limits.max_jobs_per_client
+            if active >= limit:
+                raise RefusedError(
+                    f"client {client} has {active} jobs queued or running; the limit is {limit} (PLACE_MAX_JOBS_PER_CLIENT)"
+                )
+            job_id, now = new_job_id(), self.now()
+            while conn.execute("SELECT 1 FROM jobs WHERE job_id = ?", (job_id,)).fetchone():
+                job_id = new_job_id()
+            conn.execute(
+                "INSERT INTO jobs (job_id, client, key, filename, demo_sha256, demo_bytes, options, state, created_at, updated_at)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (job_id, client, key, filename, sha256, len(demo), options_json, JobState.QUEUED.value, now, now),
+            )
+            conn.execute("INSERT INTO job_blobs (job_id, demo) VALUES (?, ?)", (job_id, demo))
+            self.append_event(job_id, "submitted", {"client": client, "key": key, "filename": filename[:200], "demo_bytes": len(demo)})
+        return SubmitReply(job_id=job_id, created=True, state=JobState.QUEUED)
+
+    def get(self, job_id: str) -> ShowReply:
+        """Everything about one job but its blobs."""
+        row = self.row(job_id)
+        return ShowReply(
+            job=summary_of(row), options=JobOptions.model_validate_json(row["options"]), demo_bytes=row["demo_bytes"],
+            demo_sha256=row["demo_sha256"], claims=row["claims"], lease_expires_at=row["lease_expires_at"],
+            checkpoint_iteration=row["checkpoint_iteration"], next_seq=row["next_seq"],
+        )  # fmt: skip
+
+    def list(self, *, state: JobState | str | None = None, client: str | None = None, limit: int = 100) -> list[JobSummary]:
+        """Jobs, newest first, optionally only those in ``state`` and/or of ``client``."""
+        if not 1 <= limit <= MAX_LIST_JOBS:
+            raise OptionError(f"list limit {limit} out of range: expected 1 to {MAX_LIST_JOBS} jobs")
+        where, args = [], []
+        if state is not None:
+            if state not in {s.value for s in JobState}:
+                raise OptionError(f"job state {state!r}: expected one of {', '.join(s.value for s in JobState)}")
+            where.append("state = ?")
+            args.append(JobState(state).value)
+        if client is not None:
+            where.append("client = ?")
+            args.append(validate_id(client, what="client id"))
+        sql = "SELECT * FROM jobs" + (f" WHERE {' AND '.join(where)}" if where else "") + " ORDER BY queue_pos DESC LIMIT ?"
+        return [summary_of(row) for row in self._conn.execute(sql, (*args, limit))]
+
+    def cancel(self, job_id: str) -> CancelReply:
+        """queued / running -> cancelled (a running job's learner learns it at its next renew); else unchanged."""
+        validate_id(job_id, what="job id")
+        with self.transaction() as conn:
+            row = self.row(job_id)
+            state = JobState(row["state"])
+            if state not in ACTIVE_STATES:
+                why = "was already cancelled" if state is JobState.CANCELLED else f"already finished ({state.value})"
+                return CancelReply(job_id=job_id, cancelled=False, state=state, message=f"job {job_id} {why}; nothing to cancel")
+            conn.execute(
+                "UPDATE jobs SET state = ?, lease_expires_at = NULL, updated_at = ? WHERE job_id = ?",
+                (JobState.CANCELLED.value, self.now(), job_id),
+            )
+            self.append_event(job_id, "cancelled", {"was": state.value, "learner_id": row["claimed_by"]})
+        return CancelReply(job_id=job_id, cancelled=True, state=JobState.CANCELLED, message=f"job {job_id} cancelled (was {state.value})")
+
+    def events(self, job_id: str, from_seq: int = 0, limit: int = MAX_EVENTS_PER_REPLY) -> EventsReply:
+        """The job's events numbered ``from_seq`` and up, at most ``limit`` of them, in order."""
+        row = self.row(job_id)
+        if from_seq < 0 or not 1 <= limit <= MAX_EVENTS_PER_REPLY:
+            raise OptionError(f"events from {from_seq}, limit {limit}: expected from >= 0 and 1 to {MAX_EVENTS_PER_REPLY} events")
+        rows = self._conn.execute(
+            "SELECT seq, kind, at, data FROM events WHERE job_id = ? AND seq >= ? ORDER BY seq LIMIT ?", (job_id, from_seq, limit)
+        ).fetchall()
+        events = [ProgressEvent(job_id=job_id, seq=r["seq"], kind=r["kind"], at=r["at"], data=json.loads(r["data"])) for r in rows]
+        return EventsReply(job_id=job_id, events=events, next_seq=row["next_seq"], state=row["state"])
+
+    def result(self, job_id: str) -> ResultReply:
+        """The learner's result of a finished job (None before it finished, and for cancelled jobs)."""
+        row = self.row(job_id)
+        blob = self._conn.execute("SELECT result FROM job_blobs WHERE job_id = ?", (job_id,)).fetchone()
+        summary = json.loads(row["summary"]) if row["summary"] else {}
+        return ResultReply(job_id=job_id, state=row["state"], result=None if blob is None else blob["result"],
+                           summary=summary, error=row["error"])  # fmt: skip
+
+    def demo(self, job_id: str) -> bytes:
+        """The demonstration file of a job, as submitted."""
+        self.row(job_id)
+        return bytes(self._conn.execute("SELECT demo FROM job_blobs WHERE job_id = ?", (job_id,)).fetchone()["demo"])
+
+    def counts(self) -> dict[str, int]:
+        """Jobs per state (for the gateway's start line)."""
+        return {r["state"]: r["n"] for r in self._conn.execute("SELECT state, COUNT(*) AS n FROM jobs GROUP BY state")}

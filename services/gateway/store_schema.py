@@ -1,0 +1,122 @@
+"""The SQLite schema of the job store, and opening a database file safely.
+
+One file (default ``./placectl-jobs.sqlite3``) in WAL mode with ``synchronous=FULL``: a transaction is
+on disk when COMMIT returns, so a job acknowledged to a client survives a crash of the gateway (SIGKILL)
+and of the machine. Tables:
+
+    schema_version  one row: the layout version of this file (SCHEMA_VERSION)
+    jobs            one row per job: state, lease, progress summary; ``queue_pos`` is submission order
+    job_blobs       the large parts of a job: demonstration, latest checkpoint, result
+    events          (job_id, seq) -> kind, time, JSON data: every job's numbered progress events
+
+A file written by a newer placectl (higher version) is refused rather than misread.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+from pathlib import Path
+
+from placectl.errors import InputError
+
+SCHEMA_VERSION = 1
+BUSY_TIMEOUT_S = 10.0
+
+_DDL = """
+CREATE TABLE schema_version (version INTEGER NOT NULL);
+CREATE TABLE jobs (
+    queue_pos INTEGER PRIMARY KEY AUTOINCREMENT,
+    job_id TEXT NOT NULL UNIQUE,
+    client TEXT NOT NULL,
+    key TEXT,
+    filename TEXT NOT NULL,
+    demo_sha256 TEXT NOT NULL,
+    demo_bytes INTEGER NOT NULL,
+    options TEXT NOT NULL,
+    state TEXT NOT NULL,
+    created_at REAL NOT NULL,
+    updated_at REAL NOT NULL,
+    claimed_by TEXT,
+    previous_holder TEXT,
+    lease_expires_at REAL,
+    claims INTEGER NOT NULL DEFAULT 0,
+    iterations INTEGER NOT NULL DEFAULT 0,
+    rollouts INTEGER NOT NULL DEFAULT 0,
+    best_cost REAL,
+    placed INTEGER,
+    first_placed_rollout INTEGER,
+    error TEXT,
+    summary TEXT,
+    checkpoint_iteration INTEGER,
+    next_seq INTEGER NOT NULL DEFAULT 0,
+    UNIQUE (client, key)
+);
+CREATE INDEX jobs_by_state ON jobs (state, queue_pos);
+CREATE INDEX jobs_by_client ON jobs (client, state);
+CREATE TABLE job_blobs (
+    job_id TEXT PRIMARY KEY REFERENCES jobs (job_id),
+    demo BLOB NOT NULL,
+    checkpoint BLOB,
+    result BLOB
+);
+CREATE TABLE events (
+    job_id TEXT NOT NULL REFERENCES jobs (job_id),
+    seq INTEGER NOT NULL,
+    kind TEXT NOT NULL,
+    at REAL NOT NULL,
+    data TEXT NOT NULL,
+    PRIMARY KEY (job_id, seq)
+) WITHOUT ROWID;
+"""
+
+
+def _refuse(path: Path, why: str) -> InputError:
+    return InputError(f"job database {str(path)!r} {why}: give a placectl job database (--db / PLACE_GATEWAY_DB) or a new file name")
+
+
+def open_database(path: str | Path) -> sqlite3.Connection:
+    """Open (creating if needed) a job database; the connection is in autocommit mode (explicit BEGIN)."""
+    path = Path(path)
+    if path.is_dir():
+        raise _refuse(path, "is a directory")
+    if not path.parent.is_dir():
+        raise _refuse(path, f"cannot be created: directory {str(path.parent)!r} does not exist")
+    try:
+        conn = sqlite3.connect(str(path), timeout=BUSY_TIMEOUT_S, isolation_level=None)
+    except sqlite3.Error as exc:
+        raise _refuse(path, f"cannot be opened ({exc})") from None
+    try:
+        conn.row_factory = sqlite3.Row
+        if conn.execute("PRAGMA journal_mode=WAL").fetchone()[0].lower() != "wal":
+            raise _refuse(path, "cannot use write-ahead logging (on a network file system?)")
+        conn.execute("PRAGMA synchronous=FULL")
+        conn.execute("PRAGMA foreign_keys=ON")
+        _create_or_check(conn, path)
+    except sqlite3.DatabaseError as exc:
+        conn.close()
+        raise _refuse(path, f"is not a usable SQLite database ({exc})") from None
+    except BaseException:
+        conn.close()
+        raise
+    return conn
+
+
+def _create_or_check(conn: sqlite3.Connection, path: Path) -> None:
+    conn.execute("BEGIN IMMEDIATE")
+    try:
+        tables = {row[0] for row in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        if "schema_version" not in tables:
+            if tables - {"sqlite_sequence"}:
+                raise _refuse(path, f"has other tables ({', '.join(sorted(tables))}) and no placectl schema version")
+            for statement in filter(str.strip, _DDL.split(";")):  # executescript would COMMIT first
+                conn.execute(statement)
+            conn.execute("INSERT INTO schema_version (version) VALUES (?)", (SCHEMA_VERSION,))
+        else:
+            row = conn.execute("SELECT version FROM schema_version").fetchone()
+            if row is None or row[0] != SCHEMA_VERSION:
+                found = "no version" if row is None else f"schema version {row[0]}"
+                raise _refuse(path, f"has {found}; this placectl reads version {SCHEMA_VERSION}")
+        conn.execute("COMMIT")
+    except BaseException:
+        conn.execute("ROLLBACK")
+        raise
