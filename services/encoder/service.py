@@ -19,14 +19,14 @@ from collections.abc import Callable, Sequence
 
 import zenoh
 
+from placectl.service_runner import serve
 from placectl.encoder import pipeline
 from placectl.encoder.settings import PROG, EncoderSettings, parse_settings
 from placectl.errors import PlaceError, RefusedError, UnavailableError
 from placectl.schemas.keys import encoder_key, encoder_token_key
 from placectl.schemas.messages import EncodeRequest
 from placectl.schemas.wire import MessageTooLargeError, decode_message, encode_error, encode_message
-from placectl.settings_util import install_stop_handlers, run_main
-from placectl.zenoh_config import connect_session
+from placectl.settings_util import run_main
 
 ENVELOPE_OVERHEAD_BYTES = 1024 * 1024  # options, filename and framing around the demo bytes
 SHUTDOWN_GRACE_S = 30.0
@@ -118,20 +118,10 @@ class EncoderService:
 
 def run(settings: EncoderSettings) -> int:
     """Connect, serve until SIGINT/SIGTERM, shut down cleanly."""
-    stop = install_stop_handlers()
-    connect_list = None if settings.connect is None else list(settings.connect)
-    session = connect_session(connect_list, config_path=settings.config, connect_timeout_s=settings.connect_timeout_s)
-    service = EncoderService(session, settings)
-    try:
-        service.start()
-        print(f"{PROG} serving {encoder_key()} (max demo {settings.max_demo_bytes} bytes)", file=sys.stderr, flush=True)
-        while not stop.wait(0.5):
-            pass
-        service.stop()
-    finally:
-        session.close()
-    print(f"{PROG} stopped", file=sys.stderr, flush=True)
-    return 0
+    return serve(
+        PROG, settings, lambda session: EncoderService(session, settings),
+        lambda service: f"serving {encoder_key()} (max demo {settings.max_demo_bytes} bytes)",
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

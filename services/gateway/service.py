@@ -30,6 +30,7 @@ from collections.abc import Callable, Sequence
 
 import zenoh
 
+from placectl.service_runner import serve
 from placectl.errors import PlaceError, RefusedError, UnavailableError
 from placectl.gateway.handlers import answer, decode_request, failure_reply, run_op
 from placectl.gateway.settings import PROG, GatewaySettings, parse_settings
@@ -37,8 +38,7 @@ from placectl.gateway.store import Clock, JobStore
 from placectl.schemas.jobs import GATEWAY_OPS, JobState
 from placectl.schemas.keys import gateway_key, gateway_selector, gateway_token_key, job_progress_key
 from placectl.schemas.wire import encode_error, encode_message
-from placectl.settings_util import install_stop_handlers, run_main
-from placectl.zenoh_config import connect_session
+from placectl.settings_util import run_main
 
 SWEEP_INTERVAL_S = 1.0
 OPEN_TIMEOUT_S = 60.0
@@ -181,22 +181,13 @@ class GatewayService:
 
 
 def run(settings: GatewaySettings) -> int:
-    """Connect, open the store, serve until SIGINT/SIGTERM, shut down cleanly."""
-    stop = install_stop_handlers()
-    connect_list = None if settings.connect is None else list(settings.connect)
-    session = connect_session(connect_list, config_path=settings.config, connect_timeout_s=settings.connect_timeout_s)
-    service = GatewayService(session, settings)
-    try:
-        service.start()
-        counts = ", ".join(f"{service.job_counts[s.value]} {s.value}" for s in JobState if s.value in service.job_counts) or "no jobs"
-        print(f"{PROG} serving {gateway_selector()} with {settings.db} ({counts})", file=sys.stderr, flush=True)
-        while not stop.wait(0.5):
-            pass
-        service.stop()
-    finally:
-        session.close()
-    print(f"{PROG} stopped", file=sys.stderr, flush=True)
-    return 0
+    """Connect, serve until SIGINT/SIGTERM, shut down cleanly."""
+
+    def ready(service: GatewayService) -> str:
+        counts = ", ".join(f"{service.job_counts[s.value]} {s.value}" for s in JobState if s.value in service.job_counts)
+        return f"serving {gateway_selector()} with {settings.db} ({counts or 'no jobs'})"
+
+    return serve(PROG, settings, lambda session: GatewayService(session, settings), ready)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -54,12 +54,12 @@ from placectl.errors import PlaceError, RefusedError, UnavailableError  # noqa: 
 from placectl.schemas.keys import worker_rollout_key, worker_token_key  # noqa: E402
 from placectl.schemas.rollout import RolloutReply, RolloutRequest, SampleResultModel, WorkerInfo, worker_info_key  # noqa: E402
 from placectl.schemas.wire import MessageTooLargeError, decode_message, encode_error, encode_message  # noqa: E402
-from placectl.settings_util import install_stop_handlers, run_main  # noqa: E402
+from placectl.service_runner import serve  # noqa: E402
+from placectl.settings_util import run_main  # noqa: E402
 from placectl.sim_worker.convert import result_to_model, scene_config_from_model  # noqa: E402
 from placectl.sim_worker.samples import SampleEvaluator  # noqa: E402
 from placectl.sim_worker.scene import SceneConfig  # noqa: E402
 from placectl.sim_worker.settings import PROG, SimWorkerSettings, parse_settings  # noqa: E402
-from placectl.zenoh_config import connect_session  # noqa: E402
 
 SHUTDOWN_GRACE_S = 5.0
 MAX_CACHED_SCENES = 4
@@ -236,24 +236,12 @@ class SimWorkerService:
 
 def run(settings: SimWorkerSettings) -> int:
     """Connect, serve until SIGINT/SIGTERM, shut down cleanly."""
-    stop = install_stop_handlers()
-    connect_list = None if settings.connect is None else list(settings.connect)
-    session = connect_session(connect_list, config_path=settings.config, connect_timeout_s=settings.connect_timeout_s)
-    service = SimWorkerService(session, settings)
-    try:
-        service.start()
-        print(
-            f"{PROG} serving {worker_rollout_key(settings.worker_id)} and {worker_info_key(settings.worker_id)} "
-            f"(max request {settings.max_request_bytes} bytes, {settings.max_queued} queued)",
-            file=sys.stderr, flush=True,
-        )  # fmt: skip
-        while not stop.wait(0.5):
-            pass
-        service.stop()
-    finally:
-        session.close()
-    print(f"{PROG} {settings.worker_id} stopped", file=sys.stderr, flush=True)
-    return 0
+    return serve(
+        PROG, settings, lambda session: SimWorkerService(session, settings),
+        lambda service: (f"serving {worker_rollout_key(settings.worker_id)} and {worker_info_key(settings.worker_id)} "
+                         f"(max request {settings.max_request_bytes} bytes, {settings.max_queued} queued)"),
+        stopped_line=f"{PROG} {settings.worker_id} stopped",
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
