@@ -31,6 +31,8 @@ ALL = {"smooth_s": 0.6, "jig_frame": True, "known_target": True, "shaping": 1.0}
 CONFIGS = {
     # name: (optimizer, switches, subspace)
     "thesis": ("thesis", {}, "all"),
+    "thesis basic PGPE": ("thesis-basic", {}, "all"),
+    "pgpe (no switches)": ("pgpe", {}, "all"),
     "cma (no switches)": ("cma", {}, "all"),
     "cma + smoothing": ("cma", {"smooth_s": 0.6, "shaping": 1.0}, "goals"),
     "cma + known target": ("cma", {"known_target": True, "shaping": 1.0}, "goals"),
