@@ -78,6 +78,7 @@ def learn(
     shaping: float = typer.Option(1.0, "--shaping", help="weight of the dense placement cost; 0 = the thesis's binary cost"),
     subspace: str = typer.Option("goals", "--subspace", help="what pgpe / cma learn: all | goals | last"),
     keep_going: bool = typer.Option(False, "--keep-going", help="do not stop at the first placement"),
+    target_cost: Optional[float] = typer.Option(None, "--target-cost", help="stop once the best cost is at or below this"),
     split: Optional[str] = typer.Option(None, "--split", help="manual split times [s]"),
     as_json: bool = typer.Option(False, "--json", help="print JSON on stdout"),
     out: Optional[Path] = typer.Option(None, "--out", help="directory for the learned DMPs, history and plots"),
@@ -100,6 +101,8 @@ def learn(
         raise OptionError(f"--workers must be between 1 and 64; got {workers}")
     if seed < 0:
         raise OptionError(f"--seed must be a non-negative integer; got {seed}")
+    if target_cost is not None and not (np.isfinite(target_cost) and target_cost >= 0):
+        raise OptionError(f"--target-cost must be a finite number >= 0; got {target_cost}")
     if not (np.isfinite(shaping) and shaping >= 0) or (smooth is not None and not (np.isfinite(smooth) and 0 <= smooth <= 5)):
         raise OptionError("--shaping must be >= 0 and --smooth between 0 and 5 s")
     encode = build_options(EncodeOptions, read=read_options("auto", "m", "rad", "s", None, None, None, False),
@@ -107,7 +110,8 @@ def learn(
     spec = JobSpec(
         encode=encode,
         switches=Switches(smooth_s=smooth or None, jig_frame=jig_frame, known_target=known_target, shaping=shaping),
-        config=LearnConfig(optimizer=optimizer, max_iterations=iterations, max_rollouts=budget, stop_on_placed=not keep_going),
+        config=LearnConfig(optimizer=optimizer, max_iterations=iterations, max_rollouts=budget, stop_on_placed=not keep_going,
+                           target_cost=target_cost),
         subspace=subspace, jig_offset_m=jig_offset(jig_offset_m), seed=seed, workers=workers,
     )
     printer = ProgressPrinter()
