@@ -51,6 +51,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("placectl: interrupted", file=sys.stderr)
         code = 130
+    except BrokenPipeError:  # the reader went away (placectl watch ... | head): not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = 0
     except Exception as exc:  # noqa: BLE001 - the last line of defence: one line, no traceback
         if os.environ.get("PLACE_DEBUG"):
             traceback.print_exc()
