@@ -1,0 +1,105 @@
+"""The learning loop's ``evaluate(weights, goals)`` on sim workers over Zenoh (through a Dispatcher).
+
+:func:`problem_models` turns a prepared :class:`~placectl.learner.problem.Problem` into the parts of a
+RolloutRequest that every request of the job shares (the sequence after the switches, the cost's
+reference trajectory, the scene, the pre-check's target); :class:`RemoteEvaluator` adds each call's
+samples and returns ``SampleResult`` objects, as the local evaluators do, in sample order.
+
+What a RolloutRequest cannot carry: the worker evaluates with its default cost options, so a problem
+with placement shaping or the jerk term (``Problem.shaping`` / ``jerk_weight`` non-zero) would be
+costed differently there than locally. :func:`problem_models` refuses such a problem
+(UnsupportedByWorkersError) unless RolloutRequest has fields of those names, which it then fills in.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from placectl.encoder.convert import sequence_to_model
+from placectl.errors import OptionError
+from placectl.learner.dispatch import Dispatcher
+from placectl.learner.problem import Problem
+from placectl.schemas.dmp import DmpSequenceModel, TrajectoryModel
+from placectl.schemas.rollout import POSE_DOFS, RolloutRequest
+from placectl.schemas.scene import JigPoseModel, SceneModel
+from placectl.sim_worker.convert import result_from_model, scene_config_from_model
+from placectl.sim_worker.samples import SampleResult
+
+COST_FIELDS = ("shaping", "jerk_weight")  # Problem attributes the worker's cost depends on
+
+
+class UnsupportedByWorkersError(OptionError):
+    """The problem needs something the rollout request cannot tell a sim worker."""
+
+
+@dataclass(frozen=True)
+class ProblemModels:
+    """What every RolloutRequest of one job shares."""
+
+    sequence: DmpSequenceModel
+    demo: TrajectoryModel
+    scene: SceneModel
+    target_end_pose: np.ndarray
+    extra: dict = field(default_factory=dict)  # cost fields, when RolloutRequest has them
+
+    def request(self, job_id: str, iteration: int, first_sample: int, weights: np.ndarray, goals: np.ndarray) -> RolloutRequest:
+        return RolloutRequest(
+            job_id=job_id, iteration=iteration, first_sample=first_sample, sequence=self.sequence, demo=self.demo,
+            scene=self.scene, weights=np.ascontiguousarray(weights, dtype=np.float64),
+            goals=np.ascontiguousarray(goals, dtype=np.float64), target_end_pose=self.target_end_pose, **self.extra,
+        )  # fmt: skip
+
+
+def problem_models(problem: Problem) -> ProblemModels:
+    """The shared request parts of a prepared problem; UnsupportedByWorkersError if workers cannot cost it alike."""
+    extra = {}
+    for name in COST_FIELDS:
+        value = float(getattr(problem, name))
+        if name in RolloutRequest.model_fields:
+            extra[name] = value
+        elif value != 0.0:
+            raise UnsupportedByWorkersError(
+                f"the job's {name} is {value:g}, but a rollout request cannot carry it (RolloutRequest has no "
+                f"{name!r} field) and sim workers cost with {name} 0; run it with {name} 0, or locally"
+            )
+    jig = problem.scene.jig_pose
+    scene = SceneModel(jig_pose=JigPoseModel(pos_m=tuple(float(v) for v in jig.pos_m), yaw_rad=float(jig.yaw_rad)))
+    if scene_config_from_model(scene) != problem.scene:
+        raise UnsupportedByWorkersError("the job's scene differs from the default one in more than the jig's pose: "
+                                        "a rollout request carries only the jig's pose")  # fmt: skip
+    seq = sequence_to_model(problem.sequence)
+    demo = TrajectoryModel(t0_s=0.0, dt_s=seq.dt_s, dofs=list(POSE_DOFS), positions=np.asarray(problem.demo_pose, dtype=np.float64))
+    return ProblemModels(seq, demo, scene, np.asarray(problem.target_end_pose, dtype=np.float64), extra)
+
+
+class RemoteEvaluator:
+    """``evaluate(weights (B, n_seg, n_dof, n_basis), goals (B, n_seg, n_dof)) -> [SampleResult]`` on sim workers.
+
+    Each call is one generation on the wire, numbered ``first_iteration``, +1, ... (a run resumed after
+    iteration k starts at k + 1, so the numbers match the learner's iterations).
+    """
+
+    def __init__(self, dispatcher: Dispatcher, models: ProblemModels, job_id: str, *, first_iteration: int = 0,
+                 should_abort: Callable[[], bool] | None = None) -> None:  # fmt: skip
+        self.dispatcher, self.models, self.job_id = dispatcher, models, job_id
+        self.iteration = first_iteration
+        self.should_abort = should_abort
+        self.rollouts = 0
+
+    def __call__(self, weights: np.ndarray, goals: np.ndarray) -> list[SampleResult]:
+        weights, goals = np.asarray(weights, dtype=np.float64), np.asarray(goals, dtype=np.float64)
+        iteration = self.iteration
+
+        def factory(first: int, n: int) -> RolloutRequest:
+            return self.models.request(self.job_id, iteration, first, weights[first:first + n], goals[first:first + n])
+
+        models = self.dispatcher.evaluate(self.job_id, iteration, factory, weights.shape[0], should_abort=self.should_abort)
+        self.iteration += 1
+        self.rollouts += len(models)
+        return [result_from_model(m) for m in models]
+
+    def close(self) -> None:
+        """The dispatcher belongs to the caller: nothing to do (same interface as local_eval's evaluators)."""
