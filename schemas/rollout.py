@@ -84,6 +84,8 @@ class RolloutRequest(BaseModel):
         default=None, description="(6,) end pose of the Table 7-1 pre-check [m, rad]; None = the demo's last pose"
     )
     include_trajectories: bool = Field(default=False, description="send each sample's (T, 6) tool pose back")
+    shaping: float = Field(default=0.0, ge=0.0, le=1e6, description="weight of the dense placement cost (0 = the thesis's binary cost)")
+    jerk_weight: float = Field(default=0.0, ge=0.0, le=1e6, description="weight of the jerk term of thesis 8.2.2")
 
     @model_validator(mode="after")
     def _consistent(self) -> "RolloutRequest":

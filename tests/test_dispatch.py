@@ -24,7 +24,7 @@ from zenoh_helpers import running, start_service, stop_process, wait_for_line
 
 from placectl.errors import UnavailableError
 from placectl.learner.dispatch import Dispatcher
-from placectl.learner.remote_eval import ProblemModels, RemoteEvaluator, UnsupportedByWorkersError, problem_models
+from placectl.learner.remote_eval import ProblemModels, RemoteEvaluator, problem_models
 from placectl.sim_worker.client import live_workers, worker_info
 from placectl.zenoh_config import connect_session
 
@@ -218,13 +218,13 @@ def test_no_worker_alive_is_unavailable_after_the_wait(router: str, zenoh_config
         s.close()
 
 
-def test_a_problem_the_workers_cannot_cost_alike_is_refused(problem) -> None:
+def test_the_cost_options_travel_with_every_rollout_request(problem) -> None:
     from dataclasses import replace
 
-    with pytest.raises(UnsupportedByWorkersError, match="the job's shaping is 1, but a rollout request cannot carry it"):
-        problem_models(replace(problem, shaping=1.0))
-    models = problem_models(problem)
-    assert isinstance(models, ProblemModels) and models.extra == {}
+    models = problem_models(replace(problem, shaping=1.0, jerk_weight=0.01))
+    assert isinstance(models, ProblemModels) and models.extra == {"shaping": 1.0, "jerk_weight": 0.01}
+    request = models.request("j1", 0, 0, problem.sequence.weights()[None], problem.sequence.goals()[None])
+    assert (request.shaping, request.jerk_weight) == (1.0, 0.01)
 
 
 @pytest.mark.zenoh

@@ -192,11 +192,12 @@ def test_a_stopped_learner_s_job_resumes_from_its_checkpoint_with_the_same_resul
 
 
 @pytest.mark.zenoh
-def test_cancelled_and_failing_jobs_do_not_stop_the_learner_and_shaped_ones_run_in_it(
+def test_cancelled_and_failing_jobs_do_not_stop_the_learner_and_shaped_ones_run_on_the_workers(
     stack: str, session: zenoh.Session, zenoh_config_file: Path
 ) -> None:
     """A cancelled job is left cancelled, a failing one is finished ``failed`` with one line, and a job with
-    the default switches (placement shaping: the workers cannot cost it) is simulated in the learner."""
+    the default switches (placement shaping, carried by the rollout request) runs on the sim workers with
+    the same result as locally."""
     long = JobOptions(optimizer="thesis", budget=10_000, iterations=10_000, **SWITCHES_OFF)
     with processes(learner(stack, zenoh_config_file, "learner-c", "--lease-s", "3")) as (proc,):
         cancelled = gw.submit_job(session, DEMO, client="t-cancel", options=long).job_id
@@ -212,10 +213,10 @@ def test_cancelled_and_failing_jobs_do_not_stop_the_learner_and_shaped_ones_run_
         wait_finished(session, shaped_id)
         assert proc.poll() is None
         assert "left unfinished: job " + cancelled + " was cancelled" in stderr_text(proc)
-        assert f"job {shaped_id}: simulated in this learner" in stderr_text(proc)
+        assert f"job {shaped_id}: simulated in this learner" not in stderr_text(proc)
     assert gw.show_job(session, cancelled).job.state is JobState.CANCELLED
     doc = json.loads(gw.job_result(session, shaped_id).result)
-    assert doc["summary"]["evaluator"] == "local"
+    assert doc["summary"]["evaluator"] != "local"
     assert (doc["summary"]["best_cost"], doc["summary"]["placed"]) == (local.result.best_cost, local.learned_rollout.placed)
     assert doc["best_theta"] == [float(v) for v in local.result.best_theta]
 

@@ -57,7 +57,8 @@ from placectl.schemas.wire import MessageTooLargeError, decode_message, encode_e
 from placectl.service_runner import serve  # noqa: E402
 from placectl.settings_util import run_main  # noqa: E402
 from placectl.sim_worker.convert import result_to_model, scene_config_from_model  # noqa: E402
-from placectl.sim_worker.samples import SampleEvaluator  # noqa: E402
+from placectl.sim_worker.cost import CostWeights  # noqa: E402
+from placectl.sim_worker.samples import EvaluatorOptions, SampleEvaluator  # noqa: E402
 from placectl.sim_worker.scene import SceneConfig  # noqa: E402
 from placectl.sim_worker.settings import PROG, SimWorkerSettings, parse_settings  # noqa: E402
 
@@ -73,20 +74,22 @@ class EvaluatorCache:
 
     def __init__(self, max_scenes: int = MAX_CACHED_SCENES) -> None:
         self._max_scenes = max_scenes
-        self._evaluators: OrderedDict[SceneConfig, SampleEvaluator] = OrderedDict()
+        self._evaluators: OrderedDict[tuple[SceneConfig, EvaluatorOptions], SampleEvaluator] = OrderedDict()
 
-    def evaluator(self, scene: SceneConfig) -> SampleEvaluator:
-        if scene in self._evaluators:
-            self._evaluators.move_to_end(scene)
+    def evaluator(self, scene: SceneConfig, options: EvaluatorOptions | None = None) -> SampleEvaluator:
+        key = (scene, options or EvaluatorOptions())
+        if key in self._evaluators:
+            self._evaluators.move_to_end(key)
         else:
-            self._evaluators[scene] = SampleEvaluator(scene)
+            self._evaluators[key] = SampleEvaluator(*key)
             while len(self._evaluators) > self._max_scenes:
                 self._evaluators.popitem(last=False)
-        return self._evaluators[scene]
+        return self._evaluators[key]
 
     def evaluate(self, req: RolloutRequest) -> list[SampleResultModel]:
         """The core call: plan, pre-check, simulate and cost every sample of the request."""
-        evaluator = self.evaluator(scene_config_from_model(req.scene))
+        options = EvaluatorOptions(shaping=req.shaping, cost=CostWeights(jerk_weight=req.jerk_weight))
+        evaluator = self.evaluator(scene_config_from_model(req.scene), options)
         results = evaluator.evaluate(
             sequence_from_model(req.sequence), req.demo.positions, req.weights, req.goals, req.target_end_pose
         )
