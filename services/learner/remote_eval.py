@@ -5,10 +5,10 @@ RolloutRequest that every request of the job shares (the sequence after the swit
 reference trajectory, the scene, the pre-check's target); :class:`RemoteEvaluator` adds each call's
 samples and returns ``SampleResult`` objects, as the local evaluators do, in sample order.
 
-What a RolloutRequest cannot carry: the worker evaluates with its default cost options, so a problem
-with placement shaping or the jerk term (``Problem.shaping`` / ``jerk_weight`` non-zero) would be
-costed differently there than locally. :func:`problem_models` refuses such a problem
-(UnsupportedByWorkersError) unless RolloutRequest has fields of those names, which it then fills in.
+The cost options a worker needs (``Problem.shaping``, ``jerk_weight``) travel in every RolloutRequest,
+so workers cost samples exactly as the local evaluators do. :func:`problem_models` refuses only what a
+request cannot carry (UnsupportedByWorkersError): a scene that differs from the default in more than
+the jig's pose.
 """
 
 from __future__ import annotations
