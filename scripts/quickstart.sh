@@ -1,10 +1,34 @@
 #!/usr/bin/env bash
-# Quickstart: set up, then run the main job on the bundled example demonstration:
-# encode it into DMPs and execute them in the MuJoCo simulation of the UR5 and the jig.
+# Quickstart: set up, start the embedded local stack (a Zenoh router, the gateway, the encoder, a
+# learner and one sim worker per core, as separate processes), submit the bundled noisy demonstration
+# as a learning job, wait for it, fetch the result, stop the stack.
+#   PLACE_QUICKSTART_PORT  router port (default 7447)   PLACE_QUICKSTART_WORKERS  sim workers (default: cores)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 mkdir -p out
-.venv/bin/placectl encode placectl/examples/demo_clean.csv --plot out/encode.png --out out/encoding.json
-.venv/bin/placectl simulate placectl/examples/demo_clean.csv --render out/placed.png
-echo "wrote out/encode.png (demonstration vs DMPs), out/encoding.json and out/placed.png (the final state)" >&2
+port="${PLACE_QUICKSTART_PORT:-7447}"
+workers="${PLACE_QUICKSTART_WORKERS:-$(nproc 2>/dev/null || echo 2)}"
+export PLACE_ZENOH_CONNECT="tcp/127.0.0.1:${port}"
+
+.venv/bin/placectl up --workers "$workers" --listen "$PLACE_ZENOH_CONNECT" --db out/jobs.sqlite3 >out/up.txt 2>out/up.log &
+up_pid=$!
+stop_stack() { kill -TERM "$up_pid" 2>/dev/null || true; wait "$up_pid" 2>/dev/null || true; }
+trap stop_stack EXIT
+for _ in $(seq 1 120); do
+  grep -q "placectl up: ready" out/up.log && break
+  kill -0 "$up_pid" 2>/dev/null || { cat out/up.log >&2; exit 4; }
+  sleep 0.5
+done
+grep -q "placectl up: ready" out/up.log || { echo "quickstart: the local stack did not come up (out/up.log)" >&2; exit 4; }
+cat out/up.txt >&2
+
+set +e
+.venv/bin/placectl submit placectl/examples/demo_noisy.csv --wait --json >out/job.json
+rc=$?
+set -e
+job=$(.venv/bin/python -c 'import json,sys; print(json.load(open("out/job.json"))["job_id"])')
+.venv/bin/placectl result "$job" --out out/result
+cat out/job.json
+echo "job $job: outputs in out/result (learned DMPs, history, trajectories.png, cost.png); stack logs in .placectl/run" >&2
+exit "$rc"

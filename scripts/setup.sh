@@ -11,5 +11,10 @@ fi
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
 spec="."
 [ -n "$extras" ] && spec=".[${extras}]"
-.venv/bin/python -m pip install -q -c constraints.txt -e "$spec" 2>&1 | grep -v -E "^WARNING: Location|^  !!|^\s*$" || true
+log=.venv/install.log
+if ! .venv/bin/python -m pip install -q -c constraints.txt -e "$spec" >"$log" 2>&1; then
+  tail -20 "$log" >&2
+  echo "setup failed: pip could not install placectl (full log: $log)" >&2
+  exit 1
+fi
 .venv/bin/python -c "import placectl, mujoco, pinocchio, zenoh" || { echo "setup failed: placectl or a dependency does not import" >&2; exit 1; }
