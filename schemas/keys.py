@@ -5,6 +5,8 @@ Queryables (request -> one reply):
     place/encoder/encode                  encoder: EncodeRequest -> EncodeResult
     place/worker/<worker_id>/rollout      one sim worker's rollouts (each worker its own key: zenoh
                                           does not load-balance queries, DESIGN.md section 5)
+    place/worker/<worker_id>/info         one sim worker's self-report: (any payload) -> WorkerInfo;
+                                          ``place/worker/*/info`` gets one reply per worker
     place/gateway/<op>                    gateway operations (submit, status, cancel, ...)
 
 Publications:
@@ -16,6 +18,7 @@ Liveliness tokens (``place/alive/**`` lists every live process):
     place/alive/encoder/<instance_id>     one per encoder process
     place/alive/worker/<worker_id>        one per sim worker process
     place/alive/gateway/<instance_id>     one per gateway process
+    place/alive/learner/<learner_id>      one per learner process
 
 Identifiers put into keys pass :func:`validate_id` first: 1-64 characters of ``A-Z a-z 0-9 _ - .``,
 not starting with ``.``, never containing ``..``; so no wildcard (``*``, ``**``, ``$*``), separator
@@ -74,6 +77,16 @@ def worker_tokens_selector() -> str:
     return f"{PREFIX}/alive/worker/*"
 
 
+def worker_info_key(worker_id: str) -> str:
+    """Queryable of one sim worker's self-report (WorkerInfo)."""
+    return f"{PREFIX}/worker/{validate_id(worker_id, what='worker id')}/info"
+
+
+def workers_info_selector() -> str:
+    """Matches the self-report queryables of every sim worker (one reply per worker)."""
+    return f"{PREFIX}/worker/*/info"
+
+
 def job_progress_key(job_id: str) -> str:
     """Publication key of one job's progress events."""
     return f"{PREFIX}/job/{validate_id(job_id, what='job id')}/progress"
@@ -102,3 +115,13 @@ def gateway_tokens_selector() -> str:
 def jobs_progress_selector() -> str:
     """Matches the progress publications of every job."""
     return f"{PREFIX}/job/*/progress"
+
+
+def learner_token_key(learner_id: str) -> str:
+    """Liveliness token of one learner process."""
+    return f"{PREFIX}/alive/learner/{validate_id(learner_id, what='learner id')}"
+
+
+def learner_tokens_selector() -> str:
+    """Matches the liveliness tokens of every learner."""
+    return f"{PREFIX}/alive/learner/*"

@@ -25,7 +25,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validat
 from placectl.errors import InputError
 from placectl.schemas.arrays import NDArray, finite
 from placectl.schemas.dmp import DmpSequenceModel, TrajectoryModel
-from placectl.schemas.keys import PREFIX, validate_id
+from placectl.schemas.keys import validate_id, worker_info_key, workers_info_selector  # noqa: F401 - key functions re-exported
 from placectl.schemas.scene import SceneModel
 
 MAX_SAMPLES = 256
@@ -46,16 +46,6 @@ def _id_checker(what: str):
 
 JobId = Annotated[str, AfterValidator(_id_checker("job id"))]
 WorkerId = Annotated[str, AfterValidator(_id_checker("worker id"))]
-
-
-def worker_info_key(worker_id: str) -> str:
-    """Queryable of one sim worker's self-report (belongs in schemas/keys.py)."""
-    return f"{PREFIX}/worker/{validate_id(worker_id, what='worker id')}/info"
-
-
-def workers_info_selector() -> str:
-    """Matches the self-report queryables of every sim worker (one reply per worker)."""
-    return f"{PREFIX}/worker/*/info"
 
 
 def _shape(arr: np.ndarray) -> str:

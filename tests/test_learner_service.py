@@ -24,8 +24,9 @@ from zenoh_helpers import running_router, start_service, stop_process, stderr_te
 
 from placectl.errors import OptionError
 from placectl.gateway import client as gw
-from placectl.learner.settings import learner_token_key, parse_settings
+from placectl.learner.settings import parse_settings
 from placectl.schemas.jobs import JobOptions, JobState, ProgressEvent
+from placectl.schemas.keys import learner_token_key
 from placectl.zenoh_config import connect_session
 
 DEMO = files("placectl").joinpath("examples/demo_partial.csv").read_bytes()
@@ -131,7 +132,7 @@ def assert_same_as_local(session: zenoh.Session, job_id: str, local) -> dict:
 
 @pytest.mark.zenoh
 def test_a_submitted_job_finishes_with_the_result_of_run_job(stack: str, session: zenoh.Session, zenoh_config_file: Path) -> None:
-    from placectl.learner.settings import learner_tokens_selector
+    from placectl.schemas.keys import learner_tokens_selector
 
     options = JobOptions(optimizer="thesis", budget=9, seed=4, **SWITCHES_OFF)
     with processes(learner(stack, zenoh_config_file, "learner-1")):

@@ -11,6 +11,7 @@ from pydantic import ValidationError
 
 from placectl.errors import BadMessageError
 from placectl.schemas.dmp import DmpSegmentModel, DmpSequenceModel, TrajectoryModel
+from placectl.schemas.keys import worker_info_key, workers_info_selector
 from placectl.schemas.messages import MESSAGE_TYPES
 from placectl.schemas.rollout import (
     MAX_SAMPLES,
@@ -18,8 +19,6 @@ from placectl.schemas.rollout import (
     RolloutRequest,
     SampleResultModel,
     WorkerInfo,
-    worker_info_key,
-    workers_info_selector,
 )
 from placectl.schemas.scene import JigPoseModel, SceneModel
 from placectl.schemas.wire import decode_message, encode_message, message_json_schemas

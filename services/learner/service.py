@@ -79,8 +79,9 @@ from placectl.learner.local_eval import LocalEvaluator  # noqa: E402
 from placectl.learner.loop import LearnRun, Progress  # noqa: E402
 from placectl.learner.problem import Problem  # noqa: E402
 from placectl.learner.remote_eval import RemoteEvaluator, UnsupportedByWorkersError, problem_models  # noqa: E402
-from placectl.learner.settings import PROG, LearnerSettings, learner_token_key, parse_settings  # noqa: E402
+from placectl.learner.settings import PROG, LearnerSettings, parse_settings  # noqa: E402
 from placectl.schemas.jobs import MAX_EVENT_TEXT_CHARS, ClaimedJob  # noqa: E402
+from placectl.schemas.keys import learner_token_key  # noqa: E402
 from placectl.settings_util import run_main  # noqa: E402
 from placectl.zenoh_config import connect_session  # noqa: E402
 

@@ -11,7 +11,7 @@ from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
 
 from placectl.errors import InputError
 from placectl.schemas.jobs import MAX_LEASE_S
-from placectl.schemas.keys import PREFIX, validate_id
+from placectl.schemas.keys import learner_token_key, learner_tokens_selector, validate_id  # noqa: F401 - key functions re-exported
 from placectl.settings_util import CommaList, settings_from
 from placectl.sim_worker.settings import default_worker_id
 from placectl.zenoh_config import DEFAULT_CONNECT
@@ -35,16 +35,6 @@ ENV_NAMES = {
     "unsupported": "PLACE_LEARNER_UNSUPPORTED",
     "checkpoint_key": "PLACE_LEARNER_CHECKPOINT_KEY",
 }
-
-
-def learner_token_key(learner_id: str) -> str:
-    """Liveliness token of one learner process (belongs in schemas/keys.py beside the others)."""
-    return f"{PREFIX}/alive/learner/{validate_id(learner_id, what='learner id')}"
-
-
-def learner_tokens_selector() -> str:
-    """Matches the liveliness tokens of every learner."""
-    return f"{PREFIX}/alive/learner/*"
 
 
 class LearnerSettings(BaseModel):

@@ -12,8 +12,8 @@ import zenoh
 
 from placectl.errors import BadMessageError, PlaceError, UnavailableError
 from placectl.schemas.arrays import MAX_ARRAY_BYTES
-from placectl.schemas.keys import worker_rollout_key, worker_tokens_selector
-from placectl.schemas.rollout import RolloutReply, RolloutRequest, WorkerInfo, worker_info_key, workers_info_selector
+from placectl.schemas.keys import worker_info_key, worker_rollout_key, worker_tokens_selector, workers_info_selector
+from placectl.schemas.rollout import RolloutReply, RolloutRequest, WorkerInfo
 from placectl.schemas.wire import decode_message, encode_message
 
 DEFAULT_TIMEOUT_S = 120.0

@@ -51,8 +51,8 @@ import zenoh  # noqa: E402
 
 from placectl.encoder.convert import sequence_from_model  # noqa: E402
 from placectl.errors import PlaceError, RefusedError, UnavailableError  # noqa: E402
-from placectl.schemas.keys import worker_rollout_key, worker_token_key  # noqa: E402
-from placectl.schemas.rollout import RolloutReply, RolloutRequest, SampleResultModel, WorkerInfo, worker_info_key  # noqa: E402
+from placectl.schemas.keys import worker_info_key, worker_rollout_key, worker_token_key  # noqa: E402
+from placectl.schemas.rollout import RolloutReply, RolloutRequest, SampleResultModel, WorkerInfo  # noqa: E402
 from placectl.schemas.wire import MessageTooLargeError, decode_message, encode_error, encode_message  # noqa: E402
 from placectl.service_runner import serve  # noqa: E402
 from placectl.settings_util import run_main  # noqa: E402
