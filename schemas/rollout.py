@@ -10,9 +10,7 @@ answers them with a failed result whose ``reason`` says so (a learner's bad samp
 protocol error). The reply has one :class:`SampleResultModel` per sample, in order; sample ``b`` of
 the reply is item ``first_sample + b`` of the learner's generation ``iteration``.
 
-Registration: these three message types belong in ``schemas/messages.py:MESSAGE_TYPES``. Until that
-file lists them, :func:`_register_message_types` adds them there when this module is imported (any
-code that holds one of these classes has imported it, so encode/decode always find them).
+Registration: these message types are listed in ``schemas/messages.py:MESSAGE_TYPES``.
 """
 
 from __future__ import annotations

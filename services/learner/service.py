@@ -28,7 +28,7 @@ The result equals ``job.run_job`` of the same demonstration and options: the sam
 switches, the same seeded search, rollouts that are bit-identical wherever they run, results in sample
 order; a resumed job continues exactly as if it had not stopped (loop.LearnRun).
 
-Liveliness token ``place/alive/learner/<learner_id>`` (settings.learner_token_key). SIGINT/SIGTERM: stop
+Liveliness token ``place/alive/learner/<learner_id>`` (keys.learner_token_key). SIGINT/SIGTERM: stop
 after the current iteration; the job stays claimed until its lease expires, then another learner resumes
 it from the last checkpoint. A second signal abandons the iteration at once.
 
