@@ -9,9 +9,9 @@ budget and a seed whose samples all pass the pre-check (every one is simulated o
 compared with ``run_job`` locally. Learners run with a 3 s lease (the gateway too: a restart extends
 running leases by that much) and a 10 s request timeout, 1 s where a hung worker must be noticed.
 
-Two xfail(strict) tests record what the learner does not do yet when the gateway is down: it drops the
-progress reports and checkpoints of the outage instead of delivering them later, and a finish that
-cannot be stored is dropped (the job is done again by a second claim once the lease ran out).
+Two tests check what the learner does while the gateway is down: it retries the progress reports and
+checkpoints of the outage (learning waits meanwhile), so the stored events stay contiguous, and it
+retries the finish, so the job is not done again by a second claim.
 """
 
 from __future__ import annotations
@@ -448,13 +448,6 @@ def test_the_gateway_sigkilled_mid_job_and_restarted_the_job_finishes_with_the_s
 
 
 @pytest.mark.zenoh
-@pytest.mark.xfail(strict=True, reason=(
-    "place-learner drops what it cannot deliver while the gateway is down: LearnerService._call catches the "
-    "UnavailableError of gw.save_checkpoint / gw.report_progress, logs 'job ...: checkpoint not stored: no "
-    "gateway answered on place/gateway/checkpoint within 60 s' and '... progress not stored: ... within 10 s' "
-    "(both at once, not after the timeout: no queryable matches) and goes on learning, never sending them "
-    "again; the job's stored progress events skip the iterations of the outage"
-))  # fmt: skip
 def test_the_gateway_sigkilled_mid_job_and_restarted_the_job_s_progress_events_are_contiguous(
     session: zenoh.Session, outage_mid_job: Outage
 ) -> None:
@@ -479,14 +472,6 @@ def test_the_gateway_down_when_the_job_ends_the_job_still_finishes_with_the_same
 
 
 @pytest.mark.zenoh
-@pytest.mark.xfail(strict=True, reason=(
-    "place-learner does not retry the finish: LearnerService._finish catches the UnavailableError of "
-    "gw.finish_job, logs 'job ...: could not store its end (not_placed): no gateway answered on "
-    "place/gateway/finish within 60 s' (at once) and then 'job ... finished not_placed: ...', drops the "
-    "result and stops renewing the lease; the job is finished only after the lease ran out, by a second "
-    "claim that resumes from the last checkpoint and simulates everything after it again (events "
-    "'requeued' and a second 'claimed')"
-))  # fmt: skip
 def test_the_gateway_down_when_the_job_ends_the_learner_stores_the_end_itself(
     session: zenoh.Session, outage_at_the_end: Outage
 ) -> None:

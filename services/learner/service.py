@@ -83,6 +83,9 @@ from placectl.learner.settings import PROG, LearnerSettings, parse_settings  # n
 from placectl.schemas.jobs import MAX_EVENT_TEXT_CHARS, ClaimedJob  # noqa: E402
 from placectl.schemas.keys import learner_token_key  # noqa: E402
 from placectl.settings_util import run_main  # noqa: E402
+
+STORE_RETRY_S = 0.5  # while the gateway is away, checkpoints, progress and ends are retried this often
+STORE_PATIENCE_S = 600.0  # and for this long
 from placectl.zenoh_config import connect_session  # noqa: E402
 
 RESULT_FORMAT = 1
@@ -349,13 +352,36 @@ class LearnerService:
             raise Stopped(lease.message)
 
     def _call(self, lease: Lease, what: str, call) -> None:
-        """A checkpoint or progress report; a refusal means the job is no longer ours (cancelled or taken)."""
+        """A checkpoint or progress report; a refusal means the job is no longer ours (cancelled or taken).
+
+        While the gateway is away the call is retried and learning waits: an iteration whose
+        checkpoint and progress are not stored is not followed by another, so nothing is lost."""
         try:
-            call()
+            self._until_stored(lease.job_id, what, call, lease)
         except RefusedError as err:
             lease.give_up(str(err), cancelled="cancelled" in str(err))
-        except PlaceError as err:  # the gateway is away: the next iteration's checkpoint carries the state
+        except PlaceError as err:  # not the gateway being away, or it stayed away too long
             log(f"job {lease.job_id}: {what} not stored: {err}")
+
+    def _until_stored(self, job_id: str, what: str, call, lease: Lease | None = None) -> None:
+        """Call until the gateway answers; UnavailableError is retried every STORE_RETRY_S for at most
+        STORE_PATIENCE_S, unless a stop signal comes or the lease is lost meanwhile."""
+        deadline = time.monotonic() + STORE_PATIENCE_S
+        warned = False
+        while True:
+            try:
+                call()
+                if warned:
+                    log(f"job {job_id}: {what} stored after the gateway came back")
+                return
+            except UnavailableError as err:
+                gone = self._signals.stop.is_set() or (lease is not None and lease.lost.is_set())
+                if gone or time.monotonic() > deadline:
+                    raise
+                if not warned:
+                    log(f"job {job_id}: {what} not stored yet ({err}); retrying until the gateway answers")
+                    warned = True
+                time.sleep(STORE_RETRY_S)
 
     def _restore(self, claimed: ClaimedJob) -> JobState | None:
         try:
@@ -387,7 +413,8 @@ class LearnerService:
 
     def _finish(self, job_id: str, state: str, result: bytes = b"", summary: dict | None = None, error: str | None = None) -> None:
         try:
-            gw.finish_job(self._session, job_id, self._settings.learner_id, state, result, summary, error)
+            self._until_stored(job_id, f"its end ({state})", lambda: gw.finish_job(
+                self._session, job_id, self._settings.learner_id, state, result, summary, error))
         except PlaceError as err:
             log(f"job {job_id}: could not store its end ({state}): {err}")
 
