@@ -84,35 +84,14 @@ import traceback
 from collections.abc import Iterator
 from pathlib import Path
 
-BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+from blas_threads import BLAS_THREAD_VARS, pin  # noqa: E402 - must precede numpy (benchmarks/ is on sys.path)
 
+BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__")
 
-def _blas_threads_from_argv(argv: list[str]) -> int:
-    """--blas-threads N from the command line, read before numpy is imported (default 1)."""
-    for i, arg in enumerate(argv):
-        value = arg.split("=", 1)[1] if arg.startswith("--blas-threads=") else None
-        if arg == "--blas-threads" and i + 1 < len(argv):
-            value = argv[i + 1]
-        if value is not None:
-            try:
-                return max(0, int(value))
-            except ValueError:
-                return 1  # argparse reports the bad value
-    return 1
-
-
-if __name__ == "__main__":
-    BLAS_THREADS = _blas_threads_from_argv(sys.argv[1:])
-    if BLAS_THREADS > 0:
-        for _var in BLAS_THREAD_VARS:
-            os.environ[_var] = str(BLAS_THREADS)
-else:
-    BLAS_THREADS = 0  # imported (or a spawned pool process): the environment is the parent's
-
-import msgpack  # noqa: E402
+import msgpack  # noqa: E402 - after the BLAS thread pinning above
 import numpy as np  # noqa: E402
 
-import placectl.learner.dispatch as dispatch_mod  # noqa: E402 - after the BLAS thread pinning above
+import placectl.learner.dispatch as dispatch_mod  # noqa: E402
 from placectl.learner.dispatch import Dispatcher  # noqa: E402
 from placectl.learner.local_eval import LocalEvaluator, PoolEvaluator  # noqa: E402
 from placectl.learner.remote_eval import RemoteEvaluator, problem_models  # noqa: E402
