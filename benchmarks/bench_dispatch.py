@@ -83,8 +83,8 @@ import time
 import traceback
 from pathlib import Path
 
+from bench_util import Stopping, gc_off, on_sigterm, proc_cpu_s  # noqa: E402
 from blas_threads import BLAS_THREAD_VARS, pin  # noqa: E402 - must precede numpy (benchmarks/ is on sys.path)
-from bench_util import gc_off, on_sigterm, proc_cpu_s, Stopping  # noqa: E402
 
 BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__")
 
@@ -93,11 +93,11 @@ import numpy as np  # noqa: E402
 
 import placectl.learner.dispatch as dispatch_mod  # noqa: E402
 from placectl.learner.dispatch import Dispatcher  # noqa: E402
-from placectl.learner.local_eval import LocalEvaluator, PoolEvaluator  # noqa: E402
 from placectl.learner.remote_eval import RemoteEvaluator, problem_models  # noqa: E402
+from placectl.schemas.convert_sim import result_to_model  # noqa: E402
 from placectl.schemas.rollout import RolloutReply  # noqa: E402
-from placectl.sim_worker.convert import result_to_model  # noqa: E402
-from placectl.zenoh_config import connect_session  # noqa: E402
+from placectl.search.local_eval import LocalEvaluator, PoolEvaluator  # noqa: E402
+from placectl.transport.config import connect_session  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
@@ -190,8 +190,17 @@ class ZenohConfig(Config):
 
     kind = "zenoh"
 
-    def __init__(self, problem, n: int, config_path: Path, stack: contextlib.ExitStack, logs: dict, timeout_s: float,
-                 samples_per_request: int, in_flight: int) -> None:  # fmt: skip
+    def __init__(
+        self,
+        problem,
+        n: int,
+        config_path: Path,
+        stack: contextlib.ExitStack,
+        logs: dict,
+        timeout_s: float,
+        samples_per_request: int,
+        in_flight: int,
+    ) -> None:
         super().__init__(f"zenoh-{n}")
         self.workers = n
         self.procs: dict[str, object] = {}
@@ -201,8 +210,18 @@ class ZenohConfig(Config):
         self.worker_ids = [f"bench-{n}w-{i}" for i in range(n)]
         started = []
         for wid in self.worker_ids:
-            proc = start_service(["-m", "placectl.sim_worker.service", "--connect", endpoint, "--config", str(config_path),
-                                  "--worker-id", wid])  # fmt: skip
+            proc = start_service(
+                [
+                    "-m",
+                    "placectl.sim_worker.service",
+                    "--connect",
+                    endpoint,
+                    "--config",
+                    str(config_path),
+                    "--worker-id",
+                    wid,
+                ]
+            )
             self._stop_later(stack, wid, proc, logs)
             self.procs[wid] = proc
             started.append(proc)
@@ -210,13 +229,19 @@ class ZenohConfig(Config):
             wait_for_line(proc, WORKER_READY)
         self.session = connect_session([endpoint], config_path=config_path)
         stack.callback(self.session.close)
-        self.dispatcher = Dispatcher(self.session, request_timeout_s=timeout_s, max_samples_per_request=samples_per_request,
-                                     max_in_flight_per_worker=in_flight)
+        self.dispatcher = Dispatcher(
+            self.session,
+            request_timeout_s=timeout_s,
+            max_samples_per_request=samples_per_request,
+            max_in_flight_per_worker=in_flight,
+        )
         stack.callback(self._close_dispatcher)
         deadline = time.monotonic() + 30.0
         while self.dispatcher.live_workers() != sorted(self.worker_ids):
             if time.monotonic() > deadline:
-                raise TimeoutError(f"{self.name}: the dispatcher sees {self.dispatcher.live_workers()}, not {self.worker_ids}")
+                raise TimeoutError(
+                    f"{self.name}: the dispatcher sees {self.dispatcher.live_workers()}, not {self.worker_ids}"
+                )
             time.sleep(0.01)
         self.job_id = f"bench-dispatch-{n}"
         self.remote = RemoteEvaluator(self.dispatcher, problem_models(problem), self.job_id)
@@ -260,9 +285,9 @@ class ZenohConfig(Config):
 def make_job(batches: int, batch: int, seed: int, w_sigma: float, g_sigma: float):
     from importlib.resources import files
 
-    from placectl.encoder.pipeline import encode_demo
-    from placectl.learner.job import JobSpec, problem_of
-    from placectl.learner.params import ParamLayout
+    from placectl.dmp.pipeline import encode_demo
+    from placectl.search.job import JobSpec, problem_of
+    from placectl.search.params import ParamLayout
 
     spec = JobSpec()  # switches off
     data = files("placectl").joinpath(DEMO_NAME).read_bytes()
@@ -303,13 +328,16 @@ def timed_call(cfg: Config, W, G) -> tuple[list, dict]:
             acc[0] += elapsed
             acc[1] += count
         busiest = max((v[0] for v in per_worker.values()), default=0.0)
-        rec.update({
-            "elapsed_sum_s": sum(v[0] for v in per_worker.values()), "busiest_elapsed_s": busiest,
-            "samples_per_worker": {w: v[1] for w, v in sorted(per_worker.items())},
-            "elapsed_per_worker_s": {w: v[0] for w, v in sorted(per_worker.items())},
-            "requests": len(cfg.last_replies),
-            "overhead_s": (t1 - t0) - busiest,
-        })  # fmt: skip
+        rec.update(
+            {
+                "elapsed_sum_s": sum(v[0] for v in per_worker.values()),
+                "busiest_elapsed_s": busiest,
+                "samples_per_worker": {w: v[1] for w, v in sorted(per_worker.items())},
+                "elapsed_per_worker_s": {w: v[0] for w, v in sorted(per_worker.items())},
+                "requests": len(cfg.last_replies),
+                "overhead_s": (t1 - t0) - busiest,
+            }
+        )
     return results, rec
 
 
@@ -326,25 +354,52 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of the samples (default {DEFAULT_SEED})")
     ap.add_argument("--w-sigma", type=float, default=W_SIGMA, help=f"weight sigma (default {W_SIGMA})")
     ap.add_argument("--g-sigma", type=float, default=G_SIGMA, help=f"goal sigma, m / rad (default {G_SIGMA})")
-    ap.add_argument("--single", type=int, default=10, help="single-sample round trips per configuration of N = 1 (default 10; 0 = none)")
+    ap.add_argument(
+        "--single",
+        type=int,
+        default=10,
+        help="single-sample round trips per configuration of N = 1 (default 10; 0 = none)",
+    )
     ap.add_argument("--no-local", action="store_true", help="leave out the in-process LocalEvaluator reference")
-    ap.add_argument("--request-timeout", type=float, default=60.0, help="the Dispatcher's request_timeout_s (default 60)")
-    ap.add_argument("--samples-per-request", type=int, default=2,
-                    help="the Dispatcher's max_samples_per_request (default 2, its default)")
-    ap.add_argument("--in-flight", type=int, default=2,
-                    help="the Dispatcher's max_in_flight_per_worker (default 2, its default)")
-    ap.add_argument("--blas-threads", type=int, default=1, metavar="N",
-                    help="BLAS threads (default 1; 0 = the library's default); applied before numpy is imported")
+    ap.add_argument(
+        "--request-timeout", type=float, default=60.0, help="the Dispatcher's request_timeout_s (default 60)"
+    )
+    ap.add_argument(
+        "--samples-per-request",
+        type=int,
+        default=2,
+        help="the Dispatcher's max_samples_per_request (default 2, its default)",
+    )
+    ap.add_argument(
+        "--in-flight", type=int, default=2, help="the Dispatcher's max_in_flight_per_worker (default 2, its default)"
+    )
+    ap.add_argument(
+        "--blas-threads",
+        type=int,
+        default=1,
+        metavar="N",
+        help="BLAS threads (default 1; 0 = the library's default); applied before numpy is imported",
+    )
     ap.add_argument("--json", action="store_true", help="JSON with every figure on stdout, the table on stderr")
     args = ap.parse_args(argv)
     try:
         counts = sorted({int(v) for v in args.workers.split(",") if v.strip()})
     except ValueError:
         ap.error("--workers: comma-separated integers, e.g. 1,2")
-    if not counts or counts[0] < 1 or args.batches < 1 or args.batch < 1 or args.rounds < 1 or args.single < 0 \
-            or args.samples_per_request < 1 or args.in_flight < 1:
-        ap.error("--workers, --batches, --batch, --rounds, --samples-per-request and --in-flight must be at least 1, "
-                 "--single at least 0")
+    if (
+        not counts
+        or counts[0] < 1
+        or args.batches < 1
+        or args.batch < 1
+        or args.rounds < 1
+        or args.single < 0
+        or args.samples_per_request < 1
+        or args.in_flight < 1
+    ):
+        ap.error(
+            "--workers, --batches, --batch, --rounds, --samples-per-request and --in-flight must be at least 1, "
+            "--single at least 0"
+        )
     out = sys.stderr if args.json else sys.stdout
 
     def say(line: str = "") -> None:
@@ -355,8 +410,10 @@ def main(argv: list[str] | None = None) -> int:
     t_start = time.perf_counter()
     load_start = os.getloadavg()
     blas_desc = {v: os.environ.get(v, "unset") for v in BLAS_THREAD_VARS}
-    say(f"bench_dispatch: load average at the start {load_start[0]:.2f} {load_start[1]:.2f} {load_start[2]:.2f} "
-        f"(1, 5, 15 min), {os.cpu_count()} CPUs; BLAS threads: " + ", ".join(f"{k}={v}" for k, v in blas_desc.items()))
+    say(
+        f"bench_dispatch: load average at the start {load_start[0]:.2f} {load_start[1]:.2f} {load_start[2]:.2f} "
+        f"(1, 5, 15 min), {os.cpu_count()} CPUs; BLAS threads: " + ", ".join(f"{k}={v}" for k, v in blas_desc.items())
+    )
 
     spec, problem, layout, job = make_job(args.batches, args.batch, args.seed, args.w_sigma, args.g_sigma)
     B, K = args.batch, args.batches
@@ -373,17 +430,33 @@ def main(argv: list[str] | None = None) -> int:
             config_path = write_zenoh_config(Path(tmp) / "zenoh.json5")
             for n in counts:
                 t0 = time.perf_counter()
-                configs.append(ZenohConfig(problem, n, config_path, stack, logs, args.request_timeout,
-                                           args.samples_per_request, args.in_flight))
+                configs.append(
+                    ZenohConfig(
+                        problem,
+                        n,
+                        config_path,
+                        stack,
+                        logs,
+                        args.request_timeout,
+                        args.samples_per_request,
+                        args.in_flight,
+                    )
+                )
                 start_s[configs[-1].name] = time.perf_counter() - t0
                 t0 = time.perf_counter()
                 configs.append(PoolConfig(problem, n, stack))
                 start_s[configs[-1].name] = time.perf_counter() - t0
             if not args.no_local:
                 configs.append(LocalConfig(problem))
-            say("started: " + "; ".join(
-                f"{c.name} ({', '.join(f'{k} pid {p}' for k, p in c.pids().items()) or 'this process'}"
-                + (f", {start_s[c.name]:.1f} s" if c.name in start_s else "") + ")" for c in configs))
+            say(
+                "started: "
+                + "; ".join(
+                    f"{c.name} ({', '.join(f'{k} pid {p}' for k, p in c.pids().items()) or 'this process'}"
+                    + (f", {start_s[c.name]:.1f} s" if c.name in start_s else "")
+                    + ")"
+                    for c in configs
+                )
+            )
             # warm-up: one untimed batch each (also checks that every path works)
             for cfg in configs:
                 cfg.evaluate(*job[0])
@@ -395,8 +468,14 @@ def main(argv: list[str] | None = None) -> int:
                         shift = (r * K + k) % len(configs)
                         for cfg in configs[shift:] + configs[:shift]:
                             res, rec = timed_call(cfg, *job[k])
-                            rec.update({"round": r, "batch": k, "executed": sum(x.executed for x in res),
-                                        "placed": sum(x.placed for x in res)})
+                            rec.update(
+                                {
+                                    "round": r,
+                                    "batch": k,
+                                    "executed": sum(x.executed for x in res),
+                                    "placed": sum(x.placed for x in res),
+                                }
+                            )
                             rows[cfg.name].append(rec)
                             results_of[cfg.name].append(res)
                     gc.collect()  # between rounds, outside the timing
@@ -408,7 +487,7 @@ def main(argv: list[str] | None = None) -> int:
                     for cfg in singles:
                         single[cfg.name] = []
                     for i in range(args.single):
-                        for cfg in singles[i % len(singles):] + singles[:i % len(singles)]:
+                        for cfg in singles[i % len(singles) :] + singles[: i % len(singles)]:
                             _, rec = timed_call(cfg, W1, G1)
                             single[cfg.name].append(rec)
             for cfg in configs:
@@ -462,9 +541,16 @@ def main(argv: list[str] | None = None) -> int:
         cpu = {"main_share": sum(row["main_cpu_s"] for row in rs) / wall_sum}
         for pname in cfg.pids():
             cpu[f"{pname}_share"] = sum(row["cpu_s"][pname] for row in rs) / wall_sum
-        cpu["total_cores"] = cpu["main_share"] + sum(v for k, v in cpu.items() if k.endswith("_share") and k != "main_share")
-        entry = {"kind": cfg.kind, "workers": cfg.workers, "batch": stat_ms(walls(cfg.name)),
-                 "rollout": stat_ms([w / B for w in walls(cfg.name)]), "cpu": cpu}
+        cpu["total_cores"] = cpu["main_share"] + sum(
+            v for k, v in cpu.items() if k.endswith("_share") and k != "main_share"
+        )
+        entry = {
+            "kind": cfg.kind,
+            "workers": cfg.workers,
+            "batch": stat_ms(walls(cfg.name)),
+            "rollout": stat_ms([w / B for w in walls(cfg.name)]),
+            "cpu": cpu,
+        }
         if isinstance(cfg, ZenohConfig):
             entry["worker_ids"] = cfg.worker_ids
             entry["overhead_per_rollout"] = stat_ms([row["overhead_s"] / B for row in rs])
@@ -477,21 +563,29 @@ def main(argv: list[str] | None = None) -> int:
             entry["imbalance"] = {"median": float(np.median(imbalance)), "max": float(np.max(imbalance))}
             entry["requests_per_batch"] = float(np.median([row["requests"] for row in rs]))
             n_req = sum(row["requests"] for row in rs)
-            entry["cpu_per_request_ms"] = {"this process": 1e3 * sum(row["main_cpu_s"] for row in rs) / n_req,
-                                           "router": 1e3 * sum(row["cpu_s"]["router"] for row in rs) / n_req}
+            entry["cpu_per_request_ms"] = {
+                "this process": 1e3 * sum(row["main_cpu_s"] for row in rs) / n_req,
+                "router": 1e3 * sum(row["cpu_s"]["router"] for row in rs) / n_req,
+            }
             entry["dispatch_stats"] = stats.get(cfg.name)
             # CPU a worker got while it was simulating (its CPU time / its summed elapsed_s): 1.0 on an idle
             # machine; lower when other processes held the cores
             entry["worker_cpu_while_busy"] = {
-                wid: sum(row["cpu_s"][wid] for row in rs) / max(1e-9, sum(row["elapsed_per_worker_s"].get(wid, 0.0) for row in rs))
-                for wid in cfg.worker_ids}  # fmt: skip
+                wid: sum(row["cpu_s"][wid] for row in rs)
+                / max(1e-9, sum(row["elapsed_per_worker_s"].get(wid, 0.0) for row in rs))
+                for wid in cfg.worker_ids
+            }
         per_cfg[cfg.name] = entry
 
     def paired(a: str, b: str) -> dict:
         x, y = np.array(walls(a)), np.array(walls(b))
         p = x / y
-        return {"paired_median": float(np.median(p)), "paired_range": [float(p.min()), float(p.max())],
-                "of_medians": float(np.median(x) / np.median(y)), "of_mins": float(np.min(x) / np.min(y))}
+        return {
+            "paired_median": float(np.median(p)),
+            "paired_range": [float(p.min()), float(p.max())],
+            "of_medians": float(np.median(x) / np.median(y)),
+            "of_mins": float(np.min(x) / np.min(y)),
+        }
 
     ratios = {n: paired(f"zenoh-{n}", f"pool-{n}") for n in counts}
     n0 = counts[0]
@@ -510,22 +604,44 @@ def main(argv: list[str] | None = None) -> int:
     targets = []
     for n in counts:
         v = ratios[n]["paired_median"]
-        targets.append({"name": f"zenoh-{n} / pool-{n} <= {RATIO_TARGET:g} (paired median per batch)",
-                        "status": "PASS" if v <= RATIO_TARGET else "MISS", "value": v})
+        targets.append(
+            {
+                "name": f"zenoh-{n} / pool-{n} <= {RATIO_TARGET:g} (paired median per batch)",
+                "status": "PASS" if v <= RATIO_TARGET else "MISS",
+                "value": v,
+            }
+        )
     if 2 in counts and n0 == 1:
         v = speedups["zenoh 1->2"]["of_medians"]
-        targets.append({"name": f"zenoh speed-up 1 -> 2 workers >= {SPEEDUP_TARGET:g} (ratio of median batch times)",
-                        "status": "PASS" if v >= SPEEDUP_TARGET else "MISS", "value": v})
+        targets.append(
+            {
+                "name": f"zenoh speed-up 1 -> 2 workers >= {SPEEDUP_TARGET:g} (ratio of median batch times)",
+                "status": "PASS" if v >= SPEEDUP_TARGET else "MISS",
+                "value": v,
+            }
+        )
     for n in counts:
         v = per_cfg[f"zenoh-{n}"]["overhead_per_rollout"]["median_ms"]
-        targets.append({"name": f"zenoh-{n} dispatch overhead < {OVERHEAD_TARGET_MS:g} ms per rollout (median)",
-                        "status": "PASS" if v < OVERHEAD_TARGET_MS else "MISS", "value": v})
-    targets.append({"name": "results identical (cost, placed, executed, whole reply model) across configurations and rounds",
-                    "status": "PASS" if identical else "MISS", "value": len(mismatches)})
+        targets.append(
+            {
+                "name": f"zenoh-{n} dispatch overhead < {OVERHEAD_TARGET_MS:g} ms per rollout (median)",
+                "status": "PASS" if v < OVERHEAD_TARGET_MS else "MISS",
+                "value": v,
+            }
+        )
+    targets.append(
+        {
+            "name": "results identical (cost, placed, executed, whole reply model) across configurations and rounds",
+            "status": "PASS" if identical else "MISS",
+            "value": len(mismatches),
+        }
+    )
 
     busy = [v for n in counts for v in per_cfg[f"zenoh-{n}"]["worker_cpu_while_busy"].values()]
-    contention = {"zenoh_worker_cpu_while_busy": [min(busy), max(busy)],
-                  "local_cpu_share": per_cfg["local"]["cpu"]["main_share"] if "local" in per_cfg else None}
+    contention = {
+        "zenoh_worker_cpu_while_busy": [min(busy), max(busy)],
+        "local_cpu_share": per_cfg["local"]["cpu"]["main_share"] if "local" in per_cfg else None,
+    }
 
     load_end = os.getloadavg()
     wall_s = time.perf_counter() - t_start
@@ -534,29 +650,66 @@ def main(argv: list[str] | None = None) -> int:
 
     report = {
         "benchmark": "bench_dispatch",
-        "machine": {"python": platform.python_version(), "numpy": np.__version__, "mujoco": mujoco.__version__,
-                    "zenoh": getattr(zenoh, "__version__", "?"), "platform": platform.platform(), "cpus": os.cpu_count(),
-                    "blas_threads": blas_desc, "loadavg_start": list(load_start), "loadavg_end": list(load_end)},
-        "job": {"demo": DEMO_NAME, "switches": "off (JobSpec())", "plan_points": int(problem.demo_pose.shape[0]),
-                "segments": layout.n_segments, "parameters": layout.size, "batches": K, "batch": B, "seed": args.seed,
-                "w_sigma": args.w_sigma, "g_sigma": args.g_sigma, "samples": K * B, "executed": n_exec, "placed": n_placed},
-        "timing": {"rounds": args.rounds, "order": "round-robin per batch, rotated", "clock": "time.perf_counter",
-                   "gc": "disabled while timing", "warmup": "1 batch per configuration", "wall_s": wall_s},
-        "startup_s": start_s, "configs": per_cfg, "zenoh_over_pool": ratios, "speedups": speedups,
-        "single_request": single_fig, "identical": identical, "mismatches": mismatches[:20],
-        "contention": contention, "stopped": stopped, "targets": targets,
+        "machine": {
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "mujoco": mujoco.__version__,
+            "zenoh": getattr(zenoh, "__version__", "?"),
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "blas_threads": blas_desc,
+            "loadavg_start": list(load_start),
+            "loadavg_end": list(load_end),
+        },
+        "job": {
+            "demo": DEMO_NAME,
+            "switches": "off (JobSpec())",
+            "plan_points": int(problem.demo_pose.shape[0]),
+            "segments": layout.n_segments,
+            "parameters": layout.size,
+            "batches": K,
+            "batch": B,
+            "seed": args.seed,
+            "w_sigma": args.w_sigma,
+            "g_sigma": args.g_sigma,
+            "samples": K * B,
+            "executed": n_exec,
+            "placed": n_placed,
+        },
+        "timing": {
+            "rounds": args.rounds,
+            "order": "round-robin per batch, rotated",
+            "clock": "time.perf_counter",
+            "gc": "disabled while timing",
+            "warmup": "1 batch per configuration",
+            "wall_s": wall_s,
+        },
+        "startup_s": start_s,
+        "configs": per_cfg,
+        "zenoh_over_pool": ratios,
+        "speedups": speedups,
+        "single_request": single_fig,
+        "identical": identical,
+        "mismatches": mismatches[:20],
+        "contention": contention,
+        "stopped": stopped,
+        "targets": targets,
     }
 
     # ---- table
     def ms(t: dict, width: int = 8) -> str:
         return f"{t['median_ms']:{width}.2f} ({t['min_ms']:{width - 1}.2f})"
 
-    say(f"job: {DEMO_NAME}, switches off: {report['job']['plan_points']} plan points, {layout.n_segments} segments, "
+    say(
+        f"job: {DEMO_NAME}, switches off: {report['job']['plan_points']} plan points, {layout.n_segments} segments, "
         f"{layout.size} parameters; {K} batches of {B} samples theta0 + N(0, 1) * sigma (weights {args.w_sigma:g}, "
         f"goals {args.g_sigma:g}), default_rng({args.seed}): {n_exec} of {K * B} executed (passed the pre-check), "
-        f"{n_placed} placed")
-    say(f"timing: {args.rounds} rounds x {K} batches per configuration, round-robin per batch (order rotated), "
-        f"median (min) over the {args.rounds * K} batches, ms; 1 untimed warm-up batch each")
+        f"{n_placed} placed"
+    )
+    say(
+        f"timing: {args.rounds} rounds x {K} batches per configuration, round-robin per batch (order rotated), "
+        f"median (min) over the {args.rounds * K} batches, ms; 1 untimed warm-up batch each"
+    )
     say()
     say("== 1. wall time per batch and per rollout ==")
     say(f"{'config':9} {'batch ms':>19}  {'per rollout ms':>17}  {'rollouts/s':>10}  {'CPU (share of one core)':s}")
@@ -569,17 +722,30 @@ def main(argv: list[str] | None = None) -> int:
         elif e["kind"] == "pool":
             parts += [f"p{i} {100 * cpu[f'proc{i}_share']:.0f} %" for i in range(e["workers"])]
         parts.append(f"total {cpu['total_cores']:.2f} cores")
-        say(f"{name:9} {ms(e['batch'], 9)}  {ms(e['rollout'])}  {1e3 / e['rollout']['median_ms']:10.2f}  {', '.join(parts)}")
-    say(f"contention check: the zenoh workers ran {100 * min(busy):.0f}-{100 * max(busy):.0f} % of the time they were "
-        f"simulating (their CPU time / their elapsed_s)" + (f"; the in-process evaluation got {100 * contention['local_cpu_share']:.0f} % "
-        f"of a core" if contention["local_cpu_share"] is not None else "")
-        + ("; about 100 % on an idle machine" if min(busy) >= 0.9 else
-           "; below 90 %: other processes held the cores, so the times and speed-ups are not this code's alone"))
+        say(
+            f"{name:9} {ms(e['batch'], 9)}  {ms(e['rollout'])}  {1e3 / e['rollout']['median_ms']:10.2f}  {', '.join(parts)}"
+        )
+    say(
+        f"contention check: the zenoh workers ran {100 * min(busy):.0f}-{100 * max(busy):.0f} % of the time they were "
+        f"simulating (their CPU time / their elapsed_s)"
+        + (
+            f"; the in-process evaluation got {100 * contention['local_cpu_share']:.0f} % of a core"
+            if contention["local_cpu_share"] is not None
+            else ""
+        )
+        + (
+            "; about 100 % on an idle machine"
+            if min(busy) >= 0.9
+            else "; below 90 %: other processes held the cores, so the times and speed-ups are not this code's alone"
+        )
+    )
     say()
     say("== 2. Zenoh / pool (same batch, same round) ==")
     for n, v in ratios.items():
-        say(f"N = {n}: paired median {v['paired_median']:.3f} (range {v['paired_range'][0]:.3f}-{v['paired_range'][1]:.3f}), "
-            f"ratio of medians {v['of_medians']:.3f}, of mins {v['of_mins']:.3f}")
+        say(
+            f"N = {n}: paired median {v['paired_median']:.3f} (range {v['paired_range'][0]:.3f}-{v['paired_range'][1]:.3f}), "
+            f"ratio of medians {v['of_medians']:.3f}, of mins {v['of_mins']:.3f}"
+        )
     say()
     say("== 3. speed-up with more workers (batch time of N0 / of N) ==")
     for name, v in speedups.items():
@@ -587,25 +753,31 @@ def main(argv: list[str] | None = None) -> int:
     for n in counts:
         e = per_cfg[f"zenoh-{n}"]
         split = ", ".join(f"{s} in {c} batches" for s, c in e["samples_per_worker"].items())
-        say(f"zenoh-{n}: {e['requests_per_batch']:.0f} requests per batch; samples per worker {split}; "
-            f"the split allows at most x{e['balance_bound']:.2f} over one worker")
+        say(
+            f"zenoh-{n}: {e['requests_per_batch']:.0f} requests per batch; samples per worker {split}; "
+            f"the split allows at most x{e['balance_bound']:.2f} over one worker"
+        )
     for n in counts[1:]:
         e, e0 = per_cfg[f"zenoh-{n}"], per_cfg[f"zenoh-{n0}"]
         slower = e["elapsed_per_sample"]["median_ms"] / e0["elapsed_per_sample"]["median_ms"]
         imb = e["imbalance"]["median"]
         over = e["overhead_per_rollout"]["median_ms"] * B / e["batch"]["median_ms"]
-        say(f"zenoh {n0}->{n}, where the speed-up goes (medians): x{n / n0:g} ideal / {slower:.3f} (a sample's elapsed_s "
+        say(
+            f"zenoh {n0}->{n}, where the speed-up goes (medians): x{n / n0:g} ideal / {slower:.3f} (a sample's elapsed_s "
             f"{e['elapsed_per_sample']['median_ms']:.1f} ms with {n} workers against {e0['elapsed_per_sample']['median_ms']:.1f} "
             f"with {n0}) / {imb:.3f} (the busiest worker's elapsed_s over the mean worker's) / {1 / (1 - over):.3f} "
             f"(the overhead, {100 * over:.1f} % of the batch) = x{n / n0 / slower / imb * (1 - over):.2f} (approximately: "
-            f"a product of medians)")
+            f"a product of medians)"
+        )
     say()
     say("== 4. dispatch overhead (wall time - the busiest worker's summed elapsed_s, per rollout) ==")
     for n in counts:
         e = per_cfg[f"zenoh-{n}"]
-        say(f"zenoh-{n}: {ms(e['overhead_per_rollout'], 7)} ms per rollout; the workers' elapsed_s "
+        say(
+            f"zenoh-{n}: {ms(e['overhead_per_rollout'], 7)} ms per rollout; the workers' elapsed_s "
             f"{ms(e['elapsed_per_sample'], 7)} ms per sample; CPU per request: this process "
-            f"{e['cpu_per_request_ms']['this process']:.2f} ms, the router {e['cpu_per_request_ms']['router']:.2f} ms")
+            f"{e['cpu_per_request_ms']['this process']:.2f} ms, the router {e['cpu_per_request_ms']['router']:.2f} ms"
+        )
     if "local" in per_cfg:
         say(f"(local, in this process without IPC: {ms(per_cfg['local']['rollout'], 7)} ms per rollout)")
     if single_fig:
@@ -613,26 +785,33 @@ def main(argv: list[str] | None = None) -> int:
         for name, e in single_fig.items():
             extra = ""
             if "round_trip_overhead" in e:
-                extra = (f"; worker elapsed_s {ms(e['elapsed'], 7)}; round trip beyond it "
-                         f"{ms(e['round_trip_overhead'], 6)}")
+                extra = (
+                    f"; worker elapsed_s {ms(e['elapsed'], 7)}; round trip beyond it {ms(e['round_trip_overhead'], 6)}"
+                )
             say(f"  {name:9} wall {ms(e['wall'], 7)}{extra}")
     say()
     say("== 5. results ==")
-    say(f"reference {ref_name} round 0; every configuration and round compared on cost (==), placed, executed and the "
-        f"whole SampleResultModel: {'identical' if identical else f'{len(mismatches)} mismatches'}")
+    say(
+        f"reference {ref_name} round 0; every configuration and round compared on cost (==), placed, executed and the "
+        f"whole SampleResultModel: {'identical' if identical else f'{len(mismatches)} mismatches'}"
+    )
     for line in mismatches[:10]:
         say(f"  {line}")
     for name, s in stats.items():
-        say(f"{name} dispatcher: requests {s['requests']}, accepted {s['accepted']}, redispatched {s['redispatched']}, "
+        say(
+            f"{name} dispatcher: requests {s['requests']}, accepted {s['accepted']}, redispatched {s['redispatched']}, "
             f"timeouts {s['timeouts']}, error replies {s['error_replies']}, duplicates {s['duplicates']}, "
-            f"by worker {s['by_worker']}")
+            f"by worker {s['by_worker']}"
+        )
     say()
     say("== targets ==")
     for tg in targets:
         val = f"{tg['value']:.3f}" if isinstance(tg["value"], float) else str(tg["value"])
         say(f"{tg['status']:4}  {tg['name']}  [{val}]")
-    say(f"load average at the end {load_end[0]:.2f} {load_end[1]:.2f} {load_end[2]:.2f} (1, 5, 15 min); "
-        f"total wall time {wall_s:.1f} s")
+    say(
+        f"load average at the end {load_end[0]:.2f} {load_end[1]:.2f} {load_end[2]:.2f} (1, 5, 15 min); "
+        f"total wall time {wall_s:.1f} s"
+    )
 
     if args.json:
         json.dump(report, sys.stdout, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))

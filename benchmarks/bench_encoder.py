@@ -55,10 +55,10 @@ BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__")
 import numpy as np  # noqa: E402 - after the BLAS thread pinning above
 import scipy  # noqa: E402
 
-from placectl.encoder.dmp import DmpConstants, DmpSequence  # noqa: E402
-from placectl.encoder.fit import fit_sequence  # noqa: E402
-from placectl.encoder.plan import Planner, segment_response  # noqa: E402
-from placectl.encoder.segment import auto_split  # noqa: E402
+from placectl.dmp.dmp import DmpConstants, DmpSequence  # noqa: E402
+from placectl.dmp.fit import fit_sequence  # noqa: E402
+from placectl.dmp.plan import Planner, segment_response  # noqa: E402
+from placectl.dmp.segment import auto_split  # noqa: E402
 
 DURATION_S = 10.0
 RATE_HZ = 125.0
@@ -117,14 +117,14 @@ def make_demo(seed: int) -> tuple[np.ndarray, str]:
     rng = np.random.default_rng(seed)
     n = int(round(DURATION_S * RATE_HZ)) + 1
     try:
-        from placectl.encoder.synthetic import human_like_pose
+        from placectl.dmp.synthetic import human_like_pose
 
         out = human_like_pose(rng, DURATION_S, RATE_HZ)
         pose = out[-1] if isinstance(out, tuple) else out
         pose = np.asarray(pose, dtype=float)
         if pose.shape != (n, 6) or not np.all(np.isfinite(pose)):
             raise ValueError(f"human_like_pose returned shape {pose.shape}, expected ({n}, 6)")
-        return pose, f"placectl.encoder.synthetic.human_like_pose(default_rng({seed}), {DURATION_S:g}, {RATE_HZ:g})"
+        return pose, f"placectl.dmp.synthetic.human_like_pose(default_rng({seed}), {DURATION_S:g}, {RATE_HZ:g})"
     except Exception as exc:  # noqa: BLE001 - the module may be absent or mid-edit; any failure -> fallback
         pose = builtin_demo(np.random.default_rng(seed))
         return pose, f"built-in generator, default_rng({seed}) (synthetic.human_like_pose unavailable: {exc!r})"
@@ -247,10 +247,18 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=30, help="timed rounds per case (default 30)")
     ap.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"demonstration seed (default {DEFAULT_SEED})")
-    ap.add_argument("--blas-threads", type=int, default=1, metavar="N",
-                    help="BLAS threads (default 1; 0 = the library's default); applied before numpy is imported")
-    ap.add_argument("--interleave", action="store_true",
-                    help="time all cases round-robin instead of in blocks (colder caches, see README)")
+    ap.add_argument(
+        "--blas-threads",
+        type=int,
+        default=1,
+        metavar="N",
+        help="BLAS threads (default 1; 0 = the library's default); applied before numpy is imported",
+    )
+    ap.add_argument(
+        "--interleave",
+        action="store_true",
+        help="time all cases round-robin instead of in blocks (colder caches, see README)",
+    )
     ap.add_argument("--json", action="store_true", help="JSON with every figure on stdout, the table on stderr")
     args = ap.parse_args(argv)
     if args.repeats < 1:
@@ -284,11 +292,17 @@ def main(argv: list[str] | None = None) -> int:
                 seq = fit(pose, bounds_of[split], method, spacing)
                 seqs[method, spacing, split] = seq
                 y = plan_cold(seq)[0]
-                results.append({
-                    "method": method, "spacing": spacing, "split": split, "n_segments": len(seq.segments),
-                    "rms": rms_all(y, pose), "rms_per_dof": rms_per_dof(y, pose),
-                    "max_abs_error": float(np.max(np.abs(y - pose))),
-                })
+                results.append(
+                    {
+                        "method": method,
+                        "spacing": spacing,
+                        "split": split,
+                        "n_segments": len(seq.segments),
+                        "rms": rms_all(y, pose),
+                        "rms_per_dof": rms_per_dof(y, pose),
+                        "max_abs_error": float(np.max(np.abs(y - pose))),
+                    }
+                )
 
     # ---- movement_primitives baseline
     baseline: dict | None = None
@@ -313,13 +327,22 @@ def main(argv: list[str] | None = None) -> int:
         _, y_mp = mp_reproduce()
         m = min(len(y_mp), n_points)
         baseline = {
-            "package": f"movement_primitives {mp_version()}", "import": mp_import,
-            "integrator": step_function, "open_loop_default": default_step,
+            "package": f"movement_primitives {mp_version()}",
+            "import": mp_import,
+            "integrator": step_function,
+            "open_loop_default": default_step,
             "integrators_available": sorted(steps),
-            "settings": {"n_dims": 6, "execution_time": DURATION_S, "dt": DT_S, "n_weights_per_dim": N_BASIS,
-                         "alpha_y": float(mp_dmp.alpha_y[0]), "beta_y": float(mp_dmp.beta_y[0])},
+            "settings": {
+                "n_dims": 6,
+                "execution_time": DURATION_S,
+                "dt": DT_S,
+                "n_weights_per_dim": N_BASIS,
+                "alpha_y": float(mp_dmp.alpha_y[0]),
+                "beta_y": float(mp_dmp.beta_y[0]),
+            },
             "points": int(len(y_mp)),
-            "rms": rms_all(y_mp[:m], pose[:m]), "rms_per_dof": rms_per_dof(y_mp[:m], pose[:m]),
+            "rms": rms_all(y_mp[:m], pose[:m]),
+            "rms_per_dof": rms_per_dof(y_mp[:m], pose[:m]),
             "max_abs_error": float(np.max(np.abs(y_mp[:m] - pose[:m]))),
         }
     except Exception as exc:  # noqa: BLE001 - report, and still run our part
@@ -379,8 +402,12 @@ def main(argv: list[str] | None = None) -> int:
     total_prof = max(stats.total_tt, 1e-12)
     top = sorted(stats.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:10]  # by own time
     profile_rows = [
-        {"function": f"{Path(file).name}:{line}({fn})" if file != "~" else fn, "calls_per_fit": nc / n_prof,
-         "own_share": tt / total_prof, "cum_share": ct / total_prof}
+        {
+            "function": f"{Path(file).name}:{line}({fn})" if file != "~" else fn,
+            "calls_per_fit": nc / n_prof,
+            "own_share": tt / total_prof,
+            "cum_share": ct / total_prof,
+        }
         for (file, line, fn), (cc, nc, tt, ct, callers) in top
     ]
     cum_of: dict[str, float] = {}
@@ -391,7 +418,9 @@ def main(argv: list[str] | None = None) -> int:
     for r in results:
         key = f"{r['method']}/{r['spacing']}/{r['split']}"
         r["fit_ms"], r["plan_cold_ms"], r["plan_warm_ms"] = (
-            timing[f"fit {key}"], timing[f"plan_cold {key}"], timing[f"plan_warm {key}"]
+            timing[f"fit {key}"],
+            timing[f"plan_cold {key}"],
+            timing[f"plan_warm {key}"],
         )
         if baseline is not None:
             rep = timing["mp reproduce"]["median_ms"]
@@ -406,8 +435,14 @@ def main(argv: list[str] | None = None) -> int:
     for split in SPLITS:
         for b in BATCH_SIZES:
             t = timing[f"batch {split} B={b}"]
-            row = {"split": split, "n_segments": len(seqs[DEFAULT + (split,)].segments), "B": b, "plan_ms": t,
-                   "per_sample_us": 1e3 * t["median_ms"] / b, "per_sample_min_us": 1e3 * t["min_ms"] / b}
+            row = {
+                "split": split,
+                "n_segments": len(seqs[DEFAULT + (split,)].segments),
+                "B": b,
+                "plan_ms": t,
+                "per_sample_us": 1e3 * t["median_ms"] / b,
+                "per_sample_min_us": 1e3 * t["min_ms"] / b,
+            }
             if baseline is not None:
                 row["speedup_per_sample_vs_mp"] = baseline["reproduce_ms"]["median_ms"] / (t["median_ms"] / b)
             batches.append(row)
@@ -422,111 +457,177 @@ def main(argv: list[str] | None = None) -> int:
             targets.append({"name": f"plan >= {PLAN_SPEEDUP_TARGET:g}x mp RK4 at <= RMS ({split})", "status": "n/a"})
             continue
         ok = r["vs_mp"]["plan_speedup_cold"] >= PLAN_SPEEDUP_TARGET and r["rms"] <= baseline["rms"]
-        targets.append({
-            "name": f"plan >= {PLAN_SPEEDUP_TARGET:g}x faster than mp {baseline['integrator']} at equal or lower RMS "
-                    f"({DEFAULT[0]}/{DEFAULT[1]}, {split}, {r['n_segments']} seg)",
-            "status": "PASS" if ok else "MISS",
-            "speedup_cold": r["vs_mp"]["plan_speedup_cold"], "speedup_warm": r["vs_mp"]["plan_speedup_warm"],
-            "rms": r["rms"], "rms_mp": baseline["rms"],
-        })
+        targets.append(
+            {
+                "name": f"plan >= {PLAN_SPEEDUP_TARGET:g}x faster than mp {baseline['integrator']} at equal or lower RMS "
+                f"({DEFAULT[0]}/{DEFAULT[1]}, {split}, {r['n_segments']} seg)",
+                "status": "PASS" if ok else "MISS",
+                "speedup_cold": r["vs_mp"]["plan_speedup_cold"],
+                "speedup_warm": r["vs_mp"]["plan_speedup_warm"],
+                "rms": r["rms"],
+                "rms_mp": baseline["rms"],
+            }
+        )
     r_def = find(*DEFAULT, "auto")
-    targets.append({
-        "name": f"fit_sequence < {FIT_TARGET_MS:g} ms ({DEFAULT[0]}/{DEFAULT[1]}, auto, {r_def['n_segments']} seg)",
-        "status": "PASS" if r_def["fit_ms"]["median_ms"] < FIT_TARGET_MS else "MISS",
-        "fit_ms": r_def["fit_ms"]["median_ms"],
-        "split_plus_fit_ms": r_def["fit_ms"]["median_ms"] + timing["auto_split"]["median_ms"],
-    })
+    targets.append(
+        {
+            "name": f"fit_sequence < {FIT_TARGET_MS:g} ms ({DEFAULT[0]}/{DEFAULT[1]}, auto, {r_def['n_segments']} seg)",
+            "status": "PASS" if r_def["fit_ms"]["median_ms"] < FIT_TARGET_MS else "MISS",
+            "fit_ms": r_def["fit_ms"]["median_ms"],
+            "split_plus_fit_ms": r_def["fit_ms"]["median_ms"] + timing["auto_split"]["median_ms"],
+        }
+    )
     resp_ms = timing["segment_response x n_seg (default auto)"]["median_ms"]
     fit_breakdown = {
-        "fit_ms": r_def["fit_ms"]["median_ms"], "segment_response_ms": resp_ms,
+        "fit_ms": r_def["fit_ms"]["median_ms"],
+        "segment_response_ms": resp_ms,
         "rest_ms": r_def["fit_ms"]["median_ms"] - resp_ms,
         "segment_response_share": resp_ms / r_def["fit_ms"]["median_ms"],
-        "profile_cum_share": {fn: cum_of.get(fn, 0.0) for fn in
-                              ("segment_response", "forcing_features", "lfilter", "_ridge_solve", "_expm2", "expm")},
-        "profile_top_own_time": profile_rows, "profile_fits": n_prof,
+        "profile_cum_share": {
+            fn: cum_of.get(fn, 0.0)
+            for fn in ("segment_response", "forcing_features", "lfilter", "_ridge_solve", "_expm2", "expm")
+        },
+        "profile_top_own_time": profile_rows,
+        "profile_fits": n_prof,
     }
 
     report = {
         "benchmark": "bench_encoder",
-        "machine": {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
-                    "platform": platform.platform(), "processor": platform.processor() or platform.machine(),
-                    "cpus": os.cpu_count(), "blas_threads": blas_desc},
-        "demo": {"source": demo_source, "seed": args.seed, "duration_s": DURATION_S, "rate_hz": RATE_HZ,
-                 "points": n_points, "dofs": list(DOFS), "units": list(UNITS), "n_basis": N_BASIS},
-        "segmentation": {"bounds": auto_bounds, "bounds_s": [b * DT_S for b in auto_bounds],
-                         "min_segment_s": min_segment_s, "max_segments": max_segments,
-                         "auto_split_ms": timing["auto_split"]},
-        "timing": {"repeats": args.repeats, "warmup": 3, "clock": "time.perf_counter", "order": order,
-                   "gc": "disabled while timing", "wall_s": wall_s},
-        "configs": results, "batched_plan": batches, "batch_row0_max_abs_diff": batch_check,
-        "baseline": baseline, "baseline_error": mp_error, "targets": targets, "fit_breakdown": fit_breakdown,
+        "machine": {
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "scipy": scipy.__version__,
+            "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+            "cpus": os.cpu_count(),
+            "blas_threads": blas_desc,
+        },
+        "demo": {
+            "source": demo_source,
+            "seed": args.seed,
+            "duration_s": DURATION_S,
+            "rate_hz": RATE_HZ,
+            "points": n_points,
+            "dofs": list(DOFS),
+            "units": list(UNITS),
+            "n_basis": N_BASIS,
+        },
+        "segmentation": {
+            "bounds": auto_bounds,
+            "bounds_s": [b * DT_S for b in auto_bounds],
+            "min_segment_s": min_segment_s,
+            "max_segments": max_segments,
+            "auto_split_ms": timing["auto_split"],
+        },
+        "timing": {
+            "repeats": args.repeats,
+            "warmup": 3,
+            "clock": "time.perf_counter",
+            "order": order,
+            "gc": "disabled while timing",
+            "wall_s": wall_s,
+        },
+        "configs": results,
+        "batched_plan": batches,
+        "batch_row0_max_abs_diff": batch_check,
+        "baseline": baseline,
+        "baseline_error": mp_error,
+        "targets": targets,
+        "fit_breakdown": fit_breakdown,
     }
 
     # ---- table
     def ms(t):
         return f"{t['median_ms']:7.3f} ({t['min_ms']:6.3f})"
 
-    say(f"bench_encoder: {n_points} points, {DURATION_S:g} s at {RATE_HZ:g} Hz, 6 DoF, {N_BASIS} bases per DoF; "
-        f"median (min) of {args.repeats} repeats after warm-up, timed in {order}, ms")
+    say(
+        f"bench_encoder: {n_points} points, {DURATION_S:g} s at {RATE_HZ:g} Hz, 6 DoF, {N_BASIS} bases per DoF; "
+        f"median (min) of {args.repeats} repeats after warm-up, timed in {order}, ms"
+    )
     say(f"demo: {demo_source}")
-    say(f"machine: Python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
+    say(
+        f"machine: Python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
         f"{os.cpu_count()} CPUs, {platform.platform()}; BLAS threads: "
-        + ", ".join(f"{k}={v}" for k, v in blas_desc.items()))
-    say(f"auto_split (min_segment_s={min_segment_s:g}, max_segments={max_segments}): {len(auto_bounds) - 1} segments, "
+        + ", ".join(f"{k}={v}" for k, v in blas_desc.items())
+    )
+    say(
+        f"auto_split (min_segment_s={min_segment_s:g}, max_segments={max_segments}): {len(auto_bounds) - 1} segments, "
         f"splits at {', '.join(f'{b * DT_S:.3f}' for b in auto_bounds[1:-1]) or '-'} s; "
-        f"auto_split itself {ms(timing['auto_split'])} ms")
+        f"auto_split itself {ms(timing['auto_split'])} ms"
+    )
     say()
     say("== 1. fit / plan / RMS reproduction error (all 6 dims; m and rad) ==")
-    head = (f"{'method':6} {'spacing':7} {'split':6} {'seg':>3}  {'fit ms':>16}  {'plan cold ms':>16}  "
-            f"{'plan warm ms':>16}  {'RMS':>9}  {'max|err|':>9}")
+    head = (
+        f"{'method':6} {'spacing':7} {'split':6} {'seg':>3}  {'fit ms':>16}  {'plan cold ms':>16}  "
+        f"{'plan warm ms':>16}  {'RMS':>9}  {'max|err|':>9}"
+    )
     if baseline is not None:
         head += f"  {'x mp cold':>9}  {'x mp warm':>9}  {'RMS/mp':>7}"
     say(head)
     for r in results:
-        line = (f"{r['method']:6} {r['spacing']:7} {r['split']:6} {r['n_segments']:3d}  {ms(r['fit_ms'])}  "
-                f"{ms(r['plan_cold_ms'])}  {ms(r['plan_warm_ms'])}  {r['rms']:9.2e}  {r['max_abs_error']:9.2e}")
+        line = (
+            f"{r['method']:6} {r['spacing']:7} {r['split']:6} {r['n_segments']:3d}  {ms(r['fit_ms'])}  "
+            f"{ms(r['plan_cold_ms'])}  {ms(r['plan_warm_ms'])}  {r['rms']:9.2e}  {r['max_abs_error']:9.2e}"
+        )
         if baseline is not None:
             v = r["vs_mp"]
             line += f"  {v['plan_speedup_cold']:8.1f}x  {v['plan_speedup_warm']:8.1f}x  {v['rms_ratio']:7.3f}"
         say(line)
-    say("plan cold = Planner.for_sequence(seq).plan(with_acc=False); warm = plan() of a reused Planner; "
-        "x mp = mp reproduce time / our plan time")
+    say(
+        "plan cold = Planner.for_sequence(seq).plan(with_acc=False); warm = plan() of a reused Planner; "
+        "x mp = mp reproduce time / our plan time"
+    )
     say()
-    say(f"== 2. batched plan, {DEFAULT[0]}/{DEFAULT[1]} fit, Planner reused, plan(W (B,n_seg,6,{N_BASIS}), "
-        f"G (B,n_seg,6), with_acc=False) ==")
-    say(f"{'split':6} {'seg':>3} {'B':>4}  {'plan ms':>16}  {'per sample us':>14}" +
-        (f"  {'x mp per rollout':>16}" if baseline is not None else ""))
+    say(
+        f"== 2. batched plan, {DEFAULT[0]}/{DEFAULT[1]} fit, Planner reused, plan(W (B,n_seg,6,{N_BASIS}), "
+        f"G (B,n_seg,6), with_acc=False) =="
+    )
+    say(
+        f"{'split':6} {'seg':>3} {'B':>4}  {'plan ms':>16}  {'per sample us':>14}"
+        + (f"  {'x mp per rollout':>16}" if baseline is not None else "")
+    )
     for row in batches:
-        line = (f"{row['split']:6} {row['n_segments']:3d} {row['B']:4d}  {ms(row['plan_ms'])}  "
-                f"{row['per_sample_us']:14.1f}")
+        line = (
+            f"{row['split']:6} {row['n_segments']:3d} {row['B']:4d}  {ms(row['plan_ms'])}  {row['per_sample_us']:14.1f}"
+        )
         if baseline is not None:
             line += f"  {row['speedup_per_sample_vs_mp']:15.0f}x"
         say(line)
-    say("row 0 of each batch = the fitted parameters; max |batch row 0 - single plan|: "
-        + ", ".join(f"{k} {v:.1e}" for k, v in batch_check.items()))
+    say(
+        "row 0 of each batch = the fitted parameters; max |batch row 0 - single plan|: "
+        + ", ".join(f"{k} {v:.1e}" for k, v in batch_check.items())
+    )
     say()
     say("== 3. baseline: movement_primitives DMP, imitate(T, Y) then open_loop() ==")
     if baseline is None:
         say(f"not run: {mp_error}")
     else:
         say(f"{baseline['package']}; import: {baseline['import']}")
-        say(f"integrator: {baseline['integrator']} (open_loop's default here: {baseline['open_loop_default']}; "
-            f"available: {', '.join(baseline['integrators_available'])})")
+        say(
+            f"integrator: {baseline['integrator']} (open_loop's default here: {baseline['open_loop_default']}; "
+            f"available: {', '.join(baseline['integrators_available'])})"
+        )
         s = baseline["settings"]
-        say(f"DMP(n_dims=6, execution_time={s['execution_time']:g}, dt={s['dt']:g}, n_weights_per_dim={N_BASIS}), "
-            f"its defaults alpha_y={s['alpha_y']:g}, beta_y={s['beta_y']:g}; fit = constructor + imitate")
-        say(f"fit {ms(baseline['fit_ms'])} ms   reproduce {ms(baseline['reproduce_ms'])} ms   "
-            f"RMS {baseline['rms']:.2e}   max|err| {baseline['max_abs_error']:.2e}   ({baseline['points']} points)")
+        say(
+            f"DMP(n_dims=6, execution_time={s['execution_time']:g}, dt={s['dt']:g}, n_weights_per_dim={N_BASIS}), "
+            f"its defaults alpha_y={s['alpha_y']:g}, beta_y={s['beta_y']:g}; fit = constructor + imitate"
+        )
+        say(
+            f"fit {ms(baseline['fit_ms'])} ms   reproduce {ms(baseline['reproduce_ms'])} ms   "
+            f"RMS {baseline['rms']:.2e}   max|err| {baseline['max_abs_error']:.2e}   ({baseline['points']} points)"
+        )
     say()
     say("== 4. ratios against movement_primitives (default fit traj/time) and targets ==")
     if baseline is not None:
         for split in SPLITS:
             r = find(*DEFAULT, split)
             v = r["vs_mp"]
-            say(f"{split:6} ({r['n_segments']} seg): plan speed-up {v['plan_speedup_cold']:.1f}x cold, "
+            say(
+                f"{split:6} ({r['n_segments']} seg): plan speed-up {v['plan_speedup_cold']:.1f}x cold, "
                 f"{v['plan_speedup_warm']:.1f}x warm; RMS {r['rms']:.2e} vs {baseline['rms']:.2e} "
                 f"(ratio {v['rms_ratio']:.3f}); fit {r['fit_ms']['median_ms']:.3f} ms vs "
-                f"{baseline['fit_ms']['median_ms']:.3f} ms")
+                f"{baseline['fit_ms']['median_ms']:.3f} ms"
+            )
     for tg in targets:
         extra = ""
         if "speedup_cold" in tg:
@@ -536,11 +637,15 @@ def main(argv: list[str] | None = None) -> int:
         say(f"{tg['status']:4}  {tg['name']}{extra}")
     say()
     say(f"== 5. where the default fit's time goes ({DEFAULT[0]}/{DEFAULT[1]}/auto, {r_def['n_segments']} seg) ==")
-    say(f"fit_sequence {fit_breakdown['fit_ms']:.3f} ms = segment_response {resp_ms:.3f} ms "
+    say(
+        f"fit_sequence {fit_breakdown['fit_ms']:.3f} ms = segment_response {resp_ms:.3f} ms "
         f"({100 * fit_breakdown['segment_response_share']:.0f} %) + rest (solve, targets, end state) "
-        f"{fit_breakdown['rest_ms']:.3f} ms  [medians of separate calls]")
-    say(f"cProfile over {n_prof} fits, cumulative share: " + ", ".join(
-        f"{fn} {100 * sh:.0f} %" for fn, sh in fit_breakdown["profile_cum_share"].items()))
+        f"{fit_breakdown['rest_ms']:.3f} ms  [medians of separate calls]"
+    )
+    say(
+        f"cProfile over {n_prof} fits, cumulative share: "
+        + ", ".join(f"{fn} {100 * sh:.0f} %" for fn, sh in fit_breakdown["profile_cum_share"].items())
+    )
     say("top own time: " + "; ".join(f"{p['function']} {100 * p['own_share']:.0f} %" for p in profile_rows[:6]))
     say(f"(total wall time of the timed rounds: {wall_s:.1f} s)")
 

@@ -88,8 +88,8 @@ import time
 import traceback
 from pathlib import Path
 
+from bench_util import CLK_TCK, Stopping, gc_off, on_sigterm, proc_cpu_s  # noqa: E402
 from blas_threads import BLAS_THREAD_VARS, pin  # noqa: E402 - must precede numpy (benchmarks/ is on sys.path)
-from bench_util import CLK_TCK, gc_off, on_sigterm, proc_cpu_s, Stopping  # noqa: E402
 
 SERVE = len(sys.argv) > 1 and sys.argv[1] == "--serve"
 BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__" and not SERVE)
@@ -98,7 +98,7 @@ import msgpack  # noqa: E402
 import zenoh  # noqa: E402
 
 from placectl.schemas.keys import worker_rollout_key, worker_token_key, worker_tokens_selector  # noqa: E402
-from placectl.zenoh_config import build_config, open_session  # noqa: E402
+from placectl.transport.config import build_config, open_session  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = Path(__file__).resolve()
@@ -139,10 +139,21 @@ def serve(spec_path: str) -> int:
                 k = (body["job_id"], body["iteration"], body["first_sample"], n)
                 reply = cache.get(k)
                 if reply is None:
-                    reply = msgpack.packb({"v": 1, "type": reply_type, "body": {
-                        "job_id": body["job_id"], "iteration": body["iteration"], "first_sample": body["first_sample"],
-                        "worker_id": worker_id, "results": [results[i % len(results)] for i in range(n)], "elapsed_s": 0.0,
-                    }}, use_bin_type=True)  # fmt: skip
+                    reply = msgpack.packb(
+                        {
+                            "v": 1,
+                            "type": reply_type,
+                            "body": {
+                                "job_id": body["job_id"],
+                                "iteration": body["iteration"],
+                                "first_sample": body["first_sample"],
+                                "worker_id": worker_id,
+                                "results": [results[i % len(results)] for i in range(n)],
+                                "elapsed_s": 0.0,
+                            },
+                        },
+                        use_bin_type=True,
+                    )
                     if len(cache) >= 64:
                         cache.clear()
                     cache[k] = reply
@@ -207,8 +218,13 @@ def machine_cpu_s() -> tuple[float, float]:
 def socket_bytes(port: int) -> tuple[int, int] | None:
     """(received, sent) bytes of the established TCP sockets whose local port is ``port`` (``ss -tin``)."""
     try:
-        out = subprocess.run(["ss", "-tinH", "state", "established", "(", "sport", "=", f":{port}", ")"],
-                             capture_output=True, text=True, timeout=10, check=True).stdout  # fmt: skip
+        out = subprocess.run(
+            ["ss", "-tinH", "state", "established", "(", "sport", "=", f":{port}", ")"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout
     except (OSError, subprocess.SubprocessError):
         return None
     rx = sum(int(m) for m in re.findall(r"bytes_received:(\d+)", out))
@@ -222,7 +238,12 @@ def quantiles_ms(values: list[float]) -> dict:
     if not values:
         return {"median_ms": float("nan"), "p99_ms": float("nan"), "min_ms": float("nan"), "n": 0}
     a = 1e3 * np.asarray(values)
-    return {"median_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)), "min_ms": float(a.min()), "n": int(a.size)}
+    return {
+        "median_ms": float(np.median(a)),
+        "p99_ms": float(np.percentile(a, 99)),
+        "min_ms": float(a.min()),
+        "n": int(a.size),
+    }
 
 
 # ---------------------------------------------------------------------------------------------- paths
@@ -231,7 +252,9 @@ def quantiles_ms(values: list[float]) -> dict:
 class Path_:
     """One way from the client to the N queryables: a client-side session, its port for `ss`, the keys."""
 
-    def __init__(self, name: str, session: zenoh.Session, port: int, worker_ids: list[str], router_pids: list[int]) -> None:
+    def __init__(
+        self, name: str, session: zenoh.Session, port: int, worker_ids: list[str], router_pids: list[int]
+    ) -> None:
         self.name, self.session, self.port, self.worker_ids = name, session, port, worker_ids
         self.keys = [worker_rollout_key(w) for w in worker_ids]
         self.router_pids = router_pids  # the routers on the way, in order (none for direct)
@@ -278,7 +301,9 @@ def raw_cell(path: Path_, inflight: int, payload: bytes, seconds: float, max_que
         try:
             kind, qid, t, nbytes = events.get(timeout=REPLY_WAIT_S)
         except queue.Empty:
-            raise TimeoutError(f"{path.name}: no reply within {REPLY_WAIT_S:g} s ({len(sent_at)} queries open)") from None
+            raise TimeoutError(
+                f"{path.name}: no reply within {REPLY_WAIT_S:g} s ({len(sent_at)} queries open)"
+            ) from None
         if kind == "r":
             lat.append(t - sent_at[qid][1])
             reply_bytes += nbytes
@@ -290,8 +315,15 @@ def raw_cell(path: Path_, inflight: int, payload: bytes, seconds: float, max_que
             t_last = t
             if t < end and next_id < max_queries:
                 send(k)
-    return {"queries": done, "replies": len(lat), "errors": errors, "wall_s": t_last - t0, "latency_s": lat,
-            "reply_bytes": reply_bytes, "request_bytes": len(payload) * done}  # fmt: skip
+    return {
+        "queries": done,
+        "replies": len(lat),
+        "errors": errors,
+        "wall_s": t_last - t0,
+        "latency_s": lat,
+        "reply_bytes": reply_bytes,
+        "request_bytes": len(payload) * done,
+    }
 
 
 def dispatch_cell(path: Path_, W, G, seconds: float, max_generations: int) -> dict:
@@ -308,9 +340,16 @@ def dispatch_cell(path: Path_, W, G, seconds: float, max_generations: int) -> di
             raise RuntimeError(f"{path.name}: {len(results)} results for {W.shape[0]} samples")
     wall = time.perf_counter() - t0
     after = path.dispatcher.stats
-    return {"generations": len(walls), "wall_s": wall, "generation_s": walls, "samples": len(walls) * int(W.shape[0]),
-            "requests": after.requests - before.requests, "redispatched": after.redispatched - before.redispatched,
-            "timeouts": after.timeouts - before.timeouts, "error_replies": after.error_replies - before.error_replies}  # fmt: skip
+    return {
+        "generations": len(walls),
+        "wall_s": wall,
+        "generation_s": walls,
+        "samples": len(walls) * int(W.shape[0]),
+        "requests": after.requests - before.requests,
+        "redispatched": after.redispatched - before.redispatched,
+        "timeouts": after.timeouts - before.timeouts,
+        "error_replies": after.error_replies - before.error_replies,
+    }
 
 
 def measured(path: Path_, server_pids: list[int], fn, *args) -> dict:
@@ -331,13 +370,18 @@ def measured(path: Path_, server_pids: list[int], fn, *args) -> dict:
     a_sock = socket_bytes(path.port)
     routers = [a - b for a, b in zip(a_routers, b_routers)]
     ours = (a_self - b_self) + (a_servers - b_servers) + sum(routers)
-    rec.update({
-        "client_cpu_s": a_proc - b_proc, "router_cpu_s": sum(routers), "routers_cpu_s": routers,
-        "servers_cpu_s": a_servers - b_servers,
-        "others_cpu_s": max(0.0, (a_machine - b_machine) - ours), "steal_s": a_steal - b_steal,
-        "socket_rx": None if a_sock is None or b_sock is None else a_sock[0] - b_sock[0],
-        "socket_tx": None if a_sock is None or b_sock is None else a_sock[1] - b_sock[1],
-    })  # fmt: skip
+    rec.update(
+        {
+            "client_cpu_s": a_proc - b_proc,
+            "router_cpu_s": sum(routers),
+            "routers_cpu_s": routers,
+            "servers_cpu_s": a_servers - b_servers,
+            "others_cpu_s": max(0.0, (a_machine - b_machine) - ours),
+            "steal_s": a_steal - b_steal,
+            "socket_rx": None if a_sock is None or b_sock is None else a_sock[0] - b_sock[0],
+            "socket_tx": None if a_sock is None or b_sock is None else a_sock[1] - b_sock[1],
+        }
+    )
     return rec
 
 
@@ -348,9 +392,9 @@ def job_of(demo: str, options=None):
     """(spec, problem, models) of a demonstration with the gateway's default job options (or JobSpec())."""
     from importlib.resources import files
 
-    from placectl.encoder.pipeline import encode_demo
-    from placectl.learner.job import JobSpec, encode_options_of, problem_of, spec_from_options
+    from placectl.dmp.pipeline import encode_demo
     from placectl.learner.remote_eval import problem_models
+    from placectl.search.job import JobSpec, encode_options_of, problem_of, spec_from_options
 
     spec = JobSpec() if options is None else spec_from_options(options)
     data = files("placectl").joinpath(demo).read_bytes()
@@ -361,7 +405,7 @@ def job_of(demo: str, options=None):
 def samples_of(problem, n: int, seed: int = 0):
     import numpy as np
 
-    from placectl.learner.params import ParamLayout
+    from placectl.search.params import ParamLayout
 
     layout = ParamLayout.of(problem.sequence)
     theta0 = layout.initial(problem.sequence)
@@ -387,11 +431,11 @@ def median_us(fn, repeats: int) -> float:
 
 def sizes_section(models_main, reply_models, problem_main) -> dict:
     """Request and reply bytes for every example demo, and the learner's encode / decode cost without zenoh."""
+    from placectl.clients.workers import MAX_REPLY_BYTES
+    from placectl.schemas.convert_sim import result_from_model
     from placectl.schemas.jobs import JobOptions
     from placectl.schemas.rollout import RolloutReply
     from placectl.schemas.wire import decode_message, encode_message
-    from placectl.sim_worker.client import MAX_REPLY_BYTES
-    from placectl.sim_worker.convert import result_from_model
 
     rows = []
     for demo in SIZE_DEMOS:
@@ -399,21 +443,45 @@ def sizes_section(models_main, reply_models, problem_main) -> dict:
             _, problem, models, data = job_of(demo, options)
             _, _, (W, G) = samples_of(problem, 2)
             req = {n: len(encode_message(models.request("job-bench", 1, 0, W[:n], G[:n]))) for n in (1, 2)}
-            rows.append({"demo": demo, "options": label, "demo_bytes": len(data), "plan_points": int(problem.demo_pose.shape[0]),
-                         "segments": len(problem.sequence.segments), "parameters": int(W[0].size + G[0].size),
-                         "request_1": req[1], "request_2": req[2], "per_sample": req[2] - req[1]})  # fmt: skip
+            rows.append(
+                {
+                    "demo": demo,
+                    "options": label,
+                    "demo_bytes": len(data),
+                    "plan_points": int(problem.demo_pose.shape[0]),
+                    "segments": len(problem.sequence.segments),
+                    "parameters": int(W[0].size + G[0].size),
+                    "request_1": req[1],
+                    "request_2": req[2],
+                    "per_sample": req[2] - req[1],
+                }
+            )
     replies = {}
     for n in (1, 2):
-        reply = RolloutReply(job_id="job-bench", iteration=1, first_sample=0, worker_id="w-0", results=reply_models[:n], elapsed_s=0.1)
+        reply = RolloutReply(
+            job_id="job-bench", iteration=1, first_sample=0, worker_id="w-0", results=reply_models[:n], elapsed_s=0.1
+        )
         replies[n] = encode_message(reply)
     _, _, (W, G) = samples_of(problem_main, 2)
     cost = {}
     for n in (1, 2):
-        cost[f"encode_request_{n}_us"] = median_us(lambda n=n: encode_message(models_main.request("job-bench", 1, 0, W[:n], G[:n])), 200)
+        cost[f"encode_request_{n}_us"] = median_us(
+            lambda n=n: encode_message(models_main.request("job-bench", 1, 0, W[:n], G[:n])), 200
+        )
         cost[f"decode_reply_{n}_us"] = median_us(
-            lambda n=n: [result_from_model(m) for m in decode_message(replies[n], RolloutReply, max_bytes=MAX_REPLY_BYTES).results], 200)
-    return {"rows": rows, "reply_1": len(replies[1]), "reply_2": len(replies[2]), "reply_bytes": {1: replies[1], 2: replies[2]},
-            "learner_cpu": cost}  # fmt: skip
+            lambda n=n: [
+                result_from_model(m)
+                for m in decode_message(replies[n], RolloutReply, max_bytes=MAX_REPLY_BYTES).results
+            ],
+            200,
+        )
+    return {
+        "rows": rows,
+        "reply_1": len(replies[1]),
+        "reply_2": len(replies[2]),
+        "reply_bytes": {1: replies[1], 2: replies[2]},
+        "learner_cpu": cost,
+    }
 
 
 def learner_section(spec, problem, reply_models) -> dict:
@@ -422,15 +490,20 @@ def learner_section(spec, problem, reply_models) -> dict:
 
     import numpy as np
 
-    from placectl.learner.checkpoint import dumps
-    from placectl.learner.job import new_run
-    from placectl.sim_worker.convert import result_from_model
+    from placectl.schemas.convert_sim import result_from_model
+    from placectl.search.checkpoint import dumps
+    from placectl.search.job import new_run
 
     base = dataclasses.replace(result_from_model(reply_models[0]), placed=False)
     n_seg = len(problem.sequence.segments)
     out = {}
-    cases = [("cma, goals (JobOptions())", spec),
-             ("thesis PGPE, all", dataclasses.replace(spec, subspace="all", config=dataclasses.replace(spec.config, optimizer="thesis")))]
+    cases = [
+        ("cma, goals (JobOptions())", spec),
+        (
+            "thesis PGPE, all",
+            dataclasses.replace(spec, subspace="all", config=dataclasses.replace(spec.config, optimizer="thesis")),
+        ),
+    ]
     for name, sp in cases:
         sp = dataclasses.replace(sp, config=dataclasses.replace(sp.config, stop_on_placed=False))
         run = new_run(problem, sp)
@@ -440,7 +513,9 @@ def learner_section(spec, problem, reply_models) -> dict:
         def evaluate(W, G):
             t = time.perf_counter()
             c = 1.0 + ((W - W0) ** 2).sum(axis=(1, 2, 3)) + 100.0 * ((G - G0) ** 2).sum(axis=(1, 2))
-            res = [dataclasses.replace(base, cost=float(ci), segment_costs=np.full(n_seg, float(ci) / n_seg)) for ci in c]
+            res = [
+                dataclasses.replace(base, cost=float(ci), segment_costs=np.full(n_seg, float(ci) / n_seg)) for ci in c
+            ]
             spent[0] += time.perf_counter() - t
             return res
 
@@ -453,10 +528,15 @@ def learner_section(spec, problem, reply_models) -> dict:
                 run.step(evaluate)
                 steps.append(time.perf_counter() - t - spent[0])
         ckpt = dumps({"format": 1, "job_id": "job-bench", "run": run, "problem": problem}, None)
-        out[name] = {"iterations": run.iteration, "rollouts": run.rollouts, "popsize": sp.config.popsize,
-                     "step_ms": {"median": 1e3 * float(np.median(steps)), "max": 1e3 * float(np.max(steps))},
-                     "checkpoint_bytes": len(ckpt), "checkpoint": ckpt,
-                     "budget": {"iterations": sp.config.max_iterations, "rollouts": sp.config.max_rollouts}}  # fmt: skip
+        out[name] = {
+            "iterations": run.iteration,
+            "rollouts": run.rollouts,
+            "popsize": sp.config.popsize,
+            "step_ms": {"median": 1e3 * float(np.median(steps)), "max": 1e3 * float(np.max(steps))},
+            "checkpoint_bytes": len(ckpt),
+            "checkpoint": ckpt,
+            "budget": {"iterations": sp.config.max_iterations, "rollouts": sp.config.max_rollouts},
+        }
     return out
 
 
@@ -473,16 +553,33 @@ def store_section(demo_bytes: bytes, checkpoint: bytes, iterations: int, store_d
             job_id = claimed.job_id
             store.drain_events()
             pairs, ckpts, progs = [], [], []
-            data = {"iteration": 0, "rollouts": 1, "best_cost": 1000.5, "current_cost": 1000.5, "placed": False,
-                    "first_placed_rollout": None, "executed": 10, "sigma_weights": 0.0, "sigma_goals": 0.0123,
-                    "live_workers": 1000, "rollouts_per_s": 123.456, "evaluator": "workers", "learner_id": "bench-learner",
-                    "resumed_from": None}  # fmt: skip
+            data = {
+                "iteration": 0,
+                "rollouts": 1,
+                "best_cost": 1000.5,
+                "current_cost": 1000.5,
+                "placed": False,
+                "first_placed_rollout": None,
+                "executed": 10,
+                "sigma_weights": 0.0,
+                "sigma_goals": 0.0123,
+                "live_workers": 1000,
+                "rollouts_per_s": 123.456,
+                "evaluator": "workers",
+                "learner_id": "bench-learner",
+                "resumed_from": None,
+            }
             with gc_off():
                 for i in range(iterations):
                     data = {**data, "iteration": i, "rollouts": 1 + 10 * i}
                     t0 = time.perf_counter()
-                    store.checkpoint(job_id, "bench-learner", i, checkpoint,
-                                     progress={k: data[k] for k in ("rollouts", "best_cost", "placed")})  # fmt: skip
+                    store.checkpoint(
+                        job_id,
+                        "bench-learner",
+                        i,
+                        checkpoint,
+                        progress={k: data[k] for k in ("rollouts", "best_cost", "placed")},
+                    )
                     t1 = time.perf_counter()
                     store.progress(job_id, "bench-learner", data)
                     t2 = time.perf_counter()
@@ -490,18 +587,25 @@ def store_section(demo_bytes: bytes, checkpoint: bytes, iterations: int, store_d
                     ckpts.append(t1 - t0)
                     progs.append(t2 - t1)
                     pairs.append(t2 - t0)
-    return {"iterations": iterations, "checkpoint_bytes": len(checkpoint), "progress_json_bytes": len(json.dumps(data)),
-            "filesystem": {"type": fs[1] if len(fs) > 1 else "?", "mount": fs[-1] if fs else "?"},
-            "checkpoint": quantiles_ms(ckpts), "progress": quantiles_ms(progs), "pair": quantiles_ms(pairs),
-            "pairs_per_s": len(pairs) / sum(pairs)}  # fmt: skip
+    return {
+        "iterations": iterations,
+        "checkpoint_bytes": len(checkpoint),
+        "progress_json_bytes": len(json.dumps(data)),
+        "filesystem": {"type": fs[1] if len(fs) > 1 else "?", "mount": fs[-1] if fs else "?"},
+        "checkpoint": quantiles_ms(ckpts),
+        "progress": quantiles_ms(progs),
+        "pair": quantiles_ms(pairs),
+        "pairs_per_s": len(pairs) / sum(pairs),
+    }
 
 
-def gateway_section(router_ep: str, config_path: Path, gateway_pid: int, demo_bytes: bytes, checkpoint: bytes,
-                    iterations: int) -> dict:
+def gateway_section(
+    router_ep: str, config_path: Path, gateway_pid: int, demo_bytes: bytes, checkpoint: bytes, iterations: int
+) -> dict:
     """What a learner sends the gateway after each iteration (checkpoint + progress), over zenoh, back to back."""
     import numpy as np
 
-    from placectl.gateway import client as gw
+    from placectl.clients import gateway as gw
     from placectl.schemas.jobs import JobOptions
 
     session = open_session(build_config(connect=[router_ep], mode="client", config_path=config_path))
@@ -509,10 +613,22 @@ def gateway_section(router_ep: str, config_path: Path, gateway_pid: int, demo_by
         gw.submit_job(session, demo_bytes, client="bench", filename="demo_noisy.csv", options=JobOptions())
         claimed = gw.claim_job(session, "bench-learner", lease_s=600.0)
         job_id = claimed.job_id
-        data = {"iteration": 0, "rollouts": 1, "best_cost": 1000.5, "current_cost": 1000.5, "placed": False,
-                "first_placed_rollout": None, "executed": 10, "sigma_weights": 0.0, "sigma_goals": 0.0123,
-                "live_workers": 1000, "rollouts_per_s": 123.456, "evaluator": "workers", "learner_id": "bench-learner",
-                "resumed_from": None}  # fmt: skip
+        data = {
+            "iteration": 0,
+            "rollouts": 1,
+            "best_cost": 1000.5,
+            "current_cost": 1000.5,
+            "placed": False,
+            "first_placed_rollout": None,
+            "executed": 10,
+            "sigma_weights": 0.0,
+            "sigma_goals": 0.0123,
+            "live_workers": 1000,
+            "rollouts_per_s": 123.456,
+            "evaluator": "workers",
+            "learner_id": "bench-learner",
+            "resumed_from": None,
+        }
         for i in range(3):  # warm-up
             gw.save_checkpoint(session, job_id, "bench-learner", i, checkpoint, progress={"rollouts": 1})
             gw.report_progress(session, job_id, "bench-learner", data)
@@ -522,8 +638,14 @@ def gateway_section(router_ep: str, config_path: Path, gateway_pid: int, demo_by
             for i in range(3, 3 + iterations):
                 data = {**data, "iteration": i, "rollouts": 1 + 10 * i}
                 t0 = time.perf_counter()
-                gw.save_checkpoint(session, job_id, "bench-learner", i, checkpoint,
-                                   progress={k: data[k] for k in ("rollouts", "best_cost", "placed")})  # fmt: skip
+                gw.save_checkpoint(
+                    session,
+                    job_id,
+                    "bench-learner",
+                    i,
+                    checkpoint,
+                    progress={k: data[k] for k in ("rollouts", "best_cost", "placed")},
+                )
                 t1 = time.perf_counter()
                 gw.report_progress(session, job_id, "bench-learner", data)
                 t2 = time.perf_counter()
@@ -533,9 +655,15 @@ def gateway_section(router_ep: str, config_path: Path, gateway_pid: int, demo_by
     finally:
         session.close()
     wall = float(np.sum(pairs))
-    return {"iterations": iterations, "checkpoint": quantiles_ms(ckpts), "pair": quantiles_ms(pairs),
-            "pairs_per_s": iterations / wall, "gateway_cpu_ms_per_iteration": 1e3 * (c1 - c0) / iterations,
-            "gateway_cores": (c1 - c0) / wall, "learner_cpu_ms_per_iteration": 1e3 * (m1 - m0) / iterations}  # fmt: skip
+    return {
+        "iterations": iterations,
+        "checkpoint": quantiles_ms(ckpts),
+        "pair": quantiles_ms(pairs),
+        "pairs_per_s": iterations / wall,
+        "gateway_cpu_ms_per_iteration": 1e3 * (c1 - c0) / iterations,
+        "gateway_cores": (c1 - c0) / wall,
+        "learner_cpu_ms_per_iteration": 1e3 * (m1 - m0) / iterations,
+    }
 
 
 # ------------------------------------------------------------------------------------------------ main
@@ -548,16 +676,29 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--generations", default="10,100", help="samples per Dispatcher generation B (default 10,100)")
     ap.add_argument("--rounds", type=int, default=3, help="rounds of every cell per N, round-robin (default 3)")
     ap.add_argument("--seconds", type=float, default=1.5, help="length of one cell (default 1.5 s)")
-    ap.add_argument("--max-queries", type=int, default=200_000, help="bound on the queries of one cell (default 200000)")
+    ap.add_argument(
+        "--max-queries", type=int, default=200_000, help="bound on the queries of one cell (default 200000)"
+    )
     ap.add_argument("--procs", type=int, default=2, help="queryable processes (default 2; several sessions each)")
-    ap.add_argument("--samples", type=int, default=2, choices=(1, 2), help="samples per raw request (default 2, the Dispatcher's)")
-    ap.add_argument("--demo", default=DEMO_NAME, help=f"the example job's demonstration, package data (default {DEMO_NAME})")
+    ap.add_argument(
+        "--samples", type=int, default=2, choices=(1, 2), help="samples per raw request (default 2, the Dispatcher's)"
+    )
+    ap.add_argument(
+        "--demo", default=DEMO_NAME, help=f"the example job's demonstration, package data (default {DEMO_NAME})"
+    )
     ap.add_argument("--store-iterations", type=int, default=200, help="gateway store iterations (default 200)")
-    ap.add_argument("--store-dir", default=None, help="directory of the store's temp file (default: the system temp dir)")
+    ap.add_argument(
+        "--store-dir", default=None, help="directory of the store's temp file (default: the system temp dir)"
+    )
     ap.add_argument("--no-dispatch", action="store_true", help="leave out the Dispatcher cells")
     ap.add_argument("--no-store", action="store_true", help="leave out the gateway store")
-    ap.add_argument("--blas-threads", type=int, default=1, metavar="N",
-                    help="BLAS threads (default 1; 0 = the library's default); applied before numpy is imported")
+    ap.add_argument(
+        "--blas-threads",
+        type=int,
+        default=1,
+        metavar="N",
+        help="BLAS threads (default 1; 0 = the library's default); applied before numpy is imported",
+    )
     ap.add_argument("--json", action="store_true", help="JSON with every figure on stdout, the table on stderr")
     args = ap.parse_args(argv)
     try:
@@ -566,8 +707,17 @@ def main(argv: list[str] | None = None) -> int:
         gens = sorted({int(v) for v in args.generations.split(",") if v.strip()}) if not args.no_dispatch else []
     except ValueError:
         ap.error("--queryables, --inflight, --generations: comma-separated integers")
-    if not counts or min(counts) < 1 or not inflight or min(inflight) < 1 or (gens and min(gens) < 1) or args.rounds < 1 \
-            or args.seconds <= 0 or args.procs < 1 or args.store_iterations < 1:
+    if (
+        not counts
+        or min(counts) < 1
+        or not inflight
+        or min(inflight) < 1
+        or (gens and min(gens) < 1)
+        or args.rounds < 1
+        or args.seconds <= 0
+        or args.procs < 1
+        or args.store_iterations < 1
+    ):
         ap.error("counts, rounds, procs and store iterations must be at least 1, --seconds positive")
     out = sys.stderr if args.json else sys.stdout
 
@@ -577,25 +727,34 @@ def main(argv: list[str] | None = None) -> int:
     import numpy as np
 
     sys.path.insert(0, str(REPO / "tests"))
-    from zenoh_helpers import (TEST_ZENOH_CONFIG, free_tcp_port, start_router, start_service, stop_process, wait_for_line,
-                               write_zenoh_config)
+    from zenoh_helpers import (
+        TEST_ZENOH_CONFIG,
+        free_tcp_port,
+        start_router,
+        start_service,
+        stop_process,
+        wait_for_line,
+        write_zenoh_config,
+    )
 
+    from placectl.clients.workers import MAX_REPLY_BYTES
     from placectl.learner.dispatch import Dispatcher
-    from placectl.learner.local_eval import LocalEvaluator
     from placectl.learner.remote_eval import RemoteEvaluator
+    from placectl.schemas.convert_sim import result_to_model
     from placectl.schemas.jobs import JobOptions
     from placectl.schemas.messages import MESSAGE_TYPES
     from placectl.schemas.rollout import RolloutReply
     from placectl.schemas.wire import decode_message, encode_message
-    from placectl.sim_worker.client import MAX_REPLY_BYTES
-    from placectl.sim_worker.convert import result_to_model
+    from placectl.search.local_eval import LocalEvaluator
 
     previous_sigterm = signal.signal(signal.SIGTERM, on_sigterm)
     t_start = time.perf_counter()
     load_start = os.getloadavg()
     blas_desc = {v: os.environ.get(v, "unset") for v in BLAS_THREAD_VARS}
-    say(f"bench_router: load average at the start {load_start[0]:.2f} {load_start[1]:.2f} {load_start[2]:.2f} "
-        f"(1, 5, 15 min), {os.cpu_count()} CPUs; BLAS threads: " + ", ".join(f"{k}={v}" for k, v in blas_desc.items()))
+    say(
+        f"bench_router: load average at the start {load_start[0]:.2f} {load_start[1]:.2f} {load_start[2]:.2f} "
+        f"(1, 5, 15 min), {os.cpu_count()} CPUs; BLAS threads: " + ", ".join(f"{k}={v}" for k, v in blas_desc.items())
+    )
 
     # ---- the example job, real replies (two rollouts simulated here once)
     spec, problem, models, demo_bytes = job_of(args.demo, JobOptions())
@@ -622,7 +781,9 @@ def main(argv: list[str] | None = None) -> int:
     learner = learner_section(spec, problem, reply_models)
     store = None
     if not args.no_store:
-        store = store_section(demo_bytes, learner["cma, goals (JobOptions())"]["checkpoint"], args.store_iterations, args.store_dir)
+        store = store_section(
+            demo_bytes, learner["cma, goals (JobOptions())"]["checkpoint"], args.store_iterations, args.store_dir
+        )
 
     logs: dict[str, dict] = {}
     cells: dict[str, list[dict]] = {}  # "raw N K path" / "dispatch N B path" -> one record per round
@@ -658,7 +819,9 @@ def main(argv: list[str] | None = None) -> int:
                         direct_port = free_tcp_port()
                         direct_ep = f"tcp/127.0.0.1:{direct_port}"
                         try:
-                            peer = open_session(peer_config(connect=[], listen=[direct_ep], config_path=str(config_path)))
+                            peer = open_session(
+                                peer_config(connect=[], listen=[direct_ep], config_path=str(config_path))
+                            )
                             break
                         except Exception:  # noqa: BLE001 - the port was taken meanwhile: another one
                             if attempt == 4:
@@ -669,10 +832,14 @@ def main(argv: list[str] | None = None) -> int:
                     edge_a, edge_a_ep = start_router(config_path)
                     stop_later(stack, f"router A N={n}", edge_a)
                     mesh_config = Path(tmp) / f"router-b-{n}.json5"
-                    mesh_config.write_text(TEST_ZENOH_CONFIG.rstrip().rstrip("}") + f'  connect: {{ endpoints: ["{edge_a_ep}"] }},\n}}\n')
+                    mesh_config.write_text(
+                        TEST_ZENOH_CONFIG.rstrip().rstrip("}") + f'  connect: {{ endpoints: ["{edge_a_ep}"] }},\n}}\n'
+                    )
                     edge_b, edge_b_ep = start_router(mesh_config)
                     stop_later(stack, f"router B N={n}", edge_b)
-                    mesh_client = open_session(build_config(connect=[edge_a_ep], mode="client", config_path=config_path))
+                    mesh_client = open_session(
+                        build_config(connect=[edge_a_ep], mode="client", config_path=config_path)
+                    )
                     stack.callback(mesh_client.close)
                     r_ids = [f"bench-r{n}-{i}" for i in range(n)]
                     d_ids = [f"bench-d{n}-{i}" for i in range(n)]
@@ -682,32 +849,54 @@ def main(argv: list[str] | None = None) -> int:
                     for p in range(procs):
                         sessions = [{"mode": "client", "connect": [router_ep], "worker_id": w} for w in r_ids[p::procs]]
                         sessions += [{"mode": "peer", "connect": [direct_ep], "worker_id": w} for w in d_ids[p::procs]]
-                        sessions += [{"mode": "client", "connect": [edge_b_ep], "worker_id": w} for w in m_ids[p::procs]]
+                        sessions += [
+                            {"mode": "client", "connect": [edge_b_ep], "worker_id": w} for w in m_ids[p::procs]
+                        ]
                         spec_path = Path(tmp) / f"server-{n}-{p}.json"
-                        spec_path.write_text(json.dumps({"sessions": sessions, "config": str(config_path),
-                                                         "results": str(results_path), "reply_type": reply_type}))  # fmt: skip
+                        spec_path.write_text(
+                            json.dumps(
+                                {
+                                    "sessions": sessions,
+                                    "config": str(config_path),
+                                    "results": str(results_path),
+                                    "reply_type": reply_type,
+                                }
+                            )
+                        )
                         proc = start_service([str(SCRIPT), "--serve", str(spec_path)])
                         stop_later(stack, f"server N={n} #{p}", proc)
                         servers.append(proc)
                     for proc in servers:
                         wait_for_line(proc, SERVER_READY, timeout_s=120.0)
                     server_pids = [p.pid for p in servers]
-                    paths = [Path_("router", client, router_port, r_ids, [router.pid]), Path_("direct", peer, direct_port, d_ids, []),
-                             Path_("2-router", mesh_client, int(edge_b_ep.rsplit(":", 1)[1]), m_ids, [edge_a.pid, edge_b.pid])]
+                    paths = [
+                        Path_("router", client, router_port, r_ids, [router.pid]),
+                        Path_("direct", peer, direct_port, d_ids, []),
+                        Path_(
+                            "2-router", mesh_client, int(edge_b_ep.rsplit(":", 1)[1]), m_ids, [edge_a.pid, edge_b.pid]
+                        ),
+                    ]
                     for path in paths:
                         deadline = time.monotonic() + 60.0
                         while True:  # every queryable reachable: its token seen, then one query each answered
-                            seen = {str(r.ok.key_expr).rsplit("/", 1)[-1] for r in path.session.liveliness().get(
-                                worker_tokens_selector(), timeout=2.0) if r.ok is not None}  # fmt: skip
+                            seen = {
+                                str(r.ok.key_expr).rsplit("/", 1)[-1]
+                                for r in path.session.liveliness().get(worker_tokens_selector(), timeout=2.0)
+                                if r.ok is not None
+                            }
                             if set(path.worker_ids) <= seen:
                                 break
                             if time.monotonic() > deadline:
-                                raise TimeoutError(f"{path.name} N={n}: sees {len(seen & set(path.worker_ids))} of {n} queryables")
+                                raise TimeoutError(
+                                    f"{path.name} N={n}: sees {len(seen & set(path.worker_ids))} of {n} queryables"
+                                )
                             time.sleep(0.1)
                         for key in path.keys:
                             got = [r for r in path.session.get(key, payload=payload, timeout=REPLY_WAIT_S)]
                             if len(got) != 1 or got[0].ok is None:
-                                raise RuntimeError(f"{path.name} N={n}: {key} answered {len(got)} replies, ok={[r.ok is not None for r in got]}")
+                                raise RuntimeError(
+                                    f"{path.name} N={n}: {key} answered {len(got)} replies, ok={[r.ok is not None for r in got]}"
+                                )
                             rep = decode_message(got[0].ok.payload.to_bytes(), RolloutReply, max_bytes=MAX_REPLY_BYTES)
                             if len(rep.results) != args.samples:
                                 raise RuntimeError(f"{path.name} N={n}: reply of {len(rep.results)} results")
@@ -717,7 +906,9 @@ def main(argv: list[str] | None = None) -> int:
                             deadline = time.monotonic() + 30.0
                             while path.dispatcher.live_workers() != sorted(path.worker_ids):
                                 if time.monotonic() > deadline:
-                                    raise TimeoutError(f"{path.name} N={n}: the dispatcher sees {len(path.dispatcher.live_workers())} workers")
+                                    raise TimeoutError(
+                                        f"{path.name} N={n}: the dispatcher sees {len(path.dispatcher.live_workers())} workers"
+                                    )
                                 time.sleep(0.02)
                             path.remote = RemoteEvaluator(path.dispatcher, models, f"bench-{path.name}-{n}")
                             for b in gens:  # warm-up generation
@@ -728,8 +919,10 @@ def main(argv: list[str] | None = None) -> int:
                     plan = [("raw", k, p, payload) for k in inflight for p in paths]
                     plan += [("raw", kmax, p, small_payload) for p in paths[:2]]
                     plan += [("dispatch", b, p, None) for b in gens for p in paths[:2]]
-                    say(f"N = {n}: {procs} queryable processes ({2 * n} client sessions: router and 2-router paths, {n} peer sessions: direct), router pid {router.pid}; "
-                        f"{args.rounds} rounds x {len(plan)} cells of {args.seconds:g} s ...")
+                    say(
+                        f"N = {n}: {procs} queryable processes ({2 * n} client sessions: router and 2-router paths, {n} peer sessions: direct), router pid {router.pid}; "
+                        f"{args.rounds} rounds x {len(plan)} cells of {args.seconds:g} s ..."
+                    )
                     for rnd in range(args.rounds):
                         shift = rnd % len(plan)
                         for kind, arg, path, body in plan[shift:] + plan[:shift]:
@@ -738,27 +931,57 @@ def main(argv: list[str] | None = None) -> int:
                             if kind == "raw":
                                 rec = measured(path, server_pids, raw_cell, arg, body, args.seconds, args.max_queries)
                             else:
-                                rec = measured(path, server_pids, dispatch_cell, *gen_samples[arg], args.seconds, 100_000)
-                            rec.update({"kind": kind, "n": n, "arg": arg, "path": path.name, "round": rnd,
-                                        "small": body is small_payload})
+                                rec = measured(
+                                    path, server_pids, dispatch_cell, *gen_samples[arg], args.seconds, 100_000
+                                )
+                            rec.update(
+                                {
+                                    "kind": kind,
+                                    "n": n,
+                                    "arg": arg,
+                                    "path": path.name,
+                                    "round": rnd,
+                                    "small": body is small_payload,
+                                }
+                            )
                             cells.setdefault(name, []).append(rec)
                     for path in paths:
                         if path.dispatcher is not None:
                             path.dispatcher.settle(5.0)
-                    memory[n] = {"router_rss_mb": proc_rss_mb(router.pid), "router_a_rss_mb": proc_rss_mb(edge_a.pid),
-                                 "router_b_rss_mb": proc_rss_mb(edge_b.pid),
-                                 "server_rss_mb": [proc_rss_mb(p) for p in server_pids], "sessions_per_server": 3 * n / procs}  # fmt: skip
+                    memory[n] = {
+                        "router_rss_mb": proc_rss_mb(router.pid),
+                        "router_a_rss_mb": proc_rss_mb(edge_a.pid),
+                        "router_b_rss_mb": proc_rss_mb(edge_b.pid),
+                        "server_rss_mb": [proc_rss_mb(p) for p in server_pids],
+                        "sessions_per_server": 3 * n / procs,
+                    }
             if not args.no_store:
                 with contextlib.ExitStack() as stack:
                     router, router_ep = start_router(config_path)
                     stop_later(stack, "router (gateway)", router)
-                    gateway = start_service(["-m", "placectl.gateway.service", "--connect", router_ep, "--config", str(config_path),
-                                             "--db", str(Path(tmp) / "gateway.sqlite3")])  # fmt: skip
+                    gateway = start_service(
+                        [
+                            "-m",
+                            "placectl.gateway.service",
+                            "--connect",
+                            router_ep,
+                            "--config",
+                            str(config_path),
+                            "--db",
+                            str(Path(tmp) / "gateway.sqlite3"),
+                        ]
+                    )
                     stop_later(stack, "gateway", gateway)
                     wait_for_line(gateway, GATEWAY_READY)
                     say("gateway over zenoh: checkpoint + progress per iteration ...")
-                    gateway_fig = gateway_section(router_ep, config_path, gateway.pid, demo_bytes,
-                                                  learner["cma, goals (JobOptions())"]["checkpoint"], args.store_iterations)  # fmt: skip
+                    gateway_fig = gateway_section(
+                        router_ep,
+                        config_path,
+                        gateway.pid,
+                        demo_bytes,
+                        learner["cma, goals (JobOptions())"]["checkpoint"],
+                        args.store_iterations,
+                    )
                     gateway_fig["gateway_rss_mb"] = proc_rss_mb(gateway.pid)
         except (Exception, KeyboardInterrupt, Stopping) as exc:
             error = f"{type(exc).__name__}: {exc}"
@@ -779,19 +1002,30 @@ def main(argv: list[str] | None = None) -> int:
         lat = [x for r in recs for x in r["latency_s"]]
         q = sum(r["queries"] for r in recs)
         wall = sum(r["wall_s"] for r in recs)
-        e = {"n": recs[0]["n"], "k": recs[0]["arg"], "path": recs[0]["path"], "small": recs[0]["small"],
-             "request_bytes": recs[0]["request_bytes"] // max(1, recs[0]["queries"]), "queries": q,
-             "errors": sum(r["errors"] for r in recs), "qps_per_round": [r["queries"] / r["wall_s"] for r in recs],
-             "qps": q / wall, "latency": quantiles_ms(lat),
-             "latency_median_per_round_ms": [1e3 * float(np.median(r["latency_s"])) for r in recs],
-             "client_cpu_ms_per_query": 1e3 * sum(r["client_cpu_s"] for r in recs) / q,
-             "router_cpu_ms_per_query": 1e3 * sum(r["router_cpu_s"] for r in recs) / q,
-             "each_router_cpu_ms_per_query": [1e3 * sum(r["routers_cpu_s"][i] for r in recs) / q for i in range(len(recs[0]["routers_cpu_s"]))],
-             "servers_cpu_ms_per_query": 1e3 * sum(r["servers_cpu_s"] for r in recs) / q,
-             "router_cores": sum(r["router_cpu_s"] for r in recs) / wall,
-             "client_cores": sum(r["client_cpu_s"] for r in recs) / wall,
-             "others_cores": [r["others_cpu_s"] / r["wall_s"] for r in recs], "steal_cores": [r["steal_s"] / r["wall_s"] for r in recs],
-             "payload_mb_s": (sum(r["request_bytes"] + r["reply_bytes"] for r in recs)) / wall / 1e6}  # fmt: skip
+        e = {
+            "n": recs[0]["n"],
+            "k": recs[0]["arg"],
+            "path": recs[0]["path"],
+            "small": recs[0]["small"],
+            "request_bytes": recs[0]["request_bytes"] // max(1, recs[0]["queries"]),
+            "queries": q,
+            "errors": sum(r["errors"] for r in recs),
+            "qps_per_round": [r["queries"] / r["wall_s"] for r in recs],
+            "qps": q / wall,
+            "latency": quantiles_ms(lat),
+            "latency_median_per_round_ms": [1e3 * float(np.median(r["latency_s"])) for r in recs],
+            "client_cpu_ms_per_query": 1e3 * sum(r["client_cpu_s"] for r in recs) / q,
+            "router_cpu_ms_per_query": 1e3 * sum(r["router_cpu_s"] for r in recs) / q,
+            "each_router_cpu_ms_per_query": [
+                1e3 * sum(r["routers_cpu_s"][i] for r in recs) / q for i in range(len(recs[0]["routers_cpu_s"]))
+            ],
+            "servers_cpu_ms_per_query": 1e3 * sum(r["servers_cpu_s"] for r in recs) / q,
+            "router_cores": sum(r["router_cpu_s"] for r in recs) / wall,
+            "client_cores": sum(r["client_cpu_s"] for r in recs) / wall,
+            "others_cores": [r["others_cpu_s"] / r["wall_s"] for r in recs],
+            "steal_cores": [r["steal_s"] / r["wall_s"] for r in recs],
+            "payload_mb_s": (sum(r["request_bytes"] + r["reply_bytes"] for r in recs)) / wall / 1e6,
+        }
         if all(r["socket_rx"] is not None for r in recs):
             e["socket_in_mb_s"] = sum(r["socket_rx"] for r in recs) / wall / 1e6
             e["socket_out_mb_s"] = sum(r["socket_tx"] for r in recs) / wall / 1e6
@@ -804,18 +1038,27 @@ def main(argv: list[str] | None = None) -> int:
         wall = sum(r["wall_s"] for r in recs)
         samples = sum(r["samples"] for r in recs)
         gens_ = sum(r["generations"] for r in recs)
-        return {"n": recs[0]["n"], "b": recs[0]["arg"], "path": recs[0]["path"], "generations": gens_, "requests": req,
-                "samples": samples, "generations_per_s": gens_ / wall,
-                "samples_per_s": samples / wall, "requests_per_s": req / wall,
-                "requests_per_s_per_round": [r["requests"] / r["wall_s"] for r in recs],
-                "generation": quantiles_ms([x for r in recs for x in r["generation_s"]]),
-                "client_cpu_ms_per_request": 1e3 * sum(r["client_cpu_s"] for r in recs) / req,
-                "client_cpu_ms_per_sample": 1e3 * sum(r["client_cpu_s"] for r in recs) / samples,
-                "client_cores": sum(r["client_cpu_s"] for r in recs) / wall,
-                "router_cpu_ms_per_request": 1e3 * sum(r["router_cpu_s"] for r in recs) / req,
-                "others_cores": [r["others_cpu_s"] / r["wall_s"] for r in recs],
-                "redispatched": sum(r["redispatched"] for r in recs), "timeouts": sum(r["timeouts"] for r in recs),
-                "error_replies": sum(r["error_replies"] for r in recs)}  # fmt: skip
+        return {
+            "n": recs[0]["n"],
+            "b": recs[0]["arg"],
+            "path": recs[0]["path"],
+            "generations": gens_,
+            "requests": req,
+            "samples": samples,
+            "generations_per_s": gens_ / wall,
+            "samples_per_s": samples / wall,
+            "requests_per_s": req / wall,
+            "requests_per_s_per_round": [r["requests"] / r["wall_s"] for r in recs],
+            "generation": quantiles_ms([x for r in recs for x in r["generation_s"]]),
+            "client_cpu_ms_per_request": 1e3 * sum(r["client_cpu_s"] for r in recs) / req,
+            "client_cpu_ms_per_sample": 1e3 * sum(r["client_cpu_s"] for r in recs) / samples,
+            "client_cores": sum(r["client_cpu_s"] for r in recs) / wall,
+            "router_cpu_ms_per_request": 1e3 * sum(r["router_cpu_s"] for r in recs) / req,
+            "others_cores": [r["others_cpu_s"] / r["wall_s"] for r in recs],
+            "redispatched": sum(r["redispatched"] for r in recs),
+            "timeouts": sum(r["timeouts"] for r in recs),
+            "error_replies": sum(r["error_replies"] for r in recs),
+        }
 
     raw = {name: agg_raw(recs) for name, recs in cells.items() if recs[0]["kind"] == "raw"}
     disp = {name: agg_dispatch(recs) for name, recs in cells.items() if recs[0]["kind"] == "dispatch"}
@@ -827,10 +1070,12 @@ def main(argv: list[str] | None = None) -> int:
         return e["client_cpu_ms_per_query"] + e["router_cpu_ms_per_query"] + e["servers_cpu_ms_per_query"]
 
     def ratio(a: dict, b: dict) -> dict:
-        return {"qps": paired(a["qps_per_round"], b["qps_per_round"]),
-                "latency_median": paired(a["latency_median_per_round_ms"], b["latency_median_per_round_ms"]),
-                "client_cpu_per_query": a["client_cpu_ms_per_query"] / b["client_cpu_ms_per_query"],
-                "total_cpu_per_query": total_cpu(a) / total_cpu(b)}  # fmt: skip
+        return {
+            "qps": paired(a["qps_per_round"], b["qps_per_round"]),
+            "latency_median": paired(a["latency_median_per_round_ms"], b["latency_median_per_round_ms"]),
+            "client_cpu_per_query": a["client_cpu_ms_per_query"] / b["client_cpu_ms_per_query"],
+            "total_cpu_per_query": total_cpu(a) / total_cpu(b),
+        }
 
     ratios = {}
     kmax = max(inflight)
@@ -838,19 +1083,27 @@ def main(argv: list[str] | None = None) -> int:
         for k in inflight:
             ratios[f"N={n} K={k} router/direct"] = ratio(raw[f"raw N={n} K={k} router"], raw[f"raw N={n} K={k} direct"])
         for k in inflight:
-            ratios[f"N={n} K={k} 2-router/router"] = ratio(raw[f"raw N={n} K={k} 2-router"], raw[f"raw N={n} K={k} router"])
-        ratios[f"N={n} K={kmax} small router/direct"] = ratio(raw[f"raw N={n} K={kmax} router small"], raw[f"raw N={n} K={kmax} direct small"])
+            ratios[f"N={n} K={k} 2-router/router"] = ratio(
+                raw[f"raw N={n} K={k} 2-router"], raw[f"raw N={n} K={k} router"]
+            )
+        ratios[f"N={n} K={kmax} small router/direct"] = ratio(
+            raw[f"raw N={n} K={kmax} router small"], raw[f"raw N={n} K={kmax} direct small"]
+        )
         for b in gens:
             r, d = disp[f"dispatch N={n} B={b} router"], disp[f"dispatch N={n} B={b} direct"]
-            ratios[f"N={n} B={b} dispatch"] = {"requests_per_s": paired(r["requests_per_s_per_round"], d["requests_per_s_per_round"]),
-                                               "client_cpu_per_request": r["client_cpu_ms_per_request"] / d["client_cpu_ms_per_request"]}
+            ratios[f"N={n} B={b} dispatch"] = {
+                "requests_per_s": paired(r["requests_per_s_per_round"], d["requests_per_s_per_round"]),
+                "client_cpu_per_request": r["client_cpu_ms_per_request"] / d["client_cpu_ms_per_request"],
+            }
     router_raw = [e for e in raw.values() if e["path"] == "router" and not e["small"]]
     best = max(router_raw, key=lambda e: e["qps"])
     best_name = next(name for name, e in raw.items() if e is best)
     router_ms = [e["router_cpu_ms_per_query"] for e in router_raw]
     others = [x for e in list(raw.values()) + list(disp.values()) for x in e["others_cores"]]
     steal = [x for e in raw.values() for x in e["steal_cores"]]
-    flagged = sorted({name for name, e in list(raw.items()) + list(disp.items()) if max(e["others_cores"]) > CONTENTION_CORES})
+    flagged = sorted(
+        {name for name, e in list(raw.items()) + list(disp.items()) if max(e["others_cores"]) > CONTENTION_CORES}
+    )
     dispatch_ms = [e["client_cpu_ms_per_request"] for e in disp.values() if e["path"] == "router"]
     small_ms = [e["router_cpu_ms_per_query"] for e in raw.values() if e["path"] == "router" and e["small"]]
     hop_ms = [x for e in raw.values() if e["path"] == "2-router" for x in e["each_router_cpu_ms_per_query"]]
@@ -858,7 +1111,11 @@ def main(argv: list[str] | None = None) -> int:
     wall_s = time.perf_counter() - t_start
 
     capacity = {
-        "router_cpu_ms_per_query": {"min": min(router_ms), "median": float(np.median(router_ms)), "max": max(router_ms)},
+        "router_cpu_ms_per_query": {
+            "min": min(router_ms),
+            "median": float(np.median(router_ms)),
+            "max": max(router_ms),
+        },
         "router_queries_per_core_s_estimate": 1e3 / float(np.median(router_ms)),
         "router_max_measured_qps": {"cell": best_name, "qps": best["qps"], "router_cores": best["router_cores"]},
         "router_cpu_ms_per_small_query": {"min": min(small_ms), "max": max(small_ms), "bytes": len(small_payload)},
@@ -870,126 +1127,220 @@ def main(argv: list[str] | None = None) -> int:
     }
     report = {
         "benchmark": "bench_router",
-        "machine": {"python": platform.python_version(), "numpy": np.__version__, "zenoh": getattr(zenoh, "__version__", "?"),
-                    "platform": platform.platform(), "cpus": os.cpu_count(), "blas_threads": blas_desc,
-                    "loadavg_start": list(load_start), "loadavg_end": list(load_end)},
-        "job": {"demo": args.demo, "options": "JobOptions() (the gateway's defaults)", "plan_points": int(problem.demo_pose.shape[0]),
-                "segments": len(problem.sequence.segments), "parameters": layout.size,
-                "raw_request_samples": args.samples, "raw_request_bytes": len(payload), "raw_reply_bytes": sizes[f"reply_{args.samples}"],
-                "small_request_bytes": len(small_payload), "rollout_s": rollout_s},
-        "timing": {"rounds": args.rounds, "seconds_per_cell": args.seconds, "order": "round-robin per N, rotated",
-                   "clock": "time.perf_counter", "gc": "disabled during each cell", "wall_s": wall_s, "procs": args.procs},
+        "machine": {
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "zenoh": getattr(zenoh, "__version__", "?"),
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "blas_threads": blas_desc,
+            "loadavg_start": list(load_start),
+            "loadavg_end": list(load_end),
+        },
+        "job": {
+            "demo": args.demo,
+            "options": "JobOptions() (the gateway's defaults)",
+            "plan_points": int(problem.demo_pose.shape[0]),
+            "segments": len(problem.sequence.segments),
+            "parameters": layout.size,
+            "raw_request_samples": args.samples,
+            "raw_request_bytes": len(payload),
+            "raw_reply_bytes": sizes[f"reply_{args.samples}"],
+            "small_request_bytes": len(small_payload),
+            "rollout_s": rollout_s,
+        },
+        "timing": {
+            "rounds": args.rounds,
+            "seconds_per_cell": args.seconds,
+            "order": "round-robin per N, rotated",
+            "clock": "time.perf_counter",
+            "gc": "disabled during each cell",
+            "wall_s": wall_s,
+            "procs": args.procs,
+        },
         "sizes": {k: v for k, v in sizes.items() if k != "reply_bytes"},
         "learner": {k: {kk: vv for kk, vv in v.items() if kk != "checkpoint"} for k, v in learner.items()},
-        "store": store, "gateway": gateway_fig, "raw": raw, "dispatch": disp, "ratios": ratios, "memory": memory, "startup_s": startup_s,
-        "contention": {"others_cores": {"median": float(np.median(others)), "max": float(np.max(others))},
-                       "steal_cores_max": float(np.max(steal)), "flagged_cells": flagged, "threshold_cores": CONTENTION_CORES},
-        "capacity_inputs": capacity, "stopped": stopped,
-    }  # fmt: skip
+        "store": store,
+        "gateway": gateway_fig,
+        "raw": raw,
+        "dispatch": disp,
+        "ratios": ratios,
+        "memory": memory,
+        "startup_s": startup_s,
+        "contention": {
+            "others_cores": {"median": float(np.median(others)), "max": float(np.max(others))},
+            "steal_cores_max": float(np.max(steal)),
+            "flagged_cells": flagged,
+            "threshold_cores": CONTENTION_CORES,
+        },
+        "capacity_inputs": capacity,
+        "stopped": stopped,
+    }
 
     # ---- table
     say()
-    say(f"job: {args.demo} with JobOptions() (the gateway's defaults): {report['job']['plan_points']} plan points, "
-        f"{report['job']['segments']} segments, {layout.size} parameters in the sequence")
+    say(
+        f"job: {args.demo} with JobOptions() (the gateway's defaults): {report['job']['plan_points']} plan points, "
+        f"{report['job']['segments']} segments, {layout.size} parameters in the sequence"
+    )
     say("== 1. message sizes (msgpack envelope, bytes) ==")
-    say(f"{'demo':28} {'options':13} {'points':>6} {'seg':>3} {'params':>6} {'request 1':>10} {'request 2':>10} {'per sample':>10}")
+    say(
+        f"{'demo':28} {'options':13} {'points':>6} {'seg':>3} {'params':>6} {'request 1':>10} {'request 2':>10} {'per sample':>10}"
+    )
     for r in sizes["rows"]:
-        say(f"{r['demo']:28} {r['options']:13} {r['plan_points']:6d} {r['segments']:3d} {r['parameters']:6d} "
-            f"{r['request_1']:10d} {r['request_2']:10d} {r['per_sample']:10d}")
-    say(f"one rollout of the example job's fitted parameters in this process (LocalEvaluator, 3 calls): "
-        f"{1e3 * min(rollout_s):.0f}-{1e3 * max(rollout_s):.0f} ms")
-    say(f"RolloutReply of this job's real results: 1 sample {sizes['reply_1']} bytes, 2 samples {sizes['reply_2']} bytes")
+        say(
+            f"{r['demo']:28} {r['options']:13} {r['plan_points']:6d} {r['segments']:3d} {r['parameters']:6d} "
+            f"{r['request_1']:10d} {r['request_2']:10d} {r['per_sample']:10d}"
+        )
+    say(
+        f"one rollout of the example job's fitted parameters in this process (LocalEvaluator, 3 calls): "
+        f"{1e3 * min(rollout_s):.0f}-{1e3 * max(rollout_s):.0f} ms"
+    )
+    say(
+        f"RolloutReply of this job's real results: 1 sample {sizes['reply_1']} bytes, 2 samples {sizes['reply_2']} bytes"
+    )
     c = sizes["learner_cpu"]
-    say(f"learner side without zenoh (median of 200): build + encode a request {c['encode_request_1_us']:.0f} us (1 sample), "
+    say(
+        f"learner side without zenoh (median of 200): build + encode a request {c['encode_request_1_us']:.0f} us (1 sample), "
         f"{c['encode_request_2_us']:.0f} us (2); decode a reply + result_from_model {c['decode_reply_1_us']:.0f} us (1), "
-        f"{c['decode_reply_2_us']:.0f} us (2)")
+        f"{c['decode_reply_2_us']:.0f} us (2)"
+    )
     say()
-    say(f"== 2. raw traffic: {args.samples}-sample requests of {len(payload)} B (small: {len(small_payload)} B, the request without "
+    say(
+        f"== 2. raw traffic: {args.samples}-sample requests of {len(payload)} B (small: {len(small_payload)} B, the request without "
         f"its sequence and demo), replies of {sizes[f'reply_{args.samples}']} B; {args.rounds} rounds x {args.seconds:g} s per cell; "
-        f"latency = send -> reply callback ==")
-    say(f"{'N':>3} {'K':>2} {'path':14} {'queries/s':>9} {'lat med ms':>10} {'p99 ms':>7}  {'CPU ms/query: client':>20} "
-        f"{'router(s)':>11} {'queryables':>10}  {'router cores':>12} {'wire MB/s in / out':>19}  {'others cores':>12}")
+        f"latency = send -> reply callback =="
+    )
+    say(
+        f"{'N':>3} {'K':>2} {'path':14} {'queries/s':>9} {'lat med ms':>10} {'p99 ms':>7}  {'CPU ms/query: client':>20} "
+        f"{'router(s)':>11} {'queryables':>10}  {'router cores':>12} {'wire MB/s in / out':>19}  {'others cores':>12}"
+    )
     for name, e in raw.items():
         label = e["path"] + (" small" if e["small"] else "")
-        wire = (f"{e['socket_in_mb_s']:7.1f} / {e['socket_out_mb_s']:7.1f}" if "socket_in_mb_s" in e else "n/a")
+        wire = f"{e['socket_in_mb_s']:7.1f} / {e['socket_out_mb_s']:7.1f}" if "socket_in_mb_s" in e else "n/a"
         routers = "+".join(f"{x:.3f}" for x in e["each_router_cpu_ms_per_query"]) or "-"
-        say(f"{e['n']:>3} {e['k']:>2} {label:14} {e['qps']:9.0f} {e['latency']['median_ms']:10.2f} {e['latency']['p99_ms']:7.2f}  "
+        say(
+            f"{e['n']:>3} {e['k']:>2} {label:14} {e['qps']:9.0f} {e['latency']['median_ms']:10.2f} {e['latency']['p99_ms']:7.2f}  "
             f"{e['client_cpu_ms_per_query']:20.3f} {routers:>11} {e['servers_cpu_ms_per_query']:10.3f}  {e['router_cores']:12.2f} "
             f"{wire:>19}  {np.median(e['others_cores']):5.2f}-{max(e['others_cores']):4.2f}"
-            + ("  errors %d" % e["errors"] if e["errors"] else ""))
-    say("(wire MB/s: the TCP bytes of the sockets on the router's listening port, zenoh's framing included; for direct, of the "
-        "client's listening port, i.e. the client's own traffic; for 2-router, of router B, the queryables' router)")
+            + ("  errors %d" % e["errors"] if e["errors"] else "")
+        )
+    say(
+        "(wire MB/s: the TCP bytes of the sockets on the router's listening port, zenoh's framing included; for direct, of the "
+        "client's listening port, i.e. the client's own traffic; for 2-router, of router B, the queryables' router)"
+    )
     say("ratios (paired per round, median over the rounds; CPU: sums over the rounds):")
     for key, v in ratios.items():
         if "dispatch" in key:
             continue
-        say(f"  {key:28} q/s x{v['qps']:.2f}, latency x{v['latency_median']:.2f}, client CPU per query x{v['client_cpu_per_query']:.2f}, "
-            f"all processes' CPU per query x{v['total_cpu_per_query']:.2f}")
+        say(
+            f"  {key:28} q/s x{v['qps']:.2f}, latency x{v['latency_median']:.2f}, client CPU per query x{v['client_cpu_per_query']:.2f}, "
+            f"all processes' CPU per query x{v['total_cpu_per_query']:.2f}"
+        )
     e0 = raw[f"raw N={counts[0]} K={inflight[0]} router"]
     if "socket_in_bytes_per_query" in e0:
-        say(f"wire bytes per query at the router (N={counts[0]} K={inflight[0]}): in {e0['socket_in_bytes_per_query']:.0f}, "
-            f"out {e0['socket_out_bytes_per_query']:.0f} (payloads {len(payload)} + {sizes[f'reply_{args.samples}']})")
+        say(
+            f"wire bytes per query at the router (N={counts[0]} K={inflight[0]}): in {e0['socket_in_bytes_per_query']:.0f}, "
+            f"out {e0['socket_out_bytes_per_query']:.0f} (payloads {len(payload)} + {sizes[f'reply_{args.samples}']})"
+        )
     if disp:
         say()
         say("== 3. the learner's Dispatcher + RemoteEvaluator on instant queryables (generations of B samples) ==")
-        say(f"{'N':>3} {'B':>3} {'path':6} {'gen/s':>7} {'samples/s':>9} {'requests/s':>10} {'gen med ms':>10} {'p99':>7}  "
-            f"{'learner CPU ms/request':>22} {'/sample':>7} {'cores':>5}  {'router ms/req':>13}  {'others cores':>12}")
+        say(
+            f"{'N':>3} {'B':>3} {'path':6} {'gen/s':>7} {'samples/s':>9} {'requests/s':>10} {'gen med ms':>10} {'p99':>7}  "
+            f"{'learner CPU ms/request':>22} {'/sample':>7} {'cores':>5}  {'router ms/req':>13}  {'others cores':>12}"
+        )
         for name, e in disp.items():
             p = e["path"]
-            say(f"{e['n']:>3} {e['b']:>3} {p:6} {e['generations_per_s']:7.1f} {e['samples_per_s']:9.0f} {e['requests_per_s']:10.0f} "
+            say(
+                f"{e['n']:>3} {e['b']:>3} {p:6} {e['generations_per_s']:7.1f} {e['samples_per_s']:9.0f} {e['requests_per_s']:10.0f} "
                 f"{e['generation']['median_ms']:10.2f} {e['generation']['p99_ms']:7.2f}  {e['client_cpu_ms_per_request']:22.3f} "
                 f"{e['client_cpu_ms_per_sample']:7.3f} {e['client_cores']:5.2f}  "
                 f"{e['router_cpu_ms_per_request'] if p == 'router' else float('nan'):13.3f}  "
                 f"{np.median(e['others_cores']):5.2f}-{max(e['others_cores']):4.2f}"
-                + (f"  redispatched {e['redispatched']} timeouts {e['timeouts']} errors {e['error_replies']}"
-                   if e["redispatched"] or e["timeouts"] or e["error_replies"] else ""))
+                + (
+                    f"  redispatched {e['redispatched']} timeouts {e['timeouts']} errors {e['error_replies']}"
+                    if e["redispatched"] or e["timeouts"] or e["error_replies"]
+                    else ""
+                )
+            )
     say()
     say("== 4. the learner's optimiser per generation (instant fake evaluation) and its checkpoint ==")
     for name, e in learner.items():
-        say(f"{name:28} {e['iterations']} iterations of {e['popsize']} ({e['rollouts']} rollouts, budget {e['budget']}): "
-            f"ask + tell {e['step_ms']['median']:.2f} ms median ({e['step_ms']['max']:.2f} max); checkpoint {e['checkpoint_bytes']} bytes")
+        say(
+            f"{name:28} {e['iterations']} iterations of {e['popsize']} ({e['rollouts']} rollouts, budget {e['budget']}): "
+            f"ask + tell {e['step_ms']['median']:.2f} ms median ({e['step_ms']['max']:.2f} max); checkpoint {e['checkpoint_bytes']} bytes"
+        )
     if store is not None:
         say()
-        say(f"== 5. the gateway's JobStore: checkpoint ({store['checkpoint_bytes']} B) + progress per iteration, "
-            f"{store['iterations']} iterations, {store['filesystem']['type']} at {store['filesystem']['mount']} ==")
-        say(f"checkpoint {store['checkpoint']['median_ms']:.2f} ms (p99 {store['checkpoint']['p99_ms']:.2f}), progress "
+        say(
+            f"== 5. the gateway's JobStore: checkpoint ({store['checkpoint_bytes']} B) + progress per iteration, "
+            f"{store['iterations']} iterations, {store['filesystem']['type']} at {store['filesystem']['mount']} =="
+        )
+        say(
+            f"checkpoint {store['checkpoint']['median_ms']:.2f} ms (p99 {store['checkpoint']['p99_ms']:.2f}), progress "
             f"{store['progress']['median_ms']:.2f} ms (p99 {store['progress']['p99_ms']:.2f}); the pair {store['pair']['median_ms']:.2f} ms "
-            f"median: {store['pairs_per_s']:.0f} learner iterations per second on one store")
+            f"median: {store['pairs_per_s']:.0f} learner iterations per second on one store"
+        )
     if gateway_fig is not None:
         g = gateway_fig
-        say(f"the same through place-gateway over zenoh (one learner, back to back, {g['iterations']} iterations): checkpoint "
+        say(
+            f"the same through place-gateway over zenoh (one learner, back to back, {g['iterations']} iterations): checkpoint "
             f"{g['checkpoint']['median_ms']:.2f} ms (p99 {g['checkpoint']['p99_ms']:.2f}), the pair {g['pair']['median_ms']:.2f} ms "
             f"(p99 {g['pair']['p99_ms']:.2f}): {g['pairs_per_s']:.0f} iterations per second; the gateway's CPU "
             f"{g['gateway_cpu_ms_per_iteration']:.2f} ms per iteration ({g['gateway_cores']:.2f} cores), the learner's "
-            f"{g['learner_cpu_ms_per_iteration']:.2f} ms; gateway RSS {g['gateway_rss_mb']:.0f} MB")
+            f"{g['learner_cpu_ms_per_iteration']:.2f} ms; gateway RSS {g['gateway_rss_mb']:.0f} MB"
+        )
     say()
     say("== 6. memory (VmRSS) ==")
     for n, m in memory.items():
-        say(f"N = {n}: router {m['router_rss_mb']:.1f} MB (routers A / B {m['router_a_rss_mb']:.1f} / {m['router_b_rss_mb']:.1f}); "
+        say(
+            f"N = {n}: router {m['router_rss_mb']:.1f} MB (routers A / B {m['router_a_rss_mb']:.1f} / {m['router_b_rss_mb']:.1f}); "
             f"queryable processes "
-            + ", ".join(f"{x:.1f}" for x in m["server_rss_mb"]) + f" MB ({m['sessions_per_server']:.0f} sessions each)")
+            + ", ".join(f"{x:.1f}" for x in m["server_rss_mb"])
+            + f" MB ({m['sessions_per_server']:.0f} sessions each)"
+        )
     say()
     say("== capacity inputs ==")
-    say(f"router CPU per query: {capacity['router_cpu_ms_per_query']['min']:.3f}-{capacity['router_cpu_ms_per_query']['max']:.3f} ms "
+    say(
+        f"router CPU per query: {capacity['router_cpu_ms_per_query']['min']:.3f}-{capacity['router_cpu_ms_per_query']['max']:.3f} ms "
         f"(median {capacity['router_cpu_ms_per_query']['median']:.3f}) -> about {capacity['router_queries_per_core_s_estimate']:.0f} "
-        f"queries/s per router core (estimate: 1 / CPU per query)")
-    say(f"router CPU per query with the small request ({len(small_payload)} B): {min(small_ms):.3f}-{max(small_ms):.3f} ms; "
-        f"two routers in a chain: {min(hop_ms):.3f}-{max(hop_ms):.3f} ms per query in each")
-    say(f"highest measured rate through the router: {best['qps']:.0f} queries/s ({best_name}), the router using "
-        f"{best['router_cores']:.2f} cores, while the client and the queryables shared the same 2 cores (a lower bound)")
+        f"queries/s per router core (estimate: 1 / CPU per query)"
+    )
+    say(
+        f"router CPU per query with the small request ({len(small_payload)} B): {min(small_ms):.3f}-{max(small_ms):.3f} ms; "
+        f"two routers in a chain: {min(hop_ms):.3f}-{max(hop_ms):.3f} ms per query in each"
+    )
+    say(
+        f"highest measured rate through the router: {best['qps']:.0f} queries/s ({best_name}), the router using "
+        f"{best['router_cores']:.2f} cores, while the client and the queryables shared the same 2 cores (a lower bound)"
+    )
     if dispatch_ms:
-        say(f"learner CPU per request (Dispatcher + RemoteEvaluator + zenoh, this process): {min(dispatch_ms):.3f}-{max(dispatch_ms):.3f} ms "
-            f"-> about {capacity['learner_requests_per_core_s_estimate']:.0f} requests/s per learner core (estimate)")
+        say(
+            f"learner CPU per request (Dispatcher + RemoteEvaluator + zenoh, this process): {min(dispatch_ms):.3f}-{max(dispatch_ms):.3f} ms "
+            f"-> about {capacity['learner_requests_per_core_s_estimate']:.0f} requests/s per learner core (estimate)"
+        )
     if gateway_fig is not None:
-        say(f"gateway: {gateway_fig['gateway_cpu_ms_per_iteration']:.2f} ms of its CPU per learner iteration (checkpoint + progress) -> "
+        say(
+            f"gateway: {gateway_fig['gateway_cpu_ms_per_iteration']:.2f} ms of its CPU per learner iteration (checkpoint + progress) -> "
             f"about {1e3 / gateway_fig['gateway_cpu_ms_per_iteration']:.0f} iterations/s for one gateway process (estimate; its "
-            f"intake and store threads share one GIL); the store alone {store['pairs_per_s']:.0f}/s")
-    say(f"contention check: other processes took {np.median(others):.2f} cores (median over cells, max {np.max(others):.2f}); "
-        f"steal up to {np.max(steal):.2f} cores; " + (f"{len(flagged)} of {len(raw) + len(disp)} cells had a round above "
-        f"{CONTENTION_CORES:g} cores" + (f" ({', '.join(flagged)})" if len(flagged) <= 6 else "")
-        + ": their rates and latencies are not this code's alone (the CPU per query is the steadier figure)"
-        if flagged else f"no cell above {CONTENTION_CORES:g} cores"))
-    say(f"load average at the end {load_end[0]:.2f} {load_end[1]:.2f} {load_end[2]:.2f} (1, 5, 15 min); total wall time {wall_s:.1f} s")
+            f"intake and store threads share one GIL); the store alone {store['pairs_per_s']:.0f}/s"
+        )
+    say(
+        f"contention check: other processes took {np.median(others):.2f} cores (median over cells, max {np.max(others):.2f}); "
+        f"steal up to {np.max(steal):.2f} cores; "
+        + (
+            f"{len(flagged)} of {len(raw) + len(disp)} cells had a round above "
+            f"{CONTENTION_CORES:g} cores"
+            + (f" ({', '.join(flagged)})" if len(flagged) <= 6 else "")
+            + ": their rates and latencies are not this code's alone (the CPU per query is the steadier figure)"
+            if flagged
+            else f"no cell above {CONTENTION_CORES:g} cores"
+        )
+    )
+    say(
+        f"load average at the end {load_end[0]:.2f} {load_end[1]:.2f} {load_end[2]:.2f} (1, 5, 15 min); total wall time {wall_s:.1f} s"
+    )
 
     if args.json:
         json.dump(report, sys.stdout, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))

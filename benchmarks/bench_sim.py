@@ -43,8 +43,8 @@ With --json, stdout carries one JSON object with every figure and the table goes
 from __future__ import annotations
 
 import argparse
-import cProfile
 import contextlib
+import cProfile
 import gc
 import json
 import multiprocessing as mp
@@ -59,8 +59,8 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from blas_threads import BLAS_THREAD_VARS, pin  # noqa: E402 - must precede numpy (benchmarks/ is on sys.path)
 from bench_util import gc_off  # noqa: E402
+from blas_threads import BLAS_THREAD_VARS, pin  # noqa: E402 - must precede numpy (benchmarks/ is on sys.path)
 
 BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__")
 
@@ -68,11 +68,11 @@ import mujoco  # noqa: E402 - after the BLAS thread pinning above
 import mujoco.rollout  # noqa: E402
 import numpy as np  # noqa: E402
 
-import placectl.encoder.plan as plan_mod  # noqa: E402
-import placectl.sim_worker.rollout as rollout_mod  # noqa: E402
-import placectl.sim_worker.samples as samples_mod  # noqa: E402
-from placectl.sim_worker.rollout import CONTROL_SPEC, STATE_SPEC  # noqa: E402
-from placectl.sim_worker.samples import SampleEvaluator  # noqa: E402
+import placectl.dmp.plan as plan_mod  # noqa: E402
+import placectl.sim.rollout as rollout_mod  # noqa: E402
+import placectl.sim.samples as samples_mod  # noqa: E402
+from placectl.sim.rollout import CONTROL_SPEC, STATE_SPEC  # noqa: E402
+from placectl.sim.samples import SampleEvaluator  # noqa: E402
 
 DEMO_VARIANT = "clean"
 DEMO_SEED = 0
@@ -125,7 +125,11 @@ class Cases:
 
 
 def stat(seconds: list[float]) -> dict[str, float]:
-    return {"median_ms": 1e3 * float(np.median(seconds)), "min_ms": 1e3 * float(np.min(seconds)), "repeats": len(seconds)}
+    return {
+        "median_ms": 1e3 * float(np.median(seconds)),
+        "min_ms": 1e3 * float(np.min(seconds)),
+        "repeats": len(seconds),
+    }
 
 
 # ------------------------------------------------------------------------------------------- inputs
@@ -133,11 +137,11 @@ def stat(seconds: list[float]) -> dict[str, float]:
 
 def make_inputs(batch: int, seed: int, w_sigma: float, g_sigma: float) -> dict:
     """The demonstration, its encoding, and a batch: row 0 = the fitted parameters, rows 1.. perturbed."""
-    from placectl.encoder.convert import sequence_from_model
-    from placectl.encoder.pipeline import encode_demo
-    from placectl.encoder.synthetic import write_demo
+    from placectl.dmp.pipeline import encode_demo
+    from placectl.dmp.synthetic import write_demo
+    from placectl.schemas.convert_dmp import sequence_from_model
     from placectl.schemas.encode import EncodeOptions
-    from placectl.sim_worker.demo_gen import generate
+    from placectl.sim.demo_gen import generate
 
     demo = generate(DEMO_VARIANT, np.random.default_rng(DEMO_SEED))
     result = encode_demo(write_demo(demo.t_s, demo.pose), EncodeOptions(), source=f"demo_gen {DEMO_VARIANT}")
@@ -148,8 +152,12 @@ def make_inputs(batch: int, seed: int, w_sigma: float, g_sigma: float) -> dict:
     G = g0 + g_sigma * rng.standard_normal((batch,) + g0.shape)
     W[0], G[0] = w0, g0
     return {
-        "seq": seq, "demo_pose": np.asarray(result.demo.positions, dtype=float), "W": W, "G": G,
-        "recorded_points": int(demo.pose.shape[0]), "notes": list(demo.notes),
+        "seq": seq,
+        "demo_pose": np.asarray(result.demo.positions, dtype=float),
+        "W": W,
+        "G": G,
+        "recorded_points": int(demo.pose.shape[0]),
+        "notes": list(demo.notes),
         "rms": dict(result.rms),
     }
 
@@ -172,7 +180,9 @@ class Stages:
     def add(self, name: str, dt: float) -> None:
         self.t[name] = self.t.get(name, 0.0) + dt
 
-    def wrap(self, name: str, fn: Callable, on_result: Callable | None = None, name_of: Callable | None = None) -> Callable:
+    def wrap(
+        self, name: str, fn: Callable, on_result: Callable | None = None, name_of: Callable | None = None
+    ) -> Callable:
         def wrapper(*args, **kwargs):
             t0 = time.perf_counter()
             try:
@@ -186,7 +196,7 @@ class Stages:
         return wrapper
 
     @contextlib.contextmanager
-    def installed(self, ev: SampleEvaluator, capture: bool = False) -> Iterator["Stages"]:
+    def installed(self, ev: SampleEvaluator, capture: bool = False) -> Iterator[Stages]:
         sim = ev.simulator
         originals = [
             (plan_mod.Planner, "plan", plan_mod.Planner.plan),
@@ -207,12 +217,14 @@ class Stages:
         def on_physics(args, kwargs, out):
             if capture:
                 state = out[0]
-                self.captured.append({
-                    "initial": np.array(args[2], dtype=float, copy=True),
-                    "control": np.array(args[3], dtype=float, copy=True),
-                    "final": np.array(state[0, -1], copy=True),
-                    "nstep": int(np.asarray(args[3]).shape[-2]),
-                })
+                self.captured.append(
+                    {
+                        "initial": np.array(args[2], dtype=float, copy=True),
+                        "control": np.array(args[3], dtype=float, copy=True),
+                        "final": np.array(state[0, -1], copy=True),
+                        "nstep": int(np.asarray(args[3]).shape[-2]),
+                    }
+                )
 
         # instance attributes shadow the methods; restore whatever the instances had before
         shadowed = [(sim, "run"), (sim, "_simulate"), (sim.kinematics, "solve_trajectory_xyzrpy")]
@@ -226,7 +238,9 @@ class Stages:
         mujoco.rollout.rollout = self.wrap("physics", mujoco.rollout.rollout, on_result=on_physics)
         sim.run = self.wrap("Simulator.run", sim.run)
         sim._simulate = self.wrap("Simulator._simulate", sim._simulate)
-        sim.kinematics.solve_trajectory_xyzrpy = self.wrap("IK", sim.kinematics.solve_trajectory_xyzrpy, on_result=on_ik)
+        sim.kinematics.solve_trajectory_xyzrpy = self.wrap(
+            "IK", sim.kinematics.solve_trajectory_xyzrpy, on_result=on_ik
+        )
         try:
             yield self
         finally:
@@ -261,7 +275,9 @@ class Stages:
         return out
 
 
-def instrumented_calls(ev: SampleEvaluator, call: Callable[[], object], repeats: int, capture: bool = False) -> tuple[list[dict], list[float], Stages]:
+def instrumented_calls(
+    ev: SampleEvaluator, call: Callable[[], object], repeats: int, capture: bool = False
+) -> tuple[list[dict], list[float], Stages]:
     """Run `call` repeats times with the stage wrappers installed; per call: the exclusive breakdown."""
     rows, totals, last = [], [], Stages()
     with gc_off():
@@ -302,14 +318,24 @@ class Bound:
         self.final_py = np.empty(nstate)
 
     def rollout_as_called(self) -> np.ndarray:
-        state, _ = MJ_ROLLOUT(self.m, self.d, self.initial, self.control, control_spec=CONTROL_SPEC,
-                              initial_warmstart=self.warm0)
+        state, _ = MJ_ROLLOUT(
+            self.m, self.d, self.initial, self.control, control_spec=CONTROL_SPEC, initial_warmstart=self.warm0
+        )
         return state[0, -1]
 
     def rollout_prealloc(self) -> np.ndarray:
-        self.runner.rollout([self.m], [self.d], self.initial3, self.control3, control_spec=CONTROL_SPEC,
-                            skip_checks=True, nstep=self.nstep, initial_warmstart=self.warm3,
-                            state=self.state_out, sensordata=self.sens_out)
+        self.runner.rollout(
+            [self.m],
+            [self.d],
+            self.initial3,
+            self.control3,
+            control_spec=CONTROL_SPEC,
+            skip_checks=True,
+            nstep=self.nstep,
+            initial_warmstart=self.warm3,
+            state=self.state_out,
+            sensordata=self.sens_out,
+        )
         return self.state_out[0, -1]
 
     def python_loop(self) -> np.ndarray:
@@ -375,8 +401,8 @@ def status():
 stages = [("start", status())]
 import numpy, mujoco
 stages.append(("import numpy, mujoco", status()))
-from placectl.sim_worker.samples import SampleEvaluator
-stages.append(("import placectl.sim_worker.samples", status()))
+from placectl.sim.samples import SampleEvaluator
+stages.append(("import placectl.sim.samples", status()))
 with open(sys.argv[1], "rb") as f:
     inp = pickle.load(f)
 n = int(sys.argv[2])
@@ -398,8 +424,9 @@ print(json.dumps({"stages": stages, "ru_maxrss_mb": resource.getrusage(resource.
 
 
 def run_child(code: str, *args: str) -> dict:
-    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=os.environ.copy(),
-                          timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-c", code, *args], capture_output=True, text=True, env=os.environ.copy(), timeout=600
+    )
     if proc.returncode != 0:
         raise RuntimeError(f"child exited {proc.returncode}: {proc.stderr.strip()[-2000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
@@ -410,11 +437,16 @@ def measure_memory(inputs_path: str, n_rollouts: int) -> dict:
     worker = run_child(MEMORY_WORKER_CODE, inputs_path, str(n_rollouts))
     peak = worker["stages"][-1][1]["VmHWM"]
     return {
-        "baseline_cmd": 'python -c "import numpy, mujoco"', "baseline_VmHWM_mb": base["status"]["VmHWM"],
-        "baseline_ru_maxrss_mb": base["ru_maxrss_mb"], "worker_stages": worker["stages"],
-        "worker_VmHWM_mb": peak, "worker_ru_maxrss_mb": worker["ru_maxrss_mb"],
-        "worker_over_baseline_mb": peak - base["status"]["VmHWM"], "rollouts": worker["rollouts"],
-        "executed": worker["executed"], "placed": worker["placed"],
+        "baseline_cmd": 'python -c "import numpy, mujoco"',
+        "baseline_VmHWM_mb": base["status"]["VmHWM"],
+        "baseline_ru_maxrss_mb": base["ru_maxrss_mb"],
+        "worker_stages": worker["stages"],
+        "worker_VmHWM_mb": peak,
+        "worker_ru_maxrss_mb": worker["ru_maxrss_mb"],
+        "worker_over_baseline_mb": peak - base["status"]["VmHWM"],
+        "rollouts": worker["rollouts"],
+        "executed": worker["executed"],
+        "placed": worker["placed"],
     }
 
 
@@ -435,8 +467,17 @@ def _parallel_worker(inputs_path: str, n_rollouts: int, warmup: int, barrier, qu
         for _ in range(n_rollouts):
             placed += ev.evaluate(seq, demo, W, G)[0].placed
         t1, c1 = time.perf_counter(), time.process_time()
-        queue.put({"pid": os.getpid(), "t0": t0, "t1": t1, "cpu_s": c1 - c0, "rollouts": n_rollouts, "placed": placed,
-                   "VmHWM_mb": _status_mb()["VmHWM"]})
+        queue.put(
+            {
+                "pid": os.getpid(),
+                "t0": t0,
+                "t1": t1,
+                "cpu_s": c1 - c0,
+                "rollouts": n_rollouts,
+                "placed": placed,
+                "VmHWM_mb": _status_mb()["VmHWM"],
+            }
+        )
     except Exception as exc:  # noqa: BLE001 - reported by the parent
         queue.put({"pid": os.getpid(), "error": f"{type(exc).__name__}: {exc}"})
 
@@ -445,7 +486,10 @@ def measure_parallel(inputs_path: str, n_proc: int, n_rollouts: int, warmup: int
     """n_proc spawned workers released together at a barrier; rate = all rollouts / (last end - first start)."""
     ctx = mp.get_context("spawn")
     barrier, queue = ctx.Barrier(n_proc), ctx.Queue()
-    procs = [ctx.Process(target=_parallel_worker, args=(inputs_path, n_rollouts, warmup, barrier, queue)) for _ in range(n_proc)]
+    procs = [
+        ctx.Process(target=_parallel_worker, args=(inputs_path, n_rollouts, warmup, barrier, queue))
+        for _ in range(n_proc)
+    ]
     for p in procs:
         p.start()
     rows = [queue.get(timeout=900) for _ in procs]
@@ -457,10 +501,21 @@ def measure_parallel(inputs_path: str, n_proc: int, n_rollouts: int, warmup: int
     wall = max(r["t1"] for r in rows) - min(r["t0"] for r in rows)
     total = sum(r["rollouts"] for r in rows)
     return {
-        "processes": n_proc, "rollouts_per_process": n_rollouts, "wall_s": wall, "rollouts_per_s": total / wall,
-        "per_process": [{"rollouts_per_s": r["rollouts"] / (r["t1"] - r["t0"]), "wall_s": r["t1"] - r["t0"],
-                         "cpu_s": r["cpu_s"], "cpu_share": r["cpu_s"] / (r["t1"] - r["t0"]), "placed": r["placed"],
-                         "VmHWM_mb": r["VmHWM_mb"]} for r in rows],
+        "processes": n_proc,
+        "rollouts_per_process": n_rollouts,
+        "wall_s": wall,
+        "rollouts_per_s": total / wall,
+        "per_process": [
+            {
+                "rollouts_per_s": r["rollouts"] / (r["t1"] - r["t0"]),
+                "wall_s": r["t1"] - r["t0"],
+                "cpu_s": r["cpu_s"],
+                "cpu_share": r["cpu_s"] / (r["t1"] - r["t0"]),
+                "placed": r["placed"],
+                "VmHWM_mb": r["VmHWM_mb"],
+            }
+            for r in rows
+        ],
     }
 
 
@@ -480,20 +535,41 @@ def profile_rollouts(ev: SampleEvaluator, call: Callable[[], object], n: int) ->
         return fn if file == "~" else f"{Path(file).name}:{line}({fn})"
 
     top_own = sorted(stats.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:14]
-    own = [{"function": label(*k), "calls_per_rollout": v[1] / n, "own_share": v[2] / total, "cum_share": v[3] / total}
-           for k, v in top_own]
+    own = [
+        {"function": label(*k), "calls_per_rollout": v[1] / n, "own_share": v[2] / total, "cum_share": v[3] / total}
+        for k, v in top_own
+    ]
     cum: dict[str, float] = {}
     calls: dict[str, float] = {}
     for (file, line, fn), (cc, nc, tt, ct, callers) in stats.stats.items():
         key = fn.split(" of ")[0].replace("<method '", "").replace("<built-in method ", "").rstrip(">'")
         cum[key] = max(cum.get(key, 0.0), ct / total)
         calls[key] = max(calls.get(key, 0.0), nc / n)
-    wanted = ("evaluate", "plan", "solve_trajectory", "_iterate", "rollout", "servo_controls", "evaluate_final_state",
-              "cost_7_10", "forwardKinematics", "updateFramePlacement", "log6", "Jlog6", "computeJointJacobians",
-              "getFrameJacobian", "solve", "actInv", "_check_pose_result")
+    wanted = (
+        "evaluate",
+        "plan",
+        "solve_trajectory",
+        "_iterate",
+        "rollout",
+        "servo_controls",
+        "evaluate_final_state",
+        "cost_7_10",
+        "forwardKinematics",
+        "updateFramePlacement",
+        "log6",
+        "Jlog6",
+        "computeJointJacobians",
+        "getFrameJacobian",
+        "solve",
+        "actInv",
+        "_check_pose_result",
+    )
     return {
-        "rollouts": n, "profiled_s_per_rollout": total / n, "top_own_time": own,
-        "cum_share": {k: cum[k] for k in wanted if k in cum}, "calls_per_rollout": {k: calls[k] for k in wanted if k in calls},
+        "rollouts": n,
+        "profiled_s_per_rollout": total / n,
+        "top_own_time": own,
+        "cum_share": {k: cum[k] for k in wanted if k in cum},
+        "calls_per_rollout": {k: calls[k] for k in wanted if k in calls},
     }
 
 
@@ -521,18 +597,37 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=10, help="timed calls per case (default 10)")
     ap.add_argument("--warmup", type=int, default=2, help="untimed calls per case first (default 2)")
-    ap.add_argument("--batch", type=int, default=8, help="samples in the batch: the fitted one + B-1 perturbed (default 8)")
-    ap.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of the perturbations (default {DEFAULT_SEED})")
+    ap.add_argument(
+        "--batch", type=int, default=8, help="samples in the batch: the fitted one + B-1 perturbed (default 8)"
+    )
+    ap.add_argument(
+        "--seed", type=int, default=DEFAULT_SEED, help=f"seed of the perturbations (default {DEFAULT_SEED})"
+    )
     ap.add_argument("--w-sigma", type=float, default=W_SIGMA, help=f"weight perturbation sigma (default {W_SIGMA})")
-    ap.add_argument("--g-sigma", type=float, default=G_SIGMA, help=f"goal perturbation sigma, m / rad (default {G_SIGMA})")
+    ap.add_argument(
+        "--g-sigma", type=float, default=G_SIGMA, help=f"goal perturbation sigma, m / rad (default {G_SIGMA})"
+    )
     ap.add_argument("--processes", type=int, default=2, help="worker processes of the parallel run (default 2)")
     ap.add_argument("--parallel-rollouts", type=int, default=20, help="rollouts per worker process (default 20)")
-    ap.add_argument("--memory-rollouts", type=int, default=MEMORY_ROLLOUTS, help=f"rollouts of the memory child (default {MEMORY_ROLLOUTS})")
+    ap.add_argument(
+        "--memory-rollouts",
+        type=int,
+        default=MEMORY_ROLLOUTS,
+        help=f"rollouts of the memory child (default {MEMORY_ROLLOUTS})",
+    )
     ap.add_argument("--profile-rollouts", type=int, default=5, help="rollouts under cProfile (default 5)")
-    ap.add_argument("--blas-threads", type=int, default=1, metavar="N",
-                    help="BLAS threads (default 1; 0 = the library's default); applied before numpy is imported")
-    ap.add_argument("--blocks", action="store_true",
-                    help="time each case's repeats back to back instead of round-robin (see the docstring)")
+    ap.add_argument(
+        "--blas-threads",
+        type=int,
+        default=1,
+        metavar="N",
+        help="BLAS threads (default 1; 0 = the library's default); applied before numpy is imported",
+    )
+    ap.add_argument(
+        "--blocks",
+        action="store_true",
+        help="time each case's repeats back to back instead of round-robin (see the docstring)",
+    )
     ap.add_argument("--json", action="store_true", help="JSON with every figure on stdout, the table on stderr")
     args = ap.parse_args(argv)
     if args.repeats < 1 or args.batch < 1 or args.processes < 1 or args.warmup < 0:
@@ -568,9 +663,18 @@ def main(argv: list[str] | None = None) -> int:
         batch_results = batch()
     executed_rows = [b for b, r in enumerate(batch_results) if r.executed]
     captured = dict(zip(executed_rows, st.captured))
-    samples = [{"row": b, "executed": r.executed, "placed": r.placed, "cost": r.cost, "ik_fraction": r.ik_fraction,
-                "reason": r.reason, "nstep": captured[b]["nstep"] if b in captured else 0}
-               for b, r in enumerate(batch_results)]
+    samples = [
+        {
+            "row": b,
+            "executed": r.executed,
+            "placed": r.placed,
+            "cost": r.cost,
+            "ik_fraction": r.ik_fraction,
+            "reason": r.reason,
+            "nstep": captured[b]["nstep"] if b in captured else 0,
+        }
+        for b, r in enumerate(batch_results)
+    ]
     n_exec = len(executed_rows)
     if 0 not in captured:
         say(f"the fitted parameters were not simulated: {batch_results[0].reason}")
@@ -609,8 +713,13 @@ def main(argv: list[str] | None = None) -> int:
     for _ in range(args.warmup):
         one()
     rows, totals, st_last = instrumented_calls(ev, one, args.repeats)
-    breakdown = {k: {"median_ms": 1e3 * float(np.median([r[k] for r in rows])),
-                     "min_ms": 1e3 * float(np.min([r[k] for r in rows]))} for k in rows[0]}
+    breakdown = {
+        k: {
+            "median_ms": 1e3 * float(np.median([r[k] for r in rows])),
+            "min_ms": 1e3 * float(np.min([r[k] for r in rows])),
+        }
+        for k in rows[0]
+    }
     instrumented_ms = stat(totals)
     ik_info = st_last.ik[0]
     ik_us_per_wp = 1e3 * breakdown["IK"]["median_ms"] / ik_info["waypoints"]
@@ -623,10 +732,12 @@ def main(argv: list[str] | None = None) -> int:
     # paired: bound / whole of the same round (round-robin), median over the rounds; with --blocks the
     # pairs are only the same repeat index (kept in the JSON, not printed)
     paired = np.array(cases.times[f"bound: {bound_name}"]) / np.array(cases.times["whole: evaluate, 1 sample"])
-    paired_b = (np.sum([cases_b.times[f"bound row {b}"] for b in executed_rows], axis=0)
-                / np.array(cases_b.times[f"whole: evaluate, batch of {args.batch}"]))
+    paired_b = np.sum([cases_b.times[f"bound row {b}"] for b in executed_rows], axis=0) / np.array(
+        cases_b.times[f"whole: evaluate, batch of {args.batch}"]
+    )
     rates = {
-        "paired_ratio_median": float(np.median(paired)), "paired_ratio_range": [float(paired.min()), float(paired.max())],
+        "paired_ratio_median": float(np.median(paired)),
+        "paired_ratio_range": [float(paired.min()), float(paired.max())],
         "batch_paired_ratio_median": float(np.median(paired_b)),
         "batch_paired_ratio_range": [float(paired_b.min()), float(paired_b.max())],
         "bound_rollouts_per_s": 1e3 / bound1["median_ms"],
@@ -640,10 +751,16 @@ def main(argv: list[str] | None = None) -> int:
         "batch_ratio_of_mins": batch_bound_min_ms / wholeB["min_ms"],
     }
     targets = [
-        {"name": f"whole rollout >= {RATIO_TARGET:g} of the raw bound (1 sample, rate ratio)",
-         "status": "PASS" if rates["ratio"] >= RATIO_TARGET else "MISS", "value": rates["ratio"]},
-        {"name": f"whole rollout >= {RATIO_TARGET:g} of the raw bound (batch of {args.batch}, {n_exec} executed)",
-         "status": "PASS" if rates["batch_ratio"] >= RATIO_TARGET else "MISS", "value": rates["batch_ratio"]},
+        {
+            "name": f"whole rollout >= {RATIO_TARGET:g} of the raw bound (1 sample, rate ratio)",
+            "status": "PASS" if rates["ratio"] >= RATIO_TARGET else "MISS",
+            "value": rates["ratio"],
+        },
+        {
+            "name": f"whole rollout >= {RATIO_TARGET:g} of the raw bound (batch of {args.batch}, {n_exec} executed)",
+            "status": "PASS" if rates["batch_ratio"] >= RATIO_TARGET else "MISS",
+            "value": rates["batch_ratio"],
+        },
     ]
 
     # ---- 7: cProfile of single-sample rollouts (before the subprocesses, while caches are ours)
@@ -658,9 +775,13 @@ def main(argv: list[str] | None = None) -> int:
             pickle.dump({"seq": seq, "demo_pose": demo_pose, "W": W, "G": G, "rows": executed_rows}, f)
         try:
             memory = measure_memory(path, args.memory_rollouts)
-            targets.append({"name": f"worker peak RSS < {RSS_TARGET_MB:g} MB (SampleEvaluator + {memory['rollouts']} rollouts)",
-                            "status": "PASS" if memory["worker_VmHWM_mb"] < RSS_TARGET_MB else "MISS",
-                            "value": memory["worker_VmHWM_mb"]})
+            targets.append(
+                {
+                    "name": f"worker peak RSS < {RSS_TARGET_MB:g} MB (SampleEvaluator + {memory['rollouts']} rollouts)",
+                    "status": "PASS" if memory["worker_VmHWM_mb"] < RSS_TARGET_MB else "MISS",
+                    "value": memory["worker_VmHWM_mb"],
+                }
+            )
         except Exception as exc:  # noqa: BLE001 - report, go on
             memory_error = f"{type(exc).__name__}: {exc}"
         try:
@@ -672,71 +793,143 @@ def main(argv: list[str] | None = None) -> int:
     wall_s = time.perf_counter() - t_start
     report = {
         "benchmark": "bench_sim",
-        "machine": {**versions(), "platform": platform.platform(), "processor": platform.processor() or platform.machine(),
-                    "cpus": os.cpu_count(), "blas_threads": blas_desc,
-                    "loadavg_1min_start_end": [load_start[0], os.getloadavg()[0]]},
-        "demo": {"generator": f'demo_gen.generate("{DEMO_VARIANT}", default_rng({DEMO_SEED}))',
-                 "recorded_points": inp["recorded_points"], "notes": inp["notes"],
-                 "encoded": "encode_demo(write_demo(t_s, pose), EncodeOptions())", "plan_points": n_points,
-                 "dt_s": seq.dt_s, "segments": len(seq.segments), "reproduction_rms": inp["rms"],
-                 "inputs_s": inputs_s},
-        "samples": {"batch": args.batch, "seed": args.seed, "w_sigma": args.w_sigma, "g_sigma": args.g_sigma,
-                    "rows": samples, "executed": n_exec},
-        "rollout": {"physics_steps": nstep, "move_steps": nstep - settle_steps, "settle_steps": settle_steps,
-                    "timestep_s": m.opt.timestep, "simulated_s": sim_s, "ik_waypoints": ik_info["waypoints"]},
-        "timing": {"repeats": args.repeats, "warmup": args.warmup, "clock": "time.perf_counter", "order": order,
-                   "gc": "disabled while timing", "wall_s": wall_s},
-        "bound": {"variants": {n: timing[f"bound: {n}"] for n in BOUND_VARIANTS}, "chosen": bound_name,
-                  "final_state_max_abs_diff": equal, "batch_final_state_max_abs_diff": batch_equal,
-                  "us_per_step": 1e3 * bound1["median_ms"] / nstep, "us_per_step_min": 1e3 * bound1["min_ms"] / nstep},
-        "whole": {"one_sample": whole1, "batch": wholeB, "batch_bound_ms": batch_bound_ms,
-                  "batch_bound_rows": {b: timing_b[f"bound row {b}"] for b in executed_rows}},
-        "breakdown": {"stages": breakdown, "instrumented_total": instrumented_ms, "ik_us_per_waypoint": ik_us_per_wp,
-                      "ik_us_per_waypoint_own": ik_info["us_per_waypoint_own"], "physics_us_per_step": phys_us_per_step},
-        "rates": rates, "memory": memory, "memory_error": memory_error,
-        "parallel": parallel, "parallel_error": parallel_error, "profile": profile, "targets": targets,
+        "machine": {
+            **versions(),
+            "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+            "cpus": os.cpu_count(),
+            "blas_threads": blas_desc,
+            "loadavg_1min_start_end": [load_start[0], os.getloadavg()[0]],
+        },
+        "demo": {
+            "generator": f'demo_gen.generate("{DEMO_VARIANT}", default_rng({DEMO_SEED}))',
+            "recorded_points": inp["recorded_points"],
+            "notes": inp["notes"],
+            "encoded": "encode_demo(write_demo(t_s, pose), EncodeOptions())",
+            "plan_points": n_points,
+            "dt_s": seq.dt_s,
+            "segments": len(seq.segments),
+            "reproduction_rms": inp["rms"],
+            "inputs_s": inputs_s,
+        },
+        "samples": {
+            "batch": args.batch,
+            "seed": args.seed,
+            "w_sigma": args.w_sigma,
+            "g_sigma": args.g_sigma,
+            "rows": samples,
+            "executed": n_exec,
+        },
+        "rollout": {
+            "physics_steps": nstep,
+            "move_steps": nstep - settle_steps,
+            "settle_steps": settle_steps,
+            "timestep_s": m.opt.timestep,
+            "simulated_s": sim_s,
+            "ik_waypoints": ik_info["waypoints"],
+        },
+        "timing": {
+            "repeats": args.repeats,
+            "warmup": args.warmup,
+            "clock": "time.perf_counter",
+            "order": order,
+            "gc": "disabled while timing",
+            "wall_s": wall_s,
+        },
+        "bound": {
+            "variants": {n: timing[f"bound: {n}"] for n in BOUND_VARIANTS},
+            "chosen": bound_name,
+            "final_state_max_abs_diff": equal,
+            "batch_final_state_max_abs_diff": batch_equal,
+            "us_per_step": 1e3 * bound1["median_ms"] / nstep,
+            "us_per_step_min": 1e3 * bound1["min_ms"] / nstep,
+        },
+        "whole": {
+            "one_sample": whole1,
+            "batch": wholeB,
+            "batch_bound_ms": batch_bound_ms,
+            "batch_bound_rows": {b: timing_b[f"bound row {b}"] for b in executed_rows},
+        },
+        "breakdown": {
+            "stages": breakdown,
+            "instrumented_total": instrumented_ms,
+            "ik_us_per_waypoint": ik_us_per_wp,
+            "ik_us_per_waypoint_own": ik_info["us_per_waypoint_own"],
+            "physics_us_per_step": phys_us_per_step,
+        },
+        "rates": rates,
+        "memory": memory,
+        "memory_error": memory_error,
+        "parallel": parallel,
+        "parallel_error": parallel_error,
+        "profile": profile,
+        "targets": targets,
     }
 
     # ---- table
     def ms(t):
         return f"{t['median_ms']:8.2f} ({t['min_ms']:7.2f})"
 
-    say(f"bench_sim: one scene, one demonstration; median (min) of {args.repeats} repeats after {args.warmup} warm-up, "
-        f"timed in {order}, ms")
+    say(
+        f"bench_sim: one scene, one demonstration; median (min) of {args.repeats} repeats after {args.warmup} warm-up, "
+        f"timed in {order}, ms"
+    )
     v = report["machine"]
-    say(f"machine: Python {v['python']}, numpy {v['numpy']}, mujoco {v['mujoco']}, pinocchio {v['pinocchio']}, "
-        f"{v['cpus']} CPUs, {v['platform']}; BLAS threads: " + ", ".join(f"{k}={val}" for k, val in blas_desc.items()))
+    say(
+        f"machine: Python {v['python']}, numpy {v['numpy']}, mujoco {v['mujoco']}, pinocchio {v['pinocchio']}, "
+        f"{v['cpus']} CPUs, {v['platform']}; BLAS threads: " + ", ".join(f"{k}={val}" for k, val in blas_desc.items())
+    )
     la = v["loadavg_1min_start_end"]
-    say(f"load average (1 min) at the start {la[0]:.2f}, at the end {la[1]:.2f} (this run adds about 1, "
-        f"and up to {args.processes} during section 6)")
-    say(f"demo: {report['demo']['generator']}: {inp['recorded_points']} recorded points -> encode_demo (EncodeOptions()): "
-        f"{n_points} plan points at {seq.dt_s * 1e3:g} ms, {len(seq.segments)} segments; inputs built in {inputs_s:.2f} s")
-    say(f"rollout of the fitted parameters: {ik_info['waypoints']} IK waypoints, {nstep} physics steps "
-        f"({nstep - settle_steps} moving + {settle_steps} settling) of {m.opt.timestep * 1e3:g} ms = {sim_s:.2f} s simulated")
-    say(f"batch: row 0 fitted, rows 1..{args.batch - 1} weights + N(0, {args.w_sigma:g}^2), goals + N(0, {args.g_sigma:g}^2) "
-        f"(seed {args.seed}): {n_exec} executed, {sum(s['placed'] for s in samples)} placed")
+    say(
+        f"load average (1 min) at the start {la[0]:.2f}, at the end {la[1]:.2f} (this run adds about 1, "
+        f"and up to {args.processes} during section 6)"
+    )
+    say(
+        f"demo: {report['demo']['generator']}: {inp['recorded_points']} recorded points -> encode_demo (EncodeOptions()): "
+        f"{n_points} plan points at {seq.dt_s * 1e3:g} ms, {len(seq.segments)} segments; inputs built in {inputs_s:.2f} s"
+    )
+    say(
+        f"rollout of the fitted parameters: {ik_info['waypoints']} IK waypoints, {nstep} physics steps "
+        f"({nstep - settle_steps} moving + {settle_steps} settling) of {m.opt.timestep * 1e3:g} ms = {sim_s:.2f} s simulated"
+    )
+    say(
+        f"batch: row 0 fitted, rows 1..{args.batch - 1} weights + N(0, {args.w_sigma:g}^2), goals + N(0, {args.g_sigma:g}^2) "
+        f"(seed {args.seed}): {n_exec} executed, {sum(s['placed'] for s in samples)} placed"
+    )
     for s in samples:
-        say(f"  row {s['row']}: {'executed' if s['executed'] else 'not run '} {'placed' if s['placed'] else '      '} "
-            f"steps {s['nstep']:5d} cost {s['cost']:9.3f}  {s['reason'][:90]}")
+        say(
+            f"  row {s['row']}: {'executed' if s['executed'] else 'not run '} {'placed' if s['placed'] else '      '} "
+            f"steps {s['nstep']:5d} cost {s['cost']:9.3f}  {s['reason'][:90]}"
+        )
     say()
     say("== 1. raw bound: the physics alone, same initial state, same control array, same steps ==")
     say(f"{'variant':52} {'ms':>18}  {'us/step':>8}  {'rollouts/s':>10}  {'max|final - whole|':>18}")
     for n in BOUND_VARIANTS:
         t = timing[f"bound: {n}"]
-        say(f"{n:52} {ms(t)}  {1e3 * t['median_ms'] / nstep:8.1f}  {1e3 / t['median_ms']:10.2f}  {equal[n]:18.1e}"
-            + ("  <- bound" if n == bound_name else ""))
-    say(f"(DESIGN.md section 4: 22-25 us per step in free space, 32-41 us with contacts)")
+        say(
+            f"{n:52} {ms(t)}  {1e3 * t['median_ms'] / nstep:8.1f}  {1e3 / t['median_ms']:10.2f}  {equal[n]:18.1e}"
+            + ("  <- bound" if n == bound_name else "")
+        )
+    say("(DESIGN.md section 4: 22-25 us per step in free space, 32-41 us with contacts)")
     say()
     say("== 2. whole rollouts through SampleEvaluator.evaluate (plan, pre-check, IK, physics, evaluation, cost) ==")
     say(f"{'case':52} {'ms':>18}  {'per rollout ms':>14}  {'rollouts/s':>10}")
-    say(f"{'1 sample (fitted parameters)':52} {ms(whole1)}  {whole1['median_ms']:14.2f}  {rates['whole_rollouts_per_s']:10.2f}")
-    say(f"{f'batch of {args.batch} ({n_exec} executed)':52} {ms(wholeB)}  {wholeB['median_ms'] / max(n_exec, 1):14.2f}  "
-        f"{rates['batch_executed_rollouts_per_s']:10.2f}")
-    say(f"{'  bound of the batch (sum over its executed rows)':52} {batch_bound_ms:8.2f} ({batch_bound_min_ms:7.2f})  "
-        f"{batch_bound_ms / max(n_exec, 1):14.2f}  {rates['batch_bound_rollouts_per_s']:10.2f}")
+    say(
+        f"{'1 sample (fitted parameters)':52} {ms(whole1)}  {whole1['median_ms']:14.2f}  {rates['whole_rollouts_per_s']:10.2f}"
+    )
+    say(
+        f"{f'batch of {args.batch} ({n_exec} executed)':52} {ms(wholeB)}  {wholeB['median_ms'] / max(n_exec, 1):14.2f}  "
+        f"{rates['batch_executed_rollouts_per_s']:10.2f}"
+    )
+    say(
+        f"{'  bound of the batch (sum over its executed rows)':52} {batch_bound_ms:8.2f} ({batch_bound_min_ms:7.2f})  "
+        f"{batch_bound_ms / max(n_exec, 1):14.2f}  {rates['batch_bound_rollouts_per_s']:10.2f}"
+    )
     say(f"(DESIGN.md section 4: a 10 s rollout 0.18-0.20 s on one core; this one simulates {sim_s:.2f} s)")
     say()
-    say(f"== 3. where one whole rollout goes (1 sample; wrappers around the real calls; median (min) of {args.repeats}) ==")
+    say(
+        f"== 3. where one whole rollout goes (1 sample; wrappers around the real calls; median (min) of {args.repeats}) =="
+    )
     total_med = instrumented_ms["median_ms"]
     for k, t in breakdown.items():
         extra = ""
@@ -749,16 +942,26 @@ def main(argv: list[str] | None = None) -> int:
     say(f"{'total (instrumented)':52} {ms(instrumented_ms)}  (uninstrumented {whole1['median_ms']:.2f})")
     say()
     say("== 4. rollouts per second per core (one process) and the ratio to the raw bound ==")
-    say(f"raw bound ({bound_name}): {rates['bound_rollouts_per_s']:.2f} rollouts/s; whole rollout: "
+    say(
+        f"raw bound ({bound_name}): {rates['bound_rollouts_per_s']:.2f} rollouts/s; whole rollout: "
         f"{rates['whole_rollouts_per_s']:.2f} rollouts/s; ratio {rates['ratio']:.3f} (of mins {rates['ratio_of_mins']:.3f}"
-        + (f"; paired per round: median {rates['paired_ratio_median']:.3f}, range {rates['paired_ratio_range'][0]:.3f}-"
-           f"{rates['paired_ratio_range'][1]:.3f})" if interleave else ")"))
-    say(f"batch of {args.batch}: {rates['batch_executed_rollouts_per_s']:.2f} executed rollouts/s "
+        + (
+            f"; paired per round: median {rates['paired_ratio_median']:.3f}, range {rates['paired_ratio_range'][0]:.3f}-"
+            f"{rates['paired_ratio_range'][1]:.3f})"
+            if interleave
+            else ")"
+        )
+    )
+    say(
+        f"batch of {args.batch}: {rates['batch_executed_rollouts_per_s']:.2f} executed rollouts/s "
         f"({rates['batch_samples_per_s']:.2f} samples/s) against {rates['batch_bound_rollouts_per_s']:.2f} for their physics alone; "
         f"ratio {rates['batch_ratio']:.3f} (of mins {rates['batch_ratio_of_mins']:.3f}"
-        + (f"; paired median {rates['batch_paired_ratio_median']:.3f})" if interleave else ")"))
-    say(f"(ratio = whole-rollout rate / raw-bound rate = bound time / whole time; the rest of the rollout would "
-        f"have to fit in {1e3 * bound1['median_ms'] * (1 / RATIO_TARGET - 1) / 1e3:.1f} ms for {RATIO_TARGET:g})")
+        + (f"; paired median {rates['batch_paired_ratio_median']:.3f})" if interleave else ")")
+    )
+    say(
+        f"(ratio = whole-rollout rate / raw-bound rate = bound time / whole time; the rest of the rollout would "
+        f"have to fit in {1e3 * bound1['median_ms'] * (1 / RATIO_TARGET - 1) / 1e3:.1f} ms for {RATIO_TARGET:g})"
+    )
     say()
     say("== 5. worker memory (fresh processes, peak RSS = VmHWM) ==")
     if memory is None:
@@ -767,28 +970,38 @@ def main(argv: list[str] | None = None) -> int:
         say(f"baseline {memory['baseline_cmd']}: {memory['baseline_VmHWM_mb']:.1f} MB")
         for name, s in memory["worker_stages"]:
             say(f"  worker {name:40} VmRSS {s['VmRSS']:7.1f} MB  VmHWM {s['VmHWM']:7.1f} MB")
-        say(f"worker peak {memory['worker_VmHWM_mb']:.1f} MB (ru_maxrss {memory['worker_ru_maxrss_mb']:.1f} MB), "
+        say(
+            f"worker peak {memory['worker_VmHWM_mb']:.1f} MB (ru_maxrss {memory['worker_ru_maxrss_mb']:.1f} MB), "
             f"{memory['worker_over_baseline_mb']:.1f} MB over the baseline; {memory['executed']} of {memory['rollouts']} "
-            f"rollouts executed, {memory['placed']} placed")
+            f"rollouts executed, {memory['placed']} placed"
+        )
     say()
-    say(f"== 6. worker processes in parallel (spawn, one SampleEvaluator each, {args.parallel_rollouts} single-sample "
-        f"rollouts each, released at a barrier) ==")
+    say(
+        f"== 6. worker processes in parallel (spawn, one SampleEvaluator each, {args.parallel_rollouts} single-sample "
+        f"rollouts each, released at a barrier) =="
+    )
     if parallel is None:
         say(f"not measured: {parallel_error}")
     else:
         one_proc = parallel[min(parallel)]["rollouts_per_s"]
         for n, p in parallel.items():
             per = ", ".join(f"{q['rollouts_per_s']:.2f}/s (CPU {100 * q['cpu_share']:.0f} %)" for q in p["per_process"])
-            say(f"{n} process{'es' if n > 1 else '  '}: {p['rollouts_per_s']:6.2f} rollouts/s in {p['wall_s']:.2f} s "
-                f"(x{p['rollouts_per_s'] / one_proc:.2f} of 1 process); per process {per}")
+            say(
+                f"{n} process{'es' if n > 1 else '  '}: {p['rollouts_per_s']:6.2f} rollouts/s in {p['wall_s']:.2f} s "
+                f"(x{p['rollouts_per_s'] / one_proc:.2f} of 1 process); per process {per}"
+            )
     say()
-    say(f"== 7. cProfile of {profile['rollouts']} single-sample rollouts ({1e3 * profile['profiled_s_per_rollout']:.1f} ms "
-        f"per rollout under the profiler) ==")
+    say(
+        f"== 7. cProfile of {profile['rollouts']} single-sample rollouts ({1e3 * profile['profiled_s_per_rollout']:.1f} ms "
+        f"per rollout under the profiler) =="
+    )
     say("cumulative share: " + ", ".join(f"{k} {100 * s:.0f} %" for k, s in profile["cum_share"].items()))
     say("calls per rollout: " + ", ".join(f"{k} {c:.0f}" for k, c in profile["calls_per_rollout"].items()))
     say("top own time:")
     for p in profile["top_own_time"]:
-        say(f"  {100 * p['own_share']:5.1f} %  (cum {100 * p['cum_share']:5.1f} %)  {p['calls_per_rollout']:8.0f} calls  {p['function']}")
+        say(
+            f"  {100 * p['own_share']:5.1f} %  (cum {100 * p['cum_share']:5.1f} %)  {p['calls_per_rollout']:8.0f} calls  {p['function']}"
+        )
     say()
     say("== targets ==")
     for tg in targets:

@@ -67,9 +67,9 @@ sys.path.insert(0, str(REPO / "tests"))
 import load_driver as ld  # noqa: E402
 from zenoh_helpers import write_zenoh_config  # noqa: E402
 
-from placectl.gateway import client as gw  # noqa: E402
+from placectl.clients import gateway as gw  # noqa: E402
 from placectl.schemas.jobs import JobState  # noqa: E402
-from placectl.zenoh_config import connect_session  # noqa: E402
+from placectl.transport.config import connect_session  # noqa: E402
 
 MAX_JOBS_PER_CLIENT_LISTED = 1000  # the gateway lists at most 1000 jobs a query
 RESUBMIT_AT_MOST = 50
@@ -113,8 +113,11 @@ class Reporter:
                 counts = {"error": str(err)}
             _, rss, fds = self.sampler.samples[-1]
             g = rss.get("gateway")
-            self.say(f"  {time.monotonic() - self.t0:6.0f} s: " + ", ".join(f"{v} {k}" for k, v in counts.items() if v)
-                     + f"; gateway {g / 1024 if g else math.nan:.1f} MB, {fds} fds")  # fmt: skip
+            self.say(
+                f"  {time.monotonic() - self.t0:6.0f} s: "
+                + ", ".join(f"{v} {k}" for k, v in counts.items() if v)
+                + f"; gateway {g / 1024 if g else math.nan:.1f} MB, {fds} fds"
+            )
 
     def __enter__(self) -> Reporter:
         self._thread.start()
@@ -135,10 +138,12 @@ def rss_growth(sampler: ld.Sampler, records: list[ld.JobRecord]) -> dict[str, di
         series = [(t, rss[name]) for t, rss, _ in sampler.samples if rss.get(name) is not None]
         warm = next((kb for t, kb in series if t >= warm_at), series[-1][1])
         after_warm = n - n // 10
-        out[name] = {**fig,
-                     "growth_per_100_jobs_mb": (fig["end_mb"] - fig["start_mb"]) / n * 100 if n else math.nan,
-                     "warm_mb": warm / 1024,
-                     "warm_growth_per_100_jobs_mb": (fig["end_mb"] - warm / 1024) / after_warm * 100 if after_warm else math.nan}  # fmt: skip
+        out[name] = {
+            **fig,
+            "growth_per_100_jobs_mb": (fig["end_mb"] - fig["start_mb"]) / n * 100 if n else math.nan,
+            "warm_mb": warm / 1024,
+            "warm_growth_per_100_jobs_mb": (fig["end_mb"] - warm / 1024) / after_warm * 100 if after_warm else math.nan,
+        }
     return out
 
 
@@ -146,7 +151,13 @@ def run_phase(name: str, config: Path, tmp: Path, args, learners: int, jobs: int
     """One stack, one load; every figure of it."""
     clients = [f"{name}-c{i}" for i in range(1, args.clients + 1)]
     db = tmp / f"{name}.sqlite3"
-    phase: dict = {"name": name, "learners": learners, "workers": args.workers, "clients": args.clients, "jobs_asked": jobs}
+    phase: dict = {
+        "name": name,
+        "learners": learners,
+        "workers": args.workers,
+        "clients": args.clients,
+        "jobs_asked": jobs,
+    }
     logs = io.StringIO()  # what the processes wrote to stderr (zenoh_helpers.stop_process prints it on stdout)
     try:
         with contextlib.redirect_stdout(logs):
@@ -160,9 +171,19 @@ def run_phase(name: str, config: Path, tmp: Path, args, learners: int, jobs: int
             say(f"[{name}] the processes' logs (last {len(tail)} lines):\n" + "\n".join(tail))
 
 
-def _run_phase(name: str, config: Path, db: Path, clients: list[str], args, learners: int, jobs: int, say, phase: dict) -> dict:
-    with ld.running_stack(config, db, learners=learners, workers=args.workers, poll_s=args.poll_s,
-                          max_jobs_per_client=max(20, args.window), learner_prefix=f"{name}-l", worker_prefix=f"{name}-w") as stack:  # fmt: skip
+def _run_phase(
+    name: str, config: Path, db: Path, clients: list[str], args, learners: int, jobs: int, say, phase: dict
+) -> dict:
+    with ld.running_stack(
+        config,
+        db,
+        learners=learners,
+        workers=args.workers,
+        poll_s=args.poll_s,
+        max_jobs_per_client=max(20, args.window),
+        learner_prefix=f"{name}-l",
+        worker_prefix=f"{name}-w",
+    ) as stack:
         session = connect_session([stack.endpoint], config_path=stack.config)
         try:
             ld.wait_ready(session, stack)
@@ -172,8 +193,15 @@ def _run_phase(name: str, config: Path, db: Path, clients: list[str], args, lear
             cpu_before = {k: ld.cpu_s(p) for k, p in pids.items()}
             t0 = time.monotonic()
             with ld.Sampler(pids, interval_s=args.sample_s) as sampler, Reporter(say, session, sampler, t0):
-                run = ld.run_clients(stack.endpoint, stack.config, clients, quotas(jobs, args.clients), plan_of(args.budget),
-                                     window=args.window, duration_s=args.duration_s)  # fmt: skip
+                run = ld.run_clients(
+                    stack.endpoint,
+                    stack.config,
+                    clients,
+                    quotas(jobs, args.clients),
+                    plan_of(args.budget),
+                    window=args.window,
+                    duration_s=args.duration_s,
+                )
                 submitting_s = time.monotonic() - t0
                 unfinished: list[str] = []
                 try:
@@ -199,18 +227,31 @@ def _run_phase(name: str, config: Path, db: Path, clients: list[str], args, lear
     analysis = ld.analyse(records, run.submissions, learners, args.poll_s)
     ended = analysis.figures["ended"] or 1
     fds = sampler.fds()
-    phase.update({
-        "submitting_s": submitting_s, "wall_s": wall_s, "submission_errors": run.errors, "unfinished": len(unfinished),
-        "resubmitted": len(resubmitted), "resubmit_created": sum(1 for _, _, c in resubmitted if c),
-        "resubmit_other_id": sum(1 for s, j, _ in resubmitted if j != s.job_id),
-        "listed_after_resubmit": sum(len(js) for js in listed_after.values()),
-        "served": {w: served_after[w] - served_before[w] for w in stack.workers},
-        "cpu_s_per_job": {k: (cpu_after[k] - cpu_before[k]) / ended for k in pids if cpu_after.get(k) is not None and cpu_before.get(k) is not None},
-        "rss": rss_growth(sampler, records),
-        "gateway_fds": {"start": fds[0], "peak": max(fds), "end": fds[-1]} if fds else {},
-        "db_bytes": db_bytes, "db_bytes_per_job": db_bytes / max(1, len(records)),
-        "exit_codes": stack.exit_codes, "problems": analysis.problems, **analysis.figures,
-    })  # fmt: skip
+    phase.update(
+        {
+            "submitting_s": submitting_s,
+            "wall_s": wall_s,
+            "submission_errors": run.errors,
+            "unfinished": len(unfinished),
+            "resubmitted": len(resubmitted),
+            "resubmit_created": sum(1 for _, _, c in resubmitted if c),
+            "resubmit_other_id": sum(1 for s, j, _ in resubmitted if j != s.job_id),
+            "listed_after_resubmit": sum(len(js) for js in listed_after.values()),
+            "served": {w: served_after[w] - served_before[w] for w in stack.workers},
+            "cpu_s_per_job": {
+                k: (cpu_after[k] - cpu_before[k]) / ended
+                for k in pids
+                if cpu_after.get(k) is not None and cpu_before.get(k) is not None
+            },
+            "rss": rss_growth(sampler, records),
+            "gateway_fds": {"start": fds[0], "peak": max(fds), "end": fds[-1]} if fds else {},
+            "db_bytes": db_bytes,
+            "db_bytes_per_job": db_bytes / max(1, len(records)),
+            "exit_codes": stack.exit_codes,
+            "problems": analysis.problems,
+            **analysis.figures,
+        }
+    )
     phase["_records"] = records
     return phase
 
@@ -226,19 +267,49 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--learners", type=int, default=3, help="place-learner processes (default 3)")
     ap.add_argument("--workers", type=int, default=2, help="place-sim-worker processes (default 2)")
     ap.add_argument("--duration-s", type=float, default=300.0, help="stop submitting after this long (default 300)")
-    ap.add_argument("--window", type=int, default=4, help="jobs each client keeps queued or running at most (default 4)")
+    ap.add_argument(
+        "--window", type=int, default=4, help="jobs each client keeps queued or running at most (default 4)"
+    )
     ap.add_argument("--budget", type=int, default=ld.BUDGET, help=f"rollouts per job (default {ld.BUDGET}: 1 + 3 x 2)")
-    ap.add_argument("--grace-s", type=float, default=120.0, help="time the submitted jobs get to end after the submitting (default 120)")
+    ap.add_argument(
+        "--grace-s",
+        type=float,
+        default=120.0,
+        help="time the submitted jobs get to end after the submitting (default 120)",
+    )
     ap.add_argument("--sample-s", type=float, default=1.0, help="RSS / fd sampling interval (default 1)")
     ap.add_argument("--poll-s", type=float, default=0.2, help="the learners' --poll-s (default 0.2)")
-    ap.add_argument("--one-learner-jobs", type=int, default=0, help="baseline: first K jobs on a 1-learner stack (default 0: off)")
-    ap.add_argument("--local-repeats", type=int, default=2, help="run_job of each of the 5 options this often, for the local rate (default 2; 0: off)")
-    ap.add_argument("--blas-threads", type=int, default=1, metavar="N", help="BLAS threads of this process (default 1; 0 = the library's)")
-    ap.add_argument("--logs", type=Path, help="append every process's stderr to this file (default: shown only if one exits non-zero)")
+    ap.add_argument(
+        "--one-learner-jobs", type=int, default=0, help="baseline: first K jobs on a 1-learner stack (default 0: off)"
+    )
+    ap.add_argument(
+        "--local-repeats",
+        type=int,
+        default=2,
+        help="run_job of each of the 5 options this often, for the local rate (default 2; 0: off)",
+    )
+    ap.add_argument(
+        "--blas-threads",
+        type=int,
+        default=1,
+        metavar="N",
+        help="BLAS threads of this process (default 1; 0 = the library's)",
+    )
+    ap.add_argument(
+        "--logs",
+        type=Path,
+        help="append every process's stderr to this file (default: shown only if one exits non-zero)",
+    )
     ap.add_argument("--json", action="store_true", help="JSON with every figure on stdout, the table on stderr")
     args = ap.parse_args(argv)
-    if min(args.jobs, args.clients, args.learners, args.workers, args.window, args.budget) < 1 or args.duration_s <= 0 \
-            or args.grace_s <= 0 or args.sample_s <= 0 or args.one_learner_jobs < 0 or args.local_repeats < 0:  # fmt: skip
+    if (
+        min(args.jobs, args.clients, args.learners, args.workers, args.window, args.budget) < 1
+        or args.duration_s <= 0
+        or args.grace_s <= 0
+        or args.sample_s <= 0
+        or args.one_learner_jobs < 0
+        or args.local_repeats < 0
+    ):
         ap.error("--jobs, --clients, --learners, --workers, --window, --budget at least 1; times > 0; counts >= 0")
     if math.ceil(max(args.jobs, args.one_learner_jobs) / args.clients) > MAX_JOBS_PER_CLIENT_LISTED:
         ap.error(f"at most {MAX_JOBS_PER_CLIENT_LISTED} jobs per client (the gateway lists 1000 a query)")
@@ -249,9 +320,11 @@ def main(argv: list[str] | None = None) -> int:
 
     previous = signal.signal(signal.SIGTERM, on_sigterm)
     load0 = os.getloadavg()
-    say(f"soak: {args.jobs} jobs, {args.clients} clients (window {args.window}), {args.learners} learners, {args.workers} workers, "
+    say(
+        f"soak: {args.jobs} jobs, {args.clients} clients (window {args.window}), {args.learners} learners, {args.workers} workers, "
         f"budget {args.budget}, at most {args.duration_s:g} s; load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}, "
-        f"{os.cpu_count()} CPUs; BLAS " + ", ".join(f"{v}={os.environ.get(v, 'unset')}" for v in BLAS_THREAD_VARS))  # fmt: skip
+        f"{os.cpu_count()} CPUs; BLAS " + ", ".join(f"{v}={os.environ.get(v, 'unset')}" for v in BLAS_THREAD_VARS)
+    )
     report: dict = {"args": vars(args), "cpus": os.cpu_count(), "load_start": load0}
     try:
         options = [ld.small_options(seed, args.budget) for seed in ld.SEEDS]
@@ -262,10 +335,16 @@ def main(argv: list[str] | None = None) -> int:
                 got = ld.local_outcomes(options)
                 times += [t for _, t in got.values()]
                 local = {k: o for k, (o, _) in got.items()}
-            report["local"] = {"runs": len(times), "mean_s": sum(times) / len(times), "min_s": min(times),
-                               "jobs_per_min": 60 * len(times) / sum(times)}  # fmt: skip
-            say(f"local run_job, sequential in this process: {report['local']['jobs_per_min']:.1f} jobs/min "
-                f"(mean {report['local']['mean_s']:.2f} s, min {report['local']['min_s']:.2f} s a job, {len(times)} runs)")  # fmt: skip
+            report["local"] = {
+                "runs": len(times),
+                "mean_s": sum(times) / len(times),
+                "min_s": min(times),
+                "jobs_per_min": 60 * len(times) / sum(times),
+            }
+            say(
+                f"local run_job, sequential in this process: {report['local']['jobs_per_min']:.1f} jobs/min "
+                f"(mean {report['local']['mean_s']:.2f} s, min {report['local']['min_s']:.2f} s a job, {len(times)} runs)"
+            )
         with tempfile.TemporaryDirectory(prefix="soak_") as tmp_name:
             tmp = Path(tmp_name)
             config = write_zenoh_config(tmp / "zenoh.json5")
@@ -299,41 +378,75 @@ def show(report: dict, say) -> None:
     local = report.get("local")
     for p in report["phases"]:
         say()
-        say(f"== {p['name']}: {p['jobs']} jobs ({p['states']}), {p['learners']} learners, {p['workers']} workers, {p['clients']} clients; "
-            f"submitting {p['submitting_s']:.0f} s, all ended after {p['wall_s']:.0f} s")  # fmt: skip
-        say(f"throughput: {p['jobs_per_min']:.1f} jobs/min (first submission -> last finish {p['span_s']:.0f} s)"
-            + (f"; local sequential run_job {local['jobs_per_min']:.1f} jobs/min: ratio {p['jobs_per_min'] / local['jobs_per_min']:.2f}" if local else ""))  # fmt: skip
+        say(
+            f"== {p['name']}: {p['jobs']} jobs ({p['states']}), {p['learners']} learners, {p['workers']} workers, {p['clients']} clients; "
+            f"submitting {p['submitting_s']:.0f} s, all ended after {p['wall_s']:.0f} s"
+        )
+        say(
+            f"throughput: {p['jobs_per_min']:.1f} jobs/min (first submission -> last finish {p['span_s']:.0f} s)"
+            + (
+                f"; local sequential run_job {local['jobs_per_min']:.1f} jobs/min: ratio {p['jobs_per_min'] / local['jobs_per_min']:.2f}"
+                if local
+                else ""
+            )
+        )
         say(f"{'latency [s]':32s} {'p50':>7s} {'p95':>7s} {'max':>7s}")
-        for label, key in (("submission -> claim", "submit_to_claim_s"), ("submission -> first progress", "submit_to_first_progress_s"),
-                           ("submission -> finish", "submit_to_finish_s"), ("claim -> finish (run)", "run_s"),
-                           ("learner idle while jobs waited", "learner_idle_gap_s")):  # fmt: skip
+        for label, key in (
+            ("submission -> claim", "submit_to_claim_s"),
+            ("submission -> first progress", "submit_to_first_progress_s"),
+            ("submission -> finish", "submit_to_finish_s"),
+            ("claim -> finish (run)", "run_s"),
+            ("learner idle while jobs waited", "learner_idle_gap_s"),
+        ):
             say(f"{label:32s} {fmt_s(p[key])}")
-        checks = [("lost", p["lost"]), ("unacknowledged", p["unacknowledged"]), ("duplicated", p["duplicated"]),
-                  ("failed", p["states"].get("failed", 0)), ("result mismatches (equal options)", p["result_mismatches"]),
-                  ("results not run_job's", p["local_mismatches"] or 0), ("FIFO violations", p["fifo_violations"]),
-                  ("overtaken", p["overtaken"]), ("waits over the queue bound", p["wait_over_bound"]),
-                  ("submission errors", len(p["submission_errors"])), ("keyed resubmissions that created a job", p["resubmit_created"]),
-                  ("processes not exiting 0", sum(1 for c in p["exit_codes"].values() if c != 0))]  # fmt: skip
+        checks = [
+            ("lost", p["lost"]),
+            ("unacknowledged", p["unacknowledged"]),
+            ("duplicated", p["duplicated"]),
+            ("failed", p["states"].get("failed", 0)),
+            ("result mismatches (equal options)", p["result_mismatches"]),
+            ("results not run_job's", p["local_mismatches"] or 0),
+            ("FIFO violations", p["fifo_violations"]),
+            ("overtaken", p["overtaken"]),
+            ("waits over the queue bound", p["wait_over_bound"]),
+            ("submission errors", len(p["submission_errors"])),
+            ("keyed resubmissions that created a job", p["resubmit_created"]),
+            ("processes not exiting 0", sum(1 for c in p["exit_codes"].values() if c != 0)),
+        ]
         say("checks (must be 0): " + "; ".join(f"{k} {v} {'PASS' if v == 0 else 'MISS'}" for k, v in checks))
-        say(f"unfinished (cancelled after the grace): {p['unfinished']}; keyed resubmissions {p['resubmitted']} (all re-attached: "
-            f"{p['resubmit_created'] == 0 and p['resubmit_other_id'] == 0}), listed after {p['listed_after_resubmit']}")  # fmt: skip
+        say(
+            f"unfinished (cancelled after the grace): {p['unfinished']}; keyed resubmissions {p['resubmitted']} (all re-attached: "
+            f"{p['resubmit_created'] == 0 and p['resubmit_other_id'] == 0}), listed after {p['listed_after_resubmit']}"
+        )
         total = sum(p["served"].values()) or 1
-        say("requests served: " + ", ".join(f"{w} {n} ({n / total:.0%})" for w, n in p["served"].items())
-            + "; jobs per learner: " + ", ".join(f"{k} {v}" for k, v in p["jobs_per_learner"].items()))  # fmt: skip
-        say(f"{'process':10s} {'RSS start':>9s} {'peak':>7s} {'end':>7s} {'MB/100 jobs':>11s} {'warm MB/100':>11s} {'CPU s/job':>9s}  (CPU: the process's, over all jobs)")
+        say(
+            "requests served: "
+            + ", ".join(f"{w} {n} ({n / total:.0%})" for w, n in p["served"].items())
+            + "; jobs per learner: "
+            + ", ".join(f"{k} {v}" for k, v in p["jobs_per_learner"].items())
+        )
+        say(
+            f"{'process':10s} {'RSS start':>9s} {'peak':>7s} {'end':>7s} {'MB/100 jobs':>11s} {'warm MB/100':>11s} {'CPU s/job':>9s}  (CPU: the process's, over all jobs)"
+        )
         for name, r in p["rss"].items():
-            say(f"{name:10s} {r['start_mb']:9.1f} {r['peak_mb']:7.1f} {r['end_mb']:7.1f} {r['growth_per_100_jobs_mb']:11.2f} "
-                f"{r['warm_growth_per_100_jobs_mb']:11.2f} {p['cpu_s_per_job'].get(name, math.nan):9.3f}")  # fmt: skip
+            say(
+                f"{name:10s} {r['start_mb']:9.1f} {r['peak_mb']:7.1f} {r['end_mb']:7.1f} {r['growth_per_100_jobs_mb']:11.2f} "
+                f"{r['warm_growth_per_100_jobs_mb']:11.2f} {p['cpu_s_per_job'].get(name, math.nan):9.3f}"
+            )
         f = p["gateway_fds"]
-        say(f"gateway fds: start {f.get('start')}, peak {f.get('peak')}, end {f.get('end')}; database {p['db_bytes'] / 1e6:.1f} MB "
-            f"({p['db_bytes_per_job'] / 1e3:.0f} kB a job)")  # fmt: skip
+        say(
+            f"gateway fds: start {f.get('start')}, peak {f.get('peak')}, end {f.get('end')}; database {p['db_bytes'] / 1e6:.1f} MB "
+            f"({p['db_bytes_per_job'] / 1e3:.0f} kB a job)"
+        )
         if p["problems"]:
             say("problems: " + " | ".join(p["problems"][:10]))
     phases = {p["name"]: p for p in report["phases"]}
     if "one" in phases:
         one, soak = phases["one"], phases["soak"]
-        say(f"\n{soak['learners']} learners / 1 learner: {soak['jobs_per_min']:.1f} / {one['jobs_per_min']:.1f} jobs/min = "
-            f"{soak['jobs_per_min'] / one['jobs_per_min']:.2f}x")  # fmt: skip
+        say(
+            f"\n{soak['learners']} learners / 1 learner: {soak['jobs_per_min']:.1f} / {one['jobs_per_min']:.1f} jobs/min = "
+            f"{soak['jobs_per_min'] / one['jobs_per_min']:.2f}x"
+        )
 
 
 if __name__ == "__main__":

@@ -53,7 +53,9 @@ def check_port_free(listen: str) -> None:
                     f"cannot listen on {listen}: port {port} is already in use (another `placectl up` or place-router?); "
                     "stop it, or choose a free port with --listen tcp/127.0.0.1:<port>"
                 ) from None
-            raise UnavailableError(f"cannot listen on {listen}: {exc.strerror}; choose another address with --listen") from None
+            raise UnavailableError(
+                f"cannot listen on {listen}: {exc.strerror}; choose another address with --listen"
+            ) from None
 
 
 def pdeathsig() -> Callable[[], None] | None:

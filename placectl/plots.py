@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from placectl.encoder.convert import sequence_from_model
-from placectl.encoder.plan import Planner
+from placectl.dmp.plan import Planner
+from placectl.schemas.convert_dmp import sequence_from_model
 from placectl.schemas.encode import EncodeResult
 
 

@@ -14,7 +14,9 @@ class RenderError(PlaceError):
     pass
 
 
-def render_png(model, data, path: Path, *, lookat_m, distance_m: float = 0.32, width: int = 640, height: int = 480) -> None:
+def render_png(
+    model, data, path: Path, *, lookat_m, distance_m: float = 0.32, width: int = 640, height: int = 480
+) -> None:
     """Write a PNG of the current state, looking at ``lookat_m`` (3,) in the world frame."""
     import mujoco
 

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from placectl.encoder.rotations import matrix_to_rpy, quat_to_rotvec, rotvec_equivalent, rpy_to_quat
+from placectl.dmp.rotations import matrix_to_rpy, quat_to_rotvec, rotvec_equivalent, rpy_to_quat
 
 DECIMALS = 8  # joints [rad], positions [m], rotation vectors [rad]
 TIME_DECIMALS = 6  # [s]
@@ -125,8 +125,10 @@ def _approach(traj) -> list[str]:
 
 
 def _release() -> list[str]:
-    return [f"# the simulation released the part here and held still {SETTLE_S:g} s: put your gripper's release here",
-            f"sleep({SETTLE_S:g})"]  # fmt: skip
+    return [
+        f"# the simulation released the part here and held still {SETTLE_S:g} s: put your gripper's release here",
+        f"sleep({SETTLE_S:g})",
+    ]
 
 
 def _program(name: str, body: list[str]) -> str:
@@ -134,8 +136,9 @@ def _program(name: str, body: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def urscript_servoj(traj, info: ProgramInfo, *, lookahead_time_s: float = SERVOJ_LOOKAHEAD_S,
-                    gain: int = SERVOJ_GAIN) -> str:  # fmt: skip
+def urscript_servoj(
+    traj, info: ProgramInfo, *, lookahead_time_s: float = SERVOJ_LOOKAHEAD_S, gain: int = SERVOJ_GAIN
+) -> str:
     """The trajectory as a URScript servoj stream at 1 / traj.dt_s (see the module docstring)."""
     servo = f"t={traj.dt_s:g}, lookahead_time={lookahead_time_s:g}, gain={gain:g}"
     hold = int(np.ceil(HOLD_S / traj.dt_s - 1e-9))
@@ -162,15 +165,19 @@ def _angle_between(R_a: np.ndarray, R_b: np.ndarray) -> float:
     return float(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
-def movel_waypoints(T_base_tcp: np.ndarray, spacing_m: float = MOVEL_SPACING_M,
-                    spacing_rad: float = MOVEL_SPACING_RAD) -> np.ndarray:  # fmt: skip
+def movel_waypoints(
+    T_base_tcp: np.ndarray, spacing_m: float = MOVEL_SPACING_M, spacing_rad: float = MOVEL_SPACING_RAD
+) -> np.ndarray:
     """(T, 4, 4) poses -> indices (K,) of the kept waypoints: the first, every one that has moved at least
     spacing_m [m] or turned at least spacing_rad [rad] from the previous kept one, and the last."""
     T = np.asarray(T_base_tcp, dtype=float)
     keep = [0]
     for i in range(1, T.shape[0] - 1):
         last = T[keep[-1]]
-        if np.linalg.norm(T[i, :3, 3] - last[:3, 3]) >= spacing_m or _angle_between(last[:3, :3], T[i, :3, :3]) >= spacing_rad:
+        if (
+            np.linalg.norm(T[i, :3, 3] - last[:3, 3]) >= spacing_m
+            or _angle_between(last[:3, :3], T[i, :3, :3]) >= spacing_rad
+        ):
             keep.append(i)
     if T.shape[0] > 1:
         keep.append(T.shape[0] - 1)
@@ -188,21 +195,36 @@ def blend_radii(points_m: np.ndarray, blend_max_m: float = MOVEL_BLEND_MAX_M) ->
     return r
 
 
-def urscript_movel(traj, info: ProgramInfo, *, spacing_m: float = MOVEL_SPACING_M, spacing_rad: float = MOVEL_SPACING_RAD,
-                   blend_max_m: float = MOVEL_BLEND_MAX_M) -> str:  # fmt: skip
+def urscript_movel(
+    traj,
+    info: ProgramInfo,
+    *,
+    spacing_m: float = MOVEL_SPACING_M,
+    spacing_rad: float = MOVEL_SPACING_RAD,
+    blend_max_m: float = MOVEL_BLEND_MAX_M,
+) -> str:
     """The trajectory as URScript movel waypoints (see the module docstring)."""
     keep = movel_waypoints(traj.T_base_tcp, spacing_m, spacing_rad)
     pose = np.array([_rounded(row) for row in pose_rotvec(traj.T_base_tcp[keep])])  # as printed: the radii are theirs
     radii = np.floor(blend_radii(pose[:, :3], blend_max_m) * 10**RADIUS_DECIMALS) / 10**RADIUS_DECIMALS  # printed
-    motion = (f"movel through {len(keep)} waypoints (one every {spacing_m:g} m or {spacing_rad:g} rad), blend radius "
-              f"at most {blend_max_m:g} m and half the shorter neighbouring segment, a {MOVEL_ACCEL_M_S2:g} m/s^2")  # fmt: skip
-    body = _header(traj, info, motion) + ["", "# the poses are the flange's (tool0): the all-zeros TCP", "set_tcp(p[0, 0, 0, 0, 0, 0])", ""]
+    motion = (
+        f"movel through {len(keep)} waypoints (one every {spacing_m:g} m or {spacing_rad:g} rad), blend radius "
+        f"at most {blend_max_m:g} m and half the shorter neighbouring segment, a {MOVEL_ACCEL_M_S2:g} m/s^2"
+    )
+    body = _header(traj, info, motion) + [
+        "",
+        "# the poses are the flange's (tool0): the all-zeros TCP",
+        "set_tcp(p[0, 0, 0, 0, 0, 0])",
+        "",
+    ]
     body += _approach(traj) + ["", "# replay: v is the trajectory's mean tool speed over each move [m/s]"]
     t = traj.t_s[keep]
     for k in range(1, len(keep)):
         dist = float(np.linalg.norm(pose[k, :3] - pose[k - 1, :3]))
         v = min(max(dist / max(float(t[k] - t[k - 1]), 1e-9), MOVEL_SPEED_MIN_M_S), MOVEL_SPEED_MAX_M_S)
-        body.append(f"movel(p[{_vector(pose[k])}], a={MOVEL_ACCEL_M_S2:g}, v={num(v, 4)}, r={num(radii[k], RADIUS_DECIMALS)})")
+        body.append(
+            f"movel(p[{_vector(pose[k])}], a={MOVEL_ACCEL_M_S2:g}, v={num(v, 4)}, r={num(radii[k], RADIUS_DECIMALS)})"
+        )
     body += ["", *_release()]
     return _program(function_name(info.job_id), body)
 
@@ -222,19 +244,35 @@ def trajectory_json(traj, info: ProgramInfo) -> str:
     """The trajectory as a JSON document: metadata, then ``t_s``, ``q_rad`` (T, 6) and ``tcp_pose`` (T, 6),
     one row a line; numbers rounded as in the URScript and the CSV (so the CSV's rows parse to q_rad)."""
     meta = {
-        "format": JSON_FORMAT, "version": JSON_VERSION, "job_id": info.job_id, "seed": info.seed,
-        "best_cost": info.best_cost, "placed": info.placed, "dt_s": traj.dt_s, "n_samples": traj.n_samples,
-        "duration_s": round(traj.duration_s, TIME_DECIMALS), "time_scale": traj.time_scale, "plan_dt_s": traj.plan_dt_s,
-        "frame": "UR base frame", "tcp": "tool0 (the flange, UR's all-zeros TCP)", "joint_names": list(traj.joint_names),
-        "units": {"t_s": "s", "q_rad": "rad", "tcp_pose": ["m", "m", "m", "rad", "rad", "rad"],
-                  "speed_limit_rad_s": "rad/s", "max_speed_rad_s": "rad/s"},
+        "format": JSON_FORMAT,
+        "version": JSON_VERSION,
+        "job_id": info.job_id,
+        "seed": info.seed,
+        "best_cost": info.best_cost,
+        "placed": info.placed,
+        "dt_s": traj.dt_s,
+        "n_samples": traj.n_samples,
+        "duration_s": round(traj.duration_s, TIME_DECIMALS),
+        "time_scale": traj.time_scale,
+        "plan_dt_s": traj.plan_dt_s,
+        "frame": "UR base frame",
+        "tcp": "tool0 (the flange, UR's all-zeros TCP)",
+        "joint_names": list(traj.joint_names),
+        "units": {
+            "t_s": "s",
+            "q_rad": "rad",
+            "tcp_pose": ["m", "m", "m", "rad", "rad", "rad"],
+            "speed_limit_rad_s": "rad/s",
+            "max_speed_rad_s": "rad/s",
+        },
         "tcp_pose_fields": ["x", "y", "z", "rx", "ry", "rz"],
-        "speed_limit_rad_s": _rounded(traj.speed_limit_rad_s, 6), "max_speed_rad_s": _rounded(traj.max_speed_rad_s, 6),
-    }  # fmt: skip
+        "speed_limit_rad_s": _rounded(traj.speed_limit_rad_s, 6),
+        "max_speed_rad_s": _rounded(traj.max_speed_rad_s, 6),
+    }
     lines = ["{"] + [f"  {json.dumps(k)}: {json.dumps(v, allow_nan=False)}," for k, v in meta.items()]
     t = _rounded(traj.t_s, TIME_DECIMALS)
     lines.append('  "t_s": [')
-    lines += [f"    {json.dumps(t[i:i + 16])[1:-1]}," for i in range(0, len(t), 16)]
+    lines += [f"    {json.dumps(t[i : i + 16])[1:-1]}," for i in range(0, len(t), 16)]
     lines[-1] = lines[-1].rstrip(",")
     lines.append("  ],")
     for key, rows in (("q_rad", traj.q_rad), ("tcp_pose", pose_rotvec(traj.T_base_tcp))):

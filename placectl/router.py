@@ -25,7 +25,7 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field
 
 from placectl.settings_util import CommaList, install_stop_handlers, run_main, settings_from
-from placectl.zenoh_config import DEFAULT_LISTEN, build_config, listen_endpoints, open_session
+from placectl.transport.config import DEFAULT_LISTEN, build_config, listen_endpoints, open_session
 
 PROG = "place-router"
 ENV_NAMES = {"listen": "PLACE_ZENOH_LISTEN", "config": "PLACE_ZENOH_CONFIG"}
@@ -37,7 +37,9 @@ class RouterSettings(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     listen: CommaList | None = Field(
-        default=None, min_length=1, description=f"endpoints to listen on; None = the config file's, else {DEFAULT_LISTEN}"
+        default=None,
+        min_length=1,
+        description=f"endpoints to listen on; None = the config file's, else {DEFAULT_LISTEN}",
     )
     config: Path | None = Field(default=None, description="json5 zenoh config file, applied before the flags")
 
@@ -45,7 +47,10 @@ class RouterSettings(BaseModel):
 def parse_settings(argv: Sequence[str] | None = None) -> RouterSettings:
     """Flags over PLACE_* environment variables over defaults."""
     parser = argparse.ArgumentParser(prog=PROG, description="Zenoh router for placectl services.")
-    parser.add_argument("--listen", help=f"comma-separated endpoints (env PLACE_ZENOH_LISTEN; default: the config file's, else {DEFAULT_LISTEN})")
+    parser.add_argument(
+        "--listen",
+        help=f"comma-separated endpoints (env PLACE_ZENOH_LISTEN; default: the config file's, else {DEFAULT_LISTEN})",
+    )
     parser.add_argument("--config", help="json5 zenoh config file (env PLACE_ZENOH_CONFIG)")
     return settings_from(RouterSettings, parser.parse_args(argv), ENV_NAMES)
 

@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
+import socket
 import sys
 import threading
 from collections.abc import Callable, Mapping, Sequence
@@ -22,6 +24,7 @@ from typing import Annotated, Any, TypeVar
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
 from placectl.errors import ExitCode, OptionError, PlaceError
+from placectl.schemas.keys import MAX_ID_CHARS, validate_id
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -49,9 +52,12 @@ class ZenohLogin(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     zenoh_user: str | None = Field(
-        default=None, min_length=1, max_length=128, pattern=r"^[^\s:]+$",
+        default=None,
+        min_length=1,
+        max_length=128,
+        pattern=r"^[^\s:]+$",
         description="user name to log in to the router; None = the config file's (transport/auth/usrpwd/user)",
-    )  # fmt: skip
+    )
     zenoh_password_file: Path | None = Field(
         default=None, description="file holding the password of zenoh_user (one line); None = the config file's"
     )
@@ -59,10 +65,16 @@ class ZenohLogin(BaseModel):
 
 def add_zenoh_login_flags(parser: argparse.ArgumentParser) -> None:
     """``--zenoh-user`` and ``--zenoh-password-file`` (for a settings class derived from ZenohLogin)."""
-    parser.add_argument("--zenoh-user", dest="zenoh_user",
-                        help="user name to log in to the router (env PLACE_ZENOH_USER; default: the config file's)")  # fmt: skip
-    parser.add_argument("--zenoh-password-file", dest="zenoh_password_file",
-                        help="file holding that user's password (env PLACE_ZENOH_PASSWORD_FILE)")  # fmt: skip
+    parser.add_argument(
+        "--zenoh-user",
+        dest="zenoh_user",
+        help="user name to log in to the router (env PLACE_ZENOH_USER; default: the config file's)",
+    )
+    parser.add_argument(
+        "--zenoh-password-file",
+        dest="zenoh_password_file",
+        help="file holding that user's password (env PLACE_ZENOH_PASSWORD_FILE)",
+    )
 
 
 def first_error_line(exc: ValidationError) -> str:
@@ -101,8 +113,12 @@ def settings_from(
         raise OptionError(f"setting {where}: {msg}") from None
 
 
-def run_main(prog: str, parse: Callable[[Sequence[str] | None], BaseModel], run: Callable[[Any], int],
-             argv: Sequence[str] | None = None) -> int:
+def run_main(
+    prog: str,
+    parse: Callable[[Sequence[str] | None], BaseModel],
+    run: Callable[[Any], int],
+    argv: Sequence[str] | None = None,
+) -> int:
     """Parse settings and run; a PlaceError ends the process with one line on stderr and its exit code."""
     try:
         settings = parse(argv)
@@ -122,3 +138,16 @@ def install_stop_handlers() -> threading.Event:
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
     return stop
+
+
+_NOT_ID_CHAR = re.compile(r"[^A-Za-z0-9_.\-]+")
+
+
+def default_worker_id(hostname: str | None = None, pid: int | None = None) -> str:
+    """``<hostname>-<pid>`` made safe as a key chunk: other characters become ``-``, no leading or double dot,
+    the host part cut so that the whole id fits in 64 characters (the pid is always kept)."""
+    host = socket.gethostname() if hostname is None else hostname
+    suffix = f"-{os.getpid() if pid is None else pid}"
+    host = re.sub(r"\.{2,}", ".", _NOT_ID_CHAR.sub("-", host)).lstrip(".")
+    host = host[: MAX_ID_CHARS - len(suffix)].rstrip(".") or "worker"
+    return validate_id(host + suffix, what="worker id")

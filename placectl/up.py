@@ -55,8 +55,15 @@ GATEWAY_READY = "place-gateway serving"
 LEARNER_READY_WORDS = ("ready", "serving", "waiting", "claiming", "listening", "started", "polling")
 LEARNER_TOKENS = "place/alive/learner/*"
 # Settings of the user's shell that must not reach the children: up chooses these itself.
-CHILD_ENV_DROP = ("PLACE_ZENOH_CONNECT", "PLACE_ZENOH_LISTEN", "PLACE_ZENOH_CONFIG", "PLACE_ZENOH_USER", "PLACE_ZENOH_PASSWORD_FILE",
-                  "PLACE_WORKER_ID", "PLACE_GATEWAY_DB")
+CHILD_ENV_DROP = (
+    "PLACE_ZENOH_CONNECT",
+    "PLACE_ZENOH_LISTEN",
+    "PLACE_ZENOH_CONFIG",
+    "PLACE_ZENOH_USER",
+    "PLACE_ZENOH_PASSWORD_FILE",
+    "PLACE_WORKER_ID",
+    "PLACE_GATEWAY_DB",
+)
 
 
 def default_workers() -> int:
@@ -90,8 +97,9 @@ class UpConfig:
 class LocalStack:
     """The services of ``placectl up``: :meth:`start`, then :meth:`serve_until` a stop event, :meth:`stop`."""
 
-    def __init__(self, config: UpConfig, *, say: Callable[[str], None] | None = None,
-                 environ: Mapping[str, str] | None = None) -> None:  # fmt: skip
+    def __init__(
+        self, config: UpConfig, *, say: Callable[[str], None] | None = None, environ: Mapping[str, str] | None = None
+    ) -> None:
         config.check()
         self.config = config
         self.endpoint = connect_endpoint(config.listen)
@@ -106,16 +114,25 @@ class LocalStack:
         self.want_learner = learner_available() if config.learner is None else config.learner
         self.ready_s: float | None = None
 
-
     def _plan(self) -> list[Service]:
         run, ep = self.config.run_dir, self.endpoint
         plan = [
             Service("router", "placectl.router", ["--listen", self.config.listen], run / "router.log", "router"),
-            Service("gateway", "placectl.gateway.service", ["--connect", ep, "--db", str(self.config.db)], run / "gateway.log", "gateway"),
+            Service(
+                "gateway",
+                "placectl.gateway.service",
+                ["--connect", ep, "--db", str(self.config.db)],
+                run / "gateway.log",
+                "gateway",
+            ),
             Service("encoder", "placectl.encoder.service", ["--connect", ep], run / "encoder.log", "encoder"),
         ]
         for i in range(1, self.config.workers + 1):
-            plan.append(Service(f"worker-{i}", "placectl.sim_worker.service", ["--connect", ep], run / f"worker-{i}.log", "worker"))
+            plan.append(
+                Service(
+                    f"worker-{i}", "placectl.sim_worker.service", ["--connect", ep], run / f"worker-{i}.log", "worker"
+                )
+            )
         if self.want_learner:
             # The learner gets the router from PLACE_ZENOH_CONNECT (every service reads it).
             plan.append(Service("learner", LEARNER_MODULE, [], run / "learner.log", "learner", optional=True))
@@ -125,12 +142,18 @@ class LocalStack:
         svc.log.parent.mkdir(parents=True, exist_ok=True)
         with open(svc.log, "wb") as log:
             svc.proc = subprocess.Popen(
-                [sys.executable, "-m", svc.module, *svc.args], stdin=subprocess.DEVNULL, stdout=log, stderr=log,
-                env=self._env, start_new_session=True, preexec_fn=self._preexec, close_fds=True,
-            )  # fmt: skip
+                [sys.executable, "-m", svc.module, *svc.args],
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=log,
+                env=self._env,
+                start_new_session=True,
+                preexec_fn=self._preexec,
+                close_fds=True,
+            )
         svc.started_at = time.monotonic()
         if svc.kind == "worker":
-            from placectl.sim_worker.settings import default_worker_id
+            from placectl.settings_util import default_worker_id
 
             svc.token = f"place/alive/worker/{default_worker_id(pid=svc.proc.pid)}"  # the child's default id
         elif svc.kind == "gateway":
@@ -141,7 +164,9 @@ class LocalStack:
 
     def _failed(self, svc: Service) -> PlaceError:
         code = svc.proc.returncode if svc.proc is not None else None
-        return UnavailableError(f"{svc.name} ({svc.module}) exited with code {code} while starting: {svc.last_line()} (log {svc.log})")
+        return UnavailableError(
+            f"{svc.name} ({svc.module}) exited with code {code} while starting: {svc.last_line()} (log {svc.log})"
+        )
 
     def _wait_line(self, svc: Service, text: str, deadline: float, stop: threading.Event) -> bool:
         """True once ``text`` is in the log; False on stop; PlaceError if it exits or the time runs out."""
@@ -151,7 +176,9 @@ class LocalStack:
             if not svc.alive():
                 raise self._failed(svc)
             if time.monotonic() > deadline:
-                raise UnavailableError(f"{svc.name} did not start within {self.config.ready_timeout_s:g} s: {svc.last_line()} (log {svc.log})")
+                raise UnavailableError(
+                    f"{svc.name} did not start within {self.config.ready_timeout_s:g} s: {svc.last_line()} (log {svc.log})"
+                )
             time.sleep(POLL_S)
         return False
 
@@ -199,7 +226,9 @@ class LocalStack:
         for svc in learner:
             self._spawn(svc)
         if not learner and not self.want_learner:
-            self._say(f"no learner: {LEARNER_MODULE} is not installed; running without one (submitted jobs stay queued)")
+            self._say(
+                f"no learner: {LEARNER_MODULE} is not installed; running without one (submitted jobs stay queued)"
+            )
         # Every fork is done: only now open a zenoh session (its threads must not exist at fork time).
         if not self._wait_ready(deadline, stop):
             return self._interrupted()
@@ -216,7 +245,7 @@ class LocalStack:
         svc.ready_after_s = time.monotonic() - svc.started_at
 
     def _wait_ready(self, deadline: float, stop: threading.Event) -> bool:
-        from placectl.zenoh_config import connect_session
+        from placectl.transport.config import connect_session
 
         session = connect_session([self.endpoint], connect_timeout_s=5.0)
         try:
@@ -227,8 +256,10 @@ class LocalStack:
                         continue
                     if not svc.alive():
                         if svc.optional:
-                            self._say(f"{svc.name} exited with code {svc.proc.returncode} while starting: {svc.last_line()} "
-                                      f"(log {svc.log}); running without it")  # fmt: skip
+                            self._say(
+                                f"{svc.name} exited with code {svc.proc.returncode} while starting: {svc.last_line()} "
+                                f"(log {svc.log}); running without it"
+                            )
                             svc.exit_reported = svc.ready = True
                             svc.note = "exited"
                             continue
@@ -238,14 +269,18 @@ class LocalStack:
                     elif svc.optional and time.monotonic() - svc.started_at > OPTIONAL_GRACE_S:
                         self._mark_ready(svc)  # alive, but it says nothing we recognise: do not hold up the rest
                         svc.note = "running, no ready line seen"
-                        self._say(f"{svc.name} (PID {svc.pid}) runs but printed no ready line within {OPTIONAL_GRACE_S:g} s "
-                                  f"(last: {svc.last_line()}); going on")  # fmt: skip
+                        self._say(
+                            f"{svc.name} (PID {svc.pid}) runs but printed no ready line within {OPTIONAL_GRACE_S:g} s "
+                            f"(last: {svc.last_line()}); going on"
+                        )
                 if all(s.ready for s in self.services):
                     return True
                 if time.monotonic() > deadline:
                     late = [s for s in self.services if not s.ready]
                     names = ", ".join(f"{s.name} ({s.last_line()})" for s in late)
-                    raise UnavailableError(f"not ready within {self.config.ready_timeout_s:g} s: {names}; logs in {self.config.run_dir}")
+                    raise UnavailableError(
+                        f"not ready within {self.config.ready_timeout_s:g} s: {names}; logs in {self.config.run_dir}"
+                    )
                 time.sleep(POLL_S)
             return False
         finally:
@@ -260,14 +295,15 @@ class LocalStack:
         if svc.kind == "learner":
             if any(t.startswith(LEARNER_TOKENS[:-1]) for t in tokens):
                 return True
-            return any("place-learner" in line and any(w in line.lower() for w in LEARNER_READY_WORDS)
-                       for line in svc.log_text().splitlines())  # fmt: skip
+            return any(
+                "place-learner" in line and any(w in line.lower() for w in LEARNER_READY_WORDS)
+                for line in svc.log_text().splitlines()
+            )
         if svc.token is None:
             return True
         if svc.token.endswith("/*"):
             return any(t.startswith(svc.token[:-1]) for t in tokens)
         return svc.token in tokens
-
 
     def check_children(self) -> Service | None:
         """Report services that exited on their own; the router or gateway if one of them did (fatal)."""
@@ -276,7 +312,9 @@ class LocalStack:
             if svc.proc is None or svc.exit_reported or svc.alive():
                 continue
             svc.exit_reported = True
-            self._say(f"{svc.name} (PID {svc.pid}) exited with code {svc.proc.returncode}: {svc.last_line()} (log {svc.log})")
+            self._say(
+                f"{svc.name} (PID {svc.pid}) exited with code {svc.proc.returncode}: {svc.last_line()} (log {svc.log})"
+            )
             if svc.kind in ("router", "gateway"):
                 fatal = svc
         return fatal
@@ -304,7 +342,9 @@ class LocalStack:
                 try:
                     svc.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
-                    self._say(f"{svc.name} (PID {svc.pid}) did not stop within {self.config.stop_timeout_s:g} s of SIGTERM; killing it")
+                    self._say(
+                        f"{svc.name} (PID {svc.pid}) did not stop within {self.config.stop_timeout_s:g} s of SIGTERM; killing it"
+                    )
                     with contextlib.suppress(ProcessLookupError):
                         os.kill(svc.proc.pid, signal.SIGKILL)
                     svc.proc.wait()
@@ -314,10 +354,16 @@ class LocalStack:
     def describe(self) -> list[dict]:
         """One entry per service, for the ready lines and --json."""
         return [
-            {"name": s.name, "module": s.module, "pid": s.pid, "log": str(s.log), "ready_after_s": s.ready_after_s,
-             "status": s.note or ("ready" if s.ready else "starting")}
+            {
+                "name": s.name,
+                "module": s.module,
+                "pid": s.pid,
+                "log": str(s.log),
+                "ready_after_s": s.ready_after_s,
+                "status": s.note or ("ready" if s.ready else "starting"),
+            }
             for s in self.services
-        ]  # fmt: skip
+        ]
 
 
 @contextlib.contextmanager
@@ -348,12 +394,21 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
     say = stack._say
     check_port_free(config.listen)  # before any message: a busy port is one line, exit 4
     with stop_signals() as stop:
-        say(f"starting the router on {config.listen}, gateway (db {config.db}), encoder, {config.workers} sim worker(s)"
-            f"{', learner' if stack.want_learner else ''}; logs in {config.run_dir}")  # fmt: skip
+        say(
+            f"starting the router on {config.listen}, gateway (db {config.db}), encoder, {config.workers} sim worker(s)"
+            f"{', learner' if stack.want_learner else ''}; logs in {config.run_dir}"
+        )
         if not stack.start(stop):
             return 0
-        info = {"endpoint": stack.endpoint, "listen": config.listen, "db": str(config.db), "run_dir": str(config.run_dir),
-                "ready_s": round(stack.ready_s or 0.0, 3), "learner": stack.want_learner, "services": stack.describe()}  # fmt: skip
+        info = {
+            "endpoint": stack.endpoint,
+            "listen": config.listen,
+            "db": str(config.db),
+            "run_dir": str(config.run_dir),
+            "ready_s": round(stack.ready_s or 0.0, 3),
+            "learner": stack.want_learner,
+            "services": stack.describe(),
+        }
         _write_state(config.run_dir, info)
         if as_json:
             json.dump(info, sys.stdout)
@@ -362,8 +417,10 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
             for line in ready_lines(stack):
                 print(line)
         sys.stdout.flush()
-        say(f"ready in {stack.ready_s:.1f} s; clients connect to {stack.endpoint} (--connect / PLACE_ZENOH_CONNECT); "
-            "Ctrl-C or SIGTERM stops everything")  # fmt: skip
+        say(
+            f"ready in {stack.ready_s:.1f} s; clients connect to {stack.endpoint} (--connect / PLACE_ZENOH_CONNECT); "
+            "Ctrl-C or SIGTERM stops everything"
+        )
         fatal = stack.serve_until(stop)
         say("stopping" if fatal is None else f"{fatal.name} is gone; stopping everything")
         for svc, code in stack.stop():
@@ -372,8 +429,10 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
         _clear_state(config.run_dir)
     say("stopped")
     if fatal is not None:
-        raise UnavailableError(f"{fatal.name} (PID {fatal.pid}) exited with code {fatal.proc.returncode}: {fatal.last_line()}; "
-                               f"everything was stopped (log {fatal.log})")  # fmt: skip
+        raise UnavailableError(
+            f"{fatal.name} (PID {fatal.pid}) exited with code {fatal.proc.returncode}: {fatal.last_line()}; "
+            f"everything was stopped (log {fatal.log})"
+        )
     return 0
 
 

@@ -27,7 +27,7 @@ class DmpSegmentModel(_Frozen):
     alpha: float = Field(gt=0, description="canonical system constant of Eq. 3-3")
 
     @model_validator(mode="after")
-    def _shapes(self) -> "DmpSegmentModel":
+    def _shapes(self) -> DmpSegmentModel:
         n_dof, n_basis = self.weights.shape if self.weights.ndim == 2 else (-1, -1)
         if n_dof < 1 or n_basis < 1:
             raise ValueError("weights must be a (n_dof, n_basis) array")
@@ -57,7 +57,7 @@ class DmpSequenceModel(_Frozen):
     source_sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
 
     @model_validator(mode="after")
-    def _consistent(self) -> "DmpSequenceModel":
+    def _consistent(self) -> DmpSequenceModel:
         n_dof = len(self.dofs)
         if len(self.units) != n_dof:
             raise ValueError("units must name one unit per DoF")
@@ -78,7 +78,7 @@ class TrajectoryModel(_Frozen):
     positions: NDArray = Field(description="(n_samples, n_dof)")
 
     @model_validator(mode="after")
-    def _shape(self) -> "TrajectoryModel":
+    def _shape(self) -> TrajectoryModel:
         if self.positions.ndim != 2 or self.positions.shape[1] != len(self.dofs):
             raise ValueError("positions must be (n_samples, n_dof)")
         finite(self.positions, "positions")

@@ -23,9 +23,15 @@ class ReadOptions(BaseModel):
     length_unit: Literal["m", "mm"] = "m"
     angle_unit: Literal["rad", "deg"] = "rad"
     time_unit: Literal["s", "ms"] = "s"
-    rate_hz: float | None = Field(default=None, gt=0, le=10_000, description="sample rate of a file without a time column")
-    columns: list[str] | None = Field(default=None, max_length=1000, description="column names of a file without a header")
-    resample_hz: float = Field(default=125.0, ge=1, le=2000, description="uniform grid the demonstration is resampled to")
+    rate_hz: float | None = Field(
+        default=None, gt=0, le=10_000, description="sample rate of a file without a time column"
+    )
+    columns: list[str] | None = Field(
+        default=None, max_length=1000, description="column names of a file without a header"
+    )
+    resample_hz: float = Field(
+        default=125.0, ge=1, le=2000, description="uniform grid the demonstration is resampled to"
+    )
     trim: bool = Field(default=True, description="trim the still start and the still tail")
 
 
@@ -35,13 +41,20 @@ class EncodeOptions(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     read: ReadOptions = ReadOptions()
-    split_s: list[float] | None = Field(default=None, max_length=100, description="manual split times [s] on the trimmed time axis; None = automatic")
+    split_s: list[float] | None = Field(
+        default=None, max_length=100, description="manual split times [s] on the trimmed time axis; None = automatic"
+    )
     max_segments: int = Field(default=6, ge=1, le=50)
     min_segment_s: float = Field(default=0.4, gt=0, le=60)
     n_basis: int = Field(default=15, ge=2, le=200)
     fit: FitMethod = "traj"
     basis_spacing: BasisSpacing = "time"
-    smooth_s: float | None = Field(default=None, gt=0, le=5.0, description="Savitzky-Golay window [s] applied before encoding (noisy recordings); None = off")
+    smooth_s: float | None = Field(
+        default=None,
+        gt=0,
+        le=5.0,
+        description="Savitzky-Golay window [s] applied before encoding (noisy recordings); None = off",
+    )
     K: float = Field(default=100.0, gt=0, le=1e6)
     D: float = Field(default=20.0, gt=0, le=1e6)
 

@@ -45,6 +45,7 @@ def _id_checker(what: str):
             return validate_id(value, what=what)
         except InputError as err:  # pydantic reports ValueErrors as validation errors, not other exceptions
             raise ValueError(str(err)) from None
+
     return check
 
 
@@ -66,7 +67,9 @@ def _control_char(text: str) -> str | None:
 
 def _check_printable(value: str) -> str:
     if (bad := _control_char(value)) is not None:
-        raise ValueError(f"contains the control character {bad}: names are shown on terminals, use printable characters")
+        raise ValueError(
+            f"contains the control character {bad}: names are shown on terminals, use printable characters"
+        )
     return value
 
 
@@ -89,6 +92,7 @@ def _data_checker(max_fields: int):
             if isinstance(value, str) and len(value) > MAX_EVENT_TEXT_CHARS:
                 raise ValueError(f"field {name!r} is longer than {MAX_EVENT_TEXT_CHARS} characters")
         return data
+
     return check
 
 
@@ -129,23 +133,35 @@ class JobOptions(Message):
     optimizer: Literal["thesis", "thesis-basic", "pgpe", "cma"] = "cma"
     iterations: int = Field(default=150, ge=0, le=MAX_ITERATIONS, description="iteration budget")
     budget: int | None = Field(
-        default=300, ge=1, le=MAX_BUDGET, description="rollout budget (the search never exceeds it); None = the gateway's maximum"
+        default=300,
+        ge=1,
+        le=MAX_BUDGET,
+        description="rollout budget (the search never exceeds it); None = the gateway's maximum",
     )
     seed: int = Field(default=0, ge=0, le=2**63 - 1, description="the same seed gives the same result")
-    jig_offset_m: tuple[OffsetM, OffsetM, OffsetM] = Field(default=(0.0, 0.0, 0.0), description="the jig moved since the demonstration [m]")
-    split_s: Annotated[list[Annotated[float, Field(gt=0, allow_inf_nan=False)]] | None, AfterValidator(_check_split)] = Field(
-        default=None, max_length=100, description="manual split times [s]; None = automatic"
+    jig_offset_m: tuple[OffsetM, OffsetM, OffsetM] = Field(
+        default=(0.0, 0.0, 0.0), description="the jig moved since the demonstration [m]"
     )
-    smooth_s: float | None = Field(default=0.6, ge=0, le=5.0, allow_inf_nan=False, description="Savitzky-Golay window [s]; 0 or None = off")
+    split_s: Annotated[
+        list[Annotated[float, Field(gt=0, allow_inf_nan=False)]] | None, AfterValidator(_check_split)
+    ] = Field(default=None, max_length=100, description="manual split times [s]; None = automatic")
+    smooth_s: float | None = Field(
+        default=0.6, ge=0, le=5.0, allow_inf_nan=False, description="Savitzky-Golay window [s]; 0 or None = off"
+    )
     jig_frame: bool = Field(default=True, description="goals move with the jig")
     known_target: bool = Field(default=True, description="the last goal is the jig's placed pose")
-    shaping: float = Field(default=1.0, ge=0, le=1e6, allow_inf_nan=False, description="weight of the dense cost; 0 = binary")
+    shaping: float = Field(
+        default=1.0, ge=0, le=1e6, allow_inf_nan=False, description="weight of the dense cost; 0 = binary"
+    )
     subspace: Literal["all", "goals", "last"] = Field(default="goals", description="what pgpe / cma learn")
     keep_going: bool = Field(default=False, description="do not stop at the first placement")
     max_wall_s: float | None = Field(
-        default=None, gt=0, le=MAX_WALL_S, allow_inf_nan=False,
+        default=None,
+        gt=0,
+        le=MAX_WALL_S,
+        allow_inf_nan=False,
         description="wall-time limit of the search [s], checked after every iteration; None = the gateway's maximum",
-    )  # fmt: skip
+    )
 
 
 class SubmitRequest(Message):
@@ -246,7 +262,9 @@ class ClaimRequest(Message):
     """A learner asks for work: the oldest queued job, or one whose learner's lease expired."""
 
     learner_id: LearnerId
-    lease_s: float | None = Field(default=None, gt=0, le=MAX_LEASE_S, allow_inf_nan=False, description="None = the gateway's default")
+    lease_s: float | None = Field(
+        default=None, gt=0, le=MAX_LEASE_S, allow_inf_nan=False, description="None = the gateway's default"
+    )
 
 
 class ClaimedJob(Message):
@@ -326,9 +344,16 @@ class ResultReply(Message):
 
 
 GATEWAY_OPS: dict[str, tuple[type[Message], type[Message]]] = {
-    "submit": (SubmitRequest, SubmitReply), "list": (ListRequest, ListReply), "show": (ShowRequest, ShowReply),
-    "cancel": (CancelRequest, CancelReply), "events": (EventsRequest, EventsReply), "result": (ResultRequest, ResultReply),
-    "claim": (ClaimRequest, ClaimReply), "renew": (RenewRequest, RenewReply), "progress": (ProgressRequest, JobAck),
-    "checkpoint": (CheckpointRequest, JobAck), "finish": (FinishRequest, JobAck),
-}  # fmt: skip
+    "submit": (SubmitRequest, SubmitReply),
+    "list": (ListRequest, ListReply),
+    "show": (ShowRequest, ShowReply),
+    "cancel": (CancelRequest, CancelReply),
+    "events": (EventsRequest, EventsReply),
+    "result": (ResultRequest, ResultReply),
+    "claim": (ClaimRequest, ClaimReply),
+    "renew": (RenewRequest, RenewReply),
+    "progress": (ProgressRequest, JobAck),
+    "checkpoint": (CheckpointRequest, JobAck),
+    "finish": (FinishRequest, JobAck),
+}
 """operation (the last chunk of ``place/gateway/<op>``) -> (request, reply) message classes."""

@@ -66,36 +66,48 @@ class RolloutRequest(BaseModel):
     sequence: DmpSequenceModel = Field(description="the encoded demonstration (6 DoF pose DMPs)")
     demo: TrajectoryModel = Field(description="the demonstration on the sequence's plan grid (T, 6)")
     scene: SceneModel = Field(default_factory=SceneModel, description="where the jig stands")
-    weights: NDArray = Field(description="(B, n_seg, n_dof, n_basis) float64 forcing weights; NaN allowed (failed result)")
+    weights: NDArray = Field(
+        description="(B, n_seg, n_dof, n_basis) float64 forcing weights; NaN allowed (failed result)"
+    )
     goals: NDArray = Field(description="(B, n_seg, n_dof) float64 segment goals; NaN allowed (failed result)")
     target_end_pose: NDArray | None = Field(
         default=None, description="(6,) end pose of the Table 7-1 pre-check [m, rad]; None = the demo's last pose"
     )
     include_trajectories: bool = Field(default=False, description="send each sample's (T, 6) tool pose back")
-    shaping: float = Field(default=0.0, ge=0.0, le=1e6, description="weight of the dense placement cost (0 = the thesis's binary cost)")
+    shaping: float = Field(
+        default=0.0, ge=0.0, le=1e6, description="weight of the dense placement cost (0 = the thesis's binary cost)"
+    )
     jerk_weight: float = Field(default=0.0, ge=0.0, le=1e6, description="weight of the jerk term of thesis 8.2.2")
 
     @model_validator(mode="after")
-    def _consistent(self) -> "RolloutRequest":
+    def _consistent(self) -> RolloutRequest:
         seq = self.sequence
         if tuple(seq.dofs) != POSE_DOFS:
-            raise ValueError(f"sequence.dofs must be {', '.join(POSE_DOFS)} (a tool pose DMP sequence), got {', '.join(seq.dofs)}")
+            raise ValueError(
+                f"sequence.dofs must be {', '.join(POSE_DOFS)} (a tool pose DMP sequence), got {', '.join(seq.dofs)}"
+            )
         n_basis = sorted({s.weights.shape[1] for s in seq.segments})
         if len(n_basis) != 1:
-            raise ValueError(f"sequence segments have different basis counts {n_basis}: every segment needs the same n_basis")
+            raise ValueError(
+                f"sequence segments have different basis counts {n_basis}: every segment needs the same n_basis"
+            )
         n_seg, n_dof = len(seq.segments), len(POSE_DOFS)
         B = self.weights.shape[0] if self.weights.ndim == 4 else 0
         wanted = f"(B, {n_seg}, {n_dof}, {n_basis[0]}) with 1 <= B <= {MAX_SAMPLES}"
         if self.weights.ndim != 4 or self.weights.shape[1:] != (n_seg, n_dof, n_basis[0]) or not 1 <= B <= MAX_SAMPLES:
             raise ValueError(f"weights must have shape {wanted} for this sequence, got {_shape(self.weights)}")
         if self.goals.shape != (B, n_seg, n_dof):
-            raise ValueError(f"goals must have shape ({B}, {n_seg}, {n_dof}) to match weights, got {_shape(self.goals)}")
+            raise ValueError(
+                f"goals must have shape ({B}, {n_seg}, {n_dof}) to match weights, got {_shape(self.goals)}"
+            )
         for name in ("weights", "goals"):
             if getattr(self, name).dtype.name != PARAM_DTYPE:
                 raise ValueError(f"{name} must be {PARAM_DTYPE}, got {getattr(self, name).dtype.name}")
         if self.target_end_pose is not None:
             if self.target_end_pose.shape != (n_dof,) or self.target_end_pose.dtype.kind != "f":
-                raise ValueError(f"target_end_pose must be a float array of shape ({n_dof},), got {_shape(self.target_end_pose)}")
+                raise ValueError(
+                    f"target_end_pose must be a float array of shape ({n_dof},), got {_shape(self.target_end_pose)}"
+                )
             finite(self.target_end_pose, "target_end_pose")
         if tuple(self.demo.dofs) != POSE_DOFS:
             raise ValueError(f"demo.dofs must be {', '.join(POSE_DOFS)}, got {', '.join(self.demo.dofs)}")
@@ -125,10 +137,12 @@ class SampleResultModel(BaseModel):
     peak_force_n: float = Field(description="largest contact force on the part [N]")
     cost: float = Field(description="Eq. 7-10 cost, the sum of segment_costs")
     segment_costs: NDArray = Field(description="(n_seg,) each segment's share of the cost")
-    tool_pose: NDArray | None = Field(default=None, description="(T, 6) executed tool0 pose; only with include_trajectories")
+    tool_pose: NDArray | None = Field(
+        default=None, description="(T, 6) executed tool0 pose; only with include_trajectories"
+    )
 
     @model_validator(mode="after")
-    def _shapes(self) -> "SampleResultModel":
+    def _shapes(self) -> SampleResultModel:
         if self.pose_error.shape != (6,):
             raise ValueError(f"pose_error must have shape (6,), got {_shape(self.pose_error)}")
         if self.segment_costs.ndim != 1:

@@ -1,8 +1,8 @@
 """Where the jig stands in a rollout's scene, as it crosses the wire (no MuJoCo here).
 
 The sim worker turns a :class:`SceneModel` into its ``SceneConfig`` in
-``services/sim_worker/convert.py:scene_config_from_model``; the defaults below are those of
-``services/sim_worker/scene.py:JigPose`` (tests/test_rollout_schema.py checks that they agree).
+``schemas/convert_sim.py:scene_config_from_model``; the defaults below are those of
+``placectl/sim/scene.py:JigPose`` (tests/test_rollout_schema.py checks that they agree).
 The jig the rollout simulates stands at ``jig_pose.pos_m + jig_offset_m``, turned by ``jig_pose.yaw_rad``:
 the offset is how a job says "the jig moved after the demonstration" (thesis 8.2.5, ``--jig-offset``).
 """

@@ -64,7 +64,9 @@ def encode_error(err: BaseException) -> bytes:
     if isinstance(err, PlaceError):
         message = str(err)
     else:
-        message = f"internal error: {type(err).__name__}: {err}" if str(err) else f"internal error: {type(err).__name__}"
+        message = (
+            f"internal error: {type(err).__name__}: {err}" if str(err) else f"internal error: {type(err).__name__}"
+        )
     envelope = {"v": WIRE_VERSION, "type": ERROR_TYPE, "code": wire_code_of(err).value, "message": _one_line(message)}
     return msgpack.packb(envelope, use_bin_type=True)
 
@@ -92,8 +94,10 @@ def _unpack(data: bytes, *, max_bytes: int, max_array_len: int, max_map_len: int
         raise BadMessageError(f"not a msgpack message: {_one_line(str(exc)) or type(exc).__name__}") from None
     if unpacker.tell() != len(data):
         if not isinstance(obj, dict):  # text or other bytes that happen to start with a msgpack scalar
-            raise BadMessageError(f"not a placectl message: expected a msgpack map with keys v, type, body; got {len(data)} "
-                                  f"bytes starting with a msgpack {type(obj).__name__}")  # fmt: skip
+            raise BadMessageError(
+                f"not a placectl message: expected a msgpack map with keys v, type, body; got {len(data)} "
+                f"bytes starting with a msgpack {type(obj).__name__}"
+            )
         raise BadMessageError(f"message has {len(data) - unpacker.tell()} bytes of trailing data after the envelope")
     return obj
 
@@ -101,7 +105,9 @@ def _unpack(data: bytes, *, max_bytes: int, max_array_len: int, max_map_len: int
 def _remote_error(envelope: dict) -> RemoteError:
     code, message = envelope.get("code"), envelope.get("message")
     if set(envelope) != {"v", "type", "code", "message"} or not isinstance(code, str) or not isinstance(message, str):
-        return RemoteError(WireCode.BAD_MESSAGE, "malformed error reply: expected keys v, type, code, message (strings)")
+        return RemoteError(
+            WireCode.BAD_MESSAGE, "malformed error reply: expected keys v, type, code, message (strings)"
+        )
     try:
         wire_code = WireCode(code)
     except ValueError:
@@ -126,7 +132,9 @@ def decode_message(
         raise MessageTooLargeError(f"message of {len(data)} bytes exceeds the limit of {max_bytes} bytes")
     envelope = _unpack(data, max_bytes=max_bytes, max_array_len=max_array_len, max_map_len=max_map_len)
     if not isinstance(envelope, dict) or "v" not in envelope:
-        raise BadMessageError(f"not a placectl message: expected a map with keys v, type, body; got {type(envelope).__name__}")
+        raise BadMessageError(
+            f"not a placectl message: expected a map with keys v, type, body; got {type(envelope).__name__}"
+        )
     version = envelope["v"]
     if type(version) is not int or version != WIRE_VERSION:
         raise BadMessageError(f"message version {version!r} not supported: expected version {WIRE_VERSION}")
@@ -151,8 +159,9 @@ def decode_request(data: bytes | bytearray | memoryview, expected: type[M], *, m
     try:
         return decode_message(data, expected, max_bytes=max_bytes)
     except RemoteError:
-        raise BadMessageError(f"expected a {message_type_of(expected)!r} message, got an error reply; "
-                              "a request is never an error") from None  # fmt: skip
+        raise BadMessageError(
+            f"expected a {message_type_of(expected)!r} message, got an error reply; a request is never an error"
+        ) from None
 
 
 def message_json_schemas() -> dict[str, dict]:

@@ -48,7 +48,10 @@ def envelope_schema() -> dict:
         "required": ["v", "type", "body"],
         "additionalProperties": False,
         "allOf": [
-            {"if": {"properties": {"type": {"const": name}}}, "then": {"properties": {"body": {"$ref": f"{name}.json"}}}}
+            {
+                "if": {"properties": {"type": {"const": name}}},
+                "then": {"properties": {"body": {"$ref": f"{name}.json"}}},
+            }
             for name in names
         ],
     }

@@ -42,7 +42,7 @@ from pathlib import Path
 
 from zenoh_helpers import start_router, start_service, stderr_text, stop_process, wait_for_line, wait_until
 
-from placectl.gateway import client as gw
+from placectl.clients import gateway as gw
 from placectl.schemas.jobs import JobOptions, JobState, ProgressEvent
 
 DEMO_NAME = "demo_partial.csv"
@@ -57,7 +57,9 @@ GATEWAY_READY = "place-gateway serving"
 ENCODER_READY = "place-encoder serving"
 WORKER_READY = "place-sim-worker serving"
 LEARNER_READY = "claiming jobs"
-SUBMIT_TIMEOUT_S = 30.0  # under load the gateway's queue may hold a submission a while: never time out an acknowledged one
+SUBMIT_TIMEOUT_S = (
+    30.0  # under load the gateway's queue may hold a submission a while: never time out an acknowledged one
+)
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
@@ -88,20 +90,38 @@ class Stack:
 
 
 @contextlib.contextmanager
-def running_stack(config: Path, db: Path, *, learners: int, workers: int, poll_s: float = 0.2,
-                  lease_s: float | None = None, max_jobs_per_client: int | None = None,
-                  learner_prefix: str = "ld-l", worker_prefix: str = "ld-w") -> Iterator[Stack]:  # fmt: skip
+def running_stack(
+    config: Path,
+    db: Path,
+    *,
+    learners: int,
+    workers: int,
+    poll_s: float = 0.2,
+    lease_s: float | None = None,
+    max_jobs_per_client: int | None = None,
+    learner_prefix: str = "ld-l",
+    worker_prefix: str = "ld-w",
+) -> Iterator[Stack]:
     """Router, gateway, encoder, ``workers`` sim workers, ``learners`` learners (started together, each
     waited for by its ready line); all stopped by PID, last started first, whatever happens."""
     router, endpoint = start_router(config)
-    stack = Stack(endpoint, config, db, [f"{learner_prefix}{i}" for i in range(1, learners + 1)],
-                  [f"{worker_prefix}{i}" for i in range(1, workers + 1)], poll_s)  # fmt: skip
+    stack = Stack(
+        endpoint,
+        config,
+        db,
+        [f"{learner_prefix}{i}" for i in range(1, learners + 1)],
+        [f"{worker_prefix}{i}" for i in range(1, workers + 1)],
+        poll_s,
+    )
     stack.procs["router"] = router
     common = ["--connect", endpoint, "--config", str(config)]
     gateway = ["-m", "placectl.gateway.service", *common, "--db", str(db)]
     gateway += [] if lease_s is None else ["--lease-s", f"{lease_s:g}"]
     gateway += [] if max_jobs_per_client is None else ["--max-jobs-per-client", str(max_jobs_per_client)]
-    specs = {"gateway": (gateway, GATEWAY_READY), "encoder": (["-m", "placectl.encoder.service", *common], ENCODER_READY)}
+    specs = {
+        "gateway": (gateway, GATEWAY_READY),
+        "encoder": (["-m", "placectl.encoder.service", *common], ENCODER_READY),
+    }
     for w in stack.workers:
         specs[w] = (["-m", "placectl.sim_worker.service", *common, "--worker-id", w], WORKER_READY)
     for learner in stack.learners:
@@ -126,21 +146,27 @@ def running_stack(config: Path, db: Path, *, learners: int, workers: int, poll_s
 
 def wait_ready(session, stack: Stack, timeout_s: float = 60.0) -> None:
     """The gateway, the encoder, every worker and every learner announced by their liveliness tokens."""
-    from placectl.encoder.client import encoders_alive
+    from placectl.clients.encoder import encoders_alive
+    from placectl.clients.workers import live_workers
     from placectl.schemas.keys import learner_tokens_selector
-    from placectl.sim_worker.client import live_workers
 
     def learners_up() -> int:
         return len([r for r in session.liveliness().get(learner_tokens_selector(), timeout=1.0) if r.ok is not None])
 
-    wait_until(lambda: gw.gateways_alive(session, timeout_s=1.0) and encoders_alive(session, timeout_s=1.0), "gateway and encoder", timeout_s)
-    wait_until(lambda: live_workers(session, timeout_s=1.0) == sorted(stack.workers), f"the workers {stack.workers}", timeout_s)
+    wait_until(
+        lambda: gw.gateways_alive(session, timeout_s=1.0) and encoders_alive(session, timeout_s=1.0),
+        "gateway and encoder",
+        timeout_s,
+    )
+    wait_until(
+        lambda: live_workers(session, timeout_s=1.0) == sorted(stack.workers), f"the workers {stack.workers}", timeout_s
+    )
     wait_until(lambda: learners_up() == len(stack.learners), f"the learners {stack.learners}", timeout_s)
 
 
 def served(session, worker_ids: list[str]) -> dict[str, int]:
     """Requests each worker answered with results so far."""
-    from placectl.sim_worker.client import worker_info
+    from placectl.clients.workers import worker_info
 
     return {w: worker_info(session, w, timeout_s=5.0).served for w in worker_ids}
 
@@ -218,7 +244,12 @@ class Sampler:
         for name in self.pids:
             s = self.series(name)
             if s:
-                out[name] = {"start_mb": s[0] / 1024, "peak_mb": max(s) / 1024, "end_mb": s[-1] / 1024, "samples": len(s)}
+                out[name] = {
+                    "start_mb": s[0] / 1024,
+                    "peak_mb": max(s) / 1024,
+                    "end_mb": s[-1] / 1024,
+                    "samples": len(s),
+                }
         return out
 
 
@@ -253,9 +284,20 @@ class ClientRun:
     lock: threading.Lock = field(default_factory=threading.Lock)
 
 
-def _client_loop(run: ClientRun, endpoint: str, config: Path, client: str, number: int, quota: int, plan: Plan,
-                 window: int | None, deadline: float, barrier: threading.Barrier, poll_s: float) -> None:  # fmt: skip
-    from placectl.zenoh_config import connect_session
+def _client_loop(
+    run: ClientRun,
+    endpoint: str,
+    config: Path,
+    client: str,
+    number: int,
+    quota: int,
+    plan: Plan,
+    window: int | None,
+    deadline: float,
+    barrier: threading.Barrier,
+    poll_s: float,
+) -> None:
+    from placectl.transport.config import connect_session
 
     session = connect_session([endpoint], config_path=config)
     try:
@@ -264,15 +306,25 @@ def _client_loop(run: ClientRun, endpoint: str, config: Path, client: str, numbe
         index = 0
         while index < quota and time.monotonic() < deadline:
             if window is not None and mine:
-                active = sum(len(gw.list_jobs(session, state=s, client=client, limit=1000)) for s in (JobState.QUEUED, JobState.RUNNING))
+                active = sum(
+                    len(gw.list_jobs(session, state=s, client=client, limit=1000))
+                    for s in (JobState.QUEUED, JobState.RUNNING)
+                )
                 if active >= window:
                     time.sleep(poll_s)
                     continue
             options, key = plan(number, index)
             sent = time.time()
             try:
-                reply = gw.submit_job(session, DEMO, client=client, filename=DEMO_NAME, options=options, key=key,
-                                      timeout_s=SUBMIT_TIMEOUT_S)  # fmt: skip
+                reply = gw.submit_job(
+                    session,
+                    DEMO,
+                    client=client,
+                    filename=DEMO_NAME,
+                    options=options,
+                    key=key,
+                    timeout_s=SUBMIT_TIMEOUT_S,
+                )
             except Exception as err:  # noqa: BLE001 - counted; an unkeyed retry could duplicate the job
                 with run.lock:
                     run.errors.append(f"{client} job {index}: {type(err).__name__}: {err}")
@@ -287,8 +339,17 @@ def _client_loop(run: ClientRun, endpoint: str, config: Path, client: str, numbe
         session.close()
 
 
-def run_clients(endpoint: str, config: Path, clients: list[str], quota: int | list[int], plan: Plan = mixed_plan, *,
-                window: int | None = None, duration_s: float = 3600.0, poll_s: float = 0.5) -> ClientRun:  # fmt: skip
+def run_clients(
+    endpoint: str,
+    config: Path,
+    clients: list[str],
+    quota: int | list[int],
+    plan: Plan = mixed_plan,
+    *,
+    window: int | None = None,
+    duration_s: float = 3600.0,
+    poll_s: float = 0.5,
+) -> ClientRun:
     """Each client (a thread with its own session) submits ``quota`` jobs (or its own of a list): all at once (``window`` None) or
     keeping at most ``window`` queued or running; they start together. Returns when every thread is done
     submitting (not when the jobs are done) or ``duration_s`` passed."""
@@ -296,9 +357,15 @@ def run_clients(endpoint: str, config: Path, clients: list[str], quota: int | li
     run = ClientRun()
     barrier = threading.Barrier(len(clients))
     deadline = time.monotonic() + duration_s
-    threads = [threading.Thread(target=_client_loop, name=f"client-{c}", daemon=True,
-                                args=(run, endpoint, config, c, n, quotas[n], plan, window, deadline, barrier, poll_s))
-               for n, c in enumerate(clients)]  # fmt: skip
+    threads = [
+        threading.Thread(
+            target=_client_loop,
+            name=f"client-{c}",
+            daemon=True,
+            args=(run, endpoint, config, c, n, quotas[n], plan, window, deadline, barrier, poll_s),
+        )
+        for n, c in enumerate(clients)
+    ]
     for t in threads:
         t.start()
     for t in threads:
@@ -314,8 +381,15 @@ def resubmit_keyed(session, submissions: list[Submission]) -> list[tuple[Submiss
     out = []
     for sub in submissions:
         if sub.key is not None:
-            reply = gw.submit_job(session, DEMO, client=sub.client, filename=DEMO_NAME, options=sub.options, key=sub.key,
-                                  timeout_s=SUBMIT_TIMEOUT_S)  # fmt: skip
+            reply = gw.submit_job(
+                session,
+                DEMO,
+                client=sub.client,
+                filename=DEMO_NAME,
+                options=sub.options,
+                key=sub.key,
+                timeout_s=SUBMIT_TIMEOUT_S,
+            )
             out.append((sub, reply.job_id, reply.created))
     return out
 
@@ -325,7 +399,9 @@ def listing(session, clients: list[str]) -> dict[str, list]:
     return {c: gw.list_jobs(session, client=c, limit=1000) for c in clients}
 
 
-def wait_terminal(session, clients: list[str], expected: int, timeout_s: float, every_s: float = 0.5) -> dict[str, list]:
+def wait_terminal(
+    session, clients: list[str], expected: int, timeout_s: float, every_s: float = 0.5
+) -> dict[str, list]:
     """Poll the listing until the clients have ``expected`` jobs in all and every one has ended; the listing."""
     deadline = time.monotonic() + timeout_s
     while True:
@@ -337,7 +413,9 @@ def wait_terminal(session, clients: list[str], expected: int, timeout_s: float, 
             states: dict[str, int] = {}
             for j in flat:
                 states[j.state.value] = states.get(j.state.value, 0) + 1
-            raise TimeoutError(f"{len(flat)} jobs listed ({states}), {expected} expected all ended, within {timeout_s} s")
+            raise TimeoutError(
+                f"{len(flat)} jobs listed ({states}), {expected} expected all ended, within {timeout_s} s"
+            )
         time.sleep(every_s)
 
 
@@ -400,8 +478,18 @@ def collect(session, jobs_by_client: dict[str, list]) -> list[JobRecord]:
         if summary.state in (JobState.PLACED, JobState.NOT_PLACED):
             result = gw.job_result(session, summary.job_id, timeout_s=30.0)
             doc = json.loads(result.result) if result.result else None
-        records.append(JobRecord(summary.job_id, summary.client, summary.state, rank, show.options.model_dump_json(),
-                                 show.claims, events, doc))  # fmt: skip
+        records.append(
+            JobRecord(
+                summary.job_id,
+                summary.client,
+                summary.state,
+                rank,
+                show.options.model_dump_json(),
+                show.claims,
+                events,
+                doc,
+            )
+        )
     return records
 
 
@@ -419,8 +507,13 @@ def percentile(values: list[float], q: float) -> float:
 
 
 def stats(values: list[float]) -> dict[str, float]:
-    return {"n": len(values), "p50": percentile(values, 50), "p95": percentile(values, 95),
-            "max": max(values) if values else math.nan, "min": min(values) if values else math.nan}  # fmt: skip
+    return {
+        "n": len(values),
+        "p50": percentile(values, 50),
+        "p95": percentile(values, 95),
+        "max": max(values) if values else math.nan,
+        "min": min(values) if values else math.nan,
+    }
 
 
 def differing(a: object, b: object, path: str = "") -> list[str]:
@@ -453,15 +546,18 @@ class Analysis:
     problems: list[str]  # every violated invariant, one line each (empty: all held)
 
 
-def analyse(records: list[JobRecord], submissions: list[Submission], learners: int, poll_s: float,
-            idle_allowance_s: float = 5.0) -> Analysis:  # fmt: skip
+def analyse(
+    records: list[JobRecord], submissions: list[Submission], learners: int, poll_s: float, idle_allowance_s: float = 5.0
+) -> Analysis:
     """The invariants and the figures of a finished load (see the module docstring)."""
     problems: list[str] = []
     by_id = {r.job_id: r for r in records}
     acked = {s.job_id for s in submissions}
     created = [s for s in submissions if s.created]
     lost = sorted(acked - set(by_id))
-    unacked = sorted(set(by_id) - acked)  # listed but never acknowledged to a client: a timed-out submit, or a duplicate
+    unacked = sorted(
+        set(by_id) - acked
+    )  # listed but never acknowledged to a client: a timed-out submit, or a duplicate
     if lost:
         problems.append(f"{len(lost)} acknowledged jobs not listed by the gateway: {lost[:5]}")
     if unacked:
@@ -473,11 +569,19 @@ def analyse(records: list[JobRecord], submissions: list[Submission], learners: i
     for r in records:
         kinds = [e.kind for e in r.events]
         fin = [e.data for e in r.events if e.kind == "finished"]
-        if (kinds.count("claimed") != 1 or "requeued" in kinds or len(fin) != 1 or r.claims != 1
-                or fin[0].get("claims") not in (None, 1) or fin[0].get("learner_id") != r.holder):  # fmt: skip
+        if (
+            kinds.count("claimed") != 1
+            or "requeued" in kinds
+            or len(fin) != 1
+            or r.claims != 1
+            or fin[0].get("claims") not in (None, 1)
+            or fin[0].get("learner_id") != r.holder
+        ):
             duplicated.append(r.job_id)
-            problems.append(f"job {r.job_id}: claimed {kinds.count('claimed')}x (show {r.claims}), requeued "
-                            f"{kinds.count('requeued')}x, finished {len(fin)}x")  # fmt: skip
+            problems.append(
+                f"job {r.job_id}: claimed {kinds.count('claimed')}x (show {r.claims}), requeued "
+                f"{kinds.count('requeued')}x, finished {len(fin)}x"
+            )
         if [e.seq for e in r.events] != list(range(len(r.events))):
             problems.append(f"job {r.job_id}: event numbers not contiguous")
         if r.state is not JobState.PLACED and r.state is not JobState.NOT_PLACED:
@@ -495,8 +599,10 @@ def analyse(records: list[JobRecord], submissions: list[Submission], learners: i
             doc = comparable(r.doc)
             if doc != ref:
                 mismatched += 1
-                problems.append(f"job {r.job_id}'s result differs from job {rs[0].job_id}'s (same options, seed "
-                                f"{json.loads(opts)['seed']}) in {differing(ref, doc)}")  # fmt: skip
+                problems.append(
+                    f"job {r.job_id}'s result differs from job {rs[0].job_id}'s (same options, seed "
+                    f"{json.loads(opts)['seed']}) in {differing(ref, doc)}"
+                )
     # claim order: the gateway hands out the oldest queued job, so claims follow the queue
     ended = [r for r in records if r.claimed_at is not None and r.finished_at is not None]
     order_violations = sum(1 for a, b in zip(ended, ended[1:]) if b.claimed_at < a.claimed_at)
@@ -552,18 +658,33 @@ def analyse(records: list[JobRecord], submissions: list[Submission], learners: i
         c["wait_s"].append(r.claimed_at - r.submitted_at)
     queue_clients = [r.client for r in records]
     figures = {
-        "jobs": len(records), "client_switches_in_queue": sum(1 for a, b in zip(queue_clients, queue_clients[1:]) if a != b), "acknowledged": len(acked), "ended": len(ended),
-        "states": {s.value: sum(1 for r in records if r.state is s) for s in JobState if any(r.state is s for r in records)},
-        "lost": len(lost), "unacknowledged": len(unacked), "duplicated": len(duplicated),
-        "result_mismatches": mismatched, "option_groups": {opts: len(rs) for opts, rs in groups.items()},
-        "span_s": span, "jobs_per_min": len(ended) / span * 60 if span and span > 0 else math.nan,
-        "submit_to_claim_s": stats(to_claim), "submit_to_first_progress_s": stats(to_progress),
-        "submit_to_finish_s": stats(to_finish), "run_s": stats(runs),
-        "fifo_violations": order_violations, "overtaken": len(overtaken), "wait_over_bound": len(wait_over),
+        "jobs": len(records),
+        "client_switches_in_queue": sum(1 for a, b in zip(queue_clients, queue_clients[1:]) if a != b),
+        "acknowledged": len(acked),
+        "ended": len(ended),
+        "states": {
+            s.value: sum(1 for r in records if r.state is s) for s in JobState if any(r.state is s for r in records)
+        },
+        "lost": len(lost),
+        "unacknowledged": len(unacked),
+        "duplicated": len(duplicated),
+        "result_mismatches": mismatched,
+        "option_groups": {opts: len(rs) for opts, rs in groups.items()},
+        "span_s": span,
+        "jobs_per_min": len(ended) / span * 60 if span and span > 0 else math.nan,
+        "submit_to_claim_s": stats(to_claim),
+        "submit_to_first_progress_s": stats(to_progress),
+        "submit_to_finish_s": stats(to_finish),
+        "run_s": stats(runs),
+        "fifo_violations": order_violations,
+        "overtaken": len(overtaken),
+        "wait_over_bound": len(wait_over),
         "learner_idle_gap_s": stats(idle_gaps),
         "jobs_per_learner": {k: len(v) for k, v in sorted(per_learner.items())},
-        "per_client_wait_s": {c: {"jobs": v["jobs"], "mean": sum(v["wait_s"]) / len(v["wait_s"])} for c, v in sorted(per_client.items())},
-    }  # fmt: skip
+        "per_client_wait_s": {
+            c: {"jobs": v["jobs"], "mean": sum(v["wait_s"]) / len(v["wait_s"])} for c, v in sorted(per_client.items())
+        },
+    }
     return Analysis(figures, problems)
 
 
@@ -573,7 +694,7 @@ def fmt_stats(s: dict[str, float]) -> str:
 
 def local_outcomes(options: list[JobOptions]) -> dict[str, tuple[object, float]]:
     """``run_job`` of each options in this process, one after the other: options json -> (outcome, seconds)."""
-    from placectl.learner.job import run_job, spec_from_options
+    from placectl.search.job import run_job, spec_from_options
 
     out = {}
     for opts in options:
@@ -586,13 +707,15 @@ def local_outcomes(options: list[JobOptions]) -> dict[str, tuple[object, float]]
 def differs_from_local(doc: dict, outcome) -> list[str]:
     """Where a stored result document differs from ``run_job``'s outcome (as test_job_faults.assert_same_as_local
     checks it): empty when it is the same, bit for bit."""
-    from placectl.encoder.convert import sequence_to_model
-    from placectl.learner.job import progress_dict
+    from placectl.schemas.convert_dmp import sequence_to_model
+    from placectl.search.job import progress_dict
 
     r, summary = outcome.result, doc["summary"]
     out = []
     if (summary["best_cost"], summary["rollouts"], summary["iterations"]) != (r.best_cost, r.rollouts, r.iterations):
-        out.append(f"summary {summary['best_cost'], summary['rollouts'], summary['iterations']} != {r.best_cost, r.rollouts, r.iterations}")
+        out.append(
+            f"summary {summary['best_cost'], summary['rollouts'], summary['iterations']} != {r.best_cost, r.rollouts, r.iterations}"
+        )
     if summary["placed"] != outcome.learned_rollout.placed:
         out.append("placed")
     if doc["best_theta"] != [float(v) for v in r.best_theta]:

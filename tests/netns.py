@@ -129,7 +129,20 @@ class Hosts:
         host.address, host.hub_address = f"{net}.2", f"{net}.1"
         host.ifname, host.hub_ifname = "eth0", f"to-{label}"[:15]
         # Both ends are created directly in their namespaces (nothing appears in ours, not even briefly).
-        ip("link", "add", host.hub_ifname, "netns", self.hub.ns, "type", "veth", "peer", "name", host.ifname, "netns", host.ns)
+        ip(
+            "link",
+            "add",
+            host.hub_ifname,
+            "netns",
+            self.hub.ns,
+            "type",
+            "veth",
+            "peer",
+            "name",
+            host.ifname,
+            "netns",
+            host.ns,
+        )
         ip("-n", self.hub.ns, "addr", "add", f"{host.hub_address}/24", "dev", host.hub_ifname)
         ip("-n", host.ns, "addr", "add", f"{host.address}/24", "dev", host.ifname)
         ip("-n", self.hub.ns, "link", "set", host.hub_ifname, "up")
@@ -144,7 +157,20 @@ class Hosts:
     def argv(self, host: Host, args: Sequence[str]) -> list[str]:
         """The command line running ``python *args`` on ``host`` (its namespace and host name)."""
         script = 'hostname "$0" && exec "$@"'
-        return ["ip", "netns", "exec", host.ns, "unshare", "--uts", "sh", "-c", script, host.hostname, sys.executable, *args]
+        return [
+            "ip",
+            "netns",
+            "exec",
+            host.ns,
+            "unshare",
+            "--uts",
+            "sh",
+            "-c",
+            script,
+            host.hostname,
+            sys.executable,
+            *args,
+        ]
 
     def start(self, host: Host, args: Sequence[str], env: Mapping[str, str] | None = None) -> subprocess.Popen:
         """Start ``python *args`` on ``host`` like zenoh_helpers.start_service (stderr in ``proc.stderr_path``)."""
@@ -153,20 +179,33 @@ class Hosts:
         fd, stderr_path = tempfile.mkstemp(prefix=f"placectl-{host.label}-", suffix=".stderr")
         with os.fdopen(fd, "wb") as stderr_file:
             proc = subprocess.Popen(
-                self.argv(host, args), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=stderr_file,
-                env=service_env(env), start_new_session=True,
-            )  # fmt: skip
+                self.argv(host, args),
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=stderr_file,
+                env=service_env(env),
+                start_new_session=True,
+            )
         proc.stderr_path = stderr_path  # type: ignore[attr-defined]
         proc.host = host  # type: ignore[attr-defined]
         self.procs.append(proc)
         return proc
 
-    def run(self, host: Host, args: Sequence[str], timeout_s: float, env: Mapping[str, str] | None = None) -> subprocess.CompletedProcess:
+    def run(
+        self, host: Host, args: Sequence[str], timeout_s: float, env: Mapping[str, str] | None = None
+    ) -> subprocess.CompletedProcess:
         """Run ``python *args`` on ``host`` to completion (stdout and stderr captured)."""
         from zenoh_helpers import service_env
 
-        return subprocess.run(self.argv(host, args), capture_output=True, text=True, timeout=timeout_s,
-                              env=service_env(env), stdin=subprocess.DEVNULL, check=False)  # fmt: skip
+        return subprocess.run(
+            self.argv(host, args),
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+            env=service_env(env),
+            stdin=subprocess.DEVNULL,
+            check=False,
+        )
 
     def check_python(self, proc: subprocess.Popen) -> None:
         """The Popen pid is the python process, in its host's network namespace, not ip / unshare / sh."""
@@ -174,7 +213,9 @@ class Hosts:
         exe = os.path.realpath(f"/proc/{proc.pid}/exe")
         assert exe == os.path.realpath(sys.executable), f"pid {proc.pid} runs {exe}, not python ({proc.args})"
         assert os.stat(f"/proc/{proc.pid}/ns/net").st_ino == host.netns_inode(), f"pid {proc.pid} is not in {host.ns}"
-        assert os.stat(f"/proc/{proc.pid}/ns/uts").st_ino != os.stat("/proc/self/ns/uts").st_ino, "no UTS namespace of its own"
+        assert os.stat(f"/proc/{proc.pid}/ns/uts").st_ino != os.stat("/proc/self/ns/uts").st_ino, (
+            "no UTS namespace of its own"
+        )
 
     def pids_inside(self) -> list[int]:
         pids: list[int] = []
@@ -224,7 +265,9 @@ class Hosts:
 
 def learner_command(args: Sequence[str]) -> list[str]:
     """``python`` arguments running :func:`learner_with_stats_main` with place-learner's flags ``args``."""
-    code = f"import sys; sys.path.insert(0, {str(TESTS_DIR)!r}); import netns; sys.exit(netns.learner_with_stats_main())"
+    code = (
+        f"import sys; sys.path.insert(0, {str(TESTS_DIR)!r}); import netns; sys.exit(netns.learner_with_stats_main())"
+    )
     return ["-c", code, *args]
 
 

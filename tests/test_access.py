@@ -19,12 +19,12 @@ import zenoh
 from test_deploy_zenoh import DEMO, GATEWAY_READY, Deployment, deployment, tls  # noqa: F401 - fixtures used by name
 from zenoh_helpers import running, service_env
 
+from placectl.clients import gateway as gw
 from placectl.errors import ExitCode, UnavailableError
-from placectl.gateway import client as gw
 from placectl.schemas.jobs import CancelRequest, JobState, SubmitRequest
 from placectl.schemas.keys import gateway_key
 from placectl.schemas.wire import encode_message
-from placectl.zenoh_config import connect_session
+from placectl.transport.config import connect_session
 
 DENIED_WAIT_S = 1.0
 
@@ -32,8 +32,13 @@ DENIED_WAIT_S = 1.0
 def cli(deployment: Deployment, config: Path, password_file: Path | None, *args: str) -> subprocess.CompletedProcess:
     """``placectl ARGS --config CONFIG`` with the password file in PLACE_ZENOH_PASSWORD_FILE (the CLI's only way)."""
     env = {} if password_file is None else {"PLACE_ZENOH_PASSWORD_FILE": str(password_file)}
-    return subprocess.run([sys.executable, "-m", "placectl", *args, "--config", str(config)], env=service_env(env),
-                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "placectl", *args, "--config", str(config)],
+        env=service_env(env),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
 
 
 def one_error_line(proc: subprocess.CompletedProcess) -> str:
@@ -44,9 +49,16 @@ def one_error_line(proc: subprocess.CompletedProcess) -> str:
 
 @pytest.fixture(scope="module")
 def gateway(deployment: Deployment, tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    args = ["-m", "placectl.gateway.service", "--config", str(deployment.config("client-gateway")),
-            "--zenoh-password-file", str(deployment.password_file("gateway")),
-            "--db", str(tmp_path_factory.mktemp("access") / "jobs.sqlite3")]  # fmt: skip
+    args = [
+        "-m",
+        "placectl.gateway.service",
+        "--config",
+        str(deployment.config("client-gateway")),
+        "--zenoh-password-file",
+        str(deployment.password_file("gateway")),
+        "--db",
+        str(tmp_path_factory.mktemp("access") / "jobs.sqlite3"),
+    ]
     with running(args, GATEWAY_READY):
         yield
 
@@ -62,7 +74,9 @@ def operator(deployment: Deployment, gateway: None) -> Iterator[zenoh.Session]:
 
 
 @pytest.mark.zenoh
-def test_a_client_without_credentials_cannot_even_connect(deployment: Deployment, gateway: None, tmp_path: Path) -> None:
+def test_a_client_without_credentials_cannot_even_connect(
+    deployment: Deployment, gateway: None, tmp_path: Path
+) -> None:
     """The operator's file (TLS, the CA) without its user: the router refuses the session; the CLI says so in one line, exit 4."""
     lines = deployment.config("client-operator").read_text().splitlines(keepends=True)
     start = lines.index("    auth: {\n")
@@ -92,7 +106,10 @@ def test_the_worker_identity_can_neither_cancel_nor_submit(deployment: Deploymen
     # Underneath: the worker's queries reach no gateway queryable, so nothing answers them.
     intruder = deployment.client("worker")
     try:
-        for op, request in (("cancel", CancelRequest(job_id=job_id)), ("submit", SubmitRequest(demo=DEMO.read_bytes(), client="intruder"))):
+        for op, request in (
+            ("cancel", CancelRequest(job_id=job_id)),
+            ("submit", SubmitRequest(demo=DEMO.read_bytes(), client="intruder")),
+        ):
             replies = intruder.get(gateway_key(op), payload=encode_message(request), timeout=DENIED_WAIT_S)
             assert [r for r in replies if r.ok is not None] == [], f"the gateway answered the worker's {op}"
         with pytest.raises(UnavailableError, match="no gateway answered on place/gateway/cancel"):

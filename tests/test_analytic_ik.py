@@ -1,4 +1,4 @@
-"""Closed-form UR5 IK (services/sim_worker/ur5_analytic_ik.py) and the auto IK path of kinematics.py."""
+"""Closed-form UR5 IK (placectl/sim/ur5_analytic_ik.py) and the auto IK path of kinematics.py."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import pinocchio as pin
 import pytest
 
 from placectl.errors import OptionError
-from placectl.sim_worker import ur5_analytic_ik as ana
-from placectl.sim_worker.kinematics import IkOptions, T_from_xyzrpy, Ur5Kinematics, _chain_fk
-from placectl.sim_worker.ur5_description import UR5_MAX_JOINT_SPEED_RAD_S, ur5_urdf_path
+from placectl.sim import ur5_analytic_ik as ana
+from placectl.sim.kinematics import IkOptions, T_from_xyzrpy, Ur5Kinematics, _chain_fk
+from placectl.sim.ur5_description import UR5_MAX_JOINT_SPEED_RAD_S, ur5_urdf_path
 
 DT_S = 0.008
 Q_HOME = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
@@ -46,8 +46,10 @@ def _wrapped(a: np.ndarray) -> np.ndarray:
 
 def _both(kin: Ur5Kinematics, targets: np.ndarray, seed: np.ndarray, options: dict | None = None, **kw):
     o = options or {}
-    return (kin.solve_trajectory(targets, seed, DT_S, IkOptions(**o), **kw),
-            kin.solve_trajectory(targets, seed, DT_S, IkOptions(method="dls", **o), **kw))
+    return (
+        kin.solve_trajectory(targets, seed, DT_S, IkOptions(**o), **kw),
+        kin.solve_trajectory(targets, seed, DT_S, IkOptions(method="dls", **o), **kw),
+    )
 
 
 def _assert_same(auto, dls, atol: float = 1e-8, upto_failure: bool = False) -> None:
@@ -67,15 +69,18 @@ def _assert_same(auto, dls, atol: float = 1e-8, upto_failure: bool = False) -> N
 
 def test_dh_parameters_are_the_urdf_joint_origins() -> None:
     root = ET.parse(ur5_urdf_path()).getroot()
-    xyz = {j.get("name"): np.array(j.find("origin").get("xyz").split(), dtype=float) for j in root.iter("joint")
-           if j.find("origin") is not None}
-    assert ana.D1 == pytest.approx(xyz["shoulder_pan_joint"][2], abs=1e-12)
-    assert ana.A2 == pytest.approx(-xyz["elbow_joint"][2], abs=1e-12)
-    assert ana.A3 == pytest.approx(-xyz["wrist_1_joint"][2], abs=1e-12)
+    xyz = {
+        j.get("name"): np.array(j.find("origin").get("xyz").split(), dtype=float)
+        for j in root.iter("joint")
+        if j.find("origin") is not None
+    }
+    assert pytest.approx(xyz["shoulder_pan_joint"][2], abs=1e-12) == ana.D1
+    assert pytest.approx(-xyz["elbow_joint"][2], abs=1e-12) == ana.A2
+    assert pytest.approx(-xyz["wrist_1_joint"][2], abs=1e-12) == ana.A3
     d4 = xyz["shoulder_lift_joint"][1] + xyz["elbow_joint"][1] + xyz["wrist_2_joint"][1]
-    assert ana.D4 == pytest.approx(d4, abs=1e-12)
-    assert ana.D5 == pytest.approx(xyz["wrist_3_joint"][2], abs=1e-12)
-    assert ana.D6 == pytest.approx(xyz["wrist_3_link-tool0_fixed_joint"][1], abs=1e-12)
+    assert pytest.approx(d4, abs=1e-12) == ana.D4
+    assert pytest.approx(xyz["wrist_3_joint"][2], abs=1e-12) == ana.D5
+    assert pytest.approx(xyz["wrist_3_link-tool0_fixed_joint"][1], abs=1e-12) == ana.D6
 
 
 def test_fk_dh_is_pinocchio_fk_of_the_urdf(kin: Ur5Kinematics) -> None:
@@ -255,8 +260,13 @@ def _a_bad_pose_on_the_way(kin: Ur5Kinematics) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.parametrize(
     ("case", "kind"),
-    [(_reach_runs_out, "speed"), (_a_pose_out_of_reach, "unreachable"), (_past_the_wrist_singularity, "wrist singularity?"),
-     (_past_the_joint_limit, "joint limit"), (_a_bad_pose_on_the_way, "not a finite")],
+    [
+        (_reach_runs_out, "speed"),
+        (_a_pose_out_of_reach, "unreachable"),
+        (_past_the_wrist_singularity, "wrist singularity?"),
+        (_past_the_joint_limit, "joint limit"),
+        (_a_bad_pose_on_the_way, "not a finite"),
+    ],
 )
 def test_auto_fails_where_and_as_dls_does(kin: Ur5Kinematics, case, kind: str) -> None:
     # tests/test_kinematics.py's failing paths: the closed form hands over at its first failure and the

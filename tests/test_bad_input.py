@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from placectl.encoder.reading import load_demo
-from placectl.encoder.synthetic import human_like_pose, write_demo
+from placectl.dmp.reading import load_demo
+from placectl.dmp.synthetic import human_like_pose, write_demo
 from placectl.errors import DemoError, DemoTooLargeError, OptionError, PlaceError
 from placectl.schemas.encode import ReadOptions
 
@@ -92,11 +92,7 @@ def test_missing_columns_named_with_expected_formats():
 
 def test_no_pose_columns_at_all():
     message = refuse(b"a,b,c\n1,2,3\n")
-    assert (
-        message.startswith("demo.csv:1:")
-        and "no orientation columns" in message
-        and "'a', 'b', 'c'" in message
-    )
+    assert message.startswith("demo.csv:1:") and "no orientation columns" in message and "'a', 'b', 'c'" in message
 
 
 def test_explicit_format_that_does_not_match():
@@ -200,9 +196,7 @@ def test_no_time_column_needs_rate():
 
 def test_headerless_file_with_unknown_layout_needs_columns():
     message = refuse(b"".join(b"0.1,0.2,0.3,0.4,0.5\n" for _ in range(20)))
-    assert (
-        message.startswith("demo.csv:1:") and "no header and 5 fields" in message and "--columns" in message
-    )
+    assert message.startswith("demo.csv:1:") and "no header and 5 fields" in message and "--columns" in message
 
 
 def test_headerless_quat_needs_columns():
@@ -211,25 +205,19 @@ def test_headerless_quat_needs_columns():
 
 
 def test_unknown_column_option_is_an_option_error():
-    message = refuse(
-        with_line(good_lines(), 1, HEADER), OptionError, columns=["t", "x", "y", "z", "rx", "ry", "rzz"]
-    )
+    message = refuse(with_line(good_lines(), 1, HEADER), OptionError, columns=["t", "x", "y", "z", "rx", "ry", "rzz"])
     assert "--columns" in message and "'rzz'" in message
 
 
 def test_column_option_used_twice():
-    message = refuse(
-        with_line(good_lines(), 1, HEADER), OptionError, columns=["t", "x", "x", "z", "rx", "ry", "rz"]
-    )
+    message = refuse(with_line(good_lines(), 1, HEADER), OptionError, columns=["t", "x", "x", "z", "rx", "ry", "rz"])
     assert "'x' named more than once" in message
 
 
 def test_column_option_with_wrong_count():
     lines = good_lines()[1:]
     message = refuse(("\n".join(lines) + "\n").encode(), columns=["t", "x", "y", "z", "rx", "ry"])
-    assert (
-        message.startswith("demo.csv:1:") and "--columns names 6 columns but the row has 7 fields" in message
-    )
+    assert message.startswith("demo.csv:1:") and "--columns names 6 columns but the row has 7 fields" in message
 
 
 def test_quaternion_that_is_not_unit():

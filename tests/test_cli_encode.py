@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from placectl.cli.app import main
-from placectl.encoder.convert import sequence_from_model
-from placectl.encoder.pipeline import encode_demo
-from placectl.encoder.plan import Planner
-from placectl.encoder.synthetic import human_like_pose, write_demo
+from placectl.dmp.pipeline import encode_demo
+from placectl.dmp.plan import Planner
+from placectl.dmp.synthetic import human_like_pose, write_demo
 from placectl.errors import DemoError, ExitCode
+from placectl.schemas.convert_dmp import sequence_from_model
 from placectl.schemas.encode import EncodeOptions
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "placectl" / "examples" / "demo_clean.csv"
@@ -25,7 +25,10 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "placectl" / "examples" / "demo_
 
 def run_cli(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "placectl", *args], capture_output=True, text=True, timeout=120,
+        [sys.executable, "-m", "placectl", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
         env={**os.environ, "MPLBACKEND": "Agg", **(env or {})},
     )
 
@@ -36,7 +39,9 @@ def planned(data: bytes, **opts) -> np.ndarray:
 
 
 def test_encode_json_has_segments_dofs_and_rms(tmp_path):
-    proc = run_cli("encode", str(EXAMPLE), "--json", "--plot", str(tmp_path / "p.png"), "--out", str(tmp_path / "e.json"))
+    proc = run_cli(
+        "encode", str(EXAMPLE), "--json", "--plot", str(tmp_path / "p.png"), "--out", str(tmp_path / "e.json")
+    )
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     assert out["dofs"] == ["x", "y", "z", "roll", "pitch", "yaw"]

@@ -21,12 +21,12 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from zenoh_helpers import encoder_args, free_tcp_port, running, running_router, service_env, stop_process, start_service
+from zenoh_helpers import encoder_args, free_tcp_port, running, running_router, service_env, start_service, stop_process
 
+from placectl.clients import gateway as gw
 from placectl.errors import ExitCode
-from placectl.gateway import client as gw
 from placectl.schemas.jobs import JobState
-from placectl.zenoh_config import connect_session
+from placectl.transport.config import connect_session
 
 pytestmark = pytest.mark.zenoh
 
@@ -63,9 +63,20 @@ class Stack:
 def stack(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
     tmp = tmp_path_factory.mktemp("cli-jobs")
     with running_router(zenoh_config_file) as endpoint:
-        gateway = ["-m", "placectl.gateway.service", "--connect", endpoint, "--config", str(zenoh_config_file),
-                   "--db", str(tmp / "jobs.sqlite3")]  # fmt: skip
-        with running(gateway, GATEWAY_READY), running(encoder_args(endpoint, zenoh_config_file), "place-encoder serving"):
+        gateway = [
+            "-m",
+            "placectl.gateway.service",
+            "--connect",
+            endpoint,
+            "--config",
+            str(zenoh_config_file),
+            "--db",
+            str(tmp / "jobs.sqlite3"),
+        ]
+        with (
+            running(gateway, GATEWAY_READY),
+            running(encoder_args(endpoint, zenoh_config_file), "place-encoder serving"),
+        ):
             s = Stack(endpoint, zenoh_config_file, tmp)
             session = connect_session([endpoint], config_path=zenoh_config_file)
             try:
@@ -124,7 +135,9 @@ def test_a_resubmission_with_the_same_key_re_attaches(stack: Stack) -> None:
 
 
 def test_list_and_status_in_json(stack: Stack, session: zenoh.Session) -> None:
-    job_id = gw.submit_job(session, (EXAMPLES / "demo_clean.csv").read_bytes(), client=CLIENT, filename="demo_clean.csv").job_id
+    job_id = gw.submit_job(
+        session, (EXAMPLES / "demo_clean.csv").read_bytes(), client=CLIENT, filename="demo_clean.csv"
+    ).job_id
     listed = stack.cli("list", "--json")
     assert listed.returncode == 0, listed.stderr
     jobs = {j["job_id"]: j for j in json.loads(listed.stdout)}
@@ -139,7 +152,9 @@ def test_list_and_status_in_json(stack: Stack, session: zenoh.Session) -> None:
 
 
 def test_cancel_a_queued_job_then_watch_exits_12(stack: Stack, session: zenoh.Session) -> None:
-    job_id = gw.submit_job(session, (EXAMPLES / "demo_clean.csv").read_bytes(), client=CLIENT, filename="demo_clean.csv").job_id
+    job_id = gw.submit_job(
+        session, (EXAMPLES / "demo_clean.csv").read_bytes(), client=CLIENT, filename="demo_clean.csv"
+    ).job_id
     cancelled = stack.cli("cancel", job_id, "--json")
     assert cancelled.returncode == 0, cancelled.stderr
     reply = json.loads(cancelled.stdout)
@@ -165,15 +180,26 @@ def test_a_malformed_demonstration_is_refused_with_the_readers_line(stack: Stack
 
 
 BAD_OPTIONS = [
-    (("--optimizer", "magic"), "--optimizer must be one of"), (("--jig-offset", "nan,0,0"), "finite"),
-    (("--split", "3,2"), "strictly increasing"), (("--key", "a b"), "invalid job key"),
-]  # fmt: skip
+    (("--optimizer", "magic"), "--optimizer must be one of"),
+    (("--jig-offset", "nan,0,0"), "finite"),
+    (("--split", "3,2"), "strictly increasing"),
+    (("--key", "a b"), "invalid job key"),
+]
 
 
 def run_all(stack: Stack, commands: list[list[str]]) -> list[tuple[int, str, str]]:
     """Run CLI commands side by side (each is a ~1 s Python start): [(exit code, stdout, stderr)]."""
-    procs = [subprocess.Popen([sys.executable, "-m", "placectl", *c], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True, env=stack.env(), stdin=subprocess.DEVNULL) for c in commands]  # fmt: skip
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-m", "placectl", *c],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=stack.env(),
+            stdin=subprocess.DEVNULL,
+        )
+        for c in commands
+    ]
     results = []
     for p in procs:
         out, err = p.communicate(timeout=60)
@@ -216,31 +242,49 @@ def wait_for_text(path: str, text: str, proc: subprocess.Popen, timeout_s: float
 
 
 def dmp_result() -> dict:
-    from placectl.encoder.pipeline import encode_demo
+    from placectl.dmp.pipeline import encode_demo
     from placectl.schemas.encode import EncodeOptions
 
-    seq = json.loads(encode_demo((EXAMPLES / "demo_clean.csv").read_bytes(), EncodeOptions()).sequence.model_dump_json())
+    seq = json.loads(
+        encode_demo((EXAMPLES / "demo_clean.csv").read_bytes(), EncodeOptions()).sequence.model_dump_json()
+    )
     history = [{"iteration": i, "best_cost": 5.0 - i, "current_cost": 6.0 - i, "rollouts": 2 * i + 2} for i in range(3)]
     return {"learned": seq, "initial": seq, "history": history, "format": "a result format this CLI does not know"}
 
 
-@pytest.mark.parametrize("final, code", [("placed", 0), ("not_placed", ExitCode.NOT_PLACED), ("failed", ExitCode.JOB_FAILED)])
-def test_watch_replays_then_follows_and_exits_with_the_outcome(stack: Stack, session: zenoh.Session, tmp_path: Path,
-                                                               final: str, code: int) -> None:  # fmt: skip
+@pytest.mark.parametrize(
+    "final, code", [("placed", 0), ("not_placed", ExitCode.NOT_PLACED), ("failed", ExitCode.JOB_FAILED)]
+)
+def test_watch_replays_then_follows_and_exits_with_the_outcome(
+    stack: Stack, session: zenoh.Session, tmp_path: Path, final: str, code: int
+) -> None:
     result = json.dumps(dmp_result()).encode() if final == "placed" else b""
     cancel_queued(session)
-    job_id = gw.submit_job(session, (EXAMPLES / "demo_clean.csv").read_bytes(), client=CLIENT, filename="demo_clean.csv").job_id
+    job_id = gw.submit_job(
+        session, (EXAMPLES / "demo_clean.csv").read_bytes(), client=CLIENT, filename="demo_clean.csv"
+    ).job_id
     claimed = gw.claim_job(session, "stand-in")
     assert claimed is not None and claimed.job_id == job_id
     for i in range(2):  # before the watcher starts: it must replay these
-        gw.report_progress(session, job_id, "stand-in", {"iteration": i, "rollouts": 2 * i + 2, "best_cost": 5.0 - i, "placed": False})
+        gw.report_progress(
+            session, job_id, "stand-in", {"iteration": i, "rollouts": 2 * i + 2, "best_cost": 5.0 - i, "placed": False}
+        )
     watcher = stack.popen("watch", job_id, "--json", out=tmp_path / "watch")
     try:
         wait_for_text(f"{tmp_path}/watch.stderr", "iteration 1", watcher)
-        gw.report_progress(session, job_id, "stand-in", {"iteration": 2, "rollouts": 6, "best_cost": 3.0, "placed": final == "placed"})
+        gw.report_progress(
+            session, job_id, "stand-in", {"iteration": 2, "rollouts": 6, "best_cost": 3.0, "placed": final == "placed"}
+        )
         summary = {"placed": final == "placed", "best_cost": 3.0, "iterations": 2, "rollouts": 6}
-        gw.finish_job(session, job_id, "stand-in", final, result=result, summary=summary,
-                      error="the simulation diverged" if final == "failed" else None)  # fmt: skip
+        gw.finish_job(
+            session,
+            job_id,
+            "stand-in",
+            final,
+            result=result,
+            summary=summary,
+            error="the simulation diverged" if final == "failed" else None,
+        )
         assert watcher.wait(timeout=30) == code
     finally:
         if watcher.poll() is None:
@@ -251,13 +295,23 @@ def test_watch_replays_then_follows_and_exits_with_the_outcome(stack: Stack, ses
     assert out["best_cost"] == 3.0 and out["iterations"] == 2 and out["rollouts"] == 6
     for i in range(3):  # every progress event shown once, in order (replayed 0-1, live 2)
         assert len(re.findall(rf"iteration {i}\b", err)) == 1, err
-    assert err.index("iteration 0") < err.index("iteration 1") < err.index("iteration 2") < err.index(f"finished: {final}")
+    assert (
+        err.index("iteration 0") < err.index("iteration 1") < err.index("iteration 2") < err.index(f"finished: {final}")
+    )
     if final == "placed":
         got = stack.cli("result", job_id, "--out", str(tmp_path / "out"), "--json")
         assert got.returncode == 0, got.stderr
         files = set(json.loads(got.stdout)["files"])
-        assert {"result.json", "summary.json", "learned.json", "initial.json", "history.json", "cost.png",
-                "trajectory.json", "trajectories.png"} <= files, files  # fmt: skip
+        assert {
+            "result.json",
+            "summary.json",
+            "learned.json",
+            "initial.json",
+            "history.json",
+            "cost.png",
+            "trajectory.json",
+            "trajectories.png",
+        } <= files, files
         assert json.loads((tmp_path / "out" / "result.json").read_text())["format"].startswith("a result format")
     if final == "failed":
         assert out["error"] == "the simulation diverged"

@@ -16,8 +16,13 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "placectl" / "examples"
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "placectl", *args], capture_output=True, text=True, timeout=300,
-                          env={**os.environ, "MPLBACKEND": "Agg"})
+    return subprocess.run(
+        [sys.executable, "-m", "placectl", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+    )
 
 
 def test_learning_completes_the_partial_demonstration_and_writes_its_outputs(tmp_path):
@@ -34,8 +39,21 @@ def test_learning_completes_the_partial_demonstration_and_writes_its_outputs(tmp
 
 
 def test_the_thesis_baseline_does_not_place_the_partial_demonstration_and_exits_10():
-    proc = run_cli("learn", str(EXAMPLES / "demo_partial.csv"), "--optimizer", "thesis", "--no-known-target",
-                   "--no-jig-frame", "--smooth", "0", "--shaping", "0", "--budget", "21", "--json")
+    proc = run_cli(
+        "learn",
+        str(EXAMPLES / "demo_partial.csv"),
+        "--optimizer",
+        "thesis",
+        "--no-known-target",
+        "--no-jig-frame",
+        "--smooth",
+        "0",
+        "--shaping",
+        "0",
+        "--budget",
+        "21",
+        "--json",
+    )
     assert proc.returncode == ExitCode.NOT_PLACED, proc.stderr
     out = json.loads(proc.stdout)
     assert out["placed"] is False and out["rollouts"] == 21 and out["stopped_because"] == "rollout budget"
@@ -43,8 +61,13 @@ def test_the_thesis_baseline_does_not_place_the_partial_demonstration_and_exits_
 
 @pytest.mark.parametrize(
     "args, message",
-    [(("--optimizer", "magic"), "--optimizer must be one of"), (("--iterations", "-1"), "--iterations must be"),
-     (("--budget", "0"), "--budget must be"), (("--jig-offset", "nan,0,0"), "finite"), (("--subspace", "x"), "--subspace")],
+    [
+        (("--optimizer", "magic"), "--optimizer must be one of"),
+        (("--iterations", "-1"), "--iterations must be"),
+        (("--budget", "0"), "--budget must be"),
+        (("--jig-offset", "nan,0,0"), "finite"),
+        (("--subspace", "x"), "--subspace"),
+    ],
 )
 def test_bad_learning_options_are_refused(args, message):
     proc = run_cli("learn", str(EXAMPLES / "demo_clean.csv"), *args)
@@ -52,13 +75,15 @@ def test_bad_learning_options_are_refused(args, message):
 
 
 def test_the_result_does_not_depend_on_the_number_of_worker_processes():
-    from placectl.learner.job import JobSpec, run_job
-    from placectl.learner.loop import LearnConfig
+    from placectl.search.job import JobSpec, run_job
+    from placectl.search.loop import LearnConfig
 
     data = (EXAMPLES / "demo_partial.csv").read_bytes()
     runs = []
     for workers in (1, 2):
-        spec = JobSpec(config=LearnConfig(optimizer="thesis", max_rollouts=9, stop_on_placed=False), seed=4, workers=workers)
+        spec = JobSpec(
+            config=LearnConfig(optimizer="thesis", max_rollouts=9, stop_on_placed=False), seed=4, workers=workers
+        )
         runs.append(run_job(data, spec))
     a, b = (r.result for r in runs)
     assert a.best_cost == b.best_cost and a.rollouts == b.rollouts == 9

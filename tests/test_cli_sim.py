@@ -14,7 +14,10 @@ from placectl.errors import ExitCode
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "placectl", *args], capture_output=True, text=True, timeout=180,
+        [sys.executable, "-m", "placectl", *args],
+        capture_output=True,
+        text=True,
+        timeout=180,
         env={**os.environ, "MPLBACKEND": "Agg"},
     )
 
@@ -52,7 +55,10 @@ def test_simulate_the_shifted_demo_at_the_moved_jig_is_not_placed(demos):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (("demo", "generate", "--variant", "wobbly", "-o", "x.csv"), "--variant must be one of clean, noisy, partial, shifted"),
+        (
+            ("demo", "generate", "--variant", "wobbly", "-o", "x.csv"),
+            "--variant must be one of clean, noisy, partial, shifted",
+        ),
         (("simulate", "nope.csv"), "no such file"),
         (("simulate", "{clean}", "--jig-offset", "1,0,0"), "within +-0.2 m"),
         (("simulate", "{clean}", "--jig-offset", "0.01,nan,0"), "finite"),

@@ -1,4 +1,4 @@
-"""Cost core (services/sim_worker/cost.py, precheck.py): Eq. 7-10, credit of Fig. 5-5, Table 7-1, Eq. 5-1."""
+"""Cost core (placectl/sim/cost.py, precheck.py): Eq. 7-10, credit of Fig. 5-5, Table 7-1, Eq. 5-1."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from placectl.errors import OptionError
-from placectl.sim_worker.cost import (
+from placectl.sim.cost import (
     CostWeights,
     cost_7_10,
     credit,
@@ -15,7 +15,7 @@ from placectl.sim_worker.cost import (
     segment_starts,
     tracking_cost_5_1,
 )
-from placectl.sim_worker.precheck import MARGINS, Margins, end_within_margins, explain_margin_failure, wrap_rad
+from placectl.sim.precheck import MARGINS, Margins, end_within_margins, explain_margin_failure, wrap_rad
 
 T = 101
 DT_S = 0.01

@@ -125,7 +125,7 @@ def zenoh_file(name: str) -> Path:
 
 def config_user(config_path: str) -> str:
     """The ``transport/auth/usrpwd/user`` of a client config named by its installed path."""
-    text = zenoh_file(config_path[len(ETC_ZENOH):]).read_text()
+    text = zenoh_file(config_path[len(ETC_ZENOH) :]).read_text()
     users = re.findall(r'^\s*user:\s*"([^"]+)"', text, flags=re.M)
     assert len(users) == 1, f"{config_path}: expected one usrpwd user, found {users}"
     return users[0]
@@ -252,7 +252,9 @@ def test_k8s_pods_mount_existing_zenoh_configs_and_documented_secrets() -> None:
             assert "/etc/placectl" in paths, name
             cfg = dict((e["name"], e.get("value")) for e in container.get("env", [])).get("PLACE_ZENOH_CONFIG")
             if cfg:
-                assert cfg.startswith(ETC_ZENOH) and cfg[len(ETC_ZENOH):] in mounted_configs, f"{name}: {cfg} not mounted"
+                assert cfg.startswith(ETC_ZENOH) and cfg[len(ETC_ZENOH) :] in mounted_configs, (
+                    f"{name}: {cfg} not mounted"
+                )
     assert mounted_configs == {f"{n}.json5" for n in ZENOH_NAMES} - {"client-operator.json5"}
     for config in sorted(mounted_configs):
         zenoh_file(config)
@@ -274,14 +276,23 @@ def test_k8s_security_context_and_shapes() -> None:
     assert gateway["replicas"] == 1 and gateway["strategy"]["type"] == "Recreate"
     pvc = by_kind_name[("PersistentVolumeClaim", "placectl-gateway-db")]["spec"]
     assert pvc["accessModes"] == ["ReadWriteOnce"]
-    claims = [v["persistentVolumeClaim"]["claimName"] for v in gateway["template"]["spec"]["volumes"] if "persistentVolumeClaim" in v]
+    claims = [
+        v["persistentVolumeClaim"]["claimName"]
+        for v in gateway["template"]["spec"]["volumes"]
+        if "persistentVolumeClaim" in v
+    ]
     assert claims == ["placectl-gateway-db"]
     db_env = {e["name"]: e["value"] for e in gateway["template"]["spec"]["containers"][0]["env"]}["PLACE_GATEWAY_DB"]
-    db_mounts = [m["mountPath"] for m in gateway["template"]["spec"]["containers"][0]["volumeMounts"] if m["name"] == "db"]
+    db_mounts = [
+        m["mountPath"] for m in gateway["template"]["spec"]["containers"][0]["volumeMounts"] if m["name"] == "db"
+    ]
     assert db_mounts == [str(Path(db_env).parent)], "the SQLite file must be on the PersistentVolumeClaim"
     hpa = by_kind_name[("HorizontalPodAutoscaler", "placectl-sim-worker")]
     assert hpa["apiVersion"] == "autoscaling/v2"
-    assert (hpa["spec"]["scaleTargetRef"]["kind"], hpa["spec"]["scaleTargetRef"]["name"]) == ("Deployment", "placectl-sim-worker")
+    assert (hpa["spec"]["scaleTargetRef"]["kind"], hpa["spec"]["scaleTargetRef"]["name"]) == (
+        "Deployment",
+        "placectl-sim-worker",
+    )
     assert hpa["spec"]["metrics"][0]["resource"]["name"] == "cpu"
     worker = by_kind_name[("Deployment", "placectl-sim-worker")]["spec"]
     assert "replicas" not in worker, "the HPA owns the sim-worker count"
@@ -294,7 +305,9 @@ def test_k8s_security_context_and_shapes() -> None:
 def test_kustomize_build_is_valid_strict() -> None:
     kubectl = shutil.which("kubectl")
     if kubectl is None:
-        pytest.skip("kubectl is not installed (not installable by scripts/setup.sh); `kubectl kustomize deploy/k8s` not run")
+        pytest.skip(
+            "kubectl is not installed (not installable by scripts/setup.sh); `kubectl kustomize deploy/k8s` not run"
+        )
     for name in ZENOH_NAMES:
         zenoh_file(f"{name}.json5")  # the generator needs every file
     out = run([kubectl, "kustomize", str(K8S)])
@@ -305,18 +318,34 @@ def test_kustomize_build_is_valid_strict() -> None:
         assert doc["metadata"].get("namespace", "placectl") == "placectl"
         assert doc["metadata"]["labels"]["app.kubernetes.io/part-of"] == "placectl"
     kinds = sorted({d["kind"] for d in docs})
-    assert kinds == sorted({"Namespace", "ConfigMap", "Service", "PersistentVolumeClaim", "Deployment",
-                            "HorizontalPodAutoscaler", "PodDisruptionBudget"})  # fmt: skip
+    assert kinds == sorted(
+        {
+            "Namespace",
+            "ConfigMap",
+            "Service",
+            "PersistentVolumeClaim",
+            "Deployment",
+            "HorizontalPodAutoscaler",
+            "PodDisruptionBudget",
+        }
+    )
     (configmap,) = [d for d in docs if d["kind"] == "ConfigMap"]
     assert configmap["metadata"]["name"].startswith("placectl-zenoh-")  # content hash: edits roll the pods
     assert sorted(configmap["data"]) == sorted(f"{n}.json5" for n in ZENOH_NAMES)
     for name in ZENOH_NAMES:
         assert configmap["data"][f"{name}.json5"] == (ZENOH / f"{name}.json5").read_text()
     for name, pod in pod_templates(docs):
-        refs = [s["configMap"]["name"] for v in pod["volumes"] for s in v.get("projected", {}).get("sources", []) if "configMap" in s]
+        refs = [
+            s["configMap"]["name"]
+            for v in pod["volumes"]
+            for s in v.get("projected", {}).get("sources", [])
+            if "configMap" in s
+        ]
         assert refs == [configmap["metadata"]["name"]], f"{name}: the ConfigMap reference was not rewritten"
         for c in pod["containers"]:
-            assert c["image"] == f"eclipse/zenoh:{constraint_version('eclipse-zenoh')}" or c["image"] == "placectl:0.1.0"
+            assert (
+                c["image"] == f"eclipse/zenoh:{constraint_version('eclipse-zenoh')}" or c["image"] == "placectl:0.1.0"
+            )
 
 
 # ---------------------------------------------------------------------------------------- compose
@@ -429,7 +458,9 @@ def test_dockerfile_copies_every_package_and_dockerignore_lets_them_in() -> None
     needed = {"pyproject.toml", "constraints.txt", PYPROJECT["project"]["readme"], *package_dirs}
     assert needed <= copied, f"the Dockerfile does not copy {sorted(needed - copied)}"
     patterns = [
-        line.strip() for line in (ROOT / ".dockerignore").read_text().splitlines() if line.strip() and not line.startswith("#")
+        line.strip()
+        for line in (ROOT / ".dockerignore").read_text().splitlines()
+        if line.strip() and not line.startswith("#")
     ]
 
     def excluded(name: str) -> bool:  # top-level names: the last matching pattern decides
@@ -476,10 +507,7 @@ def test_image_environment_imports_mujoco_and_starts_the_worker() -> None:
     image_env.pop("PATH")
     env.update(image_env)
     env["MPLCONFIGDIR"] = str(ROOT / "out" / "mplconfig-test-deploy")
-    code = (
-        "import sys, mujoco, placectl.sim_worker.service as s; "
-        "sys.argv = ['place-sim-worker', '--help']; s.main()"
-    )
+    code = "import sys, mujoco, placectl.sim_worker.service as s; sys.argv = ['place-sim-worker', '--help']; s.main()"
     out = run([sys.executable, "-c", code], env=env)
     assert out.returncode == 0 and "place-sim-worker" in out.stdout, out.stderr
 
@@ -532,7 +560,7 @@ def test_systemd_units_start_console_scripts_with_env_their_settings_read(unit: 
     cfg = env.get("PLACE_ZENOH_CONFIG")
     if cfg:
         assert cfg.startswith(ETC_ZENOH)
-        zenoh_file(cfg[len(ETC_ZENOH):])
+        zenoh_file(cfg[len(ETC_ZENOH) :])
     assert unit_values(unit, "Restart") == ["on-failure"]
     assert unit_values(unit, "NoNewPrivileges") == ["yes"] and unit_values(unit, "User") == ["placectl"]
 

@@ -23,12 +23,21 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from zenoh_helpers import free_tcp_port, running, service_env, start_service, stderr_text, stop_process, wait_for_line, wait_until
+from zenoh_helpers import (
+    free_tcp_port,
+    running,
+    service_env,
+    start_service,
+    stderr_text,
+    stop_process,
+    wait_for_line,
+    wait_until,
+)
 
+from placectl.clients.workers import live_workers, worker_info, workers_info
 from placectl.errors import InputError, OptionError, UnavailableError
 from placectl.settings_util import ZENOH_LOGIN_ENV
-from placectl.sim_worker.client import live_workers, worker_info, workers_info
-from placectl.zenoh_config import build_config, check_users_file, connect_session, read_password_file
+from placectl.transport.config import build_config, check_users_file, connect_session, read_password_file
 
 ROOT = Path(__file__).resolve().parents[1]
 DEPLOY = ROOT / "deploy" / "zenoh"
@@ -41,8 +50,21 @@ ENCODER_READY = "place-encoder serving"
 LEARNER_READY = "claiming jobs"
 DEMO = ROOT / "placectl" / "examples" / "demo_partial.csv"
 # test_job_faults' small job: 1 + 5 iterations x 2 rollouts, every sample simulated on a worker (no shaping)
-JOB_FLAGS = ("--optimizer", "thesis", "--budget", "11", "--seed", "18", "--smooth", "0", "--no-jig-frame",
-             "--no-known-target", "--shaping", "0", "--keep-going")  # fmt: skip
+JOB_FLAGS = (
+    "--optimizer",
+    "thesis",
+    "--budget",
+    "11",
+    "--seed",
+    "18",
+    "--smooth",
+    "0",
+    "--no-jig-frame",
+    "--no-known-target",
+    "--shaping",
+    "0",
+    "--keep-going",
+)
 WORKER_ID = "w-prod"
 DENIED_WAIT_S = 1.0  # how long a denied query or publication gets to (not) arrive
 
@@ -82,8 +104,12 @@ class Deployment:
         return self.dir / f"{role}-password"
 
     def client(self, role: str, **kwargs) -> zenoh.Session:
-        return connect_session(config_path=self.config(f"client-{role}"), password_file=self.password_file(role),
-                               connect_timeout_s=5.0, **kwargs)  # fmt: skip
+        return connect_session(
+            config_path=self.config(f"client-{role}"),
+            password_file=self.password_file(role),
+            connect_timeout_s=5.0,
+            **kwargs,
+        )
 
 
 def write_deployment(dir: Path, tls: Path, port: int) -> Deployment:
@@ -141,8 +167,16 @@ def deployment(tmp_path_factory: pytest.TempPathFactory, tls: Path) -> Iterator[
 @pytest.fixture(scope="module")
 def worker(deployment: Deployment) -> Iterator[str]:
     """A place-sim-worker logged in as user worker with the production client config."""
-    args = ["-m", "placectl.sim_worker.service", "--config", str(deployment.config("client-worker")),
-            "--zenoh-password-file", str(deployment.password_file("worker")), "--worker-id", WORKER_ID]  # fmt: skip
+    args = [
+        "-m",
+        "placectl.sim_worker.service",
+        "--config",
+        str(deployment.config("client-worker")),
+        "--zenoh-password-file",
+        str(deployment.password_file("worker")),
+        "--worker-id",
+        WORKER_ID,
+    ]
     with running(args, WORKER_READY):
         yield WORKER_ID
 
@@ -194,10 +228,21 @@ def test_build_config_keeps_the_files_tls_login_and_endpoints(tmp_path: Path, tl
     assert _json(config, "connect/endpoints") == ["tls/127.0.0.1:7447"]
     assert _json(config, "transport/link/tls/root_ca_certificate") == f"{tls}/ca.crt"
     assert _json(config, "transport/link/tls/verify_name_on_connect") is True
-    assert _json(config, "transport/auth/usrpwd") == {"user": "worker", "password": dep.passwords["worker"], "dictionary_file": None}
-    assert _json(config, "scouting/multicast/enabled") is False and _json(config, "transport/shared_memory/enabled") is False
-    overridden = build_config(config_path=dep.config("client-worker"), password_file=dep.password_file("learner"),
-                              user="learner", connect=["tls/10.0.0.9:7447"])  # fmt: skip
+    assert _json(config, "transport/auth/usrpwd") == {
+        "user": "worker",
+        "password": dep.passwords["worker"],
+        "dictionary_file": None,
+    }
+    assert (
+        _json(config, "scouting/multicast/enabled") is False
+        and _json(config, "transport/shared_memory/enabled") is False
+    )
+    overridden = build_config(
+        config_path=dep.config("client-worker"),
+        password_file=dep.password_file("learner"),
+        user="learner",
+        connect=["tls/10.0.0.9:7447"],
+    )
     assert _json(overridden, "connect/endpoints") == ["tls/10.0.0.9:7447"]
     assert _json(overridden, "transport/auth/usrpwd/user") == "learner"
     router = build_config(mode="router", config_path=dep.config("router"))
@@ -231,12 +276,20 @@ def test_bad_login_files_are_one_line_errors(tmp_path: Path, tls: Path) -> None:
         build_config(password_file=dep.password_file("worker"))
     with pytest.raises(OptionError, match="invalid Zenoh user name"):
         build_config(user="a:b", password_file=dep.password_file("worker"))
-    (tmp_path / "no-ca.json5").write_text(worker_config.read_text().replace(f"{tls}/ca.crt", f"{tmp_path}/missing/ca.crt"))
-    with pytest.raises(InputError, match=r"missing/ca.crt' \(transport/link/tls/root_ca_certificate in .*\) does not exist"):
+    (tmp_path / "no-ca.json5").write_text(
+        worker_config.read_text().replace(f"{tls}/ca.crt", f"{tmp_path}/missing/ca.crt")
+    )
+    with pytest.raises(
+        InputError, match=r"missing/ca.crt' \(transport/link/tls/root_ca_certificate in .*\) does not exist"
+    ):
         build_config(config_path=tmp_path / "no-ca.json5", password_file=dep.password_file("worker"))
     assert check_users_file(dep.dir / "users.txt") == list(ROLES)
-    for content, message in (("# users\nworker:x\n", "line 1: expected user:password"), ("worker:\n", "line 1: empty password"),
-                             ("worker:a\n\nworker:b\n", "line 3: user 'worker' listed twice"), ("\n", "lists no user")):  # fmt: skip
+    for content, message in (
+        ("# users\nworker:x\n", "line 1: expected user:password"),
+        ("worker:\n", "line 1: empty password"),
+        ("worker:a\n\nworker:b\n", "line 3: user 'worker' listed twice"),
+        ("\n", "lists no user"),
+    ):
         (tmp_path / "users.txt").write_text(content)
         with pytest.raises(InputError, match=message):
             check_users_file(tmp_path / "users.txt")
@@ -262,7 +315,10 @@ def test_every_service_takes_the_login_settings() -> None:
 @pytest.mark.zenoh
 def test_router_with_a_bad_file_exits_with_one_line(tmp_path: Path, tls: Path) -> None:
     dep = write_deployment(tmp_path, tls, free_tcp_port())
-    cases = [("# the users\nworker:x\n", None, "line 1: expected user:password"), (None, "router.crt", "router.crt' (transport/link/tls/listen_certificate")]
+    cases = [
+        ("# the users\nworker:x\n", None, "line 1: expected user:password"),
+        (None, "router.crt", "router.crt' (transport/link/tls/listen_certificate"),
+    ]
     for users, remove, message in cases:
         config = dep.config("router")
         if users is not None:
@@ -290,8 +346,12 @@ def test_worker_registers_and_a_learner_sees_it(deployment: Deployment, worker: 
         assert worker_info(session, worker, timeout_s=5.0).worker_id == worker
         assert [info.worker_id for info in workers_info(session, timeout_s=2.0)] == [worker]
         seen: list[str] = []
-        sub = session.liveliness().declare_subscriber("place/alive/worker/*", lambda s: seen.append(str(s.key_expr)), history=True)
-        wait_until(lambda: f"place/alive/worker/{worker}" in seen, "the learner's liveliness subscriber (the dispatcher's)")
+        sub = session.liveliness().declare_subscriber(
+            "place/alive/worker/*", lambda s: seen.append(str(s.key_expr)), history=True
+        )
+        wait_until(
+            lambda: f"place/alive/worker/{worker}" in seen, "the learner's liveliness subscriber (the dispatcher's)"
+        )
         sub.undeclare()
     finally:
         session.close()
@@ -301,9 +361,12 @@ def test_worker_registers_and_a_learner_sees_it(deployment: Deployment, worker: 
 def test_worker_user_may_do_nothing_else(deployment: Deployment, worker: str) -> None:
     # Two worker-user sessions: one poses as services, one asks (a session's own queryables answer it
     # locally, without the router).
-    gateway, learner, operator, intruder, impostor = (deployment.client(r) for r in ("gateway", "learner", "operator", "worker", "worker"))
+    gateway, learner, operator, intruder, impostor = (
+        deployment.client(r) for r in ("gateway", "learner", "operator", "worker", "worker")
+    )
     entities = []
     try:
+
         def answer(q: zenoh.Query) -> None:
             q.reply(q.key_expr, b"ok")
             q.drop()
@@ -321,9 +384,13 @@ def test_worker_user_may_do_nothing_else(deployment: Deployment, worker: str) ->
 
         entities.append(operator.declare_subscriber("place/job/x/progress", on_progress))
         # Allowed (the controls): the learner claims, the operator lists, the gateway's progress arrives.
-        wait_until(lambda: replies(learner, "place/gateway/claim") == ["place/gateway/claim"], "the learner's claim answered")
+        wait_until(
+            lambda: replies(learner, "place/gateway/claim") == ["place/gateway/claim"], "the learner's claim answered"
+        )
         assert replies(operator, "place/gateway/list") == ["place/gateway/list"]
-        wait_until(lambda: (gateway.put("place/job/x/progress", b"from-gateway"), received)[1] != [], "the gateway's progress")
+        wait_until(
+            lambda: (gateway.put("place/job/x/progress", b"from-gateway"), received)[1] != [], "the gateway's progress"
+        )
         # Denied: the worker user asks the gateway, publishes progress, serves what is not its own, looks around.
         assert replies(intruder, "place/gateway/**") == []
         assert replies(intruder, "place/gateway/claim") == []
@@ -360,11 +427,24 @@ def test_wrong_password_is_refused_in_one_line(deployment: Deployment, tmp_path:
     message = str(info.value)
     assert "\n" not in message and "authentication failed for user 'worker'" in message, message
     with pytest.raises(UnavailableError, match="authentication failed for user 'learner'"):
-        connect_session(config_path=deployment.config("client-worker"), password_file=deployment.password_file("worker"),
-                        user="learner", connect_timeout_s=1.0)  # a real password, of another user  # fmt: skip
+        connect_session(
+            config_path=deployment.config("client-worker"),
+            password_file=deployment.password_file("worker"),
+            user="learner",
+            connect_timeout_s=1.0,
+        )  # a real password, of another user
     # A service with it exits non-zero with one line and no traceback.
-    proc = start_service(["-m", "placectl.encoder.service", "--config", str(deployment.config("client-encoder")),
-                          "--connect-timeout-s", "1"], env={ZENOH_LOGIN_ENV["zenoh_password_file"]: str(wrong)})  # fmt: skip
+    proc = start_service(
+        [
+            "-m",
+            "placectl.encoder.service",
+            "--config",
+            str(deployment.config("client-encoder")),
+            "--connect-timeout-s",
+            "1",
+        ],
+        env={ZENOH_LOGIN_ENV["zenoh_password_file"]: str(wrong)},
+    )
     try:
         assert proc.wait(timeout=30) == 4
         line = one_line_error(stderr_text(proc), "place-encoder")
@@ -372,8 +452,16 @@ def test_wrong_password_is_refused_in_one_line(deployment: Deployment, tmp_path:
     finally:
         stop_process(proc)
     # A missing password file: one line too, before any connection.
-    proc = start_service(["-m", "placectl.encoder.service", "--config", str(deployment.config("client-encoder")),
-                          "--zenoh-password-file", str(tmp_path / "missing")])  # fmt: skip
+    proc = start_service(
+        [
+            "-m",
+            "placectl.encoder.service",
+            "--config",
+            str(deployment.config("client-encoder")),
+            "--zenoh-password-file",
+            str(tmp_path / "missing"),
+        ]
+    )
     try:
         assert proc.wait(timeout=30) == 3
         assert "password file" in one_line_error(stderr_text(proc), "place-encoder")
@@ -386,18 +474,34 @@ def test_no_tls_no_session(deployment: Deployment, tmp_path: Path) -> None:
     path = tmp_path / "plain.json5"  # plain TCP to the TLS port, with the right user and password
     path.write_text('{ transport: { auth: { usrpwd: { user: "worker", password: "" } } } }')
     with pytest.raises(UnavailableError) as info:
-        connect_session([f"tcp/127.0.0.1:{deployment.port}"], config_path=path, password_file=deployment.password_file("worker"),
-                        connect_timeout_s=1.0)  # fmt: skip
+        connect_session(
+            [f"tcp/127.0.0.1:{deployment.port}"],
+            config_path=path,
+            password_file=deployment.password_file("worker"),
+            connect_timeout_s=1.0,
+        )
     assert "speaks TLS" in str(info.value), str(info.value)
-    with pytest.raises(UnavailableError, match="this config allows only tls links"):  # the production file refuses tcp/ itself
-        connect_session([f"tcp/127.0.0.1:{deployment.port}"], config_path=deployment.config("client-worker"),
-                        password_file=deployment.password_file("worker"), connect_timeout_s=1.0)  # fmt: skip
+    with pytest.raises(
+        UnavailableError, match="this config allows only tls links"
+    ):  # the production file refuses tcp/ itself
+        connect_session(
+            [f"tcp/127.0.0.1:{deployment.port}"],
+            config_path=deployment.config("client-worker"),
+            password_file=deployment.password_file("worker"),
+            connect_timeout_s=1.0,
+        )
     # TLS with a CA that did not sign the router's certificate.
     other = make_certs(tmp_path / "other-ca", "localhost")
     text = deployment.config("client-worker").read_text().replace(f"{deployment.tls}/ca.crt", f"{other}/ca.crt")
     (tmp_path / "other-ca.json5").write_text(text)
-    with pytest.raises(UnavailableError, match="TLS with the Zenoh router at .* failed: its certificate is not accepted"):
-        connect_session(config_path=tmp_path / "other-ca.json5", password_file=deployment.password_file("worker"), connect_timeout_s=1.0)
+    with pytest.raises(
+        UnavailableError, match="TLS with the Zenoh router at .* failed: its certificate is not accepted"
+    ):
+        connect_session(
+            config_path=tmp_path / "other-ca.json5",
+            password_file=deployment.password_file("worker"),
+            connect_timeout_s=1.0,
+        )
 
 
 @pytest.mark.zenoh
@@ -406,20 +510,43 @@ def test_a_job_end_to_end_with_the_production_files(deployment: Deployment, work
     and waits; the rollouts run on the worker (its served count grows)."""
 
     def service(module: str, role: str, *extra: str) -> list[str]:
-        return ["-m", module, "--config", str(deployment.config(f"client-{role}")),
-                "--zenoh-password-file", str(deployment.password_file(role)), *extra]  # fmt: skip
+        return [
+            "-m",
+            module,
+            "--config",
+            str(deployment.config(f"client-{role}")),
+            "--zenoh-password-file",
+            str(deployment.password_file(role)),
+            *extra,
+        ]
 
-    env = {"PLACE_ZENOH_CONFIG": str(deployment.config("client-operator")),
-           "PLACE_ZENOH_PASSWORD_FILE": str(deployment.password_file("operator"))}  # fmt: skip
+    env = {
+        "PLACE_ZENOH_CONFIG": str(deployment.config("client-operator")),
+        "PLACE_ZENOH_PASSWORD_FILE": str(deployment.password_file("operator")),
+    }
 
     def cli(*args: str, extra_env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
-        return subprocess.run([sys.executable, "-m", "placectl", *args], env=service_env({**env, **(extra_env or {})}),
-                              capture_output=True, text=True, timeout=120)  # fmt: skip
+        return subprocess.run(
+            [sys.executable, "-m", "placectl", *args],
+            env=service_env({**env, **(extra_env or {})}),
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
 
     with contextlib.ExitStack() as stack:
-        stack.enter_context(running(service("placectl.gateway.service", "gateway", "--db", str(tmp_path / "jobs.sqlite3")), GATEWAY_READY))
+        stack.enter_context(
+            running(
+                service("placectl.gateway.service", "gateway", "--db", str(tmp_path / "jobs.sqlite3")), GATEWAY_READY
+            )
+        )
         stack.enter_context(running(service("placectl.encoder.service", "encoder"), ENCODER_READY))
-        stack.enter_context(running(service("placectl.learner.service", "learner", "--poll-s", "0.2", "--unsupported", "fail"), LEARNER_READY))
+        stack.enter_context(
+            running(
+                service("placectl.learner.service", "learner", "--poll-s", "0.2", "--unsupported", "fail"),
+                LEARNER_READY,
+            )
+        )
         listed = cli("list", "--json")
         assert listed.returncode == 0 and json.loads(listed.stdout) is not None, listed.stderr
         shown = cli("workers", "--json")

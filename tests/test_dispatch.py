@@ -22,12 +22,12 @@ import pytest
 import zenoh
 from zenoh_helpers import running, start_service, stop_process, wait_for_line, wait_until
 
+from placectl.clients.workers import live_workers, worker_info
 from placectl.errors import UnavailableError
 from placectl.learner.dispatch import Dispatcher
 from placectl.learner.dispatch_state import balanced_batch, preference
 from placectl.learner.remote_eval import ProblemModels, RemoteEvaluator, problem_models
-from placectl.sim_worker.client import live_workers, worker_info
-from placectl.zenoh_config import connect_session
+from placectl.transport.config import connect_session
 
 WORKER_READY = "place-sim-worker serving"
 N_SAMPLES = 8
@@ -35,13 +35,22 @@ DEMO = files("placectl").joinpath("examples/demo_partial.csv").read_bytes()
 
 
 def worker_args(endpoint: str, config_path: Path, worker_id: str) -> list[str]:
-    return ["-m", "placectl.sim_worker.service", "--connect", endpoint, "--config", str(config_path), "--worker-id", worker_id]
+    return [
+        "-m",
+        "placectl.sim_worker.service",
+        "--connect",
+        endpoint,
+        "--config",
+        str(config_path),
+        "--worker-id",
+        worker_id,
+    ]
 
 
 @pytest.fixture(scope="module")
 def problem():
-    from placectl.encoder.pipeline import encode_demo
-    from placectl.learner.job import JobSpec, problem_of
+    from placectl.dmp.pipeline import encode_demo
+    from placectl.search.job import JobSpec, problem_of
 
     spec = JobSpec()  # the switches off: what a sim worker costs exactly as the local evaluator does
     return problem_of(encode_demo(DEMO, spec.encode), spec)
@@ -50,16 +59,18 @@ def problem():
 @pytest.fixture(scope="module")
 def samples(problem) -> tuple[np.ndarray, np.ndarray]:
     """N_SAMPLES perturbations of the fit: weights (N, n_seg, 6, n_basis), goals (N, n_seg, 6)."""
-    from placectl.learner.params import ParamLayout
+    from placectl.search.params import ParamLayout
 
     layout = ParamLayout.of(problem.sequence)
-    theta = layout.initial(problem.sequence) + np.random.default_rng(0).standard_normal((N_SAMPLES, layout.size)) * layout.sigma(0.02, 0.005)
+    theta = layout.initial(problem.sequence) + np.random.default_rng(0).standard_normal(
+        (N_SAMPLES, layout.size)
+    ) * layout.sigma(0.02, 0.005)
     return layout.unflatten(theta)
 
 
 @pytest.fixture(scope="module")
 def local(problem, samples) -> list:
-    from placectl.learner.local_eval import LocalEvaluator
+    from placectl.search.local_eval import LocalEvaluator
 
     t0 = time.perf_counter()
     results = LocalEvaluator(problem)(*samples)
@@ -68,7 +79,7 @@ def local(problem, samples) -> list:
 
 
 def packed(results: list) -> list[bytes]:
-    from placectl.sim_worker.convert import result_to_model
+    from placectl.schemas.convert_sim import result_to_model
 
     return [msgpack.packb(result_to_model(r).model_dump()) for r in results]
 
@@ -149,12 +160,16 @@ def test_dispatched_results_equal_the_local_ones_in_order(session, second_worker
         assert set(stats.by_worker) == {"w-a", "w-b"}  # both worked
         assert stats.redispatched == stats.duplicates == stats.stale == stats.timeouts == 0
         assert dispatcher.settle(5.0)  # every query closed
-        print(f"dispatched over 2 workers, 2 samples per request: {elapsed / N_SAMPLES * 1e3:.1f} ms per rollout (wall)")
+        print(
+            f"dispatched over 2 workers, 2 samples per request: {elapsed / N_SAMPLES * 1e3:.1f} ms per rollout (wall)"
+        )
 
 
 @pytest.mark.zenoh
 @pytest.mark.parametrize("second_worker", ["w-kill"], indirect=True)
-def test_a_worker_killed_mid_batch_has_its_items_redone_elsewhere(session, second_worker, problem, samples, local) -> None:
+def test_a_worker_killed_mid_batch_has_its_items_redone_elsewhere(
+    session, second_worker, problem, samples, local
+) -> None:
     with Dispatcher(session, request_timeout_s=30) as dispatcher:
         wait_until(lambda: len(dispatcher.live_workers()) == 2, "the dispatcher follows both workers")
         evaluator = RemoteEvaluator(dispatcher, problem_models(problem), "job-d2")
@@ -173,7 +188,9 @@ def test_a_worker_killed_mid_batch_has_its_items_redone_elsewhere(session, secon
 
 @pytest.mark.zenoh
 @pytest.mark.parametrize("second_worker", ["w-stop"], indirect=True)
-def test_a_hung_worker_times_out_and_its_late_answers_are_dropped(session, second_worker, problem, samples, local) -> None:
+def test_a_hung_worker_times_out_and_its_late_answers_are_dropped(
+    session, second_worker, problem, samples, local
+) -> None:
     with Dispatcher(session, request_timeout_s=1.5, late_window_s=20) as dispatcher:
         wait_until(lambda: len(dispatcher.live_workers()) == 2, "the dispatcher follows both workers")
         evaluator = RemoteEvaluator(dispatcher, problem_models(problem), "job-d3")
@@ -205,7 +222,10 @@ def test_no_worker_alive_is_unavailable_after_the_wait(router: str, zenoh_config
         with Dispatcher(s, request_timeout_s=5, wait_for_workers_s=0.5) as dispatcher:
             evaluator = RemoteEvaluator(dispatcher, problem_models(problem), "job-d4")
             t0 = time.monotonic()
-            with pytest.raises(UnavailableError, match=r"no sim worker could take iteration 0's 4 waiting requests for 0.5 s \(none alive\)"):
+            with pytest.raises(
+                UnavailableError,
+                match=r"no sim worker could take iteration 0's 4 waiting requests for 0.5 s \(none alive\)",
+            ):
                 evaluator(*samples)
             assert 0.5 <= time.monotonic() - t0 < 3.0
     finally:
@@ -235,16 +255,31 @@ def test_a_worker_answering_errors_is_rested_and_an_item_failing_everywhere_rais
     def odd(req):
         from placectl.schemas.rollout import SampleResultModel
 
-        return [SampleResultModel(placed=False, executed=False, ik_fraction=0.0, reason="x", pose_error=np.zeros(6),
-                                  peak_force_n=0.0, cost=1.0, segment_costs=np.ones(1))] * (req.n_samples + 1)  # fmt: skip
+        return [
+            SampleResultModel(
+                placed=False,
+                executed=False,
+                ik_fraction=0.0,
+                reason="x",
+                pose_error=np.zeros(6),
+                peak_force_n=0.0,
+                cost=1.0,
+                segment_costs=np.ones(1),
+            )
+        ] * (req.n_samples + 1)
 
     worker_session = connect_session([router], config_path=zenoh_config_file)
     s = connect_session([router], config_path=zenoh_config_file)
-    services = [SimWorkerService(worker_session, SimWorkerSettings(worker_id=w), evaluate=f) for w, f in (("w-bad", broken), ("w-odd", odd))]
+    services = [
+        SimWorkerService(worker_session, SimWorkerSettings(worker_id=w), evaluate=f)
+        for w, f in (("w-bad", broken), ("w-odd", odd))
+    ]
     try:
         for service in services:
             service.start()
-        with Dispatcher(s, request_timeout_s=5, max_failures=2, rest_s=0.3, max_attempts=6, wait_for_workers_s=5) as dispatcher:
+        with Dispatcher(
+            s, request_timeout_s=5, max_failures=2, rest_s=0.3, max_attempts=6, wait_for_workers_s=5
+        ) as dispatcher:
             wait_until(lambda: dispatcher.live_workers() == ["w-bad", "w-odd"], "both stand-ins are followed")
             evaluator = RemoteEvaluator(dispatcher, problem_models(problem), "job-d5")
             last = r"samples \d+-\d+ failed on 6 attempts; the last: worker w-(bad: internal: .*boom|odd: answered another batch)"
@@ -260,7 +295,9 @@ def test_a_worker_answering_errors_is_rested_and_an_item_failing_everywhere_rais
 
 
 @pytest.mark.zenoh
-def test_a_failing_worker_beside_a_good_one_is_rested_and_the_batch_completes(session, stack, zenoh_config_file, problem, samples, local) -> None:
+def test_a_failing_worker_beside_a_good_one_is_rested_and_the_batch_completes(
+    session, stack, zenoh_config_file, problem, samples, local
+) -> None:
     from placectl.sim_worker.service import SimWorkerService
     from placectl.sim_worker.settings import SimWorkerSettings
 
@@ -275,7 +312,9 @@ def test_a_failing_worker_beside_a_good_one_is_rested_and_the_batch_completes(se
             wait_until(lambda: dispatcher.live_workers() == ["w-a", "w-bad"], "both workers are followed")
             assert packed(RemoteEvaluator(dispatcher, problem_models(problem), "job-d6")(*samples)) == packed(local)
             stats = dispatcher.stats
-            assert stats.by_worker == {"w-a": N_SAMPLES // 2} and stats.rests == 1 and 2 <= stats.error_replies <= 3  # 2 in flight, maybe 1 resent
+            assert (
+                stats.by_worker == {"w-a": N_SAMPLES // 2} and stats.rests == 1 and 2 <= stats.error_replies <= 3
+            )  # 2 in flight, maybe 1 resent
     finally:
         bad.stop()
         worker_session.close()

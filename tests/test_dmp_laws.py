@@ -8,10 +8,17 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from placectl.encoder.dmp import DmpConstants, DmpSegment, DmpSequence, basis_centers_widths, forcing_features, sequence_digest
-from placectl.encoder.fit import fit_sequence
-from placectl.encoder.plan import Planner
-from placectl.encoder.segment import auto_split, manual_split
+from placectl.dmp.dmp import (
+    DmpConstants,
+    DmpSegment,
+    DmpSequence,
+    basis_centers_widths,
+    forcing_features,
+    sequence_digest,
+)
+from placectl.dmp.fit import fit_sequence
+from placectl.dmp.plan import Planner
+from placectl.dmp.segment import auto_split, manual_split
 
 DT = 0.008
 DOFS = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -39,8 +46,15 @@ def placement_like(duration_s: float = 10.0) -> np.ndarray:
 
 def fit(pose, bounds, method="traj", **kw) -> DmpSequence:
     return fit_sequence(
-        pose, DT, bounds, DmpConstants(**kw), method, dofs=DOFS[: pose.shape[1]], units=("m",) * pose.shape[1],
-        frame="test", source_sha256="0" * 64,
+        pose,
+        DT,
+        bounds,
+        DmpConstants(**kw),
+        method,
+        dofs=DOFS[: pose.shape[1]],
+        units=("m",) * pose.shape[1],
+        frame="test",
+        source_sha256="0" * 64,
     )
 
 

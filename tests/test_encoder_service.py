@@ -27,7 +27,7 @@ from zenoh_helpers import (
     stop_process,
 )
 
-from placectl.encoder.client import encode_remote, encoders_alive
+from placectl.clients.encoder import encode_remote, encoders_alive
 from placectl.encoder.service import ENVELOPE_OVERHEAD_BYTES, EncoderService
 from placectl.encoder.settings import EncoderSettings, parse_settings
 from placectl.errors import DemoError, InputError, OptionError, RemoteError, UnavailableError, WireCode
@@ -36,7 +36,7 @@ from placectl.schemas.encode import EncodeOptions, EncodeResult
 from placectl.schemas.keys import encoder_key
 from placectl.schemas.messages import EncodeRequest
 from placectl.schemas.wire import decode_message, encode_message
-from placectl.zenoh_config import build_config, connect_session
+from placectl.transport.config import build_config, connect_session
 
 MAX_DEMO_BYTES = 256 * 1024
 QUERY_TIMEOUT_S = 30.0
@@ -114,7 +114,9 @@ def test_garbage_is_bad_message(client: zenoh.Session, payload: bytes | None) ->
 @pytest.mark.zenoh
 def test_oversized_request_is_too_large(client: zenoh.Session) -> None:
     demo = b"x" * (MAX_DEMO_BYTES + ENVELOPE_OVERHEAD_BYTES)
-    with pytest.raises(RemoteError, match=f"larger than this encoder accepts: demo files up to {MAX_DEMO_BYTES} bytes") as info:
+    with pytest.raises(
+        RemoteError, match=f"larger than this encoder accepts: demo files up to {MAX_DEMO_BYTES} bytes"
+    ) as info:
         encode_remote(client, demo, EncodeOptions(), "big.csv", QUERY_TIMEOUT_S)
     assert info.value.code is WireCode.TOO_LARGE
 
@@ -145,7 +147,7 @@ def test_survives_a_bad_request_and_answers_the_next(client: zenoh.Session, stac
 
 @pytest.mark.zenoh
 def test_remote_result_equals_local_encode(client: zenoh.Session) -> None:
-    from placectl.encoder.pipeline import encode_demo
+    from placectl.dmp.pipeline import encode_demo
 
     data, options = smooth_demo_csv(), EncodeOptions(n_basis=10)
     try:
@@ -230,7 +232,9 @@ def test_full_queue_is_refused_at_once(session_pair) -> None:
 
     service = serve(session_pair, slow, workers=1, max_queued=0)
     try:
-        first = client_side.get(encoder_key(), payload=encode_message(EncodeRequest(demo=b"x")), timeout=QUERY_TIMEOUT_S)
+        first = client_side.get(
+            encoder_key(), payload=encode_message(EncodeRequest(demo=b"x")), timeout=QUERY_TIMEOUT_S
+        )
         assert started.wait(QUERY_TIMEOUT_S)
         t0 = time.monotonic()
         with pytest.raises(RemoteError, match="busy") as info:
@@ -292,7 +296,9 @@ def test_encoder_without_router_exits_unavailable(zenoh_config_file: Path) -> No
     try:
         proc.wait(timeout=20)
         assert proc.returncode == 4
-        assert f"place-encoder: error: cannot reach the Zenoh router at {endpoint}" in Path(proc.stderr_path).read_text()
+        assert (
+            f"place-encoder: error: cannot reach the Zenoh router at {endpoint}" in Path(proc.stderr_path).read_text()
+        )
     finally:
         stop_process(proc)
 
@@ -336,12 +342,16 @@ def test_config_defaults_bound_the_connect_and_disable_multicast() -> None:
 
 def test_config_file_may_enable_multicast_and_keeps_its_endpoints(tmp_path: Path) -> None:
     path = tmp_path / "z.json5"
-    path.write_text('{ scouting: { multicast: { enabled: true } }, connect: { endpoints: ["tcp/10.0.0.1:7447"], timeout_ms: 300 } }')
+    path.write_text(
+        '{ scouting: { multicast: { enabled: true } }, connect: { endpoints: ["tcp/10.0.0.1:7447"], timeout_ms: 300 } }'
+    )
     config = build_config(config_path=path)
     assert _json(config, "scouting/multicast/enabled") is True
     assert _json(config, "connect/endpoints") == ["tcp/10.0.0.1:7447"]
     assert _json(config, "connect/timeout_ms") == 300
-    assert _json(build_config(config_path=path, connect=["tcp/127.0.0.1:1"]), "connect/endpoints") == ["tcp/127.0.0.1:1"]
+    assert _json(build_config(config_path=path, connect=["tcp/127.0.0.1:1"]), "connect/endpoints") == [
+        "tcp/127.0.0.1:1"
+    ]
 
 
 def test_router_config_listens_where_told() -> None:
@@ -349,7 +359,9 @@ def test_router_config_listens_where_told() -> None:
     assert _json(config, "mode") == "router" and _json(config, "listen/endpoints") == ["tcp/127.0.0.1:7999"]
 
 
-@pytest.mark.parametrize("kwargs", [{"connect": ["foo"]}, {"listen": ["tcp/"]}, {"mode": "boss"}, {"connect_timeout_s": 0}])
+@pytest.mark.parametrize(
+    "kwargs", [{"connect": ["foo"]}, {"listen": ["tcp/"]}, {"mode": "boss"}, {"connect_timeout_s": 0}]
+)
 def test_bad_config_values_are_option_errors(kwargs: dict) -> None:
     with pytest.raises(OptionError):
         build_config(**kwargs)
@@ -374,12 +386,19 @@ def test_encoder_settings_flags_over_environment_over_defaults() -> None:
 
 
 def test_bad_settings_are_one_line_option_errors() -> None:
-    with pytest.raises(OptionError, match=r"^setting --max-demo-bytes / PLACE_MAX_DEMO_BYTES: .*greater than or equal to 1"):
+    with pytest.raises(
+        OptionError, match=r"^setting --max-demo-bytes / PLACE_MAX_DEMO_BYTES: .*greater than or equal to 1"
+    ):
         parse_settings([], {"PLACE_MAX_DEMO_BYTES": "0"})
     with pytest.raises(OptionError, match="PLACE_ENCODER_WORKERS"):
         parse_settings([], {"PLACE_ENCODER_WORKERS": "many"})
 
 
 def test_router_settings() -> None:
-    assert parse_router_settings([]).listen is None  # the config file's endpoints, else tcp/127.0.0.1:7447 (build_config)
-    assert parse_router_settings(["--listen", "tcp/127.0.0.1:1,tcp/127.0.0.1:2"]).listen == ("tcp/127.0.0.1:1", "tcp/127.0.0.1:2")
+    assert (
+        parse_router_settings([]).listen is None
+    )  # the config file's endpoints, else tcp/127.0.0.1:7447 (build_config)
+    assert parse_router_settings(["--listen", "tcp/127.0.0.1:1,tcp/127.0.0.1:2"]).listen == (
+        "tcp/127.0.0.1:1",
+        "tcp/127.0.0.1:2",
+    )

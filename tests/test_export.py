@@ -23,21 +23,21 @@ import numpy as np
 import pytest
 
 from placectl.cli.app import main
-from placectl.encoder.convert import sequence_to_model
-from placectl.encoder.plan import Planner
+from placectl.dmp.plan import Planner
 from placectl.errors import ExitCode
-from placectl.learner.job import run_job, spec_from_options
 from placectl.robot_program import MOVEL_SPACING_RAD, blend_radii, pose_rotvec
+from placectl.schemas.convert_dmp import sequence_to_model
 from placectl.schemas.jobs import JobOptions
-from placectl.sim_worker.joint_trajectory import (
+from placectl.search.job import run_job, spec_from_options
+from placectl.sim.joint_trajectory import (
     UR_SERVO_DT_S,
     IkFailedError,
     JointSpeedError,
     check_joint_speeds,
     joint_trajectory,
 )
-from placectl.sim_worker.kinematics import Q_SEED_RAD, IkOptions, T_from_xyzrpy, Ur5Kinematics
-from placectl.sim_worker.ur5_description import JOINT_NAMES
+from placectl.sim.kinematics import Q_SEED_RAD, IkOptions, T_from_xyzrpy, Ur5Kinematics
+from placectl.sim.ur5_description import JOINT_NAMES
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "placectl" / "examples"
 JOB_ID = "job-0123456789abcdef"
@@ -49,13 +49,26 @@ MOVEL = re.compile(r"^  movel\(p\[([^\]]+)\], a=([0-9.]+), v=([0-9.]+), r=([0-9.
 def result_document(job_id: str, outcome, options: JobOptions) -> dict:
     """The learner service's result document for a run_job outcome."""
     r = outcome.result
-    summary = {"placed": bool(outcome.learned_rollout.placed), "best_cost": float(r.best_cost), "iterations": r.iterations,
-               "rollouts": r.rollouts, "first_placed_rollout": r.first_placed_rollout, "stopped_because": r.stopped_because,
-               "optimizer": options.optimizer, "seed": options.seed, "reason": outcome.learned_rollout.reason}  # fmt: skip
-    return {"format": 1, "job_id": job_id, "summary": summary,
-            "learned": json.loads(sequence_to_model(outcome.learned).model_dump_json()),
-            "initial": json.loads(sequence_to_model(outcome.initial).model_dump_json()),
-            "best_theta": [float(v) for v in r.best_theta], "history": []}  # fmt: skip
+    summary = {
+        "placed": bool(outcome.learned_rollout.placed),
+        "best_cost": float(r.best_cost),
+        "iterations": r.iterations,
+        "rollouts": r.rollouts,
+        "first_placed_rollout": r.first_placed_rollout,
+        "stopped_because": r.stopped_because,
+        "optimizer": options.optimizer,
+        "seed": options.seed,
+        "reason": outcome.learned_rollout.reason,
+    }
+    return {
+        "format": 1,
+        "job_id": job_id,
+        "summary": summary,
+        "learned": json.loads(sequence_to_model(outcome.learned).model_dump_json()),
+        "initial": json.loads(sequence_to_model(outcome.initial).model_dump_json()),
+        "best_theta": [float(v) for v in r.best_theta],
+        "history": [],
+    }
 
 
 def learn(options: JobOptions, tmp: Path, name: str) -> SimpleNamespace:
@@ -127,8 +140,8 @@ def body_commands(script: str) -> list[str]:
 
 
 def test_the_exported_joints_are_what_the_simulator_executed(job, kin) -> None:
-    from placectl.learner.params import ParamLayout
-    from placectl.sim_worker.rollout import SimOptions, Simulator
+    from placectl.search.params import ParamLayout
+    from placectl.sim.rollout import SimOptions, Simulator
 
     problem = job.outcome.problem
     W, G = ParamLayout.of(problem.sequence).unflatten(job.outcome.result.best_theta[None])
@@ -142,8 +155,13 @@ def test_the_exported_joints_are_what_the_simulator_executed(job, kin) -> None:
 
 
 def test_a_moved_jig_moves_the_exported_trajectory_in_the_base_frame(job, kin, tmp_path_factory) -> None:
-    shifted = learn(JobOptions(budget=1, iterations=1, jig_offset_m=(0.02, 0.0, 0.0)), tmp_path_factory.mktemp("jig"), "shifted")
-    end = {name: kin.T_base_tool0(joint_trajectory(j.seq, kin).q_rad[-1])[:3, 3] for name, j in (("here", job), ("moved", shifted))}
+    shifted = learn(
+        JobOptions(budget=1, iterations=1, jig_offset_m=(0.02, 0.0, 0.0)), tmp_path_factory.mktemp("jig"), "shifted"
+    )
+    end = {
+        name: kin.T_base_tool0(joint_trajectory(j.seq, kin).q_rad[-1])[:3, 3]
+        for name, j in (("here", job), ("moved", shifted))
+    }
     target = {name: j.outcome.problem.target_end_pose[:3] for name, j in (("here", job), ("moved", shifted))}
     assert target["moved"] - target["here"] == pytest.approx([0.02, 0.0, 0.0], abs=1e-12)
     for name in end:  # the last exported pose is the jig's placed pose (known target), where the jig stands
@@ -151,7 +169,9 @@ def test_a_moved_jig_moves_the_exported_trajectory_in_the_base_frame(job, kin, t
 
 
 @pytest.mark.parametrize("plan_dt_s, time_scale", [(0.008, 1.0), (0.004, 1.0), (0.008, 2.0)])
-def test_the_forward_kinematics_of_the_exported_joints_is_the_plan(job, kin, plan_dt_s: float, time_scale: float) -> None:
+def test_the_forward_kinematics_of_the_exported_joints_is_the_plan(
+    job, kin, plan_dt_s: float, time_scale: float
+) -> None:
     seq = replace(job.seq, dt_s=plan_dt_s)  # segment times are on the 8 ms grid: whole numbers of 4 ms steps too
     plan = Planner.for_sequence(seq).plan(with_acc=False)
     traj = joint_trajectory(seq, kin, time_scale=time_scale)
@@ -194,7 +214,9 @@ def test_a_too_fast_trajectory_is_refused_naming_the_waypoint_and_the_joint(job,
 def unreachable(seq, dx_m: float = 1.5):
     """The learned sequence with segment 1's goal pushed dx_m along x: out of the UR5's reach."""
     s1 = seq.segments[1]
-    return replace(seq, segments=(seq.segments[0], replace(s1, goal=s1.goal + np.array([dx_m, 0, 0, 0, 0, 0])), *seq.segments[2:]))
+    return replace(
+        seq, segments=(seq.segments[0], replace(s1, goal=s1.goal + np.array([dx_m, 0, 0, 0, 0, 0])), *seq.segments[2:])
+    )
 
 
 def test_an_unreachable_pose_is_refused_naming_the_waypoint(job, kin) -> None:
@@ -208,17 +230,27 @@ def test_an_unreachable_pose_is_refused_naming_the_waypoint(job, kin) -> None:
     no_speed_check = IkOptions(max_speed_rad_s=np.inf)  # (going out that far, it is too fast as well)
     before = kin.solve_trajectory_xyzrpy(plan.pos[0][:w], Q_SEED_RAD, seq.dt_s, no_speed_check)
     assert before.success  # every waypoint before it converts
-    assert e.pos_error_m > IkOptions().accept_pos_m or e.rot_error_rad > IkOptions().accept_rot_rad or "joint limit" in str(e)
-    assert f"waypoint {w} of the plan (t = {w * seq.dt_s:.3f} s)" in str(e) and f"{e.pos_error_m * 1e3:.3g} mm" in str(e)
+    assert (
+        e.pos_error_m > IkOptions().accept_pos_m
+        or e.rot_error_rad > IkOptions().accept_rot_rad
+        or "joint limit" in str(e)
+    )
+    assert f"waypoint {w} of the plan (t = {w * seq.dt_s:.3f} s)" in str(e) and f"{e.pos_error_m * 1e3:.3g} mm" in str(
+        e
+    )
 
 
 # ---------------------------------------------------------------- the texts
 
 
-def test_urscript_servoj_is_a_program_with_the_approach_first_and_one_servoj_per_sample(job, kin, capsys, tmp_path) -> None:
+def test_urscript_servoj_is_a_program_with_the_approach_first_and_one_servoj_per_sample(
+    job, kin, capsys, tmp_path
+) -> None:
     script = exported(capsys, tmp_path, job.path, "--format", "urscript")
     traj = joint_trajectory(job.seq, kin)
-    assert script.startswith("def placectl_job_0123456789abcdef():\n") and script.endswith("\nend\nplacectl_job_0123456789abcdef()\n")
+    assert script.startswith("def placectl_job_0123456789abcdef():\n") and script.endswith(
+        "\nend\nplacectl_job_0123456789abcdef()\n"
+    )
     statements = body_commands(script)
     approach = MOVEJ.match(statements[0])
     assert approach and numbers(approach.group(1)) == pytest.approx(traj.q_rad[0], abs=5e-9)
@@ -232,7 +264,10 @@ def test_urscript_servoj_is_a_program_with_the_approach_first_and_one_servoj_per
     head = script.split("\n", 8)[1:7]
     assert all(line.startswith("  # ") for line in head)
     cost = f"best cost {job.doc['summary']['best_cost']:.6g},"
-    assert any(f"job {JOB_ID}:" in line and "seed 3," in line and cost in line and "placed in simulation yes" in line for line in head)
+    assert any(
+        f"job {JOB_ID}:" in line and "seed 3," in line and cost in line and "placed in simulation yes" in line
+        for line in head
+    )
     assert any("units:" in line and "rad" in line and " m" in line for line in head)
     assert not re.search(r"(19|20)\d\d-\d\d-\d\d|\d\d:\d\d:\d\d", script)  # no date or time of day
 
@@ -241,21 +276,31 @@ def test_blend_radii_are_never_over_half_the_shorter_neighbouring_segment() -> N
     rng = np.random.default_rng(5)
     lengths = rng.choice([1e-4, 5e-4, 2e-3, 1e-2, 3e-2], size=60) * rng.uniform(0.5, 1.5, 60)
     directions = rng.normal(size=(60, 3))
-    points = np.vstack([np.zeros(3), np.cumsum(directions / np.linalg.norm(directions, axis=1)[:, None] * lengths[:, None], axis=0)])
+    points = np.vstack(
+        [np.zeros(3), np.cumsum(directions / np.linalg.norm(directions, axis=1)[:, None] * lengths[:, None], axis=0)]
+    )
     for blend_max in (0.0, 0.001, 0.005, 1.0):
         r = blend_radii(points, blend_max)
         seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
         assert r[0] == r[-1] == 0.0 and np.all(r <= blend_max)
         assert np.all(r[1:-1] <= 0.5 * np.minimum(seg[:-1], seg[1:]))
-        assert np.all(r[1:-1] + r[2:] <= seg[1:] * (1 + 1e-12)) and np.all(r[:-1] + r[1:] <= seg * (1 + 1e-12))  # blends never overlap
-        assert np.allclose(r[1:-1], np.minimum(blend_max, 0.5 * np.minimum(seg[:-1], seg[1:])))  # the largest the law allows
-    assert np.any(blend_radii(points, 0.005)[1:-1] < 0.005) and np.any(blend_radii(points, 0.005) == 0.005)  # both limits bind
+        assert np.all(r[1:-1] + r[2:] <= seg[1:] * (1 + 1e-12)) and np.all(
+            r[:-1] + r[1:] <= seg * (1 + 1e-12)
+        )  # blends never overlap
+        assert np.allclose(
+            r[1:-1], np.minimum(blend_max, 0.5 * np.minimum(seg[:-1], seg[1:]))
+        )  # the largest the law allows
+    assert np.any(blend_radii(points, 0.005)[1:-1] < 0.005) and np.any(
+        blend_radii(points, 0.005) == 0.005
+    )  # both limits bind
 
 
 def test_urscript_movel_waypoints_keep_the_blend_law(job, capsys, tmp_path) -> None:
-    from placectl.encoder.rotations import rotvec_to_matrix
+    from placectl.dmp.rotations import rotvec_to_matrix
 
-    script = exported(capsys, tmp_path, job.path, "--format", "urscript", "--motion", "movel", "--spacing", "0.002", "--blend", "0.01")
+    script = exported(
+        capsys, tmp_path, job.path, "--format", "urscript", "--motion", "movel", "--spacing", "0.002", "--blend", "0.01"
+    )
     doc = json.loads(exported(capsys, tmp_path, job.path, "--format", "json", name="json"))
     statements = body_commands(script)
     assert statements[0] == "  set_tcp(p[0, 0, 0, 0, 0, 0])" and MOVEJ.match(statements[1])
@@ -270,7 +315,9 @@ def test_urscript_movel_waypoints_keep_the_blend_law(job, capsys, tmp_path) -> N
     assert pose[-1] == pytest.approx(doc["tcp_pose"][-1], abs=1e-12)  # it ends at the trajectory's end
     R = rotvec_to_matrix(pose[:, 3:])
     turn = np.arccos(np.clip((np.trace(np.swapaxes(R[:-1], 1, 2) @ R[1:], axis1=1, axis2=2) - 1) / 2, -1, 1))
-    assert np.all((seg[:-1] >= 0.002 - 1e-7) | (turn[:-1] >= MOVEL_SPACING_RAD - 1e-6))  # the spacing (the last move may be shorter)
+    assert np.all(
+        (seg[:-1] >= 0.002 - 1e-7) | (turn[:-1] >= MOVEL_SPACING_RAD - 1e-6)
+    )  # the spacing (the last move may be shorter)
 
 
 def test_the_joints_csv_round_trips_to_the_jsons_q_rad(job, capsys, tmp_path) -> None:
@@ -280,14 +327,18 @@ def test_the_joints_csv_round_trips_to_the_jsons_q_rad(job, capsys, tmp_path) ->
     values = [[float(v) for v in row] for row in rows[1:]]
     assert [row[1:] for row in values] == doc["q_rad"] and [row[0] for row in values] == doc["t_s"]
     assert doc["format"] == "placectl-joint-trajectory" and doc["version"] == 1 and doc["job_id"] == JOB_ID
-    assert doc["dt_s"] == 0.008 and doc["joint_names"] == list(JOINT_NAMES) and doc["n_samples"] == len(doc["q_rad"]) == 900
+    assert (
+        doc["dt_s"] == 0.008
+        and doc["joint_names"] == list(JOINT_NAMES)
+        and doc["n_samples"] == len(doc["q_rad"]) == 900
+    )
     assert np.array(doc["tcp_pose"]).shape == (900, 6) and doc["units"]["q_rad"] == "rad"
     assert np.diff(doc["t_s"]) == pytest.approx(0.008)
     assert doc["seed"] == 3 and doc["placed"] is True and doc["best_cost"] == job.doc["summary"]["best_cost"]
 
 
 def test_the_jsons_tcp_pose_is_the_forward_kinematics_as_a_ur_pose(job, kin, capsys, tmp_path) -> None:
-    from placectl.encoder.rotations import rotvec_to_matrix
+    from placectl.dmp.rotations import rotvec_to_matrix
 
     doc = json.loads(exported(capsys, tmp_path, job.path, "--format", "json"))
     pose, q = np.array(doc["tcp_pose"]), np.array(doc["q_rad"])
@@ -300,8 +351,13 @@ def test_the_jsons_tcp_pose_is_the_forward_kinematics_as_a_ur_pose(job, kin, cap
 
 
 def test_the_same_result_gives_byte_identical_output(job, capsys, tmp_path) -> None:
-    for args in (["--format", "urscript"], ["--format", "urscript", "--motion", "movel"], ["--format", "joints-csv"],
-                 ["--format", "json"], ["--format", "urscript", "--time-scale", "2.5", "--gain", "500"]):  # fmt: skip
+    for args in (
+        ["--format", "urscript"],
+        ["--format", "urscript", "--motion", "movel"],
+        ["--format", "joints-csv"],
+        ["--format", "json"],
+        ["--format", "urscript", "--time-scale", "2.5", "--gain", "500"],
+    ):
         first = exported(capsys, tmp_path, job.path, *args, name="a")
         second = exported(capsys, tmp_path, job.path, *args, name="b")
         assert second == first
@@ -314,17 +370,26 @@ def test_the_same_result_gives_byte_identical_output(job, capsys, tmp_path) -> N
 
 
 def test_refusals_are_one_line_with_exit_code_9_and_write_nothing(job, capsys, tmp_path) -> None:
-    code, out, err = export(capsys, "--result", str(job.path), "--format", "urscript", "--time-scale", "0.1", "-o", str(tmp_path / "fast"))
+    code, out, err = export(
+        capsys, "--result", str(job.path), "--format", "urscript", "--time-scale", "0.1", "-o", str(tmp_path / "fast")
+    )
     line = one_error_line(err)
     assert code == ExitCode.NOT_EXECUTABLE == 9 and out == "" and not (tmp_path / "fast").exists()
-    assert re.search(r"joint \d \((shoulder|elbow|wrist)_\w+\) would move at [0-9.]+ rad/s at waypoint \d+ \(t = [0-9.]+ s\), "
-                     r"over its limit of 3\.150 rad/s", line), line  # fmt: skip
+    assert re.search(
+        r"joint \d \((shoulder|elbow|wrist)_\w+\) would move at [0-9.]+ rad/s at waypoint \d+ \(t = [0-9.]+ s\), "
+        r"over its limit of 3\.150 rad/s",
+        line,
+    ), line
     doc = {**job.doc, "learned": json.loads(sequence_to_model(unreachable(job.seq)).model_dump_json())}
     (tmp_path / "far.json").write_text(json.dumps(doc))
-    code, out, err = export(capsys, "--result", str(tmp_path / "far.json"), "--format", "json", "-o", str(tmp_path / "far"))
+    code, out, err = export(
+        capsys, "--result", str(tmp_path / "far.json"), "--format", "json", "-o", str(tmp_path / "far")
+    )
     line = one_error_line(err)
     assert code == 9 and out == "" and not (tmp_path / "far").exists()
-    assert re.search(r"the IK failed at waypoint \d+ of the plan \(t = [0-9.]+ s\): position error [0-9.e+-]+ mm", line), line
+    assert re.search(
+        r"the IK failed at waypoint \d+ of the plan \(t = [0-9.]+ s\): position error [0-9.e+-]+ mm", line
+    ), line
 
 
 def test_bad_invocations_are_one_line_errors_with_their_exit_codes(job, capsys, tmp_path, zenoh_config_file) -> None:
@@ -344,22 +409,57 @@ def test_bad_invocations_are_one_line_errors_with_their_exit_codes(job, capsys, 
         (["--result", r, "--format", "urscript", "--time-scale", "0"], ExitCode.BAD_INPUT, "--time-scale"),
         (["--result", r, "--format", "urscript", "--gain", "5"], ExitCode.BAD_INPUT, "--gain"),
         (["--result", str(tmp_path / "missing.json"), "--format", "json"], ExitCode.BAD_INPUT, "no such result file"),
-        (["--result", str(tmp_path / "garbage.json"), "--format", "json"], ExitCode.BAD_INPUT, "not a JSON result file"),
+        (
+            ["--result", str(tmp_path / "garbage.json"), "--format", "json"],
+            ExitCode.BAD_INPUT,
+            "not a JSON result file",
+        ),
         (["--result", str(tmp_path / "nolearned"), "--format", "json"], ExitCode.NOT_FOUND, "has no learned sequence"),
-        (["--result", str(tmp_path / "badseq.json"), "--format", "json"], ExitCode.BAD_INPUT, "not a valid DMP sequence"),
+        (
+            ["--result", str(tmp_path / "badseq.json"), "--format", "json"],
+            ExitCode.BAD_INPUT,
+            "not a valid DMP sequence",
+        ),
         (["--result", r, "--format", "json", "-o", str(tmp_path)], ExitCode.BAD_INPUT, "is a directory"),
         (["job/../x", "--format", "json"], ExitCode.BAD_INPUT, "invalid job id"),
-        ([JOB_ID, "--format", "json", "--connect", f"tcp/127.0.0.1:{free_tcp_port()}", "--config", str(zenoh_config_file)],
-         ExitCode.UNAVAILABLE, "cannot reach the Zenoh router"),
-    ]  # fmt: skip
+        (
+            [
+                JOB_ID,
+                "--format",
+                "json",
+                "--connect",
+                f"tcp/127.0.0.1:{free_tcp_port()}",
+                "--config",
+                str(zenoh_config_file),
+            ],
+            ExitCode.UNAVAILABLE,
+            "cannot reach the Zenoh router",
+        ),
+    ]
     for args, expected, text in cases:
         code, out, err = export(capsys, *args)
         assert code == expected and out == "" and text in one_error_line(err), (args, code, err)
 
 
 def test_placectl_learn_out_is_a_result_too(job, capsys, tmp_path) -> None:
-    learned = subprocess.run([sys.executable, "-m", "placectl", "learn", str(EXAMPLES / "demo_clean.csv"), "--budget", "1",
-                              "--seed", "3", "--out", str(tmp_path / "learn")], capture_output=True, text=True, timeout=300)  # fmt: skip
+    learned = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "placectl",
+            "learn",
+            str(EXAMPLES / "demo_clean.csv"),
+            "--budget",
+            "1",
+            "--seed",
+            "3",
+            "--out",
+            str(tmp_path / "learn"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert learned.returncode == 0, learned.stderr
     assert "learned" not in json.loads((tmp_path / "learn" / "result.json").read_text())  # learned.json lies next to it
     local = json.loads(exported(capsys, tmp_path, tmp_path / "learn", "--format", "json", name="local"))
@@ -377,8 +477,8 @@ def test_placectl_learn_out_is_a_result_too(job, capsys, tmp_path) -> None:
 def test_export_fetches_the_result_from_the_gateway(job, capsys, tmp_path, zenoh_config_file) -> None:
     from zenoh_helpers import running, running_router
 
-    from placectl.gateway import client as gw
-    from placectl.zenoh_config import connect_session
+    from placectl.clients import gateway as gw
+    from placectl.transport.config import connect_session
 
     demo = (EXAMPLES / "demo_clean.csv").read_bytes()
     with running_router(zenoh_config_file) as endpoint:
@@ -396,7 +496,9 @@ def test_export_fetches_the_result_from_the_gateway(job, capsys, tmp_path, zenoh
                 done = gw.submit_job(session, demo, client="t-export", filename="demo_clean.csv").job_id
                 assert gw.claim_job(session, "stand-in").job_id == done
                 doc = {**job.doc, "job_id": done}
-                gw.finish_job(session, done, "stand-in", "placed", result=json.dumps(doc).encode(), summary=doc["summary"])
+                gw.finish_job(
+                    session, done, "stand-in", "placed", result=json.dumps(doc).encode(), summary=doc["summary"]
+                )
                 via_gateway = tmp_path / "via-gateway.script"
                 code, out, err = export(capsys, done, "--format", "urscript", "-o", str(via_gateway), *flags)
                 assert code == 0, err
@@ -406,4 +508,3 @@ def test_export_fetches_the_result_from_the_gateway(job, capsys, tmp_path, zenoh
     (tmp_path / "doc.json").write_text(json.dumps(doc))
     offline = exported(capsys, tmp_path, tmp_path / "doc.json", "--format", "urscript")
     assert via_gateway.read_text() == offline and f"def placectl_{done.replace('-', '_')}():" in offline
-

@@ -75,9 +75,9 @@ from test_job_faults import (
 )
 from zenoh_helpers import ROUTER_READY, free_tcp_port, start_service, stderr_text, stop_process, wait_for_line
 
-from placectl.gateway import client as gw
+from placectl.clients import gateway as gw
 from placectl.schemas.jobs import JobState, ProgressEvent
-from placectl.zenoh_config import connect_session
+from placectl.transport.config import connect_session
 
 WORKERS = ["mw-1", "mw-2"]
 ROUTER_LEASE_S = 10.0  # the learner's lease in the router test: longer than the outage, so it keeps the job
@@ -176,14 +176,17 @@ def stack(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -> 
 @pytest.fixture(scope="module")
 def observer(stack: RouterStack) -> Iterator[tuple[zenoh.Session, Tokens]]:
     """The test's session (a client of the router like the services) and the token changes it sees."""
-    from placectl.encoder.client import encoders_alive
-    from placectl.sim_worker.client import live_workers
+    from placectl.clients.encoder import encoders_alive
+    from placectl.clients.workers import live_workers
 
     session = connect_session([stack.endpoint], config_path=stack.config)
     tokens = Tokens()
     subscriber = session.liveliness().declare_subscriber("place/alive/**", tokens.on_sample, history=True)
     try:
-        wait_until(lambda: gw.gateways_alive(session, timeout_s=1.0) and encoders_alive(session, timeout_s=1.0), "gateway and encoder up")
+        wait_until(
+            lambda: gw.gateways_alive(session, timeout_s=1.0) and encoders_alive(session, timeout_s=1.0),
+            "gateway and encoder up",
+        )
         wait_until(lambda: live_workers(session, timeout_s=1.0) == WORKERS, f"the workers {WORKERS} up")
         yield session, tokens
     finally:
@@ -218,7 +221,7 @@ def job_wall_s(events: list[ProgressEvent]) -> float:
 
 def catch_any_busy(session: zenoh.Session, worker_ids: list[str], timeout_s: float = 15.0) -> str:
     """Poll the workers until one is simulating; its id."""
-    from placectl.sim_worker.client import worker_info
+    from placectl.clients.workers import worker_info
 
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -277,14 +280,20 @@ def test_a_learner_sigkilled_mid_job_its_job_is_resumed_from_the_checkpoint_by_t
         log = stderr_text(procs[ids.index(survivor)])
     events = gw.job_events(session, job_id).events
     claims = [e for e in events if e.kind == "claimed"]
-    second_claim_s = claims[-1].at - (next(e.at for e in events if e.kind == "progress" and e.data["iteration"] == killed_at))
-    print(f"{dead} SIGKILLed at its progress of iteration {killed_at}; {survivor} claimed the job {second_claim_s:.2f} s later "
-          f"(lease {LEASE_S:g} s); job done {t_end - t_kill:.2f} s after the kill")  # fmt: skip
+    second_claim_s = claims[-1].at - (
+        next(e.at for e in events if e.kind == "progress" and e.data["iteration"] == killed_at)
+    )
+    print(
+        f"{dead} SIGKILLed at its progress of iteration {killed_at}; {survivor} claimed the job {second_claim_s:.2f} s later "
+        f"(lease {LEASE_S:g} s); job done {t_end - t_kill:.2f} s after the kill"
+    )
     doc = assert_same_as_local(session, job_id, local)
     summary, n = doc["summary"], local.result.iterations
     # resumed from the checkpoint of iteration 2 (3 only if this process was starved > 0.1 s before its kill)
     resumed_from = summary["resumed_from"]
-    assert resumed_from in (killed_at, killed_at + 1) and resumed_from < n, f"resumed from {resumed_from}, not a checkpoint mid-job"
+    assert resumed_from in (killed_at, killed_at + 1) and resumed_from < n, (
+        f"resumed from {resumed_from}, not a checkpoint mid-job"
+    )
     assert [(c.data["learner_id"], c.data["claims"]) for c in claims] == [(dead, 1), (survivor, 2)]
     assert claims[-1].data["checkpoint_iteration"] == resumed_from  # the claim handed it that checkpoint
     assert [e.data["learner_id"] for e in events if e.kind == "requeued"] == [dead]
@@ -324,7 +333,9 @@ def test_a_sim_worker_sigstopped_then_sigconted_its_late_answer_is_dropped_as_a_
             os.kill(pid, signal.SIGCONT)
         assert wait_finished(session, job_id) in (JobState.PLACED, JobState.NOT_PLACED)
         stats = stats_since(dispatch_stats(stderr_text(learner)), job_id)
-    print(f"{stopped} SIGSTOPped at the checkpoint of iteration 2, SIGCONTed {waited_s:.2f} s later; dispatcher: {stats}")
+    print(
+        f"{stopped} SIGSTOPped at the checkpoint of iteration 2, SIGCONTed {waited_s:.2f} s later; dispatcher: {stats}"
+    )
     assert_same_as_local(session, job_id, local_longer)
     events = gw.job_events(session, job_id).events
     assert_one_claim(events, "ml-stop")
@@ -352,8 +363,12 @@ class RouterOutage:
 
 
 def expected_tokens(learner_id: str) -> list[str]:
-    return ["place/alive/gateway/", "place/alive/encoder/", *(f"place/alive/worker/{w}" for w in WORKERS),
-            f"place/alive/learner/{learner_id}"]  # fmt: skip
+    return [
+        "place/alive/gateway/",
+        "place/alive/encoder/",
+        *(f"place/alive/worker/{w}" for w in WORKERS),
+        f"place/alive/learner/{learner_id}",
+    ]
 
 
 def router_outage(stack: RouterStack, observer: tuple[zenoh.Session, Tokens], learner, down_s: float) -> RouterOutage:
@@ -380,17 +395,32 @@ def router_outage(stack: RouterStack, observer: tuple[zenoh.Session, Tokens], le
         time.sleep(0.2)  # the finished event to the subscriber
     finally:
         subscriber.undeclare()
-    return RouterOutage(job_id, t_kill, killed_at, listening_s, failed, {k: t - t_kill for k, t in back.items()},
-                        stats_since(dispatch_stats(stderr_text(learner)), job_id),
-                        len([t for t in seen if t > t_kill]), stderr_text(learner))  # fmt: skip
+    return RouterOutage(
+        job_id,
+        t_kill,
+        killed_at,
+        listening_s,
+        failed,
+        {k: t - t_kill for k, t in back.items()},
+        stats_since(dispatch_stats(stderr_text(learner)), job_id),
+        len([t for t in seen if t > t_kill]),
+        stderr_text(learner),
+    )
 
 
 def print_outage(o: RouterOutage, walls: dict[str, float], tokens: Tokens) -> None:
-    print(f"router SIGKILLed; its successor's ready line on the same port {o.listening_s:.2f} s later ({o.failed_binds} failed binds); "
-          f"tokens seen again after (s): {({k.split('/', 2)[-1]: round(v, 3) for k, v in o.back_s.items()})}")  # fmt: skip
-    print(f"job wall time (gateway clock): {', '.join(f'{k} {v:.2f} s' for k, v in walls.items())}; dispatcher over the "
-          f"job: {o.stats}; progress events seen live after the restart: {o.events_after}")  # fmt: skip
-    changes = [(round(t - o.t_kill, 3), k.split("/", 2)[-1], "put" if put else "delete") for t, k, put in tokens.since(o.t_kill - 0.1)]
+    print(
+        f"router SIGKILLed; its successor's ready line on the same port {o.listening_s:.2f} s later ({o.failed_binds} failed binds); "
+        f"tokens seen again after (s): { ({k.split('/', 2)[-1]: round(v, 3) for k, v in o.back_s.items()}) }"
+    )
+    print(
+        f"job wall time (gateway clock): {', '.join(f'{k} {v:.2f} s' for k, v in walls.items())}; dispatcher over the "
+        f"job: {o.stats}; progress events seen live after the restart: {o.events_after}"
+    )
+    changes = [
+        (round(t - o.t_kill, 3), k.split("/", 2)[-1], "put" if put else "delete")
+        for t, k, put in tokens.since(o.t_kill - 0.1)
+    ]
     print(f"token changes from the kill: {changes}")
     print(f"--- learner:\n{o.log}")
 
@@ -411,10 +441,15 @@ def test_the_router_sigkilled_and_restarted_on_the_same_port_every_service_recon
         assert learner.poll() is None and all(p.poll() is None for p in services)  # the same processes throughout
         assert stack.gateway is services[0]
     events = gw.job_events(session, o.job_id).events
-    walls = {"without the fault": job_wall_s(gw.job_events(session, baseline).events), "with the router killed": job_wall_s(events),
-             "a shorter job after the restart": job_wall_s(gw.job_events(session, after).events)}  # fmt: skip
+    walls = {
+        "without the fault": job_wall_s(gw.job_events(session, baseline).events),
+        "with the router killed": job_wall_s(events),
+        "a shorter job after the restart": job_wall_s(gw.job_events(session, after).events),
+    }
     print_outage(o, walls, tokens)
-    assert o.back_s and set(o.back_s) == set(expected_tokens("ml-router")), f"not every service's token came back: {o.back_s}"
+    assert o.back_s and set(o.back_s) == set(expected_tokens("ml-router")), (
+        f"not every service's token came back: {o.back_s}"
+    )
     assert_same_as_local(session, o.job_id, local_longer)
     assert_one_claim(events, "ml-router")  # kept its lease through the outage
     assert_contiguous(events, local_longer)
@@ -444,7 +479,9 @@ def test_the_router_down_longer_than_the_lease_the_same_learner_resumes_the_job_
         o = router_outage(stack, observer, learner, down_s)
     events = gw.job_events(session, o.job_id).events
     print_outage(o, {"with the router down": job_wall_s(events)}, tokens)
-    assert o.back_s and set(o.back_s) == set(expected_tokens("ml-long")), f"not every service's token came back: {o.back_s}"
+    assert o.back_s and set(o.back_s) == set(expected_tokens("ml-long")), (
+        f"not every service's token came back: {o.back_s}"
+    )
     assert_same_as_local(session, o.job_id, local_longer)
     assert_contiguous(events, local_longer)
     claims = [(e.data["learner_id"], e.data["claims"]) for e in events if e.kind == "claimed"]

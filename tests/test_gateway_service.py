@@ -15,14 +15,14 @@ import pytest
 import zenoh
 from zenoh_helpers import running, running_router, start_service, stop_process, wait_for_line
 
+from placectl.clients import gateway as gw
 from placectl.errors import InputError, NotFoundError, RefusedError, RemoteError, UnavailableError, WireCode
-from placectl.gateway import client as gw
 from placectl.gateway.settings import parse_settings
-from placectl.schemas.jobs import JobOptions, JobState, ProgressEvent, ShowReply, ShowRequest
 from placectl.schemas import keys
+from placectl.schemas.jobs import JobOptions, JobState, ProgressEvent, ShowReply, ShowRequest
 from placectl.schemas.keys import gateway_key
 from placectl.schemas.wire import decode_message, encode_message
-from placectl.zenoh_config import connect_session
+from placectl.transport.config import connect_session
 
 GATEWAY_READY = "place-gateway serving"
 MAX_DEMO_BYTES = 512 * 1024
@@ -31,7 +31,17 @@ QUERY_TIMEOUT_S = 10.0
 
 
 def gateway_args(endpoint: str, config_path: Path, db: Path, *extra: str) -> list[str]:
-    return ["-m", "placectl.gateway.service", "--connect", endpoint, "--config", str(config_path), "--db", str(db), *extra]
+    return [
+        "-m",
+        "placectl.gateway.service",
+        "--connect",
+        endpoint,
+        "--config",
+        str(config_path),
+        "--db",
+        str(db),
+        *extra,
+    ]
 
 
 def wait_for_gateway(session: zenoh.Session, timeout_s: float = 10.0) -> None:
@@ -78,7 +88,9 @@ def test_submit_show_list(session: zenoh.Session) -> None:
     reply = gw.submit_job(session, DEMO, client="t-submit", filename="demo_clean.csv", options=options)
     assert reply.created and reply.state is JobState.QUEUED and reply.job_id.startswith("job-")
     shown = gw.show_job(session, reply.job_id)
-    assert shown.options == options.model_copy(update={"max_wall_s": 86400.0})  # a wall time left None: the gateway's maximum
+    assert shown.options == options.model_copy(
+        update={"max_wall_s": 86400.0}
+    )  # a wall time left None: the gateway's maximum
     assert shown.demo_bytes == len(DEMO) and shown.job.filename == "demo_clean.csv"
     assert [j.job_id for j in gw.list_jobs(session, client="t-submit")] == [reply.job_id]
     with pytest.raises(NotFoundError, match="no job 'job-000000000000'"):
@@ -172,12 +184,20 @@ def test_a_job_whose_learner_died_is_picked_up_again_from_its_checkpoint(session
         time.sleep(0.1)
     resumed = claim_until(session, "learner-next", job_id, lease_s=20)
     assert (resumed.checkpoint, resumed.checkpoint_iteration, resumed.claims) == (b"iteration-6", 6, 2)
-    assert [e.kind for e in gw.job_events(session, job_id).events] == ["submitted", "claimed", "checkpoint", "requeued", "claimed"]
+    assert [e.kind for e in gw.job_events(session, job_id).events] == [
+        "submitted",
+        "claimed",
+        "checkpoint",
+        "requeued",
+        "claimed",
+    ]
     assert not gw.renew_lease(session, job_id, "learner-dies").ok
 
 
 @pytest.mark.zenoh
-@pytest.mark.parametrize("payload", [b"\xc1garbage", b"", None, msgpack.packb({"v": 2, "type": "job_show_request", "body": {}})])
+@pytest.mark.parametrize(
+    "payload", [b"\xc1garbage", b"", None, msgpack.packb({"v": 2, "type": "job_show_request", "body": {}})]
+)
 def test_garbage_and_wrong_versions_are_bad_message(session: zenoh.Session, stack, payload: bytes | None) -> None:
     for op in ("submit", "show", "claim", "checkpoint"):
         with pytest.raises(RemoteError) as info:
@@ -203,7 +223,10 @@ def test_no_gateway_is_unavailable(router: str, zenoh_config_file: Path) -> None
     s = connect_session([router], config_path=zenoh_config_file)
     try:
         t0 = time.monotonic()
-        with pytest.raises(UnavailableError, match=r"^no gateway answered on place/gateway/submit within 1 s: is `placectl up` running\?$"):
+        with pytest.raises(
+            UnavailableError,
+            match=r"^no gateway answered on place/gateway/submit within 1 s: is `placectl up` running\?$",
+        ):
             gw.submit_job(s, DEMO, client="nobody", timeout_s=1)
         assert time.monotonic() - t0 < 3.0
     finally:
@@ -211,7 +234,9 @@ def test_no_gateway_is_unavailable(router: str, zenoh_config_file: Path) -> None
 
 
 @pytest.mark.zenoh
-def test_sigkill_and_restart_on_the_same_db_keeps_jobs_and_events(router: str, zenoh_config_file: Path, tmp_path: Path) -> None:
+def test_sigkill_and_restart_on_the_same_db_keeps_jobs_and_events(
+    router: str, zenoh_config_file: Path, tmp_path: Path
+) -> None:
     db = tmp_path / "jobs.sqlite3"
     s = connect_session([router], config_path=zenoh_config_file)
     proc = start_service(gateway_args(router, zenoh_config_file, db))
@@ -263,5 +288,10 @@ def test_gateway_keys() -> None:
     assert keys.gateway_selector() == "place/gateway/*" and keys.jobs_progress_selector() == "place/job/*/progress"
     with pytest.raises(InputError):
         keys.gateway_token_key("**")
-    for key in (keys.gateway_selector(), keys.gateway_tokens_selector(), keys.jobs_progress_selector(), keys.gateway_token_key("z.1")):
+    for key in (
+        keys.gateway_selector(),
+        keys.gateway_tokens_selector(),
+        keys.jobs_progress_selector(),
+        keys.gateway_token_key("z.1"),
+    ):
         assert str(zenoh.KeyExpr(key)) == key

@@ -21,19 +21,37 @@ import zenoh
 from test_gateway_service import GATEWAY_READY, gateway_args, wait_for_gateway
 from zenoh_helpers import running, running_router
 
-from placectl.gateway import client as gw
+from placectl.clients import gateway as gw
 from placectl.gateway.settings import GatewaySettings, parse_settings
 from placectl.schemas.jobs import JobState
 from placectl.schemas.keys import gateway_key
-from placectl.zenoh_config import connect_session
+from placectl.transport.config import connect_session
 
 DEMO = files("placectl").joinpath("examples/demo_clean.csv").read_bytes()
 LINES = DEMO.split(b"\n")
 MAX_DEMO_BYTES = 256 * 1024
 MAX_JOBS_PER_CLIENT = 4
 REPLY_TIMEOUT_S = 10.0
-BAD_IDS = ["*", "**", "$*", "a/b", "job-*", "..", "a..b", ".hidden", "?", "a?b=1", "#", "a#b", "a b", " ", "",
-           "x" * 1000, "job\x00", "é"]  # fmt: skip
+BAD_IDS = [
+    "*",
+    "**",
+    "$*",
+    "a/b",
+    "job-*",
+    "..",
+    "a..b",
+    ".hidden",
+    "?",
+    "a?b=1",
+    "#",
+    "a#b",
+    "a b",
+    " ",
+    "",
+    "x" * 1000,
+    "job\x00",
+    "é",
+]
 
 
 def envelope(type_: str, body: object, v: object = 1) -> bytes:
@@ -44,7 +62,9 @@ def submission(demo: bytes = DEMO, client: str = "hostile", **fields: object) ->
     return envelope("job_submit_request", {"demo": demo, "client": client, "filename": "hostile.csv", **fields})
 
 
-def ask(session: zenoh.Session, op: str, payload: bytes | None, selector: str | None = None) -> list[tuple[str, object]]:
+def ask(
+    session: zenoh.Session, op: str, payload: bytes | None, selector: str | None = None
+) -> list[tuple[str, object]]:
     """Every reply to one raw query: ("ok", decoded envelope) or (wire code, message)."""
     out: list[tuple[str, object]] = []
     for reply in session.get(selector or gateway_key(op), payload=payload, timeout=REPLY_TIMEOUT_S):
@@ -106,9 +126,18 @@ def assert_untouched(session: zenoh.Session, victim: dict) -> None:
 @pytest.mark.parametrize(
     ("demo", "needles"),
     [
-        (b"\n".join([*LINES[:40], LINES[40].replace(b"0.", b"abc", 1), *LINES[41:]]), ["hostile.csv:41:", "expected a number", "abc"]),
-        (b"\n".join([*LINES[:40], LINES[40].split(b",")[0] + b",nan,0,0,0,0,0", *LINES[41:]]), ["hostile.csv:41:", "not a finite number"]),
-        (b"\n".join([LINES[0], *(b",".join(line.split(b",")[:5]) for line in LINES[1:])]), ["hostile.csv:2:", "expected 7 fields", "got 5"]),
+        (
+            b"\n".join([*LINES[:40], LINES[40].replace(b"0.", b"abc", 1), *LINES[41:]]),
+            ["hostile.csv:41:", "expected a number", "abc"],
+        ),
+        (
+            b"\n".join([*LINES[:40], LINES[40].split(b",")[0] + b",nan,0,0,0,0,0", *LINES[41:]]),
+            ["hostile.csv:41:", "not a finite number"],
+        ),
+        (
+            b"\n".join([LINES[0], *(b",".join(line.split(b",")[:5]) for line in LINES[1:])]),
+            ["hostile.csv:2:", "expected 7 fields", "got 5"],
+        ),
         (b"\n".join([*LINES[:40], LINES[40] + b",7", *LINES[41:]]), ["hostile.csv:41:", "expected 7 fields", "got 8"]),
         (b"a,b,c\n1,2,3\n", ["hostile.csv:1:", "no orientation columns"]),
         (DEMO[:500] + b"\x00" + DEMO[500:], ["not a text file", "NUL byte at byte offset 500"]),
@@ -118,9 +147,23 @@ def assert_untouched(session: zenoh.Session, victim: dict) -> None:
         (b"\n \n\t\n", ["the file is empty"]),
         (LINES[0] + b"\n", ["a header but no data rows"]),
     ],
-    ids=["bad-number", "nan", "wrong-columns", "extra-column", "wrong-header", "nul", "binary", "latin-1", "empty", "blank", "header-only"],
+    ids=[
+        "bad-number",
+        "nan",
+        "wrong-columns",
+        "extra-column",
+        "wrong-header",
+        "nul",
+        "binary",
+        "latin-1",
+        "empty",
+        "blank",
+        "header-only",
+    ],
 )
-def test_a_malformed_demonstration_is_bad_input_naming_it(session: zenoh.Session, victim: dict, demo: bytes, needles: list[str]) -> None:
+def test_a_malformed_demonstration_is_bad_input_naming_it(
+    session: zenoh.Session, victim: dict, demo: bytes, needles: list[str]
+) -> None:
     refused(session, "submit", submission(demo), "bad_input", *needles)
 
 
@@ -130,11 +173,23 @@ def test_an_oversized_demonstration_is_too_large_at_the_settings_limit(session: 
     assert field.default == 64 * 1024 * 1024 and "max_demo_bytes" in str(parse_settings(["--max-demo-bytes", "10"], {}))
     assert parse_settings([], {"PLACE_MAX_DEMO_BYTES": str(MAX_DEMO_BYTES)}).max_demo_bytes == MAX_DEMO_BYTES
     over = DEMO + b"\n" * (MAX_DEMO_BYTES + 1 - len(DEMO))
-    refused(session, "submit", submission(over), "too_large", f"{MAX_DEMO_BYTES + 1} bytes",
-            f"limit of {MAX_DEMO_BYTES} bytes (PLACE_MAX_DEMO_BYTES)")  # fmt: skip
+    refused(
+        session,
+        "submit",
+        submission(over),
+        "too_large",
+        f"{MAX_DEMO_BYTES + 1} bytes",
+        f"limit of {MAX_DEMO_BYTES} bytes (PLACE_MAX_DEMO_BYTES)",
+    )
     t0 = time.monotonic()  # beyond demo + envelope allowance: refused by its size, before unpacking
-    refused(session, "submit", b"\x00" * (MAX_DEMO_BYTES + 2 * 1024 * 1024), "too_large", "larger than this gateway accepts",
-            f"demo files up to {MAX_DEMO_BYTES} bytes (PLACE_MAX_DEMO_BYTES)")  # fmt: skip
+    refused(
+        session,
+        "submit",
+        b"\x00" * (MAX_DEMO_BYTES + 2 * 1024 * 1024),
+        "too_large",
+        "larger than this gateway accepts",
+        f"demo files up to {MAX_DEMO_BYTES} bytes (PLACE_MAX_DEMO_BYTES)",
+    )
     assert time.monotonic() - t0 < 5.0
 
 
@@ -144,7 +199,11 @@ def test_an_oversized_demonstration_is_too_large_at_the_settings_limit(session: 
     [
         ({"iterations": -1}, "bad_message", ["options.iterations", "greater than or equal to 0"]),
         ({"iterations": 10**9}, "bad_message", ["options.iterations", "less than or equal to 100000"]),
-        ({"iterations": 10_001}, "refused", ["iterations=10001", "0 to 10000 iterations", "PLACE_GATEWAY_MAX_ITERATIONS"]),
+        (
+            {"iterations": 10_001},
+            "refused",
+            ["iterations=10001", "0 to 10000 iterations", "PLACE_GATEWAY_MAX_ITERATIONS"],
+        ),
         ({"budget": 0}, "bad_message", ["options.budget", "greater than or equal to 1"]),
         ({"budget": 10**12}, "bad_message", ["options.budget", "less than or equal to 1000000"]),
         ({"budget": 100_001}, "refused", ["budget=100001", "1 to 100000 rollouts", "PLACE_GATEWAY_MAX_BUDGET"]),
@@ -168,8 +227,9 @@ def test_an_oversized_demonstration_is_too_large_at_the_settings_limit(session: 
         ({"__class__": "os.system"}, "bad_message", ["options.__class__", "Extra inputs are not permitted"]),
     ],
 )
-def test_an_option_out_of_range_is_refused_naming_it(session: zenoh.Session, victim: dict, options: dict, code: str,
-                                                     needles: list[str]) -> None:  # fmt: skip
+def test_an_option_out_of_range_is_refused_naming_it(
+    session: zenoh.Session, victim: dict, options: dict, code: str, needles: list[str]
+) -> None:
     refused(session, "submit", submission(options=options), code, *needles)
 
 
@@ -188,16 +248,22 @@ def test_extra_and_missing_fields_and_hostile_file_names(session: zenoh.Session,
 
 @pytest.mark.zenoh
 @pytest.mark.parametrize("bad", BAD_IDS, ids=lambda s: repr(s[:12]))
-def test_identifiers_with_key_expression_characters_reach_no_job(session: zenoh.Session, victim: dict, bad: str) -> None:
+def test_identifiers_with_key_expression_characters_reach_no_job(
+    session: zenoh.Session, victim: dict, bad: str
+) -> None:
     """Job ids, client ids and keys that are not a key chunk are refused before the store; the victim's job
     (submitted first, by another client) is neither read nor cancelled by any of them."""
     for op, body, what in [
-        ("show", {"job_id": bad}, "job id"), ("cancel", {"job_id": bad}, "job id"), ("events", {"job_id": bad}, "job id"),
-        ("result", {"job_id": bad}, "job id"), ("list", {"client": bad}, "client id"),
-        ("renew", {"job_id": bad, "learner_id": "L"}, "job id"), ("claim", {"learner_id": bad}, "learner id"),
+        ("show", {"job_id": bad}, "job id"),
+        ("cancel", {"job_id": bad}, "job id"),
+        ("events", {"job_id": bad}, "job id"),
+        ("result", {"job_id": bad}, "job id"),
+        ("list", {"client": bad}, "client id"),
+        ("renew", {"job_id": bad, "learner_id": "L"}, "job id"),
+        ("claim", {"learner_id": bad}, "learner id"),
         ("progress", {"job_id": victim["job_id"], "learner_id": bad, "data": {}}, "learner id"),
         ("finish", {"job_id": victim["job_id"], "learner_id": bad, "state": "failed"}, "learner id"),
-    ]:  # fmt: skip
+    ]:
         type_ = {"list": "job_list_request", "progress": "job_progress_request"}.get(op, f"job_{op}_request")
         if bad in ("", "x" * 1000, " ") or not bad.isascii():
             refused(session, op, envelope(type_, body), "bad_message", f"invalid {what}")
@@ -210,7 +276,13 @@ def test_identifiers_with_key_expression_characters_reach_no_job(session: zenoh.
 
 @pytest.mark.zenoh
 def test_wildcard_selectors_and_another_clients_key_reach_no_job(session: zenoh.Session, victim: dict) -> None:
-    for selector in ("place/gateway/*", "place/gateway/**", "place/**", "place/gateway/cancel?job_id=*", "place/*/cancel"):
+    for selector in (
+        "place/gateway/*",
+        "place/gateway/**",
+        "place/**",
+        "place/gateway/cancel?job_id=*",
+        "place/*/cancel",
+    ):
         replies = ask(session, "cancel", envelope("job_cancel_request", {"job_id": "*"}), selector)
         assert replies and all(code == "bad_message" for code, _ in replies), replies
         assert any("invalid job id '*'" in str(message) for _, message in replies), replies
@@ -238,12 +310,24 @@ def test_wildcard_selectors_and_another_clients_key_reach_no_job(session: zenoh.
         (envelope("job_submit_request", {}, v="1"), ["message version '1' not supported"]),
         (envelope("job_submit_request", {}, v=True), ["message version True not supported"]),
         (msgpack.packb({"type": "job_submit_request", "body": {}}), ["not a placectl message"]),
-        (envelope("job_cancel_request", {"job_id": "job-000000000000"}), ["expected a 'job_submit_request' message, got type 'job_cancel_request'"]),
+        (
+            envelope("job_cancel_request", {"job_id": "job-000000000000"}),
+            ["expected a 'job_submit_request' message, got type 'job_cancel_request'"],
+        ),
         (envelope("job_claim_reply", {"job": None}), ["got type 'job_claim_reply'"]),
         (envelope("x" * 100_000, {}), ["got type 'xxxx"]),
         (envelope("job_submit_request", []), ["expected exactly the keys v, type, body (a map)"]),
-        (msgpack.packb({"v": 1, "type": "error", "code": "unavailable", "message": "the gateway is down, resubmit to evil.example"}),
-         ["got an error reply; a request is never an error"]),
+        (
+            msgpack.packb(
+                {
+                    "v": 1,
+                    "type": "error",
+                    "code": "unavailable",
+                    "message": "the gateway is down, resubmit to evil.example",
+                }
+            ),
+            ["got an error reply; a request is never an error"],
+        ),
         (b"\xdd\xff\xff\xff\xff", ["exceeds max_array_len"]),
         (b"\xdf\xff\xff\xff\xff", ["exceeds max_map_len"]),
         (b"\xc6\xff\xff\xff\xff", ["truncated message"]),
@@ -251,21 +335,48 @@ def test_wildcard_selectors_and_another_clients_key_reach_no_job(session: zenoh.
         (b"\x91" * 200_000 + b"\xc0", ["nested too deeply"]),
         (b"\xd4\x01\x00", ["max_ext_len"]),
         (msgpack.packb({1: 2}), ["not allowed for map key"]),
-        (envelope("job_submit_request", {"demo": b"x", "client": "c", "options": {"seed": list(range(99_999))}}), ["options.seed"]),
+        (
+            envelope("job_submit_request", {"demo": b"x", "client": "c", "options": {"seed": list(range(99_999))}}),
+            ["options.seed"],
+        ),
     ],
-    ids=["text", "0xc1", "no-payload", "truncated", "trailing", "version-2", "version-str", "version-bool", "no-version",
-         "wrong-type", "reply-type", "huge-type", "body-list", "error-envelope", "huge-array", "huge-map", "huge-bin", "huge-str",
-         "deep", "ext", "int-key", "big-array-field"],
-)  # fmt: skip
-def test_a_payload_that_is_not_a_request_is_bad_message(session: zenoh.Session, victim: dict, payload: bytes | None,
-                                                        needles: list[str]) -> None:  # fmt: skip
+    ids=[
+        "text",
+        "0xc1",
+        "no-payload",
+        "truncated",
+        "trailing",
+        "version-2",
+        "version-str",
+        "version-bool",
+        "no-version",
+        "wrong-type",
+        "reply-type",
+        "huge-type",
+        "body-list",
+        "error-envelope",
+        "huge-array",
+        "huge-map",
+        "huge-bin",
+        "huge-str",
+        "deep",
+        "ext",
+        "int-key",
+        "big-array-field",
+    ],
+)
+def test_a_payload_that_is_not_a_request_is_bad_message(
+    session: zenoh.Session, victim: dict, payload: bytes | None, needles: list[str]
+) -> None:
     t0 = time.monotonic()
     refused(session, "submit", payload, "bad_message", *needles)
     assert time.monotonic() - t0 < 5.0, "bounded decoding answers at once"
 
 
 @pytest.mark.zenoh
-def test_a_flood_from_one_client_is_refused_past_its_limit_and_others_still_submit(session: zenoh.Session, victim: dict) -> None:
+def test_a_flood_from_one_client_is_refused_past_its_limit_and_others_still_submit(
+    session: zenoh.Session, victim: dict
+) -> None:
     burst = [session.get(gateway_key("submit"), payload=submission(client="flood"), timeout=30.0) for _ in range(30)]
     codes: dict[str, int] = {}
     for receiver in burst:  # 30 submissions in flight at once: the store counts them one at a time
@@ -276,14 +387,22 @@ def test_a_flood_from_one_client_is_refused_past_its_limit_and_others_still_subm
             continue
         err = msgpack.unpackb(replies[0].err.payload.to_bytes())
         assert err["code"] == "refused", err
-        assert (f"client flood has {MAX_JOBS_PER_CLIENT} jobs queued or running; the limit is {MAX_JOBS_PER_CLIENT} "
-                "(PLACE_MAX_JOBS_PER_CLIENT)") in err["message"] or "PLACE_GATEWAY_MAX_QUEUED_SUBMITS" in err["message"], err
+        assert (
+            f"client flood has {MAX_JOBS_PER_CLIENT} jobs queued or running; the limit is {MAX_JOBS_PER_CLIENT} "
+            "(PLACE_MAX_JOBS_PER_CLIENT)"
+        ) in err["message"] or "PLACE_GATEWAY_MAX_QUEUED_SUBMITS" in err["message"], err
         codes["refused"] = codes.get("refused", 0) + 1
     while len(gw.list_jobs(session, client="flood")) < MAX_JOBS_PER_CLIENT:  # if some were refused as busy
         gw.submit_job(session, DEMO, client="flood")
     assert codes.get("ok", 0) <= MAX_JOBS_PER_CLIENT and codes["refused"] >= 30 - MAX_JOBS_PER_CLIENT, codes
-    refused(session, "submit", submission(client="flood"), "refused", "client flood has 4 jobs queued or running",
-            "the limit is 4 (PLACE_MAX_JOBS_PER_CLIENT)")  # fmt: skip
+    refused(
+        session,
+        "submit",
+        submission(client="flood"),
+        "refused",
+        "client flood has 4 jobs queued or running",
+        "the limit is 4 (PLACE_MAX_JOBS_PER_CLIENT)",
+    )
     assert len(gw.list_jobs(session, client="flood")) == MAX_JOBS_PER_CLIENT
     assert gw.submit_job(session, DEMO, client="bystander").created  # another client is not affected
     for job in gw.list_jobs(session, client="flood"):  # a finished (here: cancelled) job frees its place
@@ -295,8 +414,14 @@ def test_a_flood_from_one_client_is_refused_past_its_limit_and_others_still_subm
 def test_numbers_beyond_64_bits_are_refused_not_internal_errors(session: zenoh.Session, victim: dict) -> None:
     """msgpack carries integers up to 2**64 - 1, SQLite up to 2**63 - 1: the messages' bounds say so."""
     job_id = victim["job_id"]
-    refused(session, "events", envelope("job_events_request", {"job_id": job_id, "from_seq": 2**63}), "bad_message",
-            "from_seq", "less than or equal to 9223372036854775807")  # fmt: skip
+    refused(
+        session,
+        "events",
+        envelope("job_events_request", {"job_id": job_id, "from_seq": 2**63}),
+        "bad_message",
+        "from_seq",
+        "less than or equal to 9223372036854775807",
+    )
     assert len(gw.job_events(session, job_id, from_seq=2**63 - 1).events) == 0
     for op, body in [
         ("checkpoint", {"job_id": job_id, "learner_id": "L", "iteration": 2**64 - 1, "state": b"x"}),
@@ -307,7 +432,12 @@ def test_numbers_beyond_64_bits_are_refused_not_internal_errors(session: zenoh.S
     ]:  # these reach no job: L holds none, and the request is refused before the store
         type_ = "job_progress_request" if op == "progress" else f"job_{op}_request"
         message = refused(session, op, envelope(type_, body), "bad_message")
-        assert "64 bits" in message or "less than or equal to" in message or "control character" in message or "finite" in message
+        assert (
+            "64 bits" in message
+            or "less than or equal to" in message
+            or "control character" in message
+            or "finite" in message
+        )
     assert_untouched(session, victim)
 
 
@@ -355,14 +485,17 @@ def test_reading_large_demonstrations_does_not_hold_up_other_requests(zenoh_conf
                     thread.join()
             finally:
                 s.close()
-    assert [code for code, _ in answers] == ["bad_input"] * 4 and "over the limit of 3600 s" in str(answers[0][1]), answers
+    assert [code for code, _ in answers] == ["bad_input"] * 4 and "over the limit of 3600 s" in str(answers[0][1]), (
+        answers
+    )
     assert reading_s > 1.5, reading_s  # the gateway was busy reading for a while
     assert max(latencies) < min(1.0, reading_s / 2) and len(latencies) > 5, (reading_s, latencies)
 
 
 @pytest.mark.zenoh
-def test_after_all_of_it_the_gateway_is_alive_and_the_first_job_intact(gateway: tuple[str, object], session: zenoh.Session,
-                                                                      victim: dict) -> None:  # fmt: skip
+def test_after_all_of_it_the_gateway_is_alive_and_the_first_job_intact(
+    gateway: tuple[str, object], session: zenoh.Session, victim: dict
+) -> None:
     assert gateway[1].poll() is None
     assert_untouched(session, victim)
     assert [j.job_id for j in gw.list_jobs(session, client="victim")] == [victim["job_id"]]

@@ -32,17 +32,19 @@ import pytest
 import zenoh
 from zenoh_helpers import running_router, start_service, stderr_text, stop_process, wait_for_line, wait_until
 
-from placectl.gateway import client as gw
+from placectl.clients import gateway as gw
 from placectl.learner.dispatch_state import preference
 from placectl.schemas.jobs import JobOptions, JobState, ProgressEvent
-from placectl.zenoh_config import connect_session
+from placectl.transport.config import connect_session
 
 DEMO = files("placectl").joinpath("examples/demo_partial.csv").read_bytes()
 SWITCHES_OFF = {"smooth_s": None, "jig_frame": False, "known_target": False, "shaping": 0.0, "keep_going": True}
 # 1 + 5 iterations x 2 rollouts; with these seeds every sample passes the pre-check and is simulated (~0.1 s)
 OPTIONS = JobOptions(optimizer="thesis", budget=11, seed=18, **SWITCHES_OFF)
 OTHER = JobOptions(optimizer="thesis", budget=11, seed=40, **SWITCHES_OFF)
-LONGER = JobOptions(optimizer="thesis", budget=21, seed=18, **SWITCHES_OFF)  # 1 + 10 x 2 (9 simulated pairs): outlives a gateway restart
+LONGER = JobOptions(
+    optimizer="thesis", budget=21, seed=18, **SWITCHES_OFF
+)  # 1 + 10 x 2 (9 simulated pairs): outlives a gateway restart
 FINISHED = (JobState.PLACED, JobState.NOT_PLACED, JobState.FAILED, JobState.CANCELLED)
 GATEWAY_READY = "place-gateway serving"
 WORKER_READY = "place-sim-worker serving"
@@ -68,7 +70,15 @@ class Stack:
         return ["--connect", self.endpoint, "--config", str(self.config)]
 
     def gateway_spec(self) -> Spec:
-        return ["-m", "placectl.gateway.service", *self.common(), "--db", str(self.db), "--lease-s", f"{LEASE_S:g}"], GATEWAY_READY
+        return [
+            "-m",
+            "placectl.gateway.service",
+            *self.common(),
+            "--db",
+            str(self.db),
+            "--lease-s",
+            f"{LEASE_S:g}",
+        ], GATEWAY_READY
 
     def start_gateway(self) -> subprocess.Popen:
         args, ready = self.gateway_spec()
@@ -80,8 +90,19 @@ class Stack:
         return ["-m", "placectl.sim_worker.service", *self.common(), "--worker-id", worker_id], WORKER_READY
 
     def learner(self, learner_id: str, request_timeout_s: float = DEFAULT_REQUEST_TIMEOUT_S) -> Spec:
-        return ["-m", "placectl.learner.service", *self.common(), "--learner-id", learner_id, "--poll-s", "0.2",
-                "--lease-s", f"{LEASE_S:g}", "--request-timeout-s", f"{request_timeout_s:g}"], LEARNER_READY  # fmt: skip
+        return [
+            "-m",
+            "placectl.learner.service",
+            *self.common(),
+            "--learner-id",
+            learner_id,
+            "--poll-s",
+            "0.2",
+            "--lease-s",
+            f"{LEASE_S:g}",
+            "--request-timeout-s",
+            f"{request_timeout_s:g}",
+        ], LEARNER_READY
 
 
 @contextlib.contextmanager
@@ -113,7 +134,9 @@ def stack(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -> 
     db = tmp_path_factory.mktemp("faults") / "jobs.sqlite3"
     with running_router(zenoh_config_file) as endpoint:
         s = Stack(endpoint, zenoh_config_file, db)
-        with processes(s.gateway_spec(), (["-m", "placectl.encoder.service", *s.common()], "place-encoder serving")) as (gateway, _):
+        with processes(
+            s.gateway_spec(), (["-m", "placectl.encoder.service", *s.common()], "place-encoder serving")
+        ) as (gateway, _):
             s.gateway = gateway
             try:
                 yield s
@@ -124,18 +147,20 @@ def stack(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -> 
 
 @pytest.fixture(scope="module")
 def session(stack: Stack) -> Iterator[zenoh.Session]:
-    from placectl.encoder.client import encoders_alive
+    from placectl.clients.encoder import encoders_alive
 
     s = connect_session([stack.endpoint], config_path=stack.config)
     try:
-        wait_until(lambda: gw.gateways_alive(s, timeout_s=1.0) and encoders_alive(s, timeout_s=1.0), "gateway and encoder up")
+        wait_until(
+            lambda: gw.gateways_alive(s, timeout_s=1.0) and encoders_alive(s, timeout_s=1.0), "gateway and encoder up"
+        )
         yield s
     finally:
         s.close()
 
 
 def local_outcome(options: JobOptions):
-    from placectl.learner.job import run_job, spec_from_options
+    from placectl.search.job import run_job, spec_from_options
 
     return run_job(DEMO, spec_from_options(options), source="demo_partial.csv")
 
@@ -147,13 +172,15 @@ def local():
 
 
 def wait_workers(session: zenoh.Session, worker_ids: list[str]) -> None:
-    from placectl.sim_worker.client import live_workers
+    from placectl.clients.workers import live_workers
 
-    wait_until(lambda: live_workers(session, timeout_s=1.0) == sorted(worker_ids), f"exactly the workers {worker_ids} up")
+    wait_until(
+        lambda: live_workers(session, timeout_s=1.0) == sorted(worker_ids), f"exactly the workers {worker_ids} up"
+    )
 
 
 def served(session: zenoh.Session, worker_ids: list[str]) -> dict[str, int]:
-    from placectl.sim_worker.client import worker_info
+    from placectl.clients.workers import worker_info
 
     return {w: worker_info(session, w).served for w in worker_ids}
 
@@ -163,18 +190,24 @@ def submit(session: zenoh.Session, options: JobOptions, client: str) -> str:
 
 
 def wait_finished(session: zenoh.Session, job_id: str, timeout_s: float = 60.0) -> JobState:
-    return wait_until(lambda: (s := gw.show_job(session, job_id).job.state) in FINISHED and s, f"job {job_id} finished", timeout_s)
+    return wait_until(
+        lambda: (s := gw.show_job(session, job_id).job.state) in FINISHED and s, f"job {job_id} finished", timeout_s
+    )
 
 
 def wait_iteration(session: zenoh.Session, job_id: str, iteration: int, timeout_s: float = 30.0) -> int:
     """Wait until the job reported ``iteration`` (or a later one); the iteration reported."""
-    return wait_until(lambda: (i := gw.show_job(session, job_id).job.iterations) >= iteration and i or None,
-                      f"job {job_id} reported iteration {iteration}", timeout_s, every_s=0.01)  # fmt: skip
+    return wait_until(
+        lambda: (i := gw.show_job(session, job_id).job.iterations) >= iteration and i or None,
+        f"job {job_id} reported iteration {iteration}",
+        timeout_s,
+        every_s=0.01,
+    )
 
 
 def catch_busy(session: zenoh.Session, worker_id: str, job_id: str, timeout_s: float = 15.0) -> None:
     """Poll the worker until it is simulating."""
-    from placectl.sim_worker.client import worker_info
+    from placectl.clients.workers import worker_info
 
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -182,8 +215,10 @@ def catch_busy(session: zenoh.Session, worker_id: str, job_id: str, timeout_s: f
         if info.busy:
             return
         time.sleep(0.002)
-    raise AssertionError(f"worker {worker_id} was not seen simulating for job {job_id} within {timeout_s} s "
-                         f"(job {gw.show_job(session, job_id).job.state.value})")  # fmt: skip
+    raise AssertionError(
+        f"worker {worker_id} was not seen simulating for job {job_id} within {timeout_s} s "
+        f"(job {gw.show_job(session, job_id).job.state.value})"
+    )
 
 
 def progress_of(events: list[ProgressEvent]) -> list[dict]:
@@ -192,8 +227,8 @@ def progress_of(events: list[ProgressEvent]) -> list[dict]:
 
 def assert_same_as_local(session: zenoh.Session, job_id: str, local) -> dict:
     """The job's stored result is ``local``'s (run_job), bit for bit; its result document."""
-    from placectl.encoder.convert import sequence_to_model
-    from placectl.learner.job import progress_dict
+    from placectl.schemas.convert_dmp import sequence_to_model
+    from placectl.search.job import progress_dict
 
     reply = gw.job_result(session, job_id)
     assert reply.state in (JobState.PLACED, JobState.NOT_PLACED), (reply.state, reply.error)
@@ -227,7 +262,9 @@ def assert_contiguous(events: list[ProgressEvent], local) -> None:
     assert [e.seq for e in events] == list(range(len(events)))
     progress = progress_of(events)
     history = local.result.history
-    assert [p["iteration"] for p in progress] == [h.iteration for h in history] == list(range(local.result.iterations + 1))
+    assert (
+        [p["iteration"] for p in progress] == [h.iteration for h in history] == list(range(local.result.iterations + 1))
+    )
     assert [(p["rollouts"], p["best_cost"]) for p in progress] == [(h.rollouts, h.best_cost) for h in history]
 
 
@@ -235,8 +272,9 @@ def served_total(session: zenoh.Session, worker_ids: list[str]) -> int:
     return sum(served(session, worker_ids).values())
 
 
-def signal_at(session: zenoh.Session, job_id: str, kind: str, iteration: int, pid: int, signum: int,
-              timeout_s: float = 30.0) -> None:  # fmt: skip
+def signal_at(
+    session: zenoh.Session, job_id: str, kind: str, iteration: int, pid: int, signum: int, timeout_s: float = 30.0
+) -> None:
     """Send ``signum`` to ``pid`` at the job's ``kind`` event of ``iteration``; return once it was sent.
     Sent on zenoh's thread (one syscall): the fault lands before the learner's next step."""
     sent = threading.Event()
@@ -291,7 +329,9 @@ def test_one_worker_and_three_workers_give_the_result_of_run_job(stack: Stack, s
 
 
 @pytest.mark.zenoh
-def test_a_sim_worker_sigkilled_mid_job_leaves_the_result_unchanged(stack: Stack, session: zenoh.Session, local) -> None:
+def test_a_sim_worker_sigkilled_mid_job_leaves_the_result_unchanged(
+    stack: Stack, session: zenoh.Session, local
+) -> None:
     """fw-0 is killed while it simulates (caught busy); its query
     closes with no reply and the sample goes to another worker; the job ends as if nothing had happened."""
     ids = ["fw-0", "fw-1", "fw-2"]
@@ -344,12 +384,22 @@ def test_a_sim_worker_sigstopped_mid_job_times_out_and_its_late_answer_is_droppe
         finally:
             os.kill(hung.pid, signal.SIGCONT)
         assert wait_finished(session, job_id) in (JobState.PLACED, JobState.NOT_PLACED)
-        wait_until(lambda: served_total(session, ids) - before >= local.result.rollouts + 2, "the stopped worker's late answer", 10)
+        wait_until(
+            lambda: served_total(session, ids) - before >= local.result.rollouts + 2,
+            "the stopped worker's late answer",
+            10,
+        )
         time.sleep(0.3)
-        extra = served_total(session, ids) - before - (local.result.rollouts + 1)  # one request per sample, and the final one
+        extra = (
+            served_total(session, ids) - before - (local.result.rollouts + 1)
+        )  # one request per sample, and the final one
         log = stderr_text(learner)
-    print(f"{first} SIGSTOPped at the checkpoint of iteration 2, SIGCONTed {waited_s:.2f} s later; {extra} answer(s) more than taken")
-    assert REQUEST_TIMEOUT_S <= waited_s < REQUEST_TIMEOUT_S * 3, "timed out, then continued within the query's late window"
+    print(
+        f"{first} SIGSTOPped at the checkpoint of iteration 2, SIGCONTed {waited_s:.2f} s later; {extra} answer(s) more than taken"
+    )
+    assert REQUEST_TIMEOUT_S <= waited_s < REQUEST_TIMEOUT_S * 3, (
+        "timed out, then continued within the query's late window"
+    )
     assert extra == 1, f"exactly {first}'s late answer was computed beyond what the job took"
     assert_same_as_local(session, job_id, local)
     events = gw.job_events(session, job_id).events
@@ -371,8 +421,10 @@ def test_two_learners_run_two_jobs_at_once_on_the_same_workers(stack: Stack, ses
     ids = ["fw-1", "fw-2"]
     with processes(*(stack.worker(w) for w in ids), stack.learner("fl-a"), stack.learner("fl-b")):
         wait_workers(session, ids)
-        wait_until(lambda: len([r for r in session.liveliness().get(learner_tokens_selector(), timeout=1.0) if r.ok]) == 2,
-                   "both learners' tokens")  # fmt: skip
+        wait_until(
+            lambda: len([r for r in session.liveliness().get(learner_tokens_selector(), timeout=1.0) if r.ok]) == 2,
+            "both learners' tokens",
+        )
         first, second = submit(session, OPTIONS, "t-two"), submit(session, OTHER, "t-two")
         other = local_outcome(OTHER)  # meanwhile
         for job_id in (first, second):
@@ -399,8 +451,16 @@ class Outage:
     killed_at: int  # the iteration whose progress event killed the gateway
 
 
-def gateway_outage(stack: Stack, session: zenoh.Session, options: JobOptions, local, killed_at: int,
-                   worker_ids: list[str], learner_id: str, noticed: str) -> Outage:  # fmt: skip
+def gateway_outage(
+    stack: Stack,
+    session: zenoh.Session,
+    options: JobOptions,
+    local,
+    killed_at: int,
+    worker_ids: list[str],
+    learner_id: str,
+    noticed: str,
+) -> Outage:
     """Run a job; SIGKILL the gateway at the job's progress event of ``killed_at``; start it again on the
     same database once the learner logged ``noticed`` (at most GATEWAY_DOWN_S later); wait for the end."""
     with processes(*(stack.worker(w) for w in worker_ids), stack.learner(learner_id)) as (*_, learner):
@@ -411,12 +471,16 @@ def gateway_outage(stack: Stack, session: zenoh.Session, options: JobOptions, lo
         t_kill = time.monotonic()
         assert dead.wait(10) == -signal.SIGKILL
         with contextlib.suppress(AssertionError):  # a learner that waits for the gateway may say nothing
-            wait_until(lambda: noticed in stderr_text(learner), f"the learner logs {noticed!r}", GATEWAY_DOWN_S, every_s=0.005)
+            wait_until(
+                lambda: noticed in stderr_text(learner), f"the learner logs {noticed!r}", GATEWAY_DOWN_S, every_s=0.005
+            )
         stack.start_gateway()
         down_s = time.monotonic() - t_kill
         state = wait_finished(session, job_id, timeout_s=60)
         log = stderr_text(learner)
-    print(f"gateway SIGKILLed at the progress of iteration {killed_at}, serving again {down_s:.2f} s later; job {state.value}")
+    print(
+        f"gateway SIGKILLed at the progress of iteration {killed_at}, serving again {down_s:.2f} s later; job {state.value}"
+    )
     print(f"--- learner {learner_id}:\n{log}")
     return Outage(job_id, local, killed_at)
 
@@ -454,8 +518,9 @@ def test_the_gateway_sigkilled_mid_job_and_restarted_the_job_s_progress_events_a
 def outage_at_the_end(stack: Stack, session: zenoh.Session, local) -> Outage:
     """OPTIONS on two workers; the gateway dies at the progress of the last iteration, while the learner
     simulates the best parameters once more before it finishes the job; back once the learner noticed."""
-    return gateway_outage(stack, session, OPTIONS, local, local.result.iterations, ["fw-1", "fw-2"], "fl-6",
-                          "could not store its end")  # fmt: skip
+    return gateway_outage(
+        stack, session, OPTIONS, local, local.result.iterations, ["fw-1", "fw-2"], "fl-6", "could not store its end"
+    )
 
 
 @pytest.mark.zenoh
@@ -464,7 +529,9 @@ def test_the_gateway_down_when_the_job_ends_the_job_still_finishes_with_the_same
 ) -> None:
     o = outage_at_the_end
     assert_same_as_local(session, o.job_id, o.local)
-    assert_contiguous(gw.job_events(session, o.job_id).events, o.local)  # every progress report was stored before the kill
+    assert_contiguous(
+        gw.job_events(session, o.job_id).events, o.local
+    )  # every progress report was stored before the kill
 
 
 @pytest.mark.zenoh

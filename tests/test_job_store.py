@@ -47,7 +47,9 @@ def store(db: Path, clock: FakeClock):
         yield s
 
 
-def submit(store: JobStore, client: str = "alice", key: str | None = None, demo: bytes = DEMO, options: JobOptions = OPTIONS):
+def submit(
+    store: JobStore, client: str = "alice", key: str | None = None, demo: bytes = DEMO, options: JobOptions = OPTIONS
+):
     return store.submit(client=client, demo=demo, filename="demo.csv", options=options, key=key)
 
 
@@ -137,7 +139,11 @@ def test_cancel_semantics(store: JobStore) -> None:
     with pytest.raises(RefusedError, match="was cancelled; stop working on it"):
         store.checkpoint(running, "L1", 1, b"s")
     finished = store.cancel(done)
-    assert not finished.cancelled and finished.state is JobState.NOT_PLACED and "already finished (not_placed)" in finished.message
+    assert (
+        not finished.cancelled
+        and finished.state is JobState.NOT_PLACED
+        and "already finished (not_placed)" in finished.message
+    )
     again = store.cancel(queued)
     assert not again.cancelled and "already cancelled" in again.message
     assert kinds(store, queued) == ["submitted", "claimed", "cancelled"]
@@ -149,13 +155,18 @@ def test_per_client_limit(db: Path) -> None:
         a, _ = submit(store).job_id, submit(store)
         with pytest.raises(RefusedError) as info:
             submit(store)
-        assert str(info.value) == "client alice has 2 jobs queued or running; the limit is 2 (PLACE_MAX_JOBS_PER_CLIENT)"
+        assert (
+            str(info.value) == "client alice has 2 jobs queued or running; the limit is 2 (PLACE_MAX_JOBS_PER_CLIENT)"
+        )
         submit(store, client="bob")  # others are not affected
         store.cancel(a)
         submit(store)  # a finished or cancelled job frees a place
-        with pytest.raises(DemoTooLargeError, match=r"^big\.csv: file is 11 bytes, over the gateway's limit of 10 bytes"):
+        with pytest.raises(
+            DemoTooLargeError, match=r"^big\.csv: file is 11 bytes, over the gateway's limit of 10 bytes"
+        ):
             JobStore(db, limits=StoreLimits(max_demo_bytes=10)).submit(
-                client="carol", demo=b"x" * 11, filename="big.csv", options=OPTIONS)
+                client="carol", demo=b"x" * 11, filename="big.csv", options=OPTIONS
+            )
 
 
 def test_the_default_limit_is_20(store: JobStore) -> None:
@@ -170,12 +181,23 @@ def test_bad_identifiers_are_refused_before_any_query(store: JobStore, bad: str)
     job_id = submit(store).job_id
     traced: list[str] = []
     store._conn.set_trace_callback(traced.append)
-    for op in (lambda: store.get(bad), lambda: store.events(bad), lambda: store.cancel(bad), lambda: store.result(bad),
-               lambda: store.append_event(bad, "progress"), lambda: store.claim(bad, LEASE_S),
-               lambda: submit(store, client=bad), lambda: submit(store, key=bad), lambda: store.list(client=bad),
-               lambda: store.renew(bad, "L1", LEASE_S), lambda: store.renew(job_id, bad, LEASE_S),
-               lambda: store.progress(bad, "L1", {}), lambda: store.checkpoint(job_id, bad, 1, b""),
-               lambda: store.finish(bad, "L1", "placed"), lambda: store.finish(job_id, bad, "placed")):  # fmt: skip
+    for op in (
+        lambda: store.get(bad),
+        lambda: store.events(bad),
+        lambda: store.cancel(bad),
+        lambda: store.result(bad),
+        lambda: store.append_event(bad, "progress"),
+        lambda: store.claim(bad, LEASE_S),
+        lambda: submit(store, client=bad),
+        lambda: submit(store, key=bad),
+        lambda: store.list(client=bad),
+        lambda: store.renew(bad, "L1", LEASE_S),
+        lambda: store.renew(job_id, bad, LEASE_S),
+        lambda: store.progress(bad, "L1", {}),
+        lambda: store.checkpoint(job_id, bad, 1, b""),
+        lambda: store.finish(bad, "L1", "placed"),
+        lambda: store.finish(job_id, bad, "placed"),
+    ):
         with pytest.raises(InputError, match="A-Z a-z 0-9 _ - ."):
             op()
     assert traced == []  # not one SQL statement ran
@@ -252,8 +274,11 @@ def test_only_the_holder_may_report_checkpoint_and_finish(store: JobStore, clock
     with pytest.raises(RefusedError, match="is queued"):
         store.checkpoint(job_id, "L1", 0, b"s")
     store.claim("L1", LEASE_S)
-    for other in (lambda: store.checkpoint(job_id, "L2", 1, b"x"), lambda: store.progress(job_id, "L2", {"iteration": 1}),
-                  lambda: store.finish(job_id, "L2", "placed", b"r")):  # fmt: skip
+    for other in (
+        lambda: store.checkpoint(job_id, "L2", 1, b"x"),
+        lambda: store.progress(job_id, "L2", {"iteration": 1}),
+        lambda: store.finish(job_id, "L2", "placed", b"r"),
+    ):
         with pytest.raises(RefusedError, match="held by learner L1, not L2"):
             other()
     assert not store.renew(job_id, "L2", LEASE_S).ok
@@ -261,7 +286,11 @@ def test_only_the_holder_may_report_checkpoint_and_finish(store: JobStore, clock
     clock.advance(LEASE_S + 5)  # expired, but nobody took it: L1 still holds it
     ack = store.finish(job_id, "L1", "placed", b'{"learned": 1}', {"rollouts": 33, "first_placed_rollout": 31})
     result = store.result(job_id)
-    assert (result.state, result.result, result.summary) == (JobState.PLACED, b'{"learned": 1}', {"rollouts": 33, "first_placed_rollout": 31})
+    assert (result.state, result.result, result.summary) == (
+        JobState.PLACED,
+        b'{"learned": 1}',
+        {"rollouts": 33, "first_placed_rollout": 31},
+    )
     job = store.get(job_id).job
     assert (job.placed, job.iterations, job.rollouts, job.first_placed_rollout) == (True, 3, 33, 31)
     assert store.events(job_id).events[-1].seq == ack.seq and store.events(job_id).events[-1].kind == "finished"
@@ -281,12 +310,17 @@ def test_a_retried_report_whose_answer_was_lost_is_stored_once(store: JobStore) 
     assert store.progress(job_id, "L1", dict(report)).seq == ack.seq
     store.checkpoint(job_id, "L1", 1, b"s1", {"rollouts": 3})
     assert store.progress(job_id, "L1", report).seq > ack.seq  # not right after it: a new report
-    got = [(e.kind, e.data.get("iteration")) for e in store.events(job_id).events if e.kind in ("checkpoint", "progress")]
+    got = [
+        (e.kind, e.data.get("iteration")) for e in store.events(job_id).events if e.kind in ("checkpoint", "progress")
+    ]
     assert got == [("checkpoint", 0), ("progress", 0), ("checkpoint", 1), ("progress", 0)]
     end = store.finish(job_id, "L1", "placed", b"r", {"rollouts": 3})
     assert store.finish(job_id, "L1", "placed", b"r", {"rollouts": 3}).seq == end.seq  # the retry: one "finished"
     assert [e.kind for e in store.events(job_id).events].count("finished") == 1
-    for other in (lambda: store.finish(job_id, "L1", "failed", error="x"), lambda: store.finish(job_id, "L2", "placed", b"r", {"rollouts": 3})):
+    for other in (
+        lambda: store.finish(job_id, "L1", "failed", error="x"),
+        lambda: store.finish(job_id, "L2", "placed", b"r", {"rollouts": 3}),
+    ):
         with pytest.raises(RefusedError, match=r"already finished \(placed\)"):
             other()
 
@@ -305,7 +339,11 @@ def test_a_reopened_store_has_every_job_event_checkpoint_and_result(db: Path, cl
     with JobStore(db, clock=clock) as s:  # a "restart"
         assert {j: s.events(j).events for j in (done, running, queued)} == before
         assert s.result(done).result == b"result-bytes" and s.get(running).checkpoint_iteration == 7
-        assert [s.get(j).job.state for j in (done, running, queued)] == [JobState.PLACED, JobState.RUNNING, JobState.QUEUED]
+        assert [s.get(j).job.state for j in (done, running, queued)] == [
+            JobState.PLACED,
+            JobState.RUNNING,
+            JobState.QUEUED,
+        ]
         assert submit(s, key="k2").job_id == queued  # the key still re-attaches
         assert s.extend_leases(LEASE_S) == 1
         clock.advance(LEASE_S + 1)
@@ -324,7 +362,9 @@ def test_a_foreign_or_newer_database_is_refused(tmp_path: Path) -> None:
     JobStore(newer).close()
     with sqlite3.connect(newer) as conn:
         conn.execute("UPDATE schema_version SET version = ?", (SCHEMA_VERSION + 1,))
-    with pytest.raises(InputError, match=f"has schema version {SCHEMA_VERSION + 1}; this placectl reads version {SCHEMA_VERSION}"):
+    with pytest.raises(
+        InputError, match=f"has schema version {SCHEMA_VERSION + 1}; this placectl reads version {SCHEMA_VERSION}"
+    ):
         JobStore(newer)
     (tmp_path / "junk.sqlite3").write_bytes(b"not a database at all" * 100)
     with pytest.raises(InputError, match="is not a usable SQLite database"):

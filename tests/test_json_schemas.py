@@ -54,19 +54,25 @@ def test_checked_in_schema_equals_the_model(name: str) -> None:
 def test_every_registered_type_has_a_file_and_every_file_a_type() -> None:
     files = {p.stem for p in JSON_DIR.glob("*.json")} - {"envelope"}
     assert not set(MESSAGE_TYPES) - files, f"no schema file for {sorted(set(MESSAGE_TYPES) - files)}: {RERUN}"
-    assert not files - set(MESSAGE_TYPES), f"schema files of unregistered types {sorted(files - set(MESSAGE_TYPES))}: {RERUN}"
+    assert not files - set(MESSAGE_TYPES), (
+        f"schema files of unregistered types {sorted(files - set(MESSAGE_TYPES))}: {RERUN}"
+    )
     assert "envelope" not in MESSAGE_TYPES and ERROR_TYPE not in MESSAGE_TYPES
 
 
 def test_envelope_equals_the_export() -> None:
-    assert _checked_in("envelope") == exporter.render(exporter.envelope_schema()), f"schemas/json/envelope.json is out of date: {RERUN}"
+    assert _checked_in("envelope") == exporter.render(exporter.envelope_schema()), (
+        f"schemas/json/envelope.json is out of date: {RERUN}"
+    )
 
 
 def test_envelope_error_codes_are_the_wire_codes() -> None:
     message, error = _envelope()["oneOf"]
     assert error["properties"]["type"] == {"const": ERROR_TYPE}
     codes = error["properties"]["code"]["enum"]
-    assert sorted(codes) == sorted(code.value for code in WireCode), f"envelope.json error codes differ from WireCode: {RERUN}"
+    assert sorted(codes) == sorted(code.value for code in WireCode), (
+        f"envelope.json error codes differ from WireCode: {RERUN}"
+    )
     assert len(codes) == len(set(codes))
     assert set(error["required"]) == {"v", "type", "code", "message"} and error["additionalProperties"] is False
 
@@ -74,8 +80,13 @@ def test_envelope_error_codes_are_the_wire_codes() -> None:
 def test_envelope_message_lists_every_type_with_its_body_schema() -> None:
     message, _ = _envelope()["oneOf"]
     assert message["properties"]["v"]["const"] == WIRE_VERSION
-    assert message["properties"]["type"]["enum"] == sorted(MESSAGE_TYPES), f"envelope.json message types differ: {RERUN}"
-    refs = {rule["if"]["properties"]["type"]["const"]: rule["then"]["properties"]["body"]["$ref"] for rule in message["allOf"]}
+    assert message["properties"]["type"]["enum"] == sorted(MESSAGE_TYPES), (
+        f"envelope.json message types differ: {RERUN}"
+    )
+    refs = {
+        rule["if"]["properties"]["type"]["const"]: rule["then"]["properties"]["body"]["$ref"]
+        for rule in message["allOf"]
+    }
     assert refs == {name: f"{name}.json" for name in MESSAGE_TYPES}
     assert set(message["required"]) == {"v", "type", "body"} and message["additionalProperties"] is False
 
@@ -83,7 +94,9 @@ def test_envelope_message_lists_every_type_with_its_body_schema() -> None:
 def test_export_script_writes_the_checked_in_files_and_drops_stale_ones(tmp_path: Path) -> None:
     (tmp_path / "retired_type.json").write_text("{}\n", encoding="utf-8")
     (tmp_path / "notes.txt").write_text("kept\n", encoding="utf-8")
-    done = subprocess.run([sys.executable, str(SCRIPT), "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "--out", str(tmp_path)], capture_output=True, text=True, timeout=120
+    )
     assert done.returncode == 0, done.stderr
     written = {p.name: p.read_text(encoding="utf-8") for p in tmp_path.glob("*.json")}
     checked_in = {p.name: p.read_text(encoding="utf-8") for p in JSON_DIR.glob("*.json")}

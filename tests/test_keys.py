@@ -10,9 +10,28 @@ from placectl.schemas import keys
 
 @pytest.mark.parametrize(
     "bad",
-    ["*", "**", "$*", "a*b", "a/b", "/", "..", "a..b", ".hidden", "", "x" * 65, "caf\u00e9", "\u0661\u0662", "a?b",
-     "a#b", "a$b", "a b", "a\n", "a\x00"],
-)  # fmt: skip
+    [
+        "*",
+        "**",
+        "$*",
+        "a*b",
+        "a/b",
+        "/",
+        "..",
+        "a..b",
+        ".hidden",
+        "",
+        "x" * 65,
+        "caf\u00e9",
+        "\u0661\u0662",
+        "a?b",
+        "a#b",
+        "a$b",
+        "a b",
+        "a\n",
+        "a\x00",
+    ],
+)
 def test_validate_id_refuses(bad: str) -> None:
     with pytest.raises(InputError) as info:
         keys.validate_id(bad)
@@ -41,14 +60,24 @@ def test_layout() -> None:
 
 
 def test_every_key_function_validates_its_identifier() -> None:
-    for fn in (keys.worker_rollout_key, keys.worker_token_key, keys.job_progress_key, keys.gateway_key,
-               keys.encoder_token_key):  # fmt: skip
+    for fn in (
+        keys.worker_rollout_key,
+        keys.worker_token_key,
+        keys.job_progress_key,
+        keys.gateway_key,
+        keys.encoder_token_key,
+    ):
         with pytest.raises(InputError):
             fn("**")
 
 
 def test_keys_are_valid_zenoh_key_expressions() -> None:
     zenoh = pytest.importorskip("zenoh")
-    for key in (keys.encoder_key(), keys.worker_rollout_key("w.1"), keys.encoder_tokens_selector(),
-                keys.job_progress_key("j_1"), keys.gateway_key("status")):  # fmt: skip
+    for key in (
+        keys.encoder_key(),
+        keys.worker_rollout_key("w.1"),
+        keys.encoder_tokens_selector(),
+        keys.job_progress_key("j_1"),
+        keys.gateway_key("status"),
+    ):
         assert str(zenoh.KeyExpr(key)) == key

@@ -1,4 +1,4 @@
-"""Pinocchio kinematics of the UR5 (services/sim_worker/kinematics.py): FK frame, IK and its checks."""
+"""Pinocchio kinematics of the UR5 (placectl/sim/kinematics.py): FK frame, IK and its checks."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pinocchio as pin
 import pytest
 
 from placectl.errors import OptionError
-from placectl.sim_worker.kinematics import IkOptions, T_from_xyzrpy, Ur5Kinematics
-from placectl.sim_worker.ur5_description import UR5_MAX_JOINT_SPEED_RAD_S
+from placectl.sim.kinematics import IkOptions, T_from_xyzrpy, Ur5Kinematics
+from placectl.sim.ur5_description import UR5_MAX_JOINT_SPEED_RAD_S
 
 DT_S = 0.008
 Q_HOME = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
@@ -97,7 +97,7 @@ def test_trajectory_reports_first_unreachable_waypoint(kin: Ur5Kinematics) -> No
     assert 0 < i < n - 1 and result.ik_fraction == i / n
     assert result.reason.startswith(f"waypoint {i}: ")
     assert result.ok[:i].all() and not result.ok[i:].any()
-    assert np.all(np.isnan(result.q_rad[i + 1:]))  # stopped at the first failure
+    assert np.all(np.isnan(result.q_rad[i + 1 :]))  # stopped at the first failure
     assert np.nanmax(result.pos_error_m[:i]) < 1e-9
     whole = kin.solve_trajectory(targets, Q_HOME, DT_S, stop_at_failure=False)
     assert whole.first_failure == i and whole.reason == result.reason and not np.isnan(whole.q_rad).any()

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from placectl.learner.loop import LearnConfig, learn
-from placectl.learner.optimizers import ThesisPgpe, active_mask, centred_ranks, make_optimizer
-from placectl.learner.params import ParamLayout
-from placectl.learner.pgpe_thesis import PgpeConfig, draw_perturbations, init_state, symmetric_update
+from placectl.search.loop import LearnConfig, learn
+from placectl.search.optimizers import ThesisPgpe, active_mask, centred_ranks, make_optimizer
+from placectl.search.params import ParamLayout
+from placectl.search.pgpe_thesis import PgpeConfig, draw_perturbations, init_state, symmetric_update
 
 LAYOUT = ParamLayout(n_segments=2, n_dof=2, n_basis=3)
 TARGET = np.random.default_rng(42).normal(0.0, 0.05, LAYOUT.size)
@@ -17,7 +17,9 @@ TARGET = np.random.default_rng(42).normal(0.0, 0.05, LAYOUT.size)
 def bowl(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A quadratic bowl around TARGET; per-segment costs split by the layout's blocks."""
     err2 = (theta - TARGET) ** 2
-    seg = np.stack([err2[:, k * LAYOUT.block:(k + 1) * LAYOUT.block].sum(axis=1) for k in range(LAYOUT.n_segments)], axis=1)
+    seg = np.stack(
+        [err2[:, k * LAYOUT.block : (k + 1) * LAYOUT.block].sum(axis=1) for k in range(LAYOUT.n_segments)], axis=1
+    )
     return seg.sum(axis=1), seg
 
 
@@ -115,7 +117,12 @@ def test_credit_assignment_sends_later_costs_to_earlier_goals_only():
     opt.tell(theta, seg_costs.sum(axis=1), seg_costs)
     moved = [not np.allclose(st.mu, b) for st, b in zip(opt.states, before)]
     kinds = [(k, kind) for _, k, kind in opt.blocks]
-    assert dict(zip(kinds, moved)) == {(0, "weights"): False, (0, "goals"): True, (1, "weights"): True, (1, "goals"): True}
+    assert dict(zip(kinds, moved)) == {
+        (0, "weights"): False,
+        (0, "goals"): True,
+        (1, "weights"): True,
+        (1, "goals"): True,
+    }
 
 
 def test_centred_ranks_and_subspaces():
@@ -141,11 +148,23 @@ def test_the_loop_stops_at_the_first_placement_and_at_the_budget():
         return [_Result(float(c), bool(c < 0.004)) for c in cost]
 
     theta0 = np.zeros(LAYOUT.size)
-    res = learn(LAYOUT, theta0, make_optimizer("cma", LAYOUT, theta0), evaluate, LearnConfig(optimizer="cma", max_rollouts=3000),
-                np.random.default_rng(0))
+    res = learn(
+        LAYOUT,
+        theta0,
+        make_optimizer("cma", LAYOUT, theta0),
+        evaluate,
+        LearnConfig(optimizer="cma", max_rollouts=3000),
+        np.random.default_rng(0),
+    )
     assert res.placed and res.stopped_because == "placed" and res.first_placed_rollout <= res.rollouts
     assert res.history[-1].placed and not res.history[0].placed
-    res = learn(LAYOUT, theta0, make_optimizer("thesis", LAYOUT, theta0), evaluate,
-                LearnConfig(max_rollouts=21, stop_on_placed=False), np.random.default_rng(0))
+    res = learn(
+        LAYOUT,
+        theta0,
+        make_optimizer("thesis", LAYOUT, theta0),
+        evaluate,
+        LearnConfig(max_rollouts=21, stop_on_placed=False),
+        np.random.default_rng(0),
+    )
     assert res.stopped_because == "rollout budget" and res.rollouts == 21
     assert [p.rollouts for p in res.history] == list(range(1, 22, 2))

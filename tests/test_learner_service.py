@@ -21,12 +21,12 @@ import pytest
 import zenoh
 from zenoh_helpers import running_router, start_service, stderr_text, stop_process, wait_for_line, wait_until
 
+from placectl.clients import gateway as gw
 from placectl.errors import OptionError
-from placectl.gateway import client as gw
 from placectl.learner.settings import parse_settings
 from placectl.schemas.jobs import JobOptions, JobState, ProgressEvent
 from placectl.schemas.keys import learner_token_key
-from placectl.zenoh_config import connect_session
+from placectl.transport.config import connect_session
 
 DEMO = files("placectl").joinpath("examples/demo_partial.csv").read_bytes()
 SWITCHES_OFF = {"smooth_s": None, "jig_frame": False, "known_target": False, "shaping": 0.0, "keep_going": True}
@@ -58,8 +58,18 @@ def common(endpoint: str, config: Path) -> list[str]:
 
 
 def learner(endpoint: str, config: Path, learner_id: str, *extra: str) -> tuple[list[str], str]:
-    return ["-m", "placectl.learner.service", *common(endpoint, config), "--learner-id", learner_id, "--poll-s", "0.2",
-            "--request-timeout-s", "20", *extra], LEARNER_READY  # fmt: skip
+    return [
+        "-m",
+        "placectl.learner.service",
+        *common(endpoint, config),
+        "--learner-id",
+        learner_id,
+        "--poll-s",
+        "0.2",
+        "--request-timeout-s",
+        "20",
+        *extra,
+    ], LEARNER_READY
 
 
 @pytest.fixture(scope="module")
@@ -79,12 +89,14 @@ def stack(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -> 
 
 @pytest.fixture(scope="module")
 def session(stack: str, zenoh_config_file: Path) -> Iterator[zenoh.Session]:
-    from placectl.encoder.client import encoders_alive
-    from placectl.sim_worker.client import live_workers
+    from placectl.clients.encoder import encoders_alive
+    from placectl.clients.workers import live_workers
 
     s = connect_session([stack], config_path=zenoh_config_file)
     try:
-        wait_until(lambda: gw.gateways_alive(s, timeout_s=1.0) and encoders_alive(s, timeout_s=1.0), "gateway and encoder up")
+        wait_until(
+            lambda: gw.gateways_alive(s, timeout_s=1.0) and encoders_alive(s, timeout_s=1.0), "gateway and encoder up"
+        )
         wait_until(lambda: live_workers(s, timeout_s=1.0) == ["lw-1", "lw-2"], "both workers up")
         yield s
     finally:
@@ -92,18 +104,20 @@ def session(stack: str, zenoh_config_file: Path) -> Iterator[zenoh.Session]:
 
 
 def local_outcome(options: JobOptions):
-    from placectl.learner.job import run_job, spec_from_options
+    from placectl.search.job import run_job, spec_from_options
 
     return run_job(DEMO, spec_from_options(options), source="demo_partial.csv")
 
 
 def wait_finished(session: zenoh.Session, job_id: str, timeout_s: float = 60.0) -> JobState:
-    return wait_until(lambda: (s := gw.show_job(session, job_id).job.state) in FINISHED and s, f"job {job_id} finished", timeout_s)
+    return wait_until(
+        lambda: (s := gw.show_job(session, job_id).job.state) in FINISHED and s, f"job {job_id} finished", timeout_s
+    )
 
 
 def assert_same_as_local(session: zenoh.Session, job_id: str, local) -> dict:
-    from placectl.encoder.convert import sequence_to_model
-    from placectl.learner.job import progress_dict
+    from placectl.schemas.convert_dmp import sequence_to_model
+    from placectl.search.job import progress_dict
 
     reply = gw.job_result(session, job_id)
     doc = json.loads(reply.result)
@@ -122,13 +136,24 @@ def assert_same_as_local(session: zenoh.Session, job_id: str, local) -> dict:
 
 
 @pytest.mark.zenoh
-def test_a_submitted_job_finishes_with_the_result_of_run_job(stack: str, session: zenoh.Session, zenoh_config_file: Path) -> None:
+def test_a_submitted_job_finishes_with_the_result_of_run_job(
+    stack: str, session: zenoh.Session, zenoh_config_file: Path
+) -> None:
     from placectl.schemas.keys import learner_tokens_selector
 
     options = JobOptions(optimizer="thesis", budget=9, seed=4, **SWITCHES_OFF)
     with processes(learner(stack, zenoh_config_file, "learner-1")):
-        wait_until(lambda: [str(r.ok.key_expr) for r in session.liveliness().get(learner_tokens_selector(), timeout=1.0)
-                            if r.ok is not None] == [learner_token_key("learner-1")], "the learner's token")  # fmt: skip
+        wait_until(
+            lambda: (
+                [
+                    str(r.ok.key_expr)
+                    for r in session.liveliness().get(learner_tokens_selector(), timeout=1.0)
+                    if r.ok is not None
+                ]
+                == [learner_token_key("learner-1")]
+            ),
+            "the learner's token",
+        )
         job_id = gw.submit_job(session, DEMO, client="t-learn", filename="demo_partial.csv", options=options).job_id
         local = local_outcome(options)
         assert wait_finished(session, job_id) is JobState.NOT_PLACED
@@ -136,9 +161,16 @@ def test_a_submitted_job_finishes_with_the_result_of_run_job(stack: str, session
     events = gw.job_events(session, job_id).events
     progress = [e.data for e in events if e.kind == "progress"]
     checkpoints = [e.data for e in events if e.kind == "checkpoint"]
-    assert [p["iteration"] for p in progress] == [c["iteration"] for c in checkpoints] == list(range(5))  # 1 + 4 x 2 rollouts
+    assert (
+        [p["iteration"] for p in progress] == [c["iteration"] for c in checkpoints] == list(range(5))
+    )  # 1 + 4 x 2 rollouts
     last = progress[-1]
-    assert last["rollouts"] == 9 and last["live_workers"] == 2 and last["rollouts_per_s"] > 0 and last["evaluator"] == "remote"
+    assert (
+        last["rollouts"] == 9
+        and last["live_workers"] == 2
+        and last["rollouts_per_s"] > 0
+        and last["evaluator"] == "remote"
+    )
     assert {"best_cost", "current_cost", "placed", "sigma_weights", "sigma_goals", "executed"} <= last.keys()
     assert gw.show_job(session, job_id).job.claimed_by == "learner-1"
 
@@ -178,8 +210,11 @@ def test_a_stopped_learner_s_job_resumes_from_its_checkpoint_with_the_same_resul
     assert resumed_from is not None and resumed_from >= 1
     kinds = [(e.kind, e.data.get("learner_id")) for e in gw.job_events(session, job_id).events]
     assert ("requeued", "learner-dies") in kinds and kinds.count(("claimed", "learner-next")) == 1
-    again = [e.data["iteration"] for e in gw.job_events(session, job_id).events
-             if e.kind == "progress" and e.data.get("learner_id") == "learner-next"]  # fmt: skip
+    again = [
+        e.data["iteration"]
+        for e in gw.job_events(session, job_id).events
+        if e.kind == "progress" and e.data.get("learner_id") == "learner-next"
+    ]
     assert again[0] == resumed_from + 1  # went on after the checkpoint, not from the start
 
 
@@ -195,7 +230,9 @@ def test_cancelled_and_failing_jobs_do_not_stop_the_learner_and_shaped_ones_run_
         cancelled = gw.submit_job(session, DEMO, client="t-cancel", options=long).job_id
         wait_until(lambda: gw.show_job(session, cancelled).checkpoint_iteration, "the long job checkpointed")
         assert gw.cancel_job(session, cancelled).cancelled
-        broken = gw.submit_job(session, DEMO, client="t-cancel", options=JobOptions(split_s=[1000.0], **SWITCHES_OFF)).job_id
+        broken = gw.submit_job(
+            session, DEMO, client="t-cancel", options=JobOptions(split_s=[1000.0], **SWITCHES_OFF)
+        ).job_id
         assert wait_finished(session, broken) is JobState.FAILED
         error = gw.job_result(session, broken).error
         assert error and "\n" not in error and "split" in error.lower()
@@ -209,7 +246,10 @@ def test_cancelled_and_failing_jobs_do_not_stop_the_learner_and_shaped_ones_run_
     assert gw.show_job(session, cancelled).job.state is JobState.CANCELLED
     doc = json.loads(gw.job_result(session, shaped_id).result)
     assert doc["summary"]["evaluator"] != "local"
-    assert (doc["summary"]["best_cost"], doc["summary"]["placed"]) == (local.result.best_cost, local.learned_rollout.placed)
+    assert (doc["summary"]["best_cost"], doc["summary"]["placed"]) == (
+        local.result.best_cost,
+        local.learned_rollout.placed,
+    )
     assert doc["best_theta"] == [float(v) for v in local.result.best_theta]
 
 
@@ -222,7 +262,14 @@ def test_settings_flags_over_environment_over_defaults() -> None:
     assert (s.learner_id, s.lease_s, s.unsupported, s.key_bytes()) == ("l-env", 3.0, "fail", b"s3cret")
     assert "s3cret" not in repr(s)
     d = parse_settings([], {})
-    assert (d.lease_s, d.max_in_flight, d.max_failures, d.rest_s, d.unsupported, d.key_bytes()) == (30.0, 2, 3, 10.0, "local", None)
+    assert (d.lease_s, d.max_in_flight, d.max_failures, d.rest_s, d.unsupported, d.key_bytes()) == (
+        30.0,
+        2,
+        3,
+        10.0,
+        "local",
+        None,
+    )
     with pytest.raises(OptionError, match="PLACE_LEARNER_ID"):
         parse_settings([], {"PLACE_LEARNER_ID": "a/b"})
     assert learner_token_key("l-1") == "place/alive/learner/l-1"
@@ -232,7 +279,9 @@ def test_learner_module_limits_blas_threads_before_numpy_loads() -> None:
     import subprocess
     import sys
 
-    code = "import os, placectl.learner.service; print(os.environ['OPENBLAS_NUM_THREADS'], os.environ['OMP_NUM_THREADS'])"
+    code = (
+        "import os, placectl.learner.service; print(os.environ['OPENBLAS_NUM_THREADS'], os.environ['OMP_NUM_THREADS'])"
+    )
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60, check=True)
     assert out.stdout.split() == ["1", "1"]
@@ -241,7 +290,7 @@ def test_learner_module_limits_blas_threads_before_numpy_loads() -> None:
 def test_checkpoints_are_versioned_and_signed_when_a_key_is_set() -> None:
     import pickle
 
-    from placectl.learner.checkpoint import CheckpointError, dumps, loads
+    from placectl.search.checkpoint import CheckpointError, dumps, loads
 
     state = {"format": 1, "x": [1.5, 2]}
     assert loads(dumps(state)) == state

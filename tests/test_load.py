@@ -48,11 +48,11 @@ from load_driver import (
     wait_ready,
     wait_terminal,
 )
-from zenoh_helpers import stderr_text
 from test_job_faults import assert_same_as_local, local_outcome
+from zenoh_helpers import stderr_text
 
 from placectl.schemas.jobs import JobOptions, JobState
-from placectl.zenoh_config import connect_session
+from placectl.transport.config import connect_session
 
 CLIENTS = [f"load-c{i}" for i in range(1, 6)]
 JOBS_PER_CLIENT = 10
@@ -100,33 +100,56 @@ def load(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -> I
                 listed_after = listing(session, CLIENTS)
             logs = {name: stderr_text(proc) for name, proc in stack.procs.items()}
             gateway_rss = sampler.series("gateway")
-            load = Load(run.submissions, run.errors, resubmitted, listed, listed_after, records,
-                        analyse(records, run.submissions, LEARNERS, POLL_S), {w: after[w] - before[w] for w in stack.workers},
-                        {"before": rss_before, "peak": max(gateway_rss) / 1024, "after": gateway_rss[-1] / 1024},
-                        elapsed, stack.learners, logs, session)  # fmt: skip
+            load = Load(
+                run.submissions,
+                run.errors,
+                resubmitted,
+                listed,
+                listed_after,
+                records,
+                analyse(records, run.submissions, LEARNERS, POLL_S),
+                {w: after[w] - before[w] for w in stack.workers},
+                {"before": rss_before, "peak": max(gateway_rss) / 1024, "after": gateway_rss[-1] / 1024},
+                elapsed,
+                stack.learners,
+                logs,
+                session,
+            )
             print_figures(load, sampler)
             yield load
         finally:
             session.close()
-    assert all(code == 0 for code in stack.exit_codes.values()), f"not every process exited 0 on SIGTERM: {stack.exit_codes}"
+    assert all(code == 0 for code in stack.exit_codes.values()), (
+        f"not every process exited 0 on SIGTERM: {stack.exit_codes}"
+    )
 
 
 def print_figures(load: Load, sampler: Sampler) -> None:
     f = load.analysis.figures
-    print(f"\n{f['jobs']} jobs from {len(CLIENTS)} clients, {LEARNERS} learners, {WORKERS} workers: all ended in "
-          f"{load.elapsed_s:.1f} s (first submission -> last finish {f['span_s']:.1f} s): {f['jobs_per_min']:.1f} jobs/min; {f['states']}")  # fmt: skip
+    print(
+        f"\n{f['jobs']} jobs from {len(CLIENTS)} clients, {LEARNERS} learners, {WORKERS} workers: all ended in "
+        f"{load.elapsed_s:.1f} s (first submission -> last finish {f['span_s']:.1f} s): {f['jobs_per_min']:.1f} jobs/min; {f['states']}"
+    )
     print(f"submission -> claim:          {fmt_stats(f['submit_to_claim_s'])}")
     print(f"submission -> first progress: {fmt_stats(f['submit_to_first_progress_s'])}")
     print(f"submission -> finish:         {fmt_stats(f['submit_to_finish_s'])}")
     print(f"claim -> finish (a job's run): {fmt_stats(f['run_s'])}")
-    print(f"learners' idle gaps while jobs waited: {fmt_stats(f['learner_idle_gap_s'])}; jobs per learner {f['jobs_per_learner']}")
-    print(f"queue order: {f['client_switches_in_queue']} switches of client in {f['jobs']} jobs (the submissions interleaved)")
+    print(
+        f"learners' idle gaps while jobs waited: {fmt_stats(f['learner_idle_gap_s'])}; jobs per learner {f['jobs_per_learner']}"
+    )
+    print(
+        f"queue order: {f['client_switches_in_queue']} switches of client in {f['jobs']} jobs (the submissions interleaved)"
+    )
     print(f"mean wait per client: { {c: round(v['mean'], 2) for c, v in f['per_client_wait_s'].items()} }")
     total = sum(load.served.values())
-    print(f"rollout requests served: {load.served} ({', '.join(f'{w} {n / max(total, 1):.0%}' for w, n in load.served.items())})")
+    print(
+        f"rollout requests served: {load.served} ({', '.join(f'{w} {n / max(total, 1):.0%}' for w, n in load.served.items())})"
+    )
     r = load.rss_mb
-    print(f"gateway VmRSS: before {r['before']:.1f} MB, peak {r['peak']:.1f} MB, after {r['after']:.1f} MB "
-          f"(growth {r['after'] - r['before']:+.1f} MB, {len(sampler.series('gateway'))} samples); gateway fds {max(sampler.fds())} at most")  # fmt: skip
+    print(
+        f"gateway VmRSS: before {r['before']:.1f} MB, peak {r['peak']:.1f} MB, after {r['after']:.1f} MB "
+        f"(growth {r['after'] - r['before']:+.1f} MB, {len(sampler.series('gateway'))} samples); gateway fds {max(sampler.fds())} at most"
+    )
     for name, v in sampler.figures().items():
         print(f"  {name:8s} RSS start {v['start_mb']:7.1f} MB  peak {v['peak_mb']:7.1f} MB  end {v['end_mb']:7.1f} MB")
     print(f"submission errors: {load.errors or 'none'}; invariant problems: {load.analysis.problems or 'none'}")
@@ -143,9 +166,13 @@ def test_fifty_jobs_from_five_clients_all_end_none_lost(load: Load) -> None:
         assert len(listed) == len(set(listed)) == JOBS_PER_CLIENT, (client, listed)
         assert set(listed) == {s.job_id for s in load.submissions if s.client == client}
     states = {r.state for r in load.records}
-    assert states <= {JobState.PLACED, JobState.NOT_PLACED}, [(r.job_id, r.state) for r in load.records if r.state not in states]
+    assert states <= {JobState.PLACED, JobState.NOT_PLACED}, [
+        (r.job_id, r.state) for r in load.records if r.state not in states
+    ]
     assert load.analysis.figures["lost"] == load.analysis.figures["unacknowledged"] == 0
-    assert load.analysis.figures["client_switches_in_queue"] >= 2 * len(CLIENTS), "the clients submitted at the same time"
+    assert load.analysis.figures["client_switches_in_queue"] >= 2 * len(CLIENTS), (
+        "the clients submitted at the same time"
+    )
 
 
 @pytest.mark.zenoh

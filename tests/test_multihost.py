@@ -79,7 +79,7 @@ from test_job_faults import (
 )
 from zenoh_helpers import ENCODER_READY, ROUTER_READY, stderr_text, wait_for_line
 
-from placectl.gateway import client as gw
+from placectl.clients import gateway as gw
 from placectl.schemas.jobs import JobOptions, JobState
 
 pytestmark = [pytest.mark.netns, pytest.mark.zenoh]
@@ -117,7 +117,9 @@ def hosts() -> Iterator[Hosts]:
         problems = h.close()
         for p in problems:
             print(f"--- netns clean-up: {p}")
-        left = [ns for ns in os.listdir("/run/netns") if ns.startswith(h.tag + "-")] if os.path.isdir("/run/netns") else []
+        left = (
+            [ns for ns in os.listdir("/run/netns") if ns.startswith(h.tag + "-")] if os.path.isdir("/run/netns") else []
+        )
         assert not left, f"namespaces left behind: {left}"
 
 
@@ -138,7 +140,9 @@ class Hub:
         return ["--connect", f"tcp/{addr}:{PORT}", "--config", str(self.config)]
 
     def worker(self, host: Host, worker_id: str):
-        proc = self.hosts.start(host, ["-m", "placectl.sim_worker.service", *self.common(host), "--worker-id", worker_id])
+        proc = self.hosts.start(
+            host, ["-m", "placectl.sim_worker.service", *self.common(host), "--worker-id", worker_id]
+        )
         proc.worker_id = worker_id  # type: ignore[attr-defined]
         return proc
 
@@ -154,9 +158,9 @@ class Hub:
 def hub(hosts: Hosts, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Hub]:
     import zenoh
 
-    from placectl.encoder.client import encoders_alive
+    from placectl.clients.encoder import encoders_alive
     from placectl.schemas.keys import worker_tokens_selector
-    from placectl.zenoh_config import connect_session
+    from placectl.transport.config import connect_session
 
     home = tmp_path_factory.mktemp("multihost")
     config = home / "multihost-zenoh.json5"
@@ -164,20 +168,49 @@ def hub(hosts: Hosts, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Hub]
     sock_dir = Path(tempfile.mkdtemp(prefix="plc-"))  # short: a unix socket path has at most 107 bytes
     sock = sock_dir / "hub.sock"
     h = hosts.hub
-    listen = [f"tcp/127.0.0.1:{PORT}", *(f"tcp/{m.hub_address}:{PORT}" for m in hosts.machines.values() if m.hub_address),
-              f"unixsock-stream/{sock}"]  # fmt: skip
+    listen = [
+        f"tcp/127.0.0.1:{PORT}",
+        *(f"tcp/{m.hub_address}:{PORT}" for m in hosts.machines.values() if m.hub_address),
+        f"unixsock-stream/{sock}",
+    ]
     common = ["--connect", f"tcp/127.0.0.1:{PORT}", "--config", str(config)]
     procs: dict[str, subprocess.Popen] = {}
     session = subscriber = None
     codes: dict[str, int | None] = {}
     try:
-        procs["router"] = hosts.start(h, ["-m", "placectl.router", "--listen", ",".join(listen), "--config", str(config)])
+        procs["router"] = hosts.start(
+            h, ["-m", "placectl.router", "--listen", ",".join(listen), "--config", str(config)]
+        )
         wait_for_line(procs["router"], ROUTER_READY)
-        procs["gateway"] = hosts.start(h, ["-m", "placectl.gateway.service", *common, "--db", str(home / "jobs.sqlite3"),
-                                           "--lease-s", f"{JOB_LEASE_S:g}"])  # fmt: skip
+        procs["gateway"] = hosts.start(
+            h,
+            [
+                "-m",
+                "placectl.gateway.service",
+                *common,
+                "--db",
+                str(home / "jobs.sqlite3"),
+                "--lease-s",
+                f"{JOB_LEASE_S:g}",
+            ],
+        )
         procs["encoder"] = hosts.start(h, ["-m", "placectl.encoder.service", *common])
-        procs["learner"] = hosts.start(h, learner_command([*common, "--learner-id", "hub-learner", "--poll-s", "0.2",
-                                                           "--lease-s", f"{JOB_LEASE_S:g}", "--request-timeout-s", f"{REQUEST_TIMEOUT_S:g}"]))  # fmt: skip
+        procs["learner"] = hosts.start(
+            h,
+            learner_command(
+                [
+                    *common,
+                    "--learner-id",
+                    "hub-learner",
+                    "--poll-s",
+                    "0.2",
+                    "--lease-s",
+                    f"{JOB_LEASE_S:g}",
+                    "--request-timeout-s",
+                    f"{REQUEST_TIMEOUT_S:g}",
+                ]
+            ),
+        )
         for name, ready in (("gateway", GATEWAY_READY), ("encoder", ENCODER_READY), ("learner", LEARNER_READY)):
             wait_for_line(procs[name], ready)
         for proc in procs.values():
@@ -191,7 +224,10 @@ def hub(hosts: Hosts, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Hub]
                 hub.tokens.append((time.time(), str(sample.key_expr).rsplit("/", 1)[-1], kind))
 
         subscriber = session.liveliness().declare_subscriber(worker_tokens_selector(), on_token, history=True)
-        wait_until(lambda: gw.gateways_alive(session, timeout_s=1.0) and encoders_alive(session, timeout_s=1.0), "gateway and encoder up")
+        wait_until(
+            lambda: gw.gateways_alive(session, timeout_s=1.0) and encoders_alive(session, timeout_s=1.0),
+            "gateway and encoder up",
+        )
         yield hub
     finally:
         if subscriber is not None:
@@ -213,9 +249,13 @@ def local():
 
 def wait_workers(hub: Hub, worker_ids: list[str], timeout_s: float = 60.0) -> None:
     """Exactly these workers' tokens are up (cold workers import MuJoCo and Pinocchio: seconds)."""
-    from placectl.sim_worker.client import live_workers
+    from placectl.clients.workers import live_workers
 
-    wait_until(lambda: live_workers(hub.session, timeout_s=1.0) == sorted(worker_ids), f"exactly the workers {worker_ids} up", timeout_s)
+    wait_until(
+        lambda: live_workers(hub.session, timeout_s=1.0) == sorted(worker_ids),
+        f"exactly the workers {worker_ids} up",
+        timeout_s,
+    )
 
 
 def started_workers(hub: Hub, *specs: tuple[Host, str]) -> list[subprocess.Popen]:
@@ -240,7 +280,11 @@ def job_stats(hub: Hub, job_id: str) -> dict:
     lines = hub.stats()
     first = next(i for i, s in enumerate(lines) if s["job_id"] == job_id)
     last = max(i for i, s in enumerate(lines) if s["job_id"] == job_id)
-    before = lines[first - 1] if first > 0 else {k: 0 for k in lines[last] if k not in ("job_id", "iteration", "at")} | {"by_worker": {}}
+    before = (
+        lines[first - 1]
+        if first > 0
+        else {k: 0 for k in lines[last] if k not in ("job_id", "iteration", "at")} | {"by_worker": {}}
+    )
     end = lines[last]
     delta = {k: end[k] - before.get(k, 0) for k in end if k not in ("job_id", "iteration", "at", "by_worker")}
     workers = set(end["by_worker"]) | set(before["by_worker"])
@@ -256,11 +300,13 @@ def submit(hub: Hub, options: JobOptions, client: str) -> str:
 # ---------------------------------------------------------------- 1. one job, two machines
 
 
-def test_a_job_submitted_on_the_hub_runs_on_the_workers_of_both_machines(hosts: Hosts, hub: Hub, local, tmp_path: Path) -> None:
+def test_a_job_submitted_on_the_hub_runs_on_the_workers_of_both_machines(
+    hosts: Hosts, hub: Hub, local, tmp_path: Path
+) -> None:
     a, b = hosts.machines["host-a"], hosts.machines["host-b"]
     procs = started_workers(hub, (a, "a-worker"), (b, "b-worker"))
     try:
-        from placectl.sim_worker.client import worker_info
+        from placectl.clients.workers import worker_info
 
         infos = {w: worker_info(hub.session, w) for w in ("a-worker", "b-worker")}
         assert {w: i.host for w, i in infos.items()} == {"a-worker": a.hostname, "b-worker": b.hostname}
@@ -269,8 +315,22 @@ def test_a_job_submitted_on_the_hub_runs_on_the_workers_of_both_machines(hosts: 
         demo = tmp_path / "demo_partial.csv"
         demo.write_bytes(DEMO)
         t0 = time.monotonic()
-        done = hosts.run(hosts.hub, ["-m", "placectl", "submit", str(demo), "--wait", "--json", *SUBMIT_FLAGS, "--client", "mh-one",
-                                     *hub.common(hosts.hub)], timeout_s=120)  # fmt: skip
+        done = hosts.run(
+            hosts.hub,
+            [
+                "-m",
+                "placectl",
+                "submit",
+                str(demo),
+                "--wait",
+                "--json",
+                *SUBMIT_FLAGS,
+                "--client",
+                "mh-one",
+                *hub.common(hosts.hub),
+            ],
+            timeout_s=120,
+        )
         wall_s = time.monotonic() - t0
         assert done.returncode in (0, 10), f"placectl submit exited {done.returncode}:\n{done.stdout}\n{done.stderr}"
         outcome = json.loads(done.stdout)
@@ -284,8 +344,10 @@ def test_a_job_submitted_on_the_hub_runs_on_the_workers_of_both_machines(hosts: 
     assert show.options == OPTIONS.model_copy(update={"smooth_s": 0.0, "max_wall_s": 86400.0}), show.options
     per_worker = {w: after[w] - before[w] for w in after}
     stats = job_stats(hub, job_id)
-    print(f"hub submit --wait: {outcome['state']} in {wall_s:.2f} s (CLI start to exit); requests served per worker {per_worker}; "
-          f"hosts {[i.host for i in infos.values()]}; dispatcher {stats}")  # fmt: skip
+    print(
+        f"hub submit --wait: {outcome['state']} in {wall_s:.2f} s (CLI start to exit); requests served per worker {per_worker}; "
+        f"hosts {[i.host for i in infos.values()]}; dispatcher {stats}"
+    )
     assert outcome["state"] == show.job.state.value and show.job.state in (JobState.PLACED, JobState.NOT_PLACED)
     assert all(n > 0 for n in per_worker.values()), f"not both machines' workers served the job: {per_worker}"
     assert set(stats["by_worker"]) == {"a-worker", "b-worker"}, stats
@@ -303,7 +365,7 @@ def test_a_machine_cut_off_mid_job_its_rollout_goes_to_the_other_and_it_rejoins(
     host A's link is set down: no RST, so the router drops its session after its 2 s lease, its token
     goes, the learner re-queues its rollout on b-cut. The link comes back after the job: the same
     a-cut process reconnects and its token is seen again."""
-    from placectl.sim_worker.client import worker_info
+    from placectl.clients.workers import worker_info
 
     a, b = hosts.machines["host-a"], hosts.machines["host-b"]
     procs = started_workers(hub, (a, "a-cut"), (b, "b-cut"))
@@ -330,12 +392,17 @@ def test_a_machine_cut_off_mid_job_its_rollout_goes_to_the_other_and_it_rejoins(
         hosts.set_link(a, up=True)
         cut = False
         try:
-            wait_until(lambda: hub.token_events("a-cut", "put", t_up), "a-cut's token seen again after the link came up",
-                       REJOIN_TIMEOUT_S)  # fmt: skip
+            wait_until(
+                lambda: hub.token_events("a-cut", "put", t_up),
+                "a-cut's token seen again after the link came up",
+                REJOIN_TIMEOUT_S,
+            )
         finally:
             back = hub.token_events("a-cut", "put", t_up)
-            print(f"a-cut's token after the link came up: {[round(t - t_up, 3) for t in back]} s; "
-                  f"token events since the cut: {[(round(t - t_cut, 3), w, k) for t, w, k in hub.tokens if t >= t_cut]}")  # fmt: skip
+            print(
+                f"a-cut's token after the link came up: {[round(t - t_up, 3) for t in back]} s; "
+                f"token events since the cut: {[(round(t - t_cut, 3), w, k) for t, w, k in hub.tokens if t >= t_cut]}"
+            )
         info = worker_info(hub.session, "a-cut")
         a_after = info.served
         # and the learner uses it again: the same job once more, on both machines
@@ -352,18 +419,24 @@ def test_a_machine_cut_off_mid_job_its_rollout_goes_to_the_other_and_it_rejoins(
     events = gw.job_events(hub.session, job_id).events
     at = {e.data["iteration"]: e.at for e in events if e.kind == "progress"}
     cut_iteration = at_cut.iterations + 1  # the iteration a-cut was simulating
-    recovered_s = at[cut_iteration] - t_cut if cut_iteration in at else t_end - t_cut  # the final rollout if past the last
+    recovered_s = (
+        at[cut_iteration] - t_cut if cut_iteration in at else t_end - t_cut
+    )  # the final rollout if past the last
     detect_s = gone[0] - t_cut if gone else None
     rejoin_s = back[0] - t_up
-    print(f"host A cut while a-cut simulated iteration {cut_iteration} (job {at_cut.state.value} at iteration {at_cut.iterations}); "
-          f"token gone {detect_s:.2f} s after the cut; iteration {cut_iteration} done {recovered_s:.2f} s after the cut; "
-          f"job {state.value}, wall {t_end - t_submit:.2f} s; redispatched {stats['redispatched']}, timeouts {stats['timeouts']}, "
-          f"no_reply {stats['no_reply']}, items per worker {stats['by_worker']}, {lost} rollout(s) simulated on host A whose answer "
-          f"never arrived; a-cut back {rejoin_s:.2f} s after the link came up (pid {info.pid}); the next job's items per worker "
-          f"{stats_again['by_worker']}")  # fmt: skip
+    print(
+        f"host A cut while a-cut simulated iteration {cut_iteration} (job {at_cut.state.value} at iteration {at_cut.iterations}); "
+        f"token gone {detect_s:.2f} s after the cut; iteration {cut_iteration} done {recovered_s:.2f} s after the cut; "
+        f"job {state.value}, wall {t_end - t_submit:.2f} s; redispatched {stats['redispatched']}, timeouts {stats['timeouts']}, "
+        f"no_reply {stats['no_reply']}, items per worker {stats['by_worker']}, {lost} rollout(s) simulated on host A whose answer "
+        f"never arrived; a-cut back {rejoin_s:.2f} s after the link came up (pid {info.pid}); the next job's items per worker "
+        f"{stats_again['by_worker']}"
+    )
     assert at_cut.state is JobState.RUNNING and at_cut.iterations < local.result.iterations
     assert gone, "a-cut's token never went away after its link was cut"
-    assert detect_s < LEASE_MS / 1000 + 1.5, f"the cut was seen after {detect_s:.2f} s, not within the {LEASE_MS} ms lease"
+    assert detect_s < LEASE_MS / 1000 + 1.5, (
+        f"the cut was seen after {detect_s:.2f} s, not within the {LEASE_MS} ms lease"
+    )
     assert recovered_s < REQUEST_TIMEOUT_S + 2.0, f"iteration {cut_iteration} took {recovered_s:.2f} s after the cut"
     assert stats["redispatched"] >= 1, f"nothing was re-dispatched: {stats}"
     assert stats["by_worker"].get("b-cut", 0) > 0 and b_after - before["b-cut"] > 0
@@ -405,11 +478,14 @@ def test_a_worker_started_on_another_machine_mid_job_takes_part_in_the_job(hosts
     stats = job_stats(hub, job_id)
     events = gw.job_events(hub.session, job_id).events
     live = [p["live_workers"] for p in progress_of(events)]
-    print(f"b-newcomer started at iteration >= 1, its token up {t_joined - t_start:.2f} s later (job at iteration "
-          f"{at_join.iterations}, {at_join.state.value}); job {state.value}, wall {t_end - t_submit:.2f} s; "
-          f"items per worker {stats['by_worker']}, redispatched {stats['redispatched']}; live workers per iteration {live}")  # fmt: skip
-    assert at_join.state is JobState.RUNNING and at_join.iterations < reference.result.iterations, \
+    print(
+        f"b-newcomer started at iteration >= 1, its token up {t_joined - t_start:.2f} s later (job at iteration "
+        f"{at_join.iterations}, {at_join.state.value}); job {state.value}, wall {t_end - t_submit:.2f} s; "
+        f"items per worker {stats['by_worker']}, redispatched {stats['redispatched']}; live workers per iteration {live}"
+    )
+    assert at_join.state is JobState.RUNNING and at_join.iterations < reference.result.iterations, (
         f"the job was at iteration {at_join.iterations} ({at_join.state.value}) when b-newcomer joined: make JOIN_OPTIONS longer"
+    )
     assert stats["by_worker"].get("b-newcomer", 0) > 0 and newcomer_served > 0, f"b-newcomer took no part: {stats}"
     assert live[0] == 1 and live[-1] == 2, f"live workers per iteration: {live}"
     assert state in FINISHED and state in (JobState.PLACED, JobState.NOT_PLACED)

@@ -5,12 +5,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from placectl.encoder.reading import load_demo
-from placectl.encoder.synthetic import human_like_pose, write_demo
-from placectl.schemas.encode import ReadOptions
-
 from test_bad_input import HEADER, good_lines, map_rows, refuse, with_line
+
+from placectl.dmp.reading import load_demo
+from placectl.dmp.synthetic import human_like_pose, write_demo
+from placectl.schemas.encode import ReadOptions
 
 
 def test_positions_in_millimetres_are_detected():
@@ -78,9 +77,7 @@ def test_rpy_angles_in_degrees_are_detected():
     lines = good_lines("rpy")
     deg = 180 / math.pi
     message = refuse(map_rows(lines, lambda v: v[:4] + [deg * a for a in v[4:]]))
-    assert message.startswith(
-        "demo.csv:2: column 'roll': angle 174.434 is beyond +-2 pi rad (roll, pitch, yaw = "
-    )
+    assert message.startswith("demo.csv:2: column 'roll': angle 174.434 is beyond +-2 pi rad (roll, pitch, yaw = ")
     assert "looks like degrees: pass --angle-unit deg" in message
 
 
@@ -114,6 +111,4 @@ def test_recording_too_long():
     rows = [lines[0]] + [f"{0.9 * i},{lines[1 + i % 50].split(',', 1)[1]}" for i in range(4002)]
     data = ("\n".join(rows) + "\n").encode()
     message = refuse(data)
-    assert message.startswith(
-        "demo.csv: column 'timestamp': the recording lasts 3600.9 s, over the limit of 3600 s"
-    )
+    assert message.startswith("demo.csv: column 'timestamp': the recording lasts 3600.9 s, over the limit of 3600 s")

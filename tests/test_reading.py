@@ -7,9 +7,9 @@ import hashlib
 import numpy as np
 import pytest
 
-from placectl.encoder.reading import load_demo
-from placectl.encoder.rotations import rpy_to_quat
-from placectl.encoder.synthetic import FORMATS, human_like_pose, write_demo
+from placectl.dmp.reading import load_demo
+from placectl.dmp.rotations import rpy_to_quat
+from placectl.dmp.synthetic import FORMATS, human_like_pose, write_demo
 from placectl.schemas.encode import ReadOptions
 
 RATE_HZ = 125.0
@@ -257,9 +257,7 @@ def test_trim_removes_still_start_and_tail(demo):
 def test_trim_ignores_sensor_noise(demo):
     t_s, pose = demo
     rng = np.random.default_rng(11)
-    noisy = pose + np.concatenate(
-        [rng.normal(0, 1e-4, (len(t_s), 3)), rng.normal(0, 5e-4, (len(t_s), 3))], axis=1
-    )
+    noisy = pose + np.concatenate([rng.normal(0, 1e-4, (len(t_s), 3)), rng.normal(0, 5e-4, (len(t_s), 3))], axis=1)
     clean = load(write_demo(t_s, pose)).report
     d = load(write_demo(t_s, noisy)).report
     assert d.trimmed_start_s == pytest.approx(clean.trimmed_start_s, abs=0.1)

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from placectl.learner.checkpoint import CheckpointError
-from placectl.learner.loop import LearnConfig, LearnResult, LearnRun, learn
-from placectl.learner.optimizers import make_optimizer
-from placectl.learner.params import ParamLayout
+from placectl.search.checkpoint import CheckpointError
+from placectl.search.loop import LearnConfig, LearnResult, LearnRun, learn
+from placectl.search.optimizers import make_optimizer
+from placectl.search.params import ParamLayout
 
 LAYOUT = ParamLayout(n_segments=2, n_dof=2, n_basis=3)
 TARGET = np.random.default_rng(42).normal(0.0, 0.05, LAYOUT.size)
@@ -36,20 +36,30 @@ def bowl_evaluate(weights: np.ndarray, goals: np.ndarray) -> list[Result]:
     """A quadratic bowl around TARGET; 'placed' once within 1e-3 (so first_placed moves too)."""
     theta = np.stack([LAYOUT.flatten(weights[i], goals[i]) for i in range(weights.shape[0])])
     err2 = (theta - TARGET) ** 2
-    seg = np.stack([err2[:, k * LAYOUT.block:(k + 1) * LAYOUT.block].sum(axis=1) for k in range(LAYOUT.n_segments)], axis=1)
+    seg = np.stack(
+        [err2[:, k * LAYOUT.block : (k + 1) * LAYOUT.block].sum(axis=1) for k in range(LAYOUT.n_segments)], axis=1
+    )
     return [Result(float(seg[i].sum()), seg[i], bool(seg[i].sum() < 1e-3), True) for i in range(theta.shape[0])]
 
 
 def new_run(name: str, seed: int = 3) -> LearnRun:
     config = LearnConfig(optimizer=name, max_iterations=ITERATIONS, stop_on_placed=False, popsize=6)
     theta0 = np.zeros(LAYOUT.size)
-    return LearnRun(LAYOUT, theta0, make_optimizer(name, LAYOUT, theta0, seed=seed, popsize=6), config, np.random.default_rng(seed))
+    return LearnRun(
+        LAYOUT, theta0, make_optimizer(name, LAYOUT, theta0, seed=seed, popsize=6), config, np.random.default_rng(seed)
+    )
 
 
 def assert_same(a: LearnResult, b: LearnResult) -> None:
     assert a.history == b.history  # every Progress: costs, counters, sigma norms
     assert (a.best_cost, a.placed, a.iterations, a.rollouts, a.first_placed_rollout, a.stopped_because) == (
-        b.best_cost, b.placed, b.iterations, b.rollouts, b.first_placed_rollout, b.stopped_because)  # fmt: skip
+        b.best_cost,
+        b.placed,
+        b.iterations,
+        b.rollouts,
+        b.first_placed_rollout,
+        b.stopped_because,
+    )
     assert np.array_equal(a.best_theta, b.best_theta)
 
 
@@ -69,8 +79,17 @@ def test_a_run_restored_from_iteration_k_continues_exactly(name: str, k: int) ->
     restored = LearnRun.from_bytes(data)
     assert restored.iteration == k and restored.started
     assert_same(restored.run(bowl_evaluate), uninterrupted)
-    assert_same(learn(LAYOUT, np.zeros(LAYOUT.size), new_run(name).optimizer, bowl_evaluate, new_run(name).config,
-                      np.random.default_rng(3)), uninterrupted)  # learn() is the same loop  # fmt: skip
+    assert_same(
+        learn(
+            LAYOUT,
+            np.zeros(LAYOUT.size),
+            new_run(name).optimizer,
+            bowl_evaluate,
+            new_run(name).config,
+            np.random.default_rng(3),
+        ),
+        uninterrupted,
+    )  # learn() is the same loop
 
 
 @pytest.mark.parametrize("name", ["thesis", "cma"])
@@ -88,8 +107,8 @@ RESTORE_IN_A_CHILD = """
 import json, sys
 sys.path.insert(0, sys.argv[1])
 from test_resumable_loop import bowl_evaluate
-from placectl.learner.loop import LearnRun
-from placectl.learner.job import progress_dict
+from placectl.search.loop import LearnRun
+from placectl.search.job import progress_dict
 r = LearnRun.from_bytes(sys.stdin.buffer.read()).run(bowl_evaluate)
 print(json.dumps({"history": [progress_dict(p) for p in r.history], "best_theta": r.best_theta.tolist()}))
 """
@@ -97,15 +116,20 @@ print(json.dumps({"history": [progress_dict(p) for p in r.history], "best_theta"
 
 @pytest.mark.parametrize("name", ["thesis", "cma"])
 def test_another_process_resumes_the_bytes(name: str) -> None:
-    from placectl.learner.job import progress_dict
+    from placectl.search.job import progress_dict
 
     uninterrupted = new_run(name).run(bowl_evaluate)
     run = new_run(name)
     run.start(bowl_evaluate)
     for _ in range(4):
         run.step(bowl_evaluate)
-    out = subprocess.run([sys.executable, "-c", RESTORE_IN_A_CHILD, str(Path(__file__).parent)], input=run.to_bytes(),
-                         capture_output=True, timeout=120, check=True)  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", RESTORE_IN_A_CHILD, str(Path(__file__).parent)],
+        input=run.to_bytes(),
+        capture_output=True,
+        timeout=120,
+        check=True,
+    )
     child = json.loads(out.stdout)
     assert child["history"] == json.loads(json.dumps([progress_dict(p) for p in uninterrupted.history]))
     assert child["best_theta"] == uninterrupted.best_theta.tolist()
@@ -114,9 +138,10 @@ def test_another_process_resumes_the_bytes(name: str) -> None:
 @pytest.mark.parametrize(("name", "budget", "k"), [("thesis", 9, 2), ("cma", 13, 1)])
 def test_the_placement_search_resumes_exactly(name: str, budget: int, k: int) -> None:
     """The real problem: the partial demonstration (switches off), local rollouts, as run_job runs it."""
-    from placectl.learner.job import JobSpec, new_run as job_run, problem_of, run_job
-    from placectl.encoder.pipeline import encode_demo
-    from placectl.learner.local_eval import LocalEvaluator
+    from placectl.dmp.pipeline import encode_demo
+    from placectl.search.job import JobSpec, problem_of, run_job
+    from placectl.search.job import new_run as job_run
+    from placectl.search.local_eval import LocalEvaluator
 
     data = files("placectl").joinpath("examples/demo_partial.csv").read_bytes()
     spec = JobSpec(config=LearnConfig(optimizer=name, max_rollouts=budget, stop_on_placed=False, popsize=4), seed=7)
@@ -151,8 +176,13 @@ def test_cma_states_of_every_shape_pass_the_checkpoint_reader(subspace: str, pop
     layout = ParamLayout(n_segments=4, n_dof=6, n_basis=15)
     theta0 = np.zeros(layout.size)
     config = LearnConfig(optimizer="cma", popsize=popsize)
-    run = LearnRun(layout, theta0, make_optimizer("cma", layout, theta0, popsize=popsize, subspace=subspace), config,
-                   np.random.default_rng(0))  # fmt: skip
+    run = LearnRun(
+        layout,
+        theta0,
+        make_optimizer("cma", layout, theta0, popsize=popsize, subspace=subspace),
+        config,
+        np.random.default_rng(0),
+    )
     rng = np.random.default_rng(1)
     evaluate = lambda W, G: [Result(float(c), np.full(4, c / 4), False, True) for c in rng.random(W.shape[0])]  # noqa: E731
     run.start(evaluate)

@@ -1,4 +1,4 @@
-"""The MuJoCo UR5 (services/sim_worker/robot_model.py) and tracking on it (tracking.py)."""
+"""The MuJoCo UR5 (placectl/sim/robot_model.py) and tracking on it (tracking.py)."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from placectl.errors import OptionError
-from placectl.sim_worker import robot_model as rm
-from placectl.sim_worker.kinematics import Ur5Kinematics
-from placectl.sim_worker.tracking import servo_controls, track_joint_trajectory
-from placectl.sim_worker.ur5_description import JOINT_NAMES
+from placectl.sim import robot_model as rm
+from placectl.sim.kinematics import Ur5Kinematics
+from placectl.sim.tracking import servo_controls, track_joint_trajectory
+from placectl.sim.ur5_description import JOINT_NAMES
 
 DT_PLAN_S = 0.008
 
@@ -156,8 +156,10 @@ def test_tracking_tool_down_min_jerk_within_1mm(model: mujoco.MjModel, kin: Ur5K
     assert result.max_pos_error_m < 1e-3, f"tool left the plan by {result.max_pos_error_m * 1e3:.3f} mm"
     assert result.max_rot_error_rad < 1e-3
     assert _warnings(data) == {}
-    print(f"tracking: {result.max_pos_error_m * 1e3:.3f} mm, {result.max_rot_error_rad * 1e3:.3f} mrad, "
-          f"{result.us_per_step:.1f} us/step")
+    print(
+        f"tracking: {result.max_pos_error_m * 1e3:.3f} mm, {result.max_rot_error_rad * 1e3:.3f} mrad, "
+        f"{result.us_per_step:.1f} us/step"
+    )
 
 
 def test_feedforward_and_gravity_compensation_are_what_make_it_track(model: mujoco.MjModel) -> None:

@@ -33,35 +33,59 @@ def make_sequence(n_basis: tuple[int, ...] = (N_BASIS, N_BASIS)) -> DmpSequenceM
     rng = np.random.default_rng(3)
     segments = [
         DmpSegmentModel(
-            start_s=a, end_s=b, tau_s=b - a, x0=rng.normal(size=N_DOF), goal=rng.normal(size=N_DOF),
-            weights=rng.normal(size=(N_DOF, n)), centers=np.linspace(1, 0.01, n), widths=np.full(n, 3.0),
-            K=100.0, D=20.0, alpha=4.6,
+            start_s=a,
+            end_s=b,
+            tau_s=b - a,
+            x0=rng.normal(size=N_DOF),
+            goal=rng.normal(size=N_DOF),
+            weights=rng.normal(size=(N_DOF, n)),
+            centers=np.linspace(1, 0.01, n),
+            widths=np.full(n, 3.0),
+            K=100.0,
+            D=20.0,
+            alpha=4.6,
         )
         for (a, b), n in zip(SEG_S, n_basis)
-    ]  # fmt: skip
+    ]
     return DmpSequenceModel(
-        dofs=DOFS, units=["m"] * 3 + ["rad"] * 3, frame="ur_base", dt_s=DT_S, start_velocity=np.zeros(N_DOF),
-        segments=segments, fit_method="traj", source_sha256="a" * 64,
-    )  # fmt: skip
+        dofs=DOFS,
+        units=["m"] * 3 + ["rad"] * 3,
+        frame="ur_base",
+        dt_s=DT_S,
+        start_velocity=np.zeros(N_DOF),
+        segments=segments,
+        fit_method="traj",
+        source_sha256="a" * 64,
+    )
 
 
 def make_request(B: int = 2, **changes: object) -> RolloutRequest:
     rng = np.random.default_rng(4)
     fields: dict[str, object] = dict(
-        job_id="job-1", iteration=3, first_sample=8, sequence=make_sequence(),
+        job_id="job-1",
+        iteration=3,
+        first_sample=8,
+        sequence=make_sequence(),
         demo=TrajectoryModel(t0_s=0.0, dt_s=DT_S, dofs=DOFS, positions=rng.normal(size=(126, N_DOF))),
-        weights=rng.normal(size=(B, N_SEG, N_DOF, N_BASIS)), goals=rng.normal(size=(B, N_SEG, N_DOF)),
-    )  # fmt: skip
+        weights=rng.normal(size=(B, N_SEG, N_DOF, N_BASIS)),
+        goals=rng.normal(size=(B, N_SEG, N_DOF)),
+    )
     fields.update(changes)
     return RolloutRequest(**fields)
 
 
 def make_result(n_seg: int = N_SEG, with_pose: bool = False) -> SampleResultModel:
     return SampleResultModel(
-        placed=False, executed=False, ik_fraction=0.0, reason="parameters are not finite numbers",
-        pose_error=np.full(6, np.nan), peak_force_n=0.0, cost=1000.0, segment_costs=np.arange(n_seg, dtype=float),
+        placed=False,
+        executed=False,
+        ik_fraction=0.0,
+        reason="parameters are not finite numbers",
+        pose_error=np.full(6, np.nan),
+        peak_force_n=0.0,
+        cost=1000.0,
+        segment_costs=np.arange(n_seg, dtype=float),
         tool_pose=np.linspace(0, 1, 12 * 6).reshape(12, 6) if with_pose else None,
-    )  # fmt: skip
+    )
 
 
 def error_of(**changes: object) -> str:
@@ -82,23 +106,40 @@ def test_valid_request_and_its_sample_count() -> None:
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"weights": np.zeros((2, N_SEG, N_DOF, 4))}, "weights must have shape (B, 2, 6, 5) with 1 <= B <= 256 for this sequence, got (2, 2, 6, 4)"),
-        ({"weights": np.zeros((N_SEG, N_DOF, N_BASIS))}, "weights must have shape (B, 2, 6, 5) with 1 <= B <= 256 for this sequence, got (2, 6, 5)"),
+        (
+            {"weights": np.zeros((2, N_SEG, N_DOF, 4))},
+            "weights must have shape (B, 2, 6, 5) with 1 <= B <= 256 for this sequence, got (2, 2, 6, 4)",
+        ),
+        (
+            {"weights": np.zeros((N_SEG, N_DOF, N_BASIS))},
+            "weights must have shape (B, 2, 6, 5) with 1 <= B <= 256 for this sequence, got (2, 6, 5)",
+        ),
         ({"weights": np.zeros((0, N_SEG, N_DOF, N_BASIS)), "goals": np.zeros((0, N_SEG, N_DOF))}, "got (0, 2, 6, 5)"),
-        ({"weights": np.zeros((MAX_SAMPLES + 1, N_SEG, N_DOF, N_BASIS)), "goals": np.zeros((MAX_SAMPLES + 1, N_SEG, N_DOF))}, "with 1 <= B <= 256"),
+        (
+            {
+                "weights": np.zeros((MAX_SAMPLES + 1, N_SEG, N_DOF, N_BASIS)),
+                "goals": np.zeros((MAX_SAMPLES + 1, N_SEG, N_DOF)),
+            },
+            "with 1 <= B <= 256",
+        ),
         ({"goals": np.zeros((3, N_SEG, N_DOF))}, "goals must have shape (2, 2, 6) to match weights, got (3, 2, 6)"),
         ({"weights": np.zeros((2, N_SEG, N_DOF, N_BASIS), dtype=np.float32)}, "weights must be float64, got float32"),
         ({"target_end_pose": np.zeros(5)}, "target_end_pose must be a float array of shape (6,), got (5,)"),
         ({"target_end_pose": np.full(6, np.nan)}, "target_end_pose contains NaN or infinite values"),
-        ({"demo": TrajectoryModel(t0_s=0.0, dt_s=DT_S, dofs=DOFS, positions=np.zeros((125, 6)))},
-         "demo must be on the sequence's plan grid: 126 rows 0.008 s apart, got 125 rows 0.008 s apart"),
-        ({"demo": TrajectoryModel(t0_s=0.0, dt_s=0.01, dofs=DOFS, positions=np.zeros((126, 6)))}, "got 126 rows 0.01 s apart"),
+        (
+            {"demo": TrajectoryModel(t0_s=0.0, dt_s=DT_S, dofs=DOFS, positions=np.zeros((125, 6)))},
+            "demo must be on the sequence's plan grid: 126 rows 0.008 s apart, got 125 rows 0.008 s apart",
+        ),
+        (
+            {"demo": TrajectoryModel(t0_s=0.0, dt_s=0.01, dofs=DOFS, positions=np.zeros((126, 6)))},
+            "got 126 rows 0.01 s apart",
+        ),
         ({"sequence": make_sequence((5, 6))}, "sequence segments have different basis counts [5, 6]"),
         ({"job_id": "job/*"}, "invalid job id 'job/*': use 1-64 characters of A-Z a-z 0-9 _ - ."),
         ({"iteration": -1}, "iteration"),
         ({"first_sample": -2}, "first_sample"),
     ],
-)  # fmt: skip
+)
 def test_bad_requests_say_what_was_expected(changes: dict, message: str) -> None:
     assert message in error_of(**changes)
 
@@ -119,7 +160,9 @@ def test_nan_and_inf_parameters_pass_the_schema() -> None:
 
 
 def test_json_input_of_nested_lists_is_float64() -> None:
-    req = make_request(weights=np.zeros((1, N_SEG, N_DOF, N_BASIS)).tolist(), goals=np.zeros((1, N_SEG, N_DOF)).tolist())
+    req = make_request(
+        weights=np.zeros((1, N_SEG, N_DOF, N_BASIS)).tolist(), goals=np.zeros((1, N_SEG, N_DOF)).tolist()
+    )
     assert req.weights.dtype == np.float64 and req.n_samples == 1
 
 
@@ -127,8 +170,8 @@ def test_json_input_of_nested_lists_is_float64() -> None:
 
 
 def test_scene_defaults_are_the_simulators() -> None:
-    from placectl.sim_worker.convert import scene_config_from_model
-    from placectl.sim_worker.scene import JigPose, SceneConfig
+    from placectl.schemas.convert_sim import scene_config_from_model
+    from placectl.sim.scene import JigPose, SceneConfig
 
     assert scene_config_from_model(SceneModel()) == SceneConfig()
     assert JigPoseModel().pos_m == JigPose().pos_m and JigPoseModel().yaw_rad == JigPose().yaw_rad
@@ -138,9 +181,16 @@ def test_scene_defaults_are_the_simulators() -> None:
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"jig_offset_m": (0.21, 0, 0)}, {"jig_offset_m": (0, -0.3, 0)}, {"jig_offset_m": (math.nan, 0, 0)}, {"jig_offset_m": (0, 0)},
-     {"jig_pose": {"pos_m": (math.inf, 0, 0)}}, {"jig_pose": {"yaw_rad": math.nan}}, {"extra": 1}],
-)  # fmt: skip
+    [
+        {"jig_offset_m": (0.21, 0, 0)},
+        {"jig_offset_m": (0, -0.3, 0)},
+        {"jig_offset_m": (math.nan, 0, 0)},
+        {"jig_offset_m": (0, 0)},
+        {"jig_pose": {"pos_m": (math.inf, 0, 0)}},
+        {"jig_pose": {"yaw_rad": math.nan}},
+        {"extra": 1},
+    ],
+)
 def test_bad_scenes_are_refused(kwargs: dict) -> None:
     with pytest.raises(ValidationError):
         SceneModel(**kwargs)
@@ -155,7 +205,9 @@ def test_offset_limit_is_named() -> None:
 
 
 def test_request_round_trip_is_bitwise() -> None:
-    req = make_request(scene=SceneModel(jig_offset_m=(0.02, 0, 0)), target_end_pose=np.arange(6.0), include_trajectories=True)
+    req = make_request(
+        scene=SceneModel(jig_offset_m=(0.02, 0, 0)), target_end_pose=np.arange(6.0), include_trajectories=True
+    )
     data = encode_message(req)
     back = decode_message(data, RolloutRequest, max_bytes=MAX)
     assert encode_message(back) == data
@@ -163,8 +215,14 @@ def test_request_round_trip_is_bitwise() -> None:
 
 
 def test_reply_round_trip_keeps_nan_and_trajectories() -> None:
-    reply = RolloutReply(job_id="job-1", iteration=3, first_sample=8, worker_id="host-12",
-                         results=[make_result(), make_result(with_pose=True)], elapsed_s=0.25)  # fmt: skip
+    reply = RolloutReply(
+        job_id="job-1",
+        iteration=3,
+        first_sample=8,
+        worker_id="host-12",
+        results=[make_result(), make_result(with_pose=True)],
+        elapsed_s=0.25,
+    )
     data = encode_message(reply)
     back = decode_message(data, RolloutReply, max_bytes=MAX)
     assert encode_message(back) == data
@@ -187,18 +245,35 @@ def test_bad_results_and_ids_are_refused() -> None:
 
 
 def test_worker_info_round_trip_and_keys() -> None:
-    info = WorkerInfo(worker_id="host-12", host="host", pid=12, busy=True, served=3, failed=1, refused=0, queued=2,
-                      max_queued=2, started_at=1.7e9, load_1m=0.5)  # fmt: skip
+    info = WorkerInfo(
+        worker_id="host-12",
+        host="host",
+        pid=12,
+        busy=True,
+        served=3,
+        failed=1,
+        refused=0,
+        queued=2,
+        max_queued=2,
+        started_at=1.7e9,
+        load_1m=0.5,
+    )
     assert decode_message(encode_message(info), WorkerInfo, max_bytes=MAX) == info
     assert worker_info_key("host-12") == "place/worker/host-12/info"
     assert workers_info_selector() == "place/worker/*/info"
 
 
 def test_message_types_are_registered_and_json_schemas_export() -> None:
-    for name, cls in (("rollout_request", RolloutRequest), ("rollout_reply", RolloutReply), ("worker_info", WorkerInfo)):
+    for name, cls in (
+        ("rollout_request", RolloutRequest),
+        ("rollout_reply", RolloutReply),
+        ("worker_info", WorkerInfo),
+    ):
         assert MESSAGE_TYPES[name] is cls
     schemas = message_json_schemas()
     for name in ("rollout_request", "rollout_reply", "worker_info"):
         json.dumps(schemas[name])  # JSON-serialisable
     assert {"weights", "goals", "sequence", "scene"} <= set(schemas["rollout_request"]["properties"])
-    assert json.loads(make_request(B=1).model_dump_json())["weights"][0][0][0][0] == make_request(B=1).weights[0, 0, 0, 0]
+    assert (
+        json.loads(make_request(B=1).model_dump_json())["weights"][0][0][0][0] == make_request(B=1).weights[0, 0, 0, 0]
+    )

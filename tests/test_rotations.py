@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from placectl.encoder.rotations import (
+from placectl.dmp.rotations import (
     matrix_to_rpy,
     quat_angle,
     quat_hemisphere_continuous,
@@ -123,9 +123,7 @@ def test_thesis_equations_7_3_to_7_5(rng):
 def test_flipped_rotvec_is_same_rotation_and_negated_quaternion(rng):
     r = random_rotvecs(rng, 300, max_angle=np.pi)
     r_long = rotvec_equivalent(r)
-    np.testing.assert_allclose(
-        np.linalg.norm(r_long, axis=1), 2 * np.pi - np.linalg.norm(r, axis=1), atol=1e-12
-    )
+    np.testing.assert_allclose(np.linalg.norm(r_long, axis=1), 2 * np.pi - np.linalg.norm(r, axis=1), atol=1e-12)
     np.testing.assert_allclose(rotvec_to_matrix(r_long), rotvec_to_matrix(r), atol=1e-12)
     np.testing.assert_allclose(rotvec_to_quat(r_long), -rotvec_to_quat(r), atol=1e-12)
     np.testing.assert_allclose(rotvec_equivalent(r_long), r, atol=1e-12)
@@ -134,17 +132,13 @@ def test_flipped_rotvec_is_same_rotation_and_negated_quaternion(rng):
 def test_rpy_to_quat_matches_matrix(rng):
     rpy = rng.uniform(-np.pi, np.pi, (300, 3))
     np.testing.assert_allclose(quat_to_matrix(rpy_to_quat(rpy)), rpy_to_matrix(rpy), atol=1e-12)
-    np.testing.assert_allclose(
-        quat_angle(rpy_to_quat(quat_to_rpy(rpy_to_quat(rpy))), rpy_to_quat(rpy)), 0, atol=1e-7
-    )
+    np.testing.assert_allclose(quat_angle(rpy_to_quat(quat_to_rpy(rpy_to_quat(rpy))), rpy_to_quat(rpy)), 0, atol=1e-7)
 
 
 def test_quat_multiply_composes_like_matrices(rng):
     a = rotvec_to_quat(random_rotvecs(rng, 100))
     b = rotvec_to_quat(random_rotvecs(rng, 100))
-    np.testing.assert_allclose(
-        quat_to_matrix(quat_multiply(a, b)), quat_to_matrix(a) @ quat_to_matrix(b), atol=1e-12
-    )
+    np.testing.assert_allclose(quat_to_matrix(quat_multiply(a, b)), quat_to_matrix(a) @ quat_to_matrix(b), atol=1e-12)
 
 
 def test_vectorised_over_leading_axes(rng):

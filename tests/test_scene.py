@@ -10,24 +10,24 @@ import mujoco
 import numpy as np
 import pytest
 
-from placectl.encoder.convert import sequence_from_model
-from placectl.encoder.pipeline import encode_demo
-from placectl.encoder.plan import Planner
-from placectl.encoder.synthetic import write_demo
+from placectl.dmp.pipeline import encode_demo
+from placectl.dmp.plan import Planner
+from placectl.dmp.synthetic import write_demo
+from placectl.schemas.convert_dmp import sequence_from_model
 from placectl.schemas.encode import EncodeOptions
-from placectl.sim_worker.demo_gen import VARIANTS, generate
-from placectl.sim_worker.kinematics import Ur5Kinematics
-from placectl.sim_worker.placement_path import (
+from placectl.sim.demo_gen import VARIANTS, generate
+from placectl.sim.kinematics import Ur5Kinematics
+from placectl.sim.placement_path import (
     hook_keyframes,
     part_poses_in_jig,
     sample_keyframes,
     straight_keyframes,
     tool_poses,
 )
-from placectl.sim_worker.robot_model import TOOL_SITE, arm_qpos_ids
-from placectl.sim_worker.rollout import Q_SEED_RAD, Simulator
-from placectl.sim_worker.samples import SampleEvaluator
-from placectl.sim_worker.scene import JigPose, SceneConfig, compile_scene
+from placectl.sim.robot_model import TOOL_SITE, arm_qpos_ids
+from placectl.sim.rollout import Q_SEED_RAD, Simulator
+from placectl.sim.samples import SampleEvaluator
+from placectl.sim.scene import JigPose, SceneConfig, compile_scene
 
 DT = 0.008
 
@@ -43,7 +43,9 @@ def encoded_variants() -> dict:
     out = {}
     for variant in VARIANTS:
         g = generate(variant, np.random.default_rng(0), simulator=sim)
-        result = encode_demo(write_demo(g.t_s, g.pose, fmt="ur", rng=np.random.default_rng(1), quirks={"flip"}), EncodeOptions())
+        result = encode_demo(
+            write_demo(g.t_s, g.pose, fmt="ur", rng=np.random.default_rng(1), quirks={"flip"}), EncodeOptions()
+        )
         out[variant] = (g, sequence_from_model(result.sequence), np.asarray(result.demo.positions))
     return out
 
@@ -104,7 +106,7 @@ def test_the_clean_demonstration_places_and_the_others_do_not(encoded_variants):
 
 
 def _evaluate_in_child(args):
-    variant_seed, = args
+    (variant_seed,) = args
     g = generate("clean", np.random.default_rng(variant_seed))
     result = encode_demo(write_demo(g.t_s, g.pose, fmt="ur"), EncodeOptions())
     seq = sequence_from_model(result.sequence)
@@ -146,7 +148,7 @@ def test_a_path_through_a_wrist_singularity_is_refused_with_the_waypoint(evaluat
     # the executed prefix ends where the wrist would have to spin faster than the UR5 can.
     import pinocchio as pin
 
-    from placectl.encoder.rotations import matrix_to_rpy
+    from placectl.dmp.rotations import matrix_to_rpy
 
     kin = evaluator.simulator.kinematics
     q_singular = np.array(Q_SEED_RAD)
@@ -155,7 +157,9 @@ def test_a_path_through_a_wrist_singularity_is_refused_with_the_waypoint(evaluat
     u = np.linalg.svd(jac)[0]
     q_near = q_singular + np.array([0.0, 0.0, 0.0, 0.0, 0.02, 0.0])
     T_near = kin.T_base_tool0(q_near)
-    targets = [T_near @ pin.exp6(pin.Motion(tw)).homogeneous for tw in np.linspace(-1, 1, 201)[:, None] * 0.15 * u[:, -1]]
+    targets = [
+        T_near @ pin.exp6(pin.Motion(tw)).homogeneous for tw in np.linspace(-1, 1, 201)[:, None] * 0.15 * u[:, -1]
+    ]
     path = np.unwrap(np.array([np.concatenate([T[:3, 3], matrix_to_rpy(T[:3, :3])]) for T in targets]), axis=0)
     outcome = evaluator.simulator.run(path, DT)
     assert not outcome.placed and 0.0 < outcome.ik_fraction < 1.0

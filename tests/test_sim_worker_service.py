@@ -22,6 +22,7 @@ import pytest
 import zenoh
 from zenoh_helpers import running, running_router, start_service, stop_process, wait_for_line, wait_until
 
+from placectl.clients.workers import live_workers, rollout_remote, worker_info, workers_info
 from placectl.errors import BadMessageError, OptionError, RemoteError, UnavailableError, WireCode
 from placectl.schemas.encode import EncodeOptions, EncodeResult
 from placectl.schemas.keys import worker_rollout_key
@@ -29,10 +30,9 @@ from placectl.schemas.messages import EncodeRequest
 from placectl.schemas.rollout import RolloutReply, RolloutRequest, SampleResultModel
 from placectl.schemas.scene import SceneModel
 from placectl.schemas.wire import decode_message, encode_message
-from placectl.sim_worker.client import live_workers, rollout_remote, worker_info, workers_info
 from placectl.sim_worker.service import SimWorkerService, limit_blas_threads
 from placectl.sim_worker.settings import SimWorkerSettings, default_worker_id, parse_settings
-from placectl.zenoh_config import connect_session
+from placectl.transport.config import connect_session
 
 WORKER_READY = "place-sim-worker serving"
 WORKER_ID = "test-w1"
@@ -41,15 +41,25 @@ QUERY_TIMEOUT_S = 30.0
 
 
 def worker_args(endpoint: str, config_path: Path, worker_id: str, *extra: str) -> list[str]:
-    return ["-m", "placectl.sim_worker.service", "--connect", endpoint, "--config", str(config_path), "--worker-id", worker_id, *extra]
+    return [
+        "-m",
+        "placectl.sim_worker.service",
+        "--connect",
+        endpoint,
+        "--config",
+        str(config_path),
+        "--worker-id",
+        worker_id,
+        *extra,
+    ]
 
 
 @pytest.fixture(scope="module")
 def encoded() -> EncodeResult:
     """The clean generated demonstration, encoded (its own parameters place the part)."""
-    from placectl.encoder.pipeline import encode_demo
-    from placectl.encoder.synthetic import write_demo
-    from placectl.sim_worker.demo_gen import generate
+    from placectl.dmp.pipeline import encode_demo
+    from placectl.dmp.synthetic import write_demo
+    from placectl.sim.demo_gen import generate
 
     g = generate("clean", np.random.default_rng(0))
     return encode_demo(write_demo(g.t_s, g.pose, fmt="ur"), EncodeOptions())
@@ -62,8 +72,16 @@ def own_params(enc: EncodeResult) -> tuple[np.ndarray, np.ndarray]:
 
 
 def make_request(enc: EncodeResult, weights: np.ndarray, goals: np.ndarray, **kw: object) -> RolloutRequest:
-    return RolloutRequest(job_id="job-7", iteration=kw.pop("iteration", 0), first_sample=kw.pop("first_sample", 0),  # type: ignore[arg-type]
-                          sequence=enc.sequence, demo=enc.demo, weights=weights, goals=goals, **kw)  # fmt: skip
+    return RolloutRequest(
+        job_id="job-7",
+        iteration=kw.pop("iteration", 0),
+        first_sample=kw.pop("first_sample", 0),  # type: ignore[arg-type]
+        sequence=enc.sequence,
+        demo=enc.demo,
+        weights=weights,
+        goals=goals,
+        **kw,
+    )
 
 
 def raw_query(session: zenoh.Session, key: str, payload: bytes | None) -> RolloutReply:
@@ -99,10 +117,14 @@ def client(stack: tuple[str, subprocess.Popen], zenoh_config_file: Path) -> Iter
 
 
 def assert_same(remote: SampleResultModel, local) -> None:  # local: samples.SampleResult
-    from placectl.sim_worker.convert import result_to_model
+    from placectl.schemas.convert_sim import result_to_model
 
     assert (remote.placed, remote.executed, remote.reason) == (local.placed, local.executed, local.reason)
-    assert remote.cost == local.cost and remote.ik_fraction == local.ik_fraction and remote.peak_force_n == local.peak_force_n
+    assert (
+        remote.cost == local.cost
+        and remote.ik_fraction == local.ik_fraction
+        and remote.peak_force_n == local.peak_force_n
+    )
     assert np.array_equal(remote.pose_error, local.pose_error, equal_nan=True)
     assert np.array_equal(remote.segment_costs, local.segment_costs)
     local_model = result_to_model(local, remote.tool_pose is not None)
@@ -111,9 +133,9 @@ def assert_same(remote: SampleResultModel, local) -> None:  # local: samples.Sam
 
 @pytest.mark.zenoh
 def test_remote_results_equal_a_local_evaluator(client: zenoh.Session, encoded: EncodeResult) -> None:
-    from placectl.encoder.convert import sequence_from_model
-    from placectl.sim_worker.convert import scene_config_from_model
-    from placectl.sim_worker.samples import SampleEvaluator
+    from placectl.schemas.convert_dmp import sequence_from_model
+    from placectl.schemas.convert_sim import scene_config_from_model
+    from placectl.sim.samples import SampleEvaluator
 
     W, G = own_params(encoded)
     rng = np.random.default_rng(1)
@@ -121,9 +143,13 @@ def test_remote_results_equal_a_local_evaluator(client: zenoh.Session, encoded: 
     goals = np.stack([G, G, G + 0.05])  # sample 2 ends 5 cm off: refused by the pre-check, not simulated
     seq = sequence_from_model(encoded.sequence)
     for scene, B in ((SceneModel(), 3), (SceneModel(jig_offset_m=(0.02, 0.0, 0.0)), 1)):
-        req = make_request(encoded, weights[:B], goals[:B], scene=scene, include_trajectories=True, iteration=4, first_sample=6)
+        req = make_request(
+            encoded, weights[:B], goals[:B], scene=scene, include_trajectories=True, iteration=4, first_sample=6
+        )
         reply = rollout_remote(client, WORKER_ID, req, QUERY_TIMEOUT_S)
-        local = SampleEvaluator(scene_config_from_model(scene)).evaluate(seq, encoded.demo.positions, weights[:B], goals[:B])
+        local = SampleEvaluator(scene_config_from_model(scene)).evaluate(
+            seq, encoded.demo.positions, weights[:B], goals[:B]
+        )
         assert (reply.job_id, reply.iteration, reply.first_sample, reply.worker_id) == ("job-7", 4, 6, WORKER_ID)
         assert len(reply.results) == B and reply.elapsed_s > 0
         for remote_result, local_result in zip(reply.results, local):
@@ -134,7 +160,9 @@ def test_remote_results_equal_a_local_evaluator(client: zenoh.Session, encoded: 
 
 
 @pytest.mark.zenoh
-def test_nan_parameters_give_a_failed_result_and_the_worker_answers_the_next(client: zenoh.Session, encoded: EncodeResult) -> None:
+def test_nan_parameters_give_a_failed_result_and_the_worker_answers_the_next(
+    client: zenoh.Session, encoded: EncodeResult
+) -> None:
     W, G = own_params(encoded)
     weights, goals = np.stack([W, W]), np.stack([G, G])
     weights[0, 1, 2, 3] = np.nan
@@ -156,9 +184,12 @@ def test_nan_parameters_give_a_failed_result_and_the_worker_answers_the_next(cli
         (None, "truncated message"),
         (msgpack.packb({"v": 2, "type": "rollout_request", "body": {}}), "version 2 not supported: expected version 1"),
         (encode_message(EncodeRequest(demo=b"x")), "expected a 'rollout_request' message, got type 'encode_request'"),
-        (msgpack.packb({"v": 1, "type": "rollout_request", "body": {"job_id": "j"}}), "invalid 'rollout_request' message"),
+        (
+            msgpack.packb({"v": 1, "type": "rollout_request", "body": {"job_id": "j"}}),
+            "invalid 'rollout_request' message",
+        ),
     ],
-)  # fmt: skip
+)
 def test_malformed_requests_are_bad_message_and_the_worker_lives_on(
     client: zenoh.Session, stack: tuple[str, subprocess.Popen], payload: bytes | None, message: str
 ) -> None:
@@ -185,7 +216,9 @@ def test_info_reports_host_pid_and_counts(client: zenoh.Session, stack: tuple[st
 
 
 @pytest.mark.zenoh
-def test_token_disappears_after_sigterm(stack: tuple[str, subprocess.Popen], client: zenoh.Session, zenoh_config_file: Path) -> None:
+def test_token_disappears_after_sigterm(
+    stack: tuple[str, subprocess.Popen], client: zenoh.Session, zenoh_config_file: Path
+) -> None:
     proc = start_service(worker_args(stack[0], zenoh_config_file, "test-w2"))
     try:
         wait_for_line(proc, WORKER_READY)
@@ -204,7 +237,9 @@ def test_token_disappears_after_sigterm(stack: tuple[str, subprocess.Popen], cli
 def test_absent_worker_is_unavailable_quickly(client: zenoh.Session, encoded: EncodeResult) -> None:
     W, G = own_params(encoded)
     t0 = time.monotonic()
-    with pytest.raises(UnavailableError, match="worker nobody did not answer on place/worker/nobody/rollout within 10 s"):
+    with pytest.raises(
+        UnavailableError, match="worker nobody did not answer on place/worker/nobody/rollout within 10 s"
+    ):
         rollout_remote(client, "nobody", make_request(encoded, W[None], G[None]), timeout_s=10)
     assert time.monotonic() - t0 < 5.0
 
@@ -217,7 +252,10 @@ def test_worker_without_router_exits_unavailable(zenoh_config_file: Path) -> Non
     proc = start_service(worker_args(endpoint, zenoh_config_file, "lonely", "--connect-timeout-s", "1"))
     try:
         assert proc.wait(timeout=20) == 4
-        assert f"place-sim-worker: error: cannot reach the Zenoh router at {endpoint}" in Path(proc.stderr_path).read_text()
+        assert (
+            f"place-sim-worker: error: cannot reach the Zenoh router at {endpoint}"
+            in Path(proc.stderr_path).read_text()
+        )
     finally:
         stop_process(proc)
 
@@ -235,8 +273,16 @@ def service_session(stack: tuple[str, subprocess.Popen], zenoh_config_file: Path
 
 
 def fake_result() -> SampleResultModel:
-    return SampleResultModel(placed=True, executed=True, ik_fraction=1.0, reason="", pose_error=np.zeros(6),
-                             peak_force_n=1.0, cost=0.5, segment_costs=np.array([0.5]))  # fmt: skip
+    return SampleResultModel(
+        placed=True,
+        executed=True,
+        ik_fraction=1.0,
+        reason="",
+        pose_error=np.zeros(6),
+        peak_force_n=1.0,
+        cost=0.5,
+        segment_costs=np.array([0.5]),
+    )
 
 
 def serve(session: zenoh.Session, client: zenoh.Session, worker_id: str, evaluate) -> SimWorkerService:
@@ -262,10 +308,14 @@ def test_full_queue_is_refused_at_once_and_info_shows_the_load(service_session, 
     try:
         pending = [client.get(worker_rollout_key("inproc-queue"), payload=payload, timeout=QUERY_TIMEOUT_S)]
         assert started.wait(QUERY_TIMEOUT_S)
-        pending += [client.get(worker_rollout_key("inproc-queue"), payload=payload, timeout=QUERY_TIMEOUT_S) for _ in range(2)]
+        pending += [
+            client.get(worker_rollout_key("inproc-queue"), payload=payload, timeout=QUERY_TIMEOUT_S) for _ in range(2)
+        ]
         wait_until(lambda: worker_info(client, "inproc-queue").queued == 2, "two requests waiting")
         t0 = time.monotonic()
-        with pytest.raises(RemoteError, match=r"worker inproc-queue is busy \(1 request in progress, 2 waiting\)") as info:
+        with pytest.raises(
+            RemoteError, match=r"worker inproc-queue is busy \(1 request in progress, 2 waiting\)"
+        ) as info:
             rollout_remote(client, "inproc-queue", make_request(encoded, W[None], G[None]), QUERY_TIMEOUT_S)
         assert info.value.code is WireCode.REFUSED and time.monotonic() - t0 < 2.0
         load = worker_info(client, "inproc-queue")
@@ -294,11 +344,17 @@ def test_evaluator_raising_is_internal_and_a_wrong_reply_is_caught(service_sessi
     service = serve(service_session, client, "inproc-flaky", flaky)
     try:
         with pytest.raises(RemoteError, match="internal error: ZeroDivisionError: boom") as info:
-            rollout_remote(client, "inproc-flaky", make_request(encoded, W[None], G[None], iteration=1), QUERY_TIMEOUT_S)
+            rollout_remote(
+                client, "inproc-flaky", make_request(encoded, W[None], G[None], iteration=1), QUERY_TIMEOUT_S
+            )
         assert info.value.code is WireCode.INTERNAL
         with pytest.raises(BadMessageError, match="worker inproc-flaky answered another batch"):
-            rollout_remote(client, "inproc-flaky", make_request(encoded, W[None], G[None], iteration=2), QUERY_TIMEOUT_S)
-        reply = rollout_remote(client, "inproc-flaky", make_request(encoded, W[None], G[None], iteration=3), QUERY_TIMEOUT_S)
+            rollout_remote(
+                client, "inproc-flaky", make_request(encoded, W[None], G[None], iteration=2), QUERY_TIMEOUT_S
+            )
+        reply = rollout_remote(
+            client, "inproc-flaky", make_request(encoded, W[None], G[None], iteration=3), QUERY_TIMEOUT_S
+        )
         assert [msgpack.packb(r.model_dump()) for r in reply.results] == [msgpack.packb(fake_result().model_dump())]
         assert worker_info(client, "inproc-flaky").failed == 1
     finally:
@@ -345,9 +401,14 @@ def test_stop_finishes_the_current_request_and_sends_waiting_ones_away(service_s
 
 @pytest.mark.parametrize(
     ("host", "pid", "expected"),
-    [("node1.lab.local", 42, "node1.lab.local-42"), ("my host/α*", 7, "my-host--7"), ("..x..y", 1, "x.y-1"),
-     ("", 3, "worker-3"), ("h" * 100, 123456, "h" * 57 + "-123456")],
-)  # fmt: skip
+    [
+        ("node1.lab.local", 42, "node1.lab.local-42"),
+        ("my host/α*", 7, "my-host--7"),
+        ("..x..y", 1, "x.y-1"),
+        ("", 3, "worker-3"),
+        ("h" * 100, 123456, "h" * 57 + "-123456"),
+    ],
+)
 def test_default_worker_id_is_a_safe_key_chunk(host: str, pid: int, expected: str) -> None:
     assert default_worker_id(host, pid) == expected
 
@@ -355,15 +416,25 @@ def test_default_worker_id_is_a_safe_key_chunk(host: str, pid: int, expected: st
 def test_settings_flags_over_environment_over_defaults() -> None:
     env = {"PLACE_ZENOH_CONNECT": "tcp/a:1, tcp/b:2", "PLACE_WORKER_ID": "w-env", "PLACE_MAX_REQUEST_BYTES": "4096"}
     settings = parse_settings([], env)
-    assert settings.connect == ("tcp/a:1", "tcp/b:2") and settings.worker_id == "w-env" and settings.max_request_bytes == 4096
+    assert (
+        settings.connect == ("tcp/a:1", "tcp/b:2")
+        and settings.worker_id == "w-env"
+        and settings.max_request_bytes == 4096
+    )
     settings = parse_settings(["--worker-id", "w-flag", "--max-queued", "0"], env)
     assert settings.worker_id == "w-flag" and settings.max_queued == 0
     default = parse_settings([], {})
-    assert default.worker_id == default_worker_id() and default.max_request_bytes == 64 * 1024 * 1024 and default.max_queued == 2
+    assert (
+        default.worker_id == default_worker_id()
+        and default.max_request_bytes == 64 * 1024 * 1024
+        and default.max_queued == 2
+    )
 
 
 def test_bad_settings_are_one_line_option_errors() -> None:
-    with pytest.raises(OptionError, match=r"^setting --worker-id / PLACE_WORKER_ID: .*invalid worker id 'a/b': use 1-64 characters"):
+    with pytest.raises(
+        OptionError, match=r"^setting --worker-id / PLACE_WORKER_ID: .*invalid worker id 'a/b': use 1-64 characters"
+    ):
         parse_settings([], {"PLACE_WORKER_ID": "a/b"})
     with pytest.raises(OptionError, match="PLACE_MAX_REQUEST_BYTES"):
         parse_settings([], {"PLACE_MAX_REQUEST_BYTES": "10"})

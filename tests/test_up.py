@@ -25,8 +25,14 @@ SERVICE_LINE = re.compile(r"^(?P<name>\S+)\s+PID (?P<pid>\d+)\s+(?P<module>\S+)"
 
 
 def cli(*args: str, timeout: float = 30) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "placectl", *args], capture_output=True, text=True, timeout=timeout,
-                          env=service_env(), stdin=subprocess.DEVNULL)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "placectl", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=service_env(),
+        stdin=subprocess.DEVNULL,
+    )
 
 
 def alive(pid: int) -> bool:
@@ -51,11 +57,25 @@ def test_up_starts_every_service_serves_clients_and_stops_them_all_on_sigterm(tm
     port = free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     out, err = tmp_path / "up.stdout", tmp_path / "up.stderr"
-    argv = [sys.executable, "-m", "placectl", "up", "--workers", "1", "--listen", endpoint,
-            "--db", str(tmp_path / "jobs.sqlite3"), "--run-dir", str(tmp_path / "run")]  # fmt: skip
+    argv = [
+        sys.executable,
+        "-m",
+        "placectl",
+        "up",
+        "--workers",
+        "1",
+        "--listen",
+        endpoint,
+        "--db",
+        str(tmp_path / "jobs.sqlite3"),
+        "--run-dir",
+        str(tmp_path / "run"),
+    ]
     t0 = time.monotonic()
     with open(out, "wb") as so, open(err, "wb") as se:
-        up = subprocess.Popen(argv, stdout=so, stderr=se, env=service_env(), stdin=subprocess.DEVNULL, start_new_session=True)
+        up = subprocess.Popen(
+            argv, stdout=so, stderr=se, env=service_env(), stdin=subprocess.DEVNULL, start_new_session=True
+        )
     pids: dict[str, int] = {}
     try:
         wait_ready(up, err)
@@ -82,8 +102,17 @@ def test_up_starts_every_service_serves_clients_and_stops_them_all_on_sigterm(tm
         jobs = cli("list", "--json", "--connect", endpoint)
         assert jobs.returncode == 0 and json.loads(jobs.stdout) == [], jobs.stderr
 
-        busy = cli("up", "--workers", "0", "--listen", endpoint, "--db", str(tmp_path / "other.sqlite3"),
-                   "--run-dir", str(tmp_path / "run2"))  # fmt: skip
+        busy = cli(
+            "up",
+            "--workers",
+            "0",
+            "--listen",
+            endpoint,
+            "--db",
+            str(tmp_path / "other.sqlite3"),
+            "--run-dir",
+            str(tmp_path / "run2"),
+        )
         lines = [line for line in busy.stderr.splitlines() if line.strip()]
         assert busy.returncode == ExitCode.UNAVAILABLE and len(lines) == 1 and "already in use" in lines[0], busy.stderr
         assert not (tmp_path / "run2").exists()

@@ -28,19 +28,41 @@ def make_result(n_samples: int = 50, n_basis: int = 5) -> EncodeResult:
     rng = np.random.default_rng(7)
     n_dof = 6
     segment = DmpSegmentModel(
-        start_s=0.0, end_s=1.0, tau_s=1.0, x0=rng.normal(size=n_dof), goal=rng.normal(size=n_dof),
-        weights=rng.normal(size=(n_dof, n_basis)), centers=np.linspace(1, 0.01, n_basis),
-        widths=np.full(n_basis, 3.0), K=100.0, D=20.0, alpha=4.6,
-    )  # fmt: skip
+        start_s=0.0,
+        end_s=1.0,
+        tau_s=1.0,
+        x0=rng.normal(size=n_dof),
+        goal=rng.normal(size=n_dof),
+        weights=rng.normal(size=(n_dof, n_basis)),
+        centers=np.linspace(1, 0.01, n_basis),
+        widths=np.full(n_basis, 3.0),
+        K=100.0,
+        D=20.0,
+        alpha=4.6,
+    )
     sequence = DmpSequenceModel(
-        dofs=["x", "y", "z", "roll", "pitch", "yaw"], units=["m"] * 3 + ["rad"] * 3, frame="ur_base", dt_s=0.008,
-        start_velocity=np.zeros(n_dof), segments=[segment], fit_method="lsq", source_sha256="0" * 64,
-    )  # fmt: skip
+        dofs=["x", "y", "z", "roll", "pitch", "yaw"],
+        units=["m"] * 3 + ["rad"] * 3,
+        frame="ur_base",
+        dt_s=0.008,
+        start_velocity=np.zeros(n_dof),
+        segments=[segment],
+        fit_method="lsq",
+        source_sha256="0" * 64,
+    )
     demo = TrajectoryModel(t0_s=0.0, dt_s=0.008, dofs=sequence.dofs, positions=rng.normal(size=(n_samples, n_dof)))
     report = ReadReport(
-        format="ur", rows=n_samples, duplicates_dropped=0, median_rate_hz=125.0, max_gap_s=0.008, resampled_hz=125.0,
-        trimmed_start_s=0.0, trimmed_end_s=0.0, rotvec_flips=0, notes=["synthetic"],
-    )  # fmt: skip
+        format="ur",
+        rows=n_samples,
+        duplicates_dropped=0,
+        median_rate_hz=125.0,
+        max_gap_s=0.008,
+        resampled_hz=125.0,
+        trimmed_start_s=0.0,
+        trimmed_end_s=0.0,
+        rotvec_flips=0,
+        notes=["synthetic"],
+    )
     return EncodeResult(sequence=sequence, demo=demo, rms={"x": 1e-4}, read=report)
 
 
@@ -64,7 +86,11 @@ def test_result_round_trip_keeps_arrays_bit_exact() -> None:
 
 
 def test_request_round_trip() -> None:
-    req = EncodeRequest(demo=b"t,x\r\n0,1\r\n\x00\xff", filename="demo.csv", options=EncodeOptions(n_basis=20, read=ReadOptions(length_unit="mm")))
+    req = EncodeRequest(
+        demo=b"t,x\r\n0,1\r\n\x00\xff",
+        filename="demo.csv",
+        options=EncodeOptions(n_basis=20, read=ReadOptions(length_unit="mm")),
+    )
     back = decode_message(encode_message(req), EncodeRequest, max_bytes=MAX)
     assert back == req and isinstance(back.demo, bytes)
 
@@ -94,7 +120,9 @@ def test_wrong_type_is_refused() -> None:
         decode_message(data, EncodeResult, max_bytes=MAX)
 
 
-@pytest.mark.parametrize("data", [b"", b"\xc1", b"hello world", b'{"v": 1}', b"\x00", pack([1, 2, 3]), pack({"type": "x"})])
+@pytest.mark.parametrize(
+    "data", [b"", b"\xc1", b"hello world", b'{"v": 1}', b"\x00", pack([1, 2, 3]), pack({"type": "x"})]
+)
 def test_not_a_message(data: bytes) -> None:
     with pytest.raises(BadMessageError) as info:
         decode_message(data, EncodeRequest, max_bytes=MAX)
@@ -142,8 +170,14 @@ def test_disallowed_dtype() -> None:
 
 @pytest.mark.parametrize(
     "header",
-    [b"\xdd\x7f\xff\xff\xff", b"\xdf\x7f\xff\xff\xff", b"\xc6\x7f\xff\xff\xff", b"\xdb\x7f\xff\xff\xff", b"\xc9\x00\x00\x00\x10\x01"],
-)  # fmt: skip
+    [
+        b"\xdd\x7f\xff\xff\xff",
+        b"\xdf\x7f\xff\xff\xff",
+        b"\xc6\x7f\xff\xff\xff",
+        b"\xdb\x7f\xff\xff\xff",
+        b"\xc9\x00\x00\x00\x10\x01",
+    ],
+)
 def test_msgpack_declared_lengths_are_bounded(header: bytes) -> None:
     """array32 / map32 / bin32 / str32 declaring 2 GiB, and an ext type: refused, nothing allocated."""
     with pytest.raises(BadMessageError):
@@ -250,8 +284,10 @@ def test_an_error_envelope_sent_as_a_request_is_answered_as_a_bad_message_by_eve
     forged = encode_error(RefusedError("the sender's own words"))
     with pytest.raises(BadMessageError, match="a request is never an error"):
         decode_request(forged, RolloutRequest, max_bytes=1 << 20)
-    replies = [worker_handle(forged, worker_settings(["--worker-id", "w"]), lambda req: []),
-               encoder_handle(forged, encoder_settings([]), lambda *a, **k: None)]
+    replies = [
+        worker_handle(forged, worker_settings(["--worker-id", "w"]), lambda req: []),
+        encoder_handle(forged, encoder_settings([]), lambda *a, **k: None),
+    ]
     for ok, reply in replies:
         assert not ok
         with pytest.raises(RemoteError) as err:

@@ -108,8 +108,9 @@ def stop_process(proc: subprocess.Popen, timeout_s: float = STOP_TIMEOUT_S) -> i
 
 
 @contextlib.contextmanager
-def running(args: Sequence[str], ready_line: str, env: Mapping[str, str] | None = None,
-            *, expect_exit: int | None = 0) -> Iterator[subprocess.Popen]:
+def running(
+    args: Sequence[str], ready_line: str, env: Mapping[str, str] | None = None, *, expect_exit: int | None = 0
+) -> Iterator[subprocess.Popen]:
     """Start a process, wait for its ready line, yield it, stop it (even on failure)."""
     proc = start_service(args, env)
     try:

@@ -26,12 +26,12 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from placectl.encoder.dmp import DmpConstants  # noqa: E402
-from placectl.encoder.fit import fit_sequence  # noqa: E402
-from placectl.encoder.plan import Planner  # noqa: E402
-from placectl.learner.optimizers import make_optimizer  # noqa: E402
-from placectl.learner.params import ParamLayout  # noqa: E402
-from placectl.sim_worker.cost import tracking_cost_5_1  # noqa: E402
+from placectl.dmp.dmp import DmpConstants  # noqa: E402
+from placectl.dmp.fit import fit_sequence  # noqa: E402
+from placectl.dmp.plan import Planner  # noqa: E402
+from placectl.search.optimizers import make_optimizer  # noqa: E402
+from placectl.search.params import ParamLayout  # noqa: E402
+from placectl.sim.cost import tracking_cost_5_1  # noqa: E402
 
 DT = 0.008
 KAPPA = 1000.0
@@ -49,13 +49,18 @@ def encode(demo: np.ndarray, n_segments: int):
     P = demo.shape[0]
     bounds = [int(round(i * (P - 1) / n_segments)) for i in range(n_segments + 1)]
     c = DmpConstants(basis_spacing="phase")  # the thesis's rule of 7.1.4
-    return fit_sequence(demo, DT, bounds, c, "lwr", dofs=("x", "y"), units=("m", "m"), frame="plane", source_sha256="0" * 64)
+    return fit_sequence(
+        demo, DT, bounds, c, "lwr", dofs=("x", "y"), units=("m", "m"), frame="plane", source_sha256="0" * 64
+    )
 
 
 def segment_costs(pos: np.ndarray, demo: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     """(B, n_seg) Eq. 5-1 split by segment (the final-point term goes to the last one)."""
     err2 = np.sum((pos - demo[None]) ** 2, axis=2)  # (B, T)
-    out = np.stack([err2[:, (0 if k == 0 else bounds[k] + 1):bounds[k + 1] + 1].sum(axis=1) for k in range(len(bounds) - 1)], axis=1)
+    out = np.stack(
+        [err2[:, (0 if k == 0 else bounds[k] + 1) : bounds[k + 1] + 1].sum(axis=1) for k in range(len(bounds) - 1)],
+        axis=1,
+    )
     out[:, -1] += (KAPPA - 1.0) * err2[:, -1]
     return out
 
@@ -77,7 +82,9 @@ def run(seq, demo, optimizer: str, iterations: int, seed: int) -> list[tuple[int
         costs = tracking_cost_5_1(pos, demo, KAPPA)
         opt.tell(theta, costs, segment_costs(pos, demo, bounds))
         rollouts += len(theta)
-        mean_cost = tracking_cost_5_1(planner.plan(*layout.unflatten(opt.mean[None]), with_acc=False).pos, demo, KAPPA)[0]
+        mean_cost = tracking_cost_5_1(planner.plan(*layout.unflatten(opt.mean[None]), with_acc=False).pos, demo, KAPPA)[
+            0
+        ]
         curve.append((rollouts, float(mean_cost)))
     return curve
 
@@ -121,8 +128,11 @@ def main(argv: list[str] | None = None) -> int:
             iters = args.iterations if opt != "cma" else max(1, args.iterations * 2 // 10)  # same rollout budget
             curves = [run(seq, demo, opt, iters, s) for s in range(args.seeds)]
             results[f"{n_seg} DMP"][opt] = curves
-            print(f"{n_seg} DMP {opt:12s}: final cost median {np.median([c[-1][1] for c in curves]):.4g} "
-                  f"after {curves[0][-1][0]} rollouts", file=sys.stderr)
+            print(
+                f"{n_seg} DMP {opt:12s}: final cost median {np.median([c[-1][1] for c in curves]):.4g} "
+                f"after {curves[0][-1][0]} rollouts",
+                file=sys.stderr,
+            )
     (args.out / "e1.json").write_text(json.dumps(results))
     md = report(results, args.iterations)
     (args.out / "e1.md").write_text(md)
@@ -136,9 +146,12 @@ def rollouts_to_reach(curve, cost: float) -> int | None:
 
 
 def report(results: dict, iterations: int) -> str:
-    lines = [f"### E1: 2-DoF example (Eq. 5-1, kappa 1000), {iterations} thesis iterations", "",
-             "| encoding | method | initial cost | final cost (median over seeds) | rollouts | rollouts to reach the thesis's best final cost |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        f"### E1: 2-DoF example (Eq. 5-1, kappa 1000), {iterations} thesis iterations",
+        "",
+        "| encoding | method | initial cost | final cost (median over seeds) | rollouts | rollouts to reach the thesis's best final cost |",
+        "|---|---|---|---|---|---|",
+    ]
     thesis_best = min(np.median([c[-1][1] for c in results[k][m]]) for k in results for m in ("thesis", "thesis-basic"))
     for key, res in results.items():
         for m in ("thesis-basic", "thesis", "cma"):
@@ -146,10 +159,14 @@ def report(results: dict, iterations: int) -> str:
             reach = [rollouts_to_reach(c, thesis_best) for c in res[m]]
             reach_txt = "-" if any(r is None for r in reach) else f"{np.median(reach):g}"
             name = {"thesis-basic": "thesis basic PGPE", "thesis": "thesis symmetric PGPE", "cma": "CMA-ES (ours)"}[m]
-            lines.append(f"| {key} | {name} | {res['initial']:.4g} | {np.median(finals):.4g} | {res[m][0][-1][0]} | {reach_txt} |")
+            lines.append(
+                f"| {key} | {name} | {res['initial']:.4g} | {np.median(finals):.4g} | {res[m][0][-1][0]} | {reach_txt} |"
+            )
         n = res["exact_rollouts"]
         reach = n if res["exact_optimum"] <= thesis_best else "-"
-        lines.append(f"| {key} | exact least squares (ours) | {res['initial']:.4g} | {res['exact_optimum']:.4g} | {n} | {reach} |")
+        lines.append(
+            f"| {key} | exact least squares (ours) | {res['initial']:.4g} | {res['exact_optimum']:.4g} | {n} | {reach} |"
+        )
     lines.append("")
     lines.append(f"The thesis's best final cost: {thesis_best:.4g}.")
     return "\n".join(lines) + "\n"

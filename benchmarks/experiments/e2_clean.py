@@ -25,27 +25,38 @@ import numpy as np  # noqa: E402
 
 def one(args):
     seed, optimizer, budget, jerk_weight = args
-    from placectl.encoder.plan import Planner
-    from placectl.encoder.synthetic import write_demo
-    from placectl.learner.job import JobSpec, run_job
-    from placectl.learner.loop import LearnConfig
-    from placectl.learner.problem import Switches
-    from placectl.sim_worker.cost import jerk_per_segment
-    from placectl.sim_worker.demo_gen import generate
+    from placectl.dmp.plan import Planner
+    from placectl.dmp.synthetic import write_demo
+    from placectl.search.job import JobSpec, run_job
+    from placectl.search.loop import LearnConfig
+    from placectl.search.problem import Switches
+    from placectl.sim.cost import jerk_per_segment
+    from placectl.sim.demo_gen import generate
 
     demo = generate("clean", np.random.default_rng(seed))
     data = write_demo(demo.t_s, demo.pose, fmt="ur", rng=np.random.default_rng(seed), quirks={"flip"})
-    spec = JobSpec(switches=Switches(jerk_weight=jerk_weight), seed=seed, subspace="all",
-                   config=LearnConfig(optimizer=optimizer, max_iterations=10**6, max_rollouts=budget, stop_on_placed=False))
+    spec = JobSpec(
+        switches=Switches(jerk_weight=jerk_weight),
+        seed=seed,
+        subspace="all",
+        config=LearnConfig(optimizer=optimizer, max_iterations=10**6, max_rollouts=budget, stop_on_placed=False),
+    )
     job = run_job(data, spec)
 
     def jerk(seq):
         plan = Planner.for_sequence(seq).plan(with_acc=False)
         return float(jerk_per_segment(plan.pos, plan.bounds, seq.dt_s).sum())
 
-    return {"seed": seed, "optimizer": optimizer, "initial_placed": job.result.history[0].placed,
-            "initial_cost": job.result.history[0].best_cost, "best_cost": job.result.best_cost,
-            "jerk_initial": jerk(job.initial), "jerk_learned": jerk(job.learned), "learned_placed": bool(job.learned_rollout.placed)}
+    return {
+        "seed": seed,
+        "optimizer": optimizer,
+        "initial_placed": job.result.history[0].placed,
+        "initial_cost": job.result.history[0].best_cost,
+        "best_cost": job.result.best_cost,
+        "jerk_initial": jerk(job.initial),
+        "jerk_learned": jerk(job.learned),
+        "learned_placed": bool(job.learned_rollout.placed),
+    }
 
 
 def main(argv=None) -> int:
@@ -60,14 +71,19 @@ def main(argv=None) -> int:
     with mp.get_context("spawn").Pool(os.cpu_count() or 1) as pool:
         runs = pool.map(one, tasks)
     (args.out / "e2.json").write_text(json.dumps(runs, indent=1))
-    lines = [f"### E2: clean demonstration, jerk weight {args.jerk_weight:g}, {args.budget} rollouts, {args.seeds} seeds", "",
-             "| optimizer | initial DMPs placed | median initial cost | median best cost | median jerk initial -> learned | learned still placed |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        f"### E2: clean demonstration, jerk weight {args.jerk_weight:g}, {args.budget} rollouts, {args.seeds} seeds",
+        "",
+        "| optimizer | initial DMPs placed | median initial cost | median best cost | median jerk initial -> learned | learned still placed |",
+        "|---|---|---|---|---|---|",
+    ]
     for o in ("thesis", "cma"):
         rs = [r for r in runs if r["optimizer"] == o]
-        lines.append(f"| {o} | {sum(r['initial_placed'] for r in rs)}/{len(rs)} | {np.median([r['initial_cost'] for r in rs]):.4g} | "
-                     f"{np.median([r['best_cost'] for r in rs]):.4g} | {np.median([r['jerk_initial'] for r in rs]):.4g} -> "
-                     f"{np.median([r['jerk_learned'] for r in rs]):.4g} | {sum(r['learned_placed'] for r in rs)}/{len(rs)} |")
+        lines.append(
+            f"| {o} | {sum(r['initial_placed'] for r in rs)}/{len(rs)} | {np.median([r['initial_cost'] for r in rs]):.4g} | "
+            f"{np.median([r['best_cost'] for r in rs]):.4g} | {np.median([r['jerk_initial'] for r in rs]):.4g} -> "
+            f"{np.median([r['jerk_learned'] for r in rs]):.4g} | {sum(r['learned_placed'] for r in rs)}/{len(rs)} |"
+        )
     md = "\n".join(lines) + "\n"
     (args.out / "e2.md").write_text(md)
     print(md)

@@ -46,11 +46,11 @@ EXPERIMENTS = {"clean": "E2", "noisy": "E3", "partial": "E4", "shifted": "E5"}
 
 def one_run(args: tuple) -> dict:
     experiment, config_name, seed, budget, jerk = args
-    from placectl.encoder.synthetic import write_demo
-    from placectl.learner.job import JobSpec, run_job
-    from placectl.learner.loop import LearnConfig
-    from placectl.learner.problem import Switches
-    from placectl.sim_worker.demo_gen import generate
+    from placectl.dmp.synthetic import write_demo
+    from placectl.search.job import JobSpec, run_job
+    from placectl.search.loop import LearnConfig
+    from placectl.search.problem import Switches
+    from placectl.sim.demo_gen import generate
 
     optimizer, switches, subspace = CONFIGS[config_name]
     demo = generate(experiment, np.random.default_rng(seed))
@@ -58,16 +58,25 @@ def one_run(args: tuple) -> dict:
     spec = JobSpec(
         switches=Switches(**switches),
         config=LearnConfig(optimizer=optimizer, max_iterations=10**6, max_rollouts=budget, stop_on_placed=not jerk),
-        subspace=subspace, jig_offset_m=demo.jig_offset_m, seed=seed,
+        subspace=subspace,
+        jig_offset_m=demo.jig_offset_m,
+        seed=seed,
     )
     t0 = time.perf_counter()
     job = run_job(data, spec)
     r = job.result
     return {
-        "experiment": experiment, "config": config_name, "seed": seed, "placed": bool(r.placed),
-        "first_placed_rollout": r.first_placed_rollout, "rollouts": r.rollouts, "best_cost": r.best_cost,
-        "initial_cost": r.history[0].best_cost, "initial_placed": r.history[0].placed,
-        "curve": [[p.rollouts, p.best_cost] for p in r.history], "seconds": time.perf_counter() - t0,
+        "experiment": experiment,
+        "config": config_name,
+        "seed": seed,
+        "placed": bool(r.placed),
+        "first_placed_rollout": r.first_placed_rollout,
+        "rollouts": r.rollouts,
+        "best_cost": r.best_cost,
+        "initial_cost": r.history[0].best_cost,
+        "initial_placed": r.history[0].placed,
+        "curve": [[p.rollouts, p.best_cost] for p in r.history],
+        "seconds": time.perf_counter() - t0,
     }
 
 
@@ -130,8 +139,11 @@ def main(argv: list[str] | None = None) -> int:
         runs = []
         for i, run in enumerate(pool.imap_unordered(one_run, tasks), 1):
             runs.append(run)
-            print(f"[{i}/{len(tasks)}] {run['experiment']:8s} {run['config']:18s} seed {run['seed']}: "
-                  f"placed {run['placed']!s:5s} first {run['first_placed_rollout']} ({run['seconds']:.0f} s)", file=sys.stderr)
+            print(
+                f"[{i}/{len(tasks)}] {run['experiment']:8s} {run['config']:18s} seed {run['seed']}: "
+                f"placed {run['placed']!s:5s} first {run['first_placed_rollout']} ({run['seconds']:.0f} s)",
+                file=sys.stderr,
+            )
     for e in args.experiments:
         rs = sorted((r for r in runs if r["experiment"] == e), key=lambda r: (r["config"], r["seed"]))
         (args.out / f"{e}.json").write_text(json.dumps(rs, indent=1))

@@ -57,7 +57,10 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # noqa: BLE001 - the last line of defence: one line, no traceback
         if os.environ.get("PLACE_DEBUG"):
             traceback.print_exc()
-        print(f"placectl: internal error: {type(exc).__name__}: {exc} (set PLACE_DEBUG=1 for a traceback)", file=sys.stderr)
+        print(
+            f"placectl: internal error: {type(exc).__name__}: {exc} (set PLACE_DEBUG=1 for a traceback)",
+            file=sys.stderr,
+        )
         code = int(ExitCode.INTERNAL)
     if argv is None:
         sys.exit(code)

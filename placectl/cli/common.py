@@ -13,7 +13,9 @@ from pydantic import BaseModel, ValidationError
 from placectl.errors import DemoError, DemoTooLargeError, OptionError
 
 
-def parse_floats(text: str | None, flag: str, *, count: int | None = None, example: str = "2.1,4.5,7.0") -> list[float] | None:
+def parse_floats(
+    text: str | None, flag: str, *, count: int | None = None, example: str = "2.1,4.5,7.0"
+) -> list[float] | None:
     """'1,2.5,3' -> [1.0, 2.5, 3.0]; a clear OptionError naming the flag otherwise."""
     if text is None:
         return None
@@ -48,7 +50,9 @@ def read_demo_file(path: Path, max_bytes: int) -> bytes:
         raise DemoError("is a directory, expected a CSV file", source=src)
     size = path.stat().st_size
     if size > max_bytes:
-        raise DemoTooLargeError(f"file is {size} bytes, over the limit of {max_bytes} bytes (PLACE_MAX_DEMO_BYTES)", source=src)
+        raise DemoTooLargeError(
+            f"file is {size} bytes, over the limit of {max_bytes} bytes (PLACE_MAX_DEMO_BYTES)", source=src
+        )
     try:
         with path.open("rb") as fh:
             return fh.read(max_bytes + 1)

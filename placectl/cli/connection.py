@@ -49,8 +49,8 @@ def default_client_id() -> str:
 @contextlib.contextmanager
 def connected(connect: str | None, config: Path | None, *, need_gateway: bool = True) -> Iterator:
     """An open client session (closed afterwards); UnavailableError if the router, or the gateway, is not there."""
-    from placectl.gateway.client import gateways_alive
-    from placectl.zenoh_config import connect_session, login_from_env
+    from placectl.clients.gateway import gateways_alive
+    from placectl.transport.config import connect_session, login_from_env
 
     endpoints = list(split_list(connect)) if connect and connect.strip() else None
     login = login_from_env()  # PLACE_ZENOH_USER, PLACE_ZENOH_PASSWORD_FILE
@@ -60,11 +60,15 @@ def connected(connect: str | None, config: Path | None, *, need_gateway: bool = 
             where = ", ".join(endpoints) if endpoints else "the configured router"
             user = login["user"] or _config_user(config)
             if user:  # logged in: the production router's access control may hide the gateway from this user
-                raise UnavailableError(f"the Zenoh router at {where} answers, but no gateway is visible to user {user!r}: none is "
-                                       "running, or the router's access control does not let this user use it (the operator's "
-                                       "login may)")  # fmt: skip
-            raise UnavailableError(f"the Zenoh router at {where} answers, but no gateway is running: "
-                                   "start `placectl up` (or place-gateway) on it")  # fmt: skip
+                raise UnavailableError(
+                    f"the Zenoh router at {where} answers, but no gateway is visible to user {user!r}: none is "
+                    "running, or the router's access control does not let this user use it (the operator's "
+                    "login may)"
+                )
+            raise UnavailableError(
+                f"the Zenoh router at {where} answers, but no gateway is running: "
+                "start `placectl up` (or place-gateway) on it"
+            )
         yield session
     finally:
         session.close()

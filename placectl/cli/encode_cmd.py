@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Optional
 
 import typer
 
 from placectl.cli.app import app
 from placectl.cli.common import build_options, note, parse_floats, print_json, read_demo_file
-from placectl.encoder.pipeline import DEFAULT_MAX_BYTES, encode_demo
+from placectl.dmp.pipeline import DEFAULT_MAX_BYTES, encode_demo
 from placectl.schemas.encode import EncodeOptions, EncodeResult, ReadOptions
 
 
@@ -21,35 +20,47 @@ def max_demo_bytes() -> int:
 def read_options(fmt, length_unit, angle_unit, time_unit, rate, columns, resample_hz, no_trim) -> ReadOptions:
     cols = None if columns is None else [c.strip() for c in columns.split(",")]
     return build_options(
-        ReadOptions, format=fmt, length_unit=length_unit, angle_unit=angle_unit, time_unit=time_unit,
-        rate_hz=rate, columns=cols, resample_hz=resample_hz, trim=not no_trim,
+        ReadOptions,
+        format=fmt,
+        length_unit=length_unit,
+        angle_unit=angle_unit,
+        time_unit=time_unit,
+        rate_hz=rate,
+        columns=cols,
+        resample_hz=resample_hz,
+        trim=not no_trim,
     )
 
 
 @app.command()
 def encode(
     demo: Path = typer.Argument(..., help="demonstration CSV (UR pose, RTDE, rpy or quaternion columns)"),
-    split: Optional[str] = typer.Option(None, "--split", help="manual split times [s], e.g. 2.1,4.5,7.0 (default: automatic)"),
+    split: str | None = typer.Option(
+        None, "--split", help="manual split times [s], e.g. 2.1,4.5,7.0 (default: automatic)"
+    ),
     fmt: str = typer.Option("auto", "--format", help="auto | ur | rtde | rpy | quat"),
     length_unit: str = typer.Option("m", "--length-unit", help="m | mm"),
     angle_unit: str = typer.Option("rad", "--angle-unit", help="rad | deg"),
     time_unit: str = typer.Option("s", "--time-unit", help="s | ms"),
-    rate: Optional[float] = typer.Option(None, "--rate", help="sample rate [Hz] of a file without a time column"),
-    columns: Optional[str] = typer.Option(None, "--columns", help="column names of a file without a header"),
-    resample_hz: Optional[float] = typer.Option(None, "--resample-hz", help="uniform grid rate [Hz] (default 125)"),
+    rate: float | None = typer.Option(None, "--rate", help="sample rate [Hz] of a file without a time column"),
+    columns: str | None = typer.Option(None, "--columns", help="column names of a file without a header"),
+    resample_hz: float | None = typer.Option(None, "--resample-hz", help="uniform grid rate [Hz] (default 125)"),
     no_trim: bool = typer.Option(False, "--no-trim", help="keep the still start and tail"),
-    fit: Optional[str] = typer.Option(None, "--fit", help="traj (default) | lsq | lwr (the thesis's)"),
-    n_basis: Optional[int] = typer.Option(None, "--n-basis", help="Gaussian bases per DoF (default 15)"),
-    max_segments: Optional[int] = typer.Option(None, "--max-segments", help="most segments of the automatic split"),
+    fit: str | None = typer.Option(None, "--fit", help="traj (default) | lsq | lwr (the thesis's)"),
+    n_basis: int | None = typer.Option(None, "--n-basis", help="Gaussian bases per DoF (default 15)"),
+    max_segments: int | None = typer.Option(None, "--max-segments", help="most segments of the automatic split"),
     as_json: bool = typer.Option(False, "--json", help="print JSON on stdout"),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="write a PNG of demonstration vs DMP per DoF"),
-    out: Optional[Path] = typer.Option(None, "--out", help="write the full encoding (DMPs + demo) as JSON"),
+    plot: Path | None = typer.Option(None, "--plot", help="write a PNG of demonstration vs DMP per DoF"),
+    out: Path | None = typer.Option(None, "--out", help="write the full encoding (DMPs + demo) as JSON"),
 ) -> None:
     """Encode a demonstration into a sequence of DMPs (no services needed)."""
     options = build_options(
         EncodeOptions,
         read=read_options(fmt, length_unit, angle_unit, time_unit, rate, columns, resample_hz, no_trim),
-        split_s=parse_floats(split, "--split"), fit=fit, n_basis=n_basis, max_segments=max_segments,
+        split_s=parse_floats(split, "--split"),
+        fit=fit,
+        n_basis=n_basis,
+        max_segments=max_segments,
     )
     limit = max_demo_bytes()
     result = encode_demo(read_demo_file(demo, limit), options, source=str(demo), max_bytes=limit)
@@ -87,8 +98,10 @@ def summary(result: EncodeResult) -> dict:
 def print_human(result: EncodeResult, name: str) -> None:
     r, seq = result.read, result.sequence
     print(f"{name}: {r.format} format, {r.rows} rows at {r.median_rate_hz:.1f} Hz, resampled to {r.resampled_hz:g} Hz")
-    print(f"trimmed {r.trimmed_start_s:.2f} s still start, {r.trimmed_end_s:.2f} s still tail; "
-          f"{len(seq.segments)} segments, fit {seq.fit_method}")
+    print(
+        f"trimmed {r.trimmed_start_s:.2f} s still start, {r.trimmed_end_s:.2f} s still tail; "
+        f"{len(seq.segments)} segments, fit {seq.fit_method}"
+    )
     for i, s in enumerate(seq.segments, 1):
         print(f"  segment {i}: {s.start_s:7.3f} - {s.end_s:7.3f} s  tau {s.tau_s:.3f} s")
     rms = "  ".join(f"{k} {v:.2e}" for k, v in result.rms.items())

@@ -13,16 +13,16 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
-from typing import Optional, get_args
+from typing import get_args
 
 import typer
 
 from placectl.cli.app import app
 from placectl.cli.common import build_options, note, parse_floats, print_json, read_demo_file
 from placectl.cli.connection import config_opt, connect_opt, connected, default_client_id, json_opt
-from placectl.cli.progress_view import TERMINAL, fmt_cost, watch_and_report, yes_no
 from placectl.cli.encode_cmd import max_demo_bytes
 from placectl.cli.learn_cmd import MAX_ITERATIONS
+from placectl.cli.progress_view import TERMINAL, fmt_cost, watch_and_report, yes_no
 from placectl.cli.result_files import parse_json, write_result
 from placectl.cli.sim_cmd import jig_offset
 from placectl.errors import NotFoundError, OptionError
@@ -30,9 +30,22 @@ from placectl.schemas.jobs import MAX_WALL_S, JobOptions, JobState, ProgressEven
 from placectl.schemas.keys import validate_id
 
 
-def job_options(*, optimizer: str, iterations: int, budget: int | None, seed: int, jig_offset_m: str | None,
-                smooth: float | None, jig_frame: bool, known_target: bool, shaping: float, subspace: str,
-                keep_going: bool, split: str | None, max_wall_s: float | None = None) -> JobOptions:  # fmt: skip
+def job_options(
+    *,
+    optimizer: str,
+    iterations: int,
+    budget: int | None,
+    seed: int,
+    jig_offset_m: str | None,
+    smooth: float | None,
+    jig_frame: bool,
+    known_target: bool,
+    shaping: float,
+    subspace: str,
+    keep_going: bool,
+    split: str | None,
+    max_wall_s: float | None = None,
+) -> JobOptions:
     """The flags of ``placectl learn`` checked with its messages, as the JobOptions the gateway stores."""
     optimizers = get_args(JobOptions.model_fields["optimizer"].annotation)
     subspaces = get_args(JobOptions.model_fields["subspace"].annotation)
@@ -46,16 +59,28 @@ def job_options(*, optimizer: str, iterations: int, budget: int | None, seed: in
         raise OptionError(f"--budget must be between 1 and {10 * MAX_ITERATIONS} rollouts; got {budget}")
     if seed < 0:
         raise OptionError(f"--seed must be a non-negative integer; got {seed}")
-    if not (math.isfinite(shaping) and shaping >= 0) or (smooth is not None and not (math.isfinite(smooth) and 0 <= smooth <= 5)):
+    if not (math.isfinite(shaping) and shaping >= 0) or (
+        smooth is not None and not (math.isfinite(smooth) and 0 <= smooth <= 5)
+    ):
         raise OptionError("--shaping must be >= 0 and --smooth between 0 and 5 s")
     if max_wall_s is not None and not (math.isfinite(max_wall_s) and 0 < max_wall_s <= MAX_WALL_S):
         raise OptionError(f"--max-wall-s must be more than 0 and at most {MAX_WALL_S:.0f} s; got {max_wall_s:g}")
     return build_options(
-        JobOptions, optimizer=optimizer, iterations=iterations, budget=budget, seed=seed,
-        jig_offset_m=jig_offset(jig_offset_m), split_s=parse_floats(split, "--split"),
-        smooth_s=0.0 if smooth is None else smooth, jig_frame=jig_frame, known_target=known_target,
-        shaping=shaping, subspace=subspace, keep_going=keep_going, max_wall_s=max_wall_s,
-    )  # fmt: skip
+        JobOptions,
+        optimizer=optimizer,
+        iterations=iterations,
+        budget=budget,
+        seed=seed,
+        jig_offset_m=jig_offset(jig_offset_m),
+        split_s=parse_floats(split, "--split"),
+        smooth_s=0.0 if smooth is None else smooth,
+        jig_frame=jig_frame,
+        known_target=known_target,
+        shaping=shaping,
+        subspace=subspace,
+        keep_going=keep_going,
+        max_wall_s=max_wall_s,
+    )
 
 
 def _check_timeout(timeout: float | None) -> None:
@@ -72,31 +97,55 @@ def submit(
     demo: Path = typer.Argument(..., help="demonstration CSV"),
     wait: bool = typer.Option(False, "--wait", help="follow the job's progress and exit with its outcome"),
     as_json: bool = json_opt(),
-    key: Optional[str] = typer.Option(None, "--key", help="your job key: submitting again with it re-attaches to the job"),
+    key: str | None = typer.Option(None, "--key", help="your job key: submitting again with it re-attaches to the job"),
     optimizer: str = typer.Option("cma", "--optimizer", help="thesis | thesis-basic | pgpe | cma"),
     iterations: int = typer.Option(150, "--iterations", help="iteration budget"),
-    budget: Optional[int] = typer.Option(300, "--budget", help="rollout budget"),
+    budget: int | None = typer.Option(300, "--budget", help="rollout budget"),
     seed: int = typer.Option(0, "--seed", help="seed of the search: the same seed gives the same result"),
-    split: Optional[str] = typer.Option(None, "--split", help="manual split times [s]"),
-    jig_offset_m: Optional[str] = typer.Option(None, "--jig-offset", help="DX,DY,DZ [m]: the jig moved since the demonstration"),
-    smooth: Optional[float] = typer.Option(0.6, "--smooth", help="Savitzky-Golay window [s] before encoding; 0 = off"),
+    split: str | None = typer.Option(None, "--split", help="manual split times [s]"),
+    jig_offset_m: str | None = typer.Option(
+        None, "--jig-offset", help="DX,DY,DZ [m]: the jig moved since the demonstration"
+    ),
+    smooth: float | None = typer.Option(0.6, "--smooth", help="Savitzky-Golay window [s] before encoding; 0 = off"),
     jig_frame: bool = typer.Option(True, "--jig-frame/--no-jig-frame", help="goals move with the jig"),
-    known_target: bool = typer.Option(True, "--known-target/--no-known-target", help="the last goal is the jig's placed pose"),
-    shaping: float = typer.Option(1.0, "--shaping", help="weight of the dense placement cost; 0 = the thesis's binary cost"),
+    known_target: bool = typer.Option(
+        True, "--known-target/--no-known-target", help="the last goal is the jig's placed pose"
+    ),
+    shaping: float = typer.Option(
+        1.0, "--shaping", help="weight of the dense placement cost; 0 = the thesis's binary cost"
+    ),
     subspace: str = typer.Option("goals", "--subspace", help="what pgpe / cma learn: all | goals | last"),
     keep_going: bool = typer.Option(False, "--keep-going", help="do not stop at the first placement"),
-    max_wall_s: Optional[float] = typer.Option(None, "--max-wall-s", help="stop the search after this many seconds (default: the gateway's limit)"),
-    client: Optional[str] = typer.Option(None, "--client", envvar="PLACE_CLIENT_ID", help="client id (default: your user name)"),
-    timeout: Optional[float] = typer.Option(None, "--timeout", help="with --wait: stop waiting after this many seconds (exit 5)"),
-    connect: Optional[str] = connect_opt(),
-    config: Optional[Path] = config_opt(),
+    max_wall_s: float | None = typer.Option(
+        None, "--max-wall-s", help="stop the search after this many seconds (default: the gateway's limit)"
+    ),
+    client: str | None = typer.Option(
+        None, "--client", envvar="PLACE_CLIENT_ID", help="client id (default: your user name)"
+    ),
+    timeout: float | None = typer.Option(
+        None, "--timeout", help="with --wait: stop waiting after this many seconds (exit 5)"
+    ),
+    connect: str | None = connect_opt(),
+    config: Path | None = config_opt(),
 ) -> int:
     """Submit a learning job to the gateway; prints its id (with --wait: follows it, exits with its outcome)."""
-    from placectl.gateway.client import submit_job
+    from placectl.clients.gateway import submit_job
 
-    options = job_options(optimizer=optimizer, iterations=iterations, budget=budget, seed=seed, jig_offset_m=jig_offset_m,
-                          smooth=smooth, jig_frame=jig_frame, known_target=known_target, shaping=shaping,
-                          subspace=subspace, keep_going=keep_going, split=split, max_wall_s=max_wall_s)  # fmt: skip
+    options = job_options(
+        optimizer=optimizer,
+        iterations=iterations,
+        budget=budget,
+        seed=seed,
+        jig_offset_m=jig_offset_m,
+        smooth=smooth,
+        jig_frame=jig_frame,
+        known_target=known_target,
+        shaping=shaping,
+        subspace=subspace,
+        keep_going=keep_going,
+        split=split,
+        max_wall_s=max_wall_s,
+    )
     _check_timeout(timeout)
     client_id = validate_id(client, what="client id (--client)") if client else default_client_id()
     if key is not None:
@@ -114,18 +163,19 @@ def submit(
             return 0
         if not as_json:
             print(reply.job_id, flush=True)
-        return watch_and_report(session, reply.job_id, from_seq=0, timeout_s=timeout, as_json=as_json,
-                                extra={"created": reply.created})  # fmt: skip
+        return watch_and_report(
+            session, reply.job_id, from_seq=0, timeout_s=timeout, as_json=as_json, extra={"created": reply.created}
+        )
 
 
 @app.command()
 def watch(
     job_id: str = typer.Argument(..., help="job id (from submit or list)"),
     from_seq: int = typer.Option(0, "--from", help="replay the stored events from this number"),
-    timeout: Optional[float] = typer.Option(None, "--timeout", help="stop waiting after this many seconds (exit 5)"),
+    timeout: float | None = typer.Option(None, "--timeout", help="stop waiting after this many seconds (exit 5)"),
     as_json: bool = json_opt(),
-    connect: Optional[str] = connect_opt(),
-    config: Optional[Path] = config_opt(),
+    connect: str | None = connect_opt(),
+    config: Path | None = config_opt(),
 ) -> int:
     """Replay a job's events, follow it live until it ends, exit with its outcome (0 placed, 10, 11, 12)."""
     _check_job_id(job_id)
@@ -138,15 +188,17 @@ def watch(
 
 @app.command("list")
 def list_cmd(
-    state: Optional[str] = typer.Option(None, "--state", help="only jobs in this state: " + " | ".join(s.value for s in JobState)),
-    client: Optional[str] = typer.Option(None, "--client", help="only this client's jobs"),
+    state: str | None = typer.Option(
+        None, "--state", help="only jobs in this state: " + " | ".join(s.value for s in JobState)
+    ),
+    client: str | None = typer.Option(None, "--client", help="only this client's jobs"),
     limit: int = typer.Option(50, "--limit", help="at most this many jobs (newest first)"),
     as_json: bool = json_opt(),
-    connect: Optional[str] = connect_opt(),
-    config: Optional[Path] = config_opt(),
+    connect: str | None = connect_opt(),
+    config: Path | None = config_opt(),
 ) -> None:
     """The gateway's jobs, newest first."""
-    from placectl.gateway.client import list_jobs
+    from placectl.clients.gateway import list_jobs
     from placectl.schemas.jobs import MAX_LIST_JOBS
 
     if state is not None and state not in {s.value for s in JobState}:
@@ -165,24 +217,34 @@ def list_cmd(
         return
     print(f"{'JOB':<24} {'STATE':<10} {'AGE':>7} {'ITER':>5} {'ROLLOUTS':>8} {'BEST':>10} {'PLACED':>6}  FILE")
     for j in jobs:
-        print(f"{j.job_id:<24} {j.state.value:<10} {_age(j.created_at):>7} {j.iterations:>5} {j.rollouts:>8} "
-              f"{fmt_cost(j.best_cost):>10} {yes_no(j.placed):>6}  {j.filename}")  # fmt: skip
+        print(
+            f"{j.job_id:<24} {j.state.value:<10} {_age(j.created_at):>7} {j.iterations:>5} {j.rollouts:>8} "
+            f"{fmt_cost(j.best_cost):>10} {yes_no(j.placed):>6}  {j.filename}"
+        )
 
 
 def _age(at: float) -> str:
     s = max(0.0, time.time() - at)
-    return f"{s:.0f}s" if s < 120 else f"{s / 60:.0f}m" if s < 7200 else f"{s / 3600:.0f}h" if s < 172800 else f"{s / 86400:.0f}d"
+    return (
+        f"{s:.0f}s"
+        if s < 120
+        else f"{s / 60:.0f}m"
+        if s < 7200
+        else f"{s / 3600:.0f}h"
+        if s < 172800
+        else f"{s / 86400:.0f}d"
+    )
 
 
 @app.command()
 def status(
     job_id: str = typer.Argument(..., help="job id"),
     as_json: bool = json_opt(),
-    connect: Optional[str] = connect_opt(),
-    config: Optional[Path] = config_opt(),
+    connect: str | None = connect_opt(),
+    config: Path | None = config_opt(),
 ) -> None:
     """Everything the gateway knows about one job."""
-    from placectl.gateway.client import show_job
+    from placectl.clients.gateway import show_job
 
     _check_job_id(job_id)
     with connected(connect, config) as session:
@@ -192,13 +254,19 @@ def status(
         return
     j, o = shown.job, shown.options
     print(f"{j.job_id}  {j.state.value}  {j.filename} ({shown.demo_bytes} bytes, sha256 {shown.demo_sha256[:12]})")
-    print(f"  client {j.client}  key {j.key or '-'}  submitted {_age(j.created_at)} ago, updated {_age(j.updated_at)} ago")
-    print(f"  iterations {j.iterations}  rollouts {j.rollouts}  best cost {fmt_cost(j.best_cost)}  placed {yes_no(j.placed)}"
-          + (f"  first placed at rollout {j.first_placed_rollout}" if j.first_placed_rollout is not None else ""))  # fmt: skip
+    print(
+        f"  client {j.client}  key {j.key or '-'}  submitted {_age(j.created_at)} ago, updated {_age(j.updated_at)} ago"
+    )
+    print(
+        f"  iterations {j.iterations}  rollouts {j.rollouts}  best cost {fmt_cost(j.best_cost)}  placed {yes_no(j.placed)}"
+        + (f"  first placed at rollout {j.first_placed_rollout}" if j.first_placed_rollout is not None else "")
+    )
     if j.claimed_by or shown.claims:
         lease = f", lease {shown.lease_expires_at - time.time():.0f} s left" if shown.lease_expires_at else ""
-        print(f"  learner {j.claimed_by or '-'}  claims {shown.claims}{lease}  checkpoint iteration "
-              f"{shown.checkpoint_iteration if shown.checkpoint_iteration is not None else '-'}")  # fmt: skip
+        print(
+            f"  learner {j.claimed_by or '-'}  claims {shown.claims}{lease}  checkpoint iteration "
+            f"{shown.checkpoint_iteration if shown.checkpoint_iteration is not None else '-'}"
+        )
     if j.error:
         print(f"  error: {j.error}")
     print(f"  options: {' '.join(f'{k}={v}' for k, v in o.model_dump(mode='json').items())}")
@@ -209,11 +277,11 @@ def status(
 def cancel(
     job_id: str = typer.Argument(..., help="job id"),
     as_json: bool = json_opt(),
-    connect: Optional[str] = connect_opt(),
-    config: Optional[Path] = config_opt(),
+    connect: str | None = connect_opt(),
+    config: Path | None = config_opt(),
 ) -> None:
     """Cancel a queued or running job (a finished job stays as it is)."""
-    from placectl.gateway.client import cancel_job
+    from placectl.clients.gateway import cancel_job
 
     _check_job_id(job_id)
     with connected(connect, config) as session:
@@ -227,34 +295,52 @@ def cancel(
 @app.command()
 def result(
     job_id: str = typer.Argument(..., help="job id of a finished job"),
-    out: Optional[Path] = typer.Option(None, "--out", help="directory for result.json, the learned DMPs, history and plots"),
+    out: Path | None = typer.Option(
+        None, "--out", help="directory for result.json, the learned DMPs, history and plots"
+    ),
     as_json: bool = json_opt(),
-    connect: Optional[str] = connect_opt(),
-    config: Optional[Path] = config_opt(),
+    connect: str | None = connect_opt(),
+    config: Path | None = config_opt(),
 ) -> None:
     """A finished job's result: its summary, and with --out its files."""
-    from placectl.gateway.client import job_result
+    from placectl.clients.gateway import job_result
 
     _check_job_id(job_id)
     with connected(connect, config) as session:
         reply = job_result(session, job_id)
         if reply.state not in TERMINAL:
-            raise NotFoundError(f"job {job_id} is {reply.state.value}: no result yet; `placectl watch {job_id}` waits for it")
+            raise NotFoundError(
+                f"job {job_id} is {reply.state.value}: no result yet; `placectl watch {job_id}` waits for it"
+            )
         events = _all_events(session, job_id) if out is not None else []
     parsed = parse_json(reply.result)
     written: list[str] = []
     if out is not None:
         written = write_result(out, reply, parsed, events)
     if as_json:
-        print_json({"job_id": job_id, "state": reply.state.value, "summary": reply.summary, "error": reply.error,
-                    "result_bytes": None if reply.result is None else len(reply.result), "result": parsed,
-                    "files": written})  # fmt: skip
+        print_json(
+            {
+                "job_id": job_id,
+                "state": reply.state.value,
+                "summary": reply.summary,
+                "error": reply.error,
+                "result_bytes": None if reply.result is None else len(reply.result),
+                "result": parsed,
+                "files": written,
+            }
+        )
     else:
         s = reply.summary
         line = f"{job_id}: {reply.state.value}"
         for name in ("best_cost", "iterations", "rollouts", "first_placed_rollout", "stopped_because"):
             if s.get(name) is not None:
-                value = fmt_cost(s[name]) if name == "best_cost" else yes_no(s[name]) if isinstance(s[name], bool) else s[name]
+                value = (
+                    fmt_cost(s[name])
+                    if name == "best_cost"
+                    else yes_no(s[name])
+                    if isinstance(s[name], bool)
+                    else s[name]
+                )
                 line += f"   {name.replace('_', ' ')} {value}"
         print(line + (f"   error: {reply.error}" if reply.error else ""))
         if not reply.result:
@@ -264,7 +350,7 @@ def result(
 
 
 def _all_events(session, job_id: str) -> list[ProgressEvent]:
-    from placectl.gateway.client import job_events
+    from placectl.clients.gateway import job_events
 
     events: list[ProgressEvent] = []
     while True:
@@ -277,11 +363,11 @@ def _all_events(session, job_id: str) -> list[ProgressEvent]:
 @app.command()
 def workers(
     as_json: bool = json_opt(),
-    connect: Optional[str] = connect_opt(),
-    config: Optional[Path] = config_opt(),
+    connect: str | None = connect_opt(),
+    config: Path | None = config_opt(),
 ) -> None:
     """The live sim workers, with their host and load."""
-    from placectl.sim_worker.client import live_workers, workers_info
+    from placectl.clients.workers import live_workers, workers_info
 
     with connected(connect, config, need_gateway=False) as session:
         ids = live_workers(session)
@@ -289,20 +375,28 @@ def workers(
     rows = []
     for wid in ids:
         info = infos.get(wid)
-        rows.append({"worker_id": wid, "answered": info is not None,
-                     **({} if info is None else info.model_dump(mode="json", exclude={"worker_id"}))})  # fmt: skip
+        rows.append(
+            {
+                "worker_id": wid,
+                "answered": info is not None,
+                **({} if info is None else info.model_dump(mode="json", exclude={"worker_id"})),
+            }
+        )
     if as_json:
         print_json(rows)
         return
     if not rows:
         note("no live sim workers (start some with `placectl up` or place-sim-worker)")
         return
-    print(f"{'WORKER':<32} {'HOST':<20} {'PID':>7} {'BUSY':>4} {'SERVED':>6} {'FAILED':>6} {'QUEUED':>6} {'LOAD':>5} {'UP':>6}")
+    print(
+        f"{'WORKER':<32} {'HOST':<20} {'PID':>7} {'BUSY':>4} {'SERVED':>6} {'FAILED':>6} {'QUEUED':>6} {'LOAD':>5} {'UP':>6}"
+    )
     for r in rows:
         if not r["answered"]:
             print(f"{r['worker_id']:<32} (token alive, no answer to info)")
             continue
         load = "-" if r.get("load_1m") is None else f"{r['load_1m']:.2f}"
-        print(f"{r['worker_id']:<32} {r['host']:<20} {r['pid']:>7} {yes_no(r['busy']):>4} {r['served']:>6} {r['failed']:>6} "
-              f"{r['queued']:>3}/{r['max_queued']:<2} {load:>5} {_age(r['started_at']):>6}")  # fmt: skip
-
+        print(
+            f"{r['worker_id']:<32} {r['host']:<20} {r['pid']:>7} {yes_no(r['busy']):>4} {r['served']:>6} {r['failed']:>6} "
+            f"{r['queued']:>3}/{r['max_queued']:<2} {load:>5} {_age(r['started_at']):>6}"
+        )

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import typer
@@ -28,9 +27,11 @@ class ProgressPrinter:
         self.stream, self.tty = stream, stream.isatty()
 
     def __call__(self, p) -> None:
-        line = (f"iteration {p.iteration:4d}  rollouts {p.rollouts:5d}  best {p.best_cost:10.3f}  "
-                f"current {p.current_cost:10.3f}  placed {'yes' if p.placed else 'no '}  "
-                f"sigma w {p.sigma_norms['weights']:.3g} g {p.sigma_norms['goals']:.3g}")
+        line = (
+            f"iteration {p.iteration:4d}  rollouts {p.rollouts:5d}  best {p.best_cost:10.3f}  "
+            f"current {p.current_cost:10.3f}  placed {'yes' if p.placed else 'no '}  "
+            f"sigma w {p.sigma_norms['weights']:.3g} g {p.sigma_norms['goals']:.3g}"
+        )
         self.stream.write(("\r" + line) if self.tty else line + "\n")
         self.stream.flush()
 
@@ -69,26 +70,32 @@ def learn(
     demo: Path = typer.Argument(..., help="demonstration CSV"),
     optimizer: str = typer.Option("cma", "--optimizer", help="thesis | thesis-basic | pgpe | cma"),
     iterations: int = typer.Option(150, "--iterations", help="iteration budget"),
-    budget: Optional[int] = typer.Option(300, "--budget", help="rollout budget"),
+    budget: int | None = typer.Option(300, "--budget", help="rollout budget"),
     seed: int = typer.Option(0, "--seed", help="seed of the search: the same seed gives the same result"),
-    jig_offset_m: Optional[str] = typer.Option(None, "--jig-offset", help="DX,DY,DZ [m]: the jig moved since the demonstration"),
+    jig_offset_m: str | None = typer.Option(
+        None, "--jig-offset", help="DX,DY,DZ [m]: the jig moved since the demonstration"
+    ),
     workers: int = typer.Option(1, "--workers", help="processes for rollouts"),
-    smooth: Optional[float] = typer.Option(0.6, "--smooth", help="Savitzky-Golay window [s] before encoding; 0 = off"),
+    smooth: float | None = typer.Option(0.6, "--smooth", help="Savitzky-Golay window [s] before encoding; 0 = off"),
     jig_frame: bool = typer.Option(True, "--jig-frame/--no-jig-frame", help="goals move with the jig"),
-    known_target: bool = typer.Option(True, "--known-target/--no-known-target", help="the last goal is the jig's placed pose"),
-    shaping: float = typer.Option(1.0, "--shaping", help="weight of the dense placement cost; 0 = the thesis's binary cost"),
+    known_target: bool = typer.Option(
+        True, "--known-target/--no-known-target", help="the last goal is the jig's placed pose"
+    ),
+    shaping: float = typer.Option(
+        1.0, "--shaping", help="weight of the dense placement cost; 0 = the thesis's binary cost"
+    ),
     subspace: str = typer.Option("goals", "--subspace", help="what pgpe / cma learn: all | goals | last"),
     keep_going: bool = typer.Option(False, "--keep-going", help="do not stop at the first placement"),
-    target_cost: Optional[float] = typer.Option(None, "--target-cost", help="stop once the best cost is at or below this"),
-    split: Optional[str] = typer.Option(None, "--split", help="manual split times [s]"),
+    target_cost: float | None = typer.Option(None, "--target-cost", help="stop once the best cost is at or below this"),
+    split: str | None = typer.Option(None, "--split", help="manual split times [s]"),
     as_json: bool = typer.Option(False, "--json", help="print JSON on stdout"),
-    out: Optional[Path] = typer.Option(None, "--out", help="directory for the learned DMPs, history and plots"),
+    out: Path | None = typer.Option(None, "--out", help="directory for the learned DMPs, history and plots"),
 ) -> None:
     """Improve the demonstration's DMPs by policy search in the simulation, locally."""
-    from placectl.learner.job import JobSpec, run_job
-    from placectl.learner.loop import LearnConfig
-    from placectl.learner.optimizers import OPTIMIZERS, SUBSPACES
-    from placectl.learner.problem import Switches
+    from placectl.search.job import JobSpec, run_job
+    from placectl.search.loop import LearnConfig
+    from placectl.search.optimizers import OPTIMIZERS, SUBSPACES
+    from placectl.search.problem import Switches
 
     if optimizer not in OPTIMIZERS:
         raise OptionError(f"--optimizer must be one of {', '.join(OPTIMIZERS)}; got {optimizer!r}")
@@ -104,16 +111,29 @@ def learn(
         raise OptionError(f"--seed must be a non-negative integer; got {seed}")
     if target_cost is not None and not (np.isfinite(target_cost) and target_cost >= 0):
         raise OptionError(f"--target-cost must be a finite number >= 0; got {target_cost}")
-    if not (np.isfinite(shaping) and shaping >= 0) or (smooth is not None and not (np.isfinite(smooth) and 0 <= smooth <= 5)):
+    if not (np.isfinite(shaping) and shaping >= 0) or (
+        smooth is not None and not (np.isfinite(smooth) and 0 <= smooth <= 5)
+    ):
         raise OptionError("--shaping must be >= 0 and --smooth between 0 and 5 s")
-    encode = build_options(EncodeOptions, read=read_options("auto", "m", "rad", "s", None, None, None, False),
-                           split_s=parse_floats(split, "--split"))
+    encode = build_options(
+        EncodeOptions,
+        read=read_options("auto", "m", "rad", "s", None, None, None, False),
+        split_s=parse_floats(split, "--split"),
+    )
     spec = JobSpec(
         encode=encode,
         switches=Switches(smooth_s=smooth or None, jig_frame=jig_frame, known_target=known_target, shaping=shaping),
-        config=LearnConfig(optimizer=optimizer, max_iterations=iterations, max_rollouts=budget, stop_on_placed=not keep_going,
-                           target_cost=target_cost),
-        subspace=subspace, jig_offset_m=jig_offset(jig_offset_m), seed=seed, workers=workers,
+        config=LearnConfig(
+            optimizer=optimizer,
+            max_iterations=iterations,
+            max_rollouts=budget,
+            stop_on_placed=not keep_going,
+            target_cost=target_cost,
+        ),
+        subspace=subspace,
+        jig_offset_m=jig_offset(jig_offset_m),
+        seed=seed,
+        workers=workers,
     )
     printer = ProgressPrinter()
     limit = max_demo_bytes()
@@ -125,17 +145,25 @@ def learn(
         printer.close()
     r = job.result
     summary = {
-        "placed": bool(job.learned_rollout.placed), "best_cost": r.best_cost, "iterations": r.iterations,
-        "rollouts": r.rollouts, "first_placed_rollout": r.first_placed_rollout, "stopped_because": r.stopped_because,
-        "optimizer": optimizer, "seed": seed, "reason": job.learned_rollout.reason,
+        "placed": bool(job.learned_rollout.placed),
+        "best_cost": r.best_cost,
+        "iterations": r.iterations,
+        "rollouts": r.rollouts,
+        "first_placed_rollout": r.first_placed_rollout,
+        "stopped_because": r.stopped_because,
+        "optimizer": optimizer,
+        "seed": seed,
+        "reason": job.learned_rollout.reason,
     }
     if out is not None:
         write_outputs(out, job, summary)
     if as_json:
         print_json(summary)
     else:
-        print(f"placed: {'yes' if summary['placed'] else 'no'}   best cost {r.best_cost:.3f}   {r.iterations} iterations, "
-              f"{r.rollouts} rollouts   first placed at rollout {r.first_placed_rollout}   ({r.stopped_because})")
+        print(
+            f"placed: {'yes' if summary['placed'] else 'no'}   best cost {r.best_cost:.3f}   {r.iterations} iterations, "
+            f"{r.rollouts} rollouts   first placed at rollout {r.first_placed_rollout}   ({r.stopped_because})"
+        )
         if job.learned_rollout.reason:
             print(f"why not placed: {job.learned_rollout.reason}")
     if out is not None:
@@ -144,9 +172,9 @@ def learn(
 
 
 def write_outputs(out: Path, job, summary: dict) -> None:
-    from placectl.encoder.convert import sequence_to_model
-    from placectl.learner.job import progress_dict
     from placectl.plots import plot_cost_history, plot_learned
+    from placectl.schemas.convert_dmp import sequence_to_model
+    from placectl.search.job import progress_dict
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "learned.json").write_text(sequence_to_model(job.learned).model_dump_json(indent=1))

@@ -27,8 +27,13 @@ WORKERS_REFRESH_S = 3.0
 LOST_GATEWAY_S = 30.0  # while watching: give up after the gateway has not answered for this long
 RATE_WINDOW = 10  # progress events over which rollouts per second are measured
 TERMINAL = (JobState.PLACED, JobState.NOT_PLACED, JobState.FAILED, JobState.CANCELLED)
-OUTCOME_EXIT = {JobState.PLACED: ExitCode.OK, JobState.NOT_PLACED: ExitCode.NOT_PLACED,
-                JobState.FAILED: ExitCode.JOB_FAILED, JobState.CANCELLED: ExitCode.JOB_CANCELLED}  # fmt: skip
+OUTCOME_EXIT = {
+    JobState.PLACED: ExitCode.OK,
+    JobState.NOT_PLACED: ExitCode.NOT_PLACED,
+    JobState.FAILED: ExitCode.JOB_FAILED,
+    JobState.CANCELLED: ExitCode.JOB_CANCELLED,
+}
+
 
 def fmt_cost(value) -> str:
     return f"{value:.3f}" if isinstance(value, (int, float)) and not isinstance(value, bool) else "-"
@@ -67,9 +72,12 @@ class ProgressView:
             parts.append(f"iteration {self.iteration}")
         if self.rollouts is not None:
             parts.append(f"rollouts {self.rollouts}")
-        parts += [f"best {fmt_cost(self.best_cost)}", f"placed {yes_no(self.placed)}",
-                  f"{rate:.1f} rollouts/s" if rate is not None else "- rollouts/s",
-                  f"workers {self.workers}" if self.workers is not None else "workers -"]  # fmt: skip
+        parts += [
+            f"best {fmt_cost(self.best_cost)}",
+            f"placed {yes_no(self.placed)}",
+            f"{rate:.1f} rollouts/s" if rate is not None else "- rollouts/s",
+            f"workers {self.workers}" if self.workers is not None else "workers -",
+        ]
         return "  ".join(parts)
 
     def _write(self, text: str) -> None:
@@ -137,8 +145,8 @@ class ProgressView:
 
 def follow(session, job_id: str, view: ProgressView, *, from_seq: int = 0, timeout_s: float | None = None) -> JobState:
     """Show the job's events from ``from_seq`` until it ends; its final state. TimeoutError_ after ``timeout_s``."""
-    from placectl.gateway import client as gw
-    from placectl.sim_worker.client import live_workers
+    from placectl.clients import gateway as gw
+    from placectl.clients.workers import live_workers
 
     live: queue.SimpleQueue[ProgressEvent] = queue.SimpleQueue()
     subscriber = gw.subscribe_progress(session, job_id, live.put)  # first: nothing published from now on is lost
@@ -157,8 +165,10 @@ def follow(session, job_id: str, view: ProgressView, *, from_seq: int = 0, timeo
                     raise
                 lost = time.monotonic() - last_contact
                 if lost > LOST_GATEWAY_S:
-                    raise UnavailableError(f"lost the gateway for {lost:.0f} s while watching {job_id}; the job is kept: "
-                                           f"`placectl watch {job_id}` once the gateway is back") from None  # fmt: skip
+                    raise UnavailableError(
+                        f"lost the gateway for {lost:.0f} s while watching {job_id}; the job is kept: "
+                        f"`placectl watch {job_id}` once the gateway is back"
+                    ) from None
                 return
             last_contact = time.monotonic()
             for e in reply.events:
@@ -174,8 +184,10 @@ def follow(session, job_id: str, view: ProgressView, *, from_seq: int = 0, timeo
         while not (state in TERMINAL and next_seq >= server_next):
             now = time.monotonic()
             if deadline is not None and now > deadline:
-                raise TimeoutError_(f"job {job_id} is still {state.value if state else 'unknown'} after {timeout_s:g} s; "
-                                    f"it goes on: `placectl watch {job_id}`")  # fmt: skip
+                raise TimeoutError_(
+                    f"job {job_id} is still {state.value if state else 'unknown'} after {timeout_s:g} s; "
+                    f"it goes on: `placectl watch {job_id}`"
+                )
             if now >= next_workers:
                 with contextlib.suppress(Exception):
                     view.workers = len(live_workers(session, timeout_s=1.0))
@@ -202,14 +214,27 @@ def follow(session, job_id: str, view: ProgressView, *, from_seq: int = 0, timeo
 
 
 def outcome_dict(job: JobSummary, **extra) -> dict:
-    return {"job_id": job.job_id, **extra, "state": job.state.value, "placed": bool(job.placed), "best_cost": job.best_cost,
-            "iterations": job.iterations, "rollouts": job.rollouts, "first_placed_rollout": job.first_placed_rollout,
-            "error": job.error, "filename": job.filename, "key": job.key, "claimed_by": job.claimed_by}  # fmt: skip
+    return {
+        "job_id": job.job_id,
+        **extra,
+        "state": job.state.value,
+        "placed": bool(job.placed),
+        "best_cost": job.best_cost,
+        "iterations": job.iterations,
+        "rollouts": job.rollouts,
+        "first_placed_rollout": job.first_placed_rollout,
+        "error": job.error,
+        "filename": job.filename,
+        "key": job.key,
+        "claimed_by": job.claimed_by,
+    }
 
 
 def outcome_line(job: JobSummary) -> str:
-    line = (f"{job.job_id}: {job.state.value}   best cost {fmt_cost(job.best_cost)}   "
-            f"{job.iterations} iterations, {job.rollouts} rollouts")  # fmt: skip
+    line = (
+        f"{job.job_id}: {job.state.value}   best cost {fmt_cost(job.best_cost)}   "
+        f"{job.iterations} iterations, {job.rollouts} rollouts"
+    )
     if job.first_placed_rollout is not None:
         line += f"   first placed at rollout {job.first_placed_rollout}"
     if job.error:
@@ -217,9 +242,11 @@ def outcome_line(job: JobSummary) -> str:
     return line
 
 
-def watch_and_report(session, job_id: str, *, from_seq: int, timeout_s: float | None, as_json: bool, extra: dict) -> int:
+def watch_and_report(
+    session, job_id: str, *, from_seq: int, timeout_s: float | None, as_json: bool, extra: dict
+) -> int:
     """Follow the job to its end, print its outcome (stdout), return the outcome's exit code."""
-    from placectl.gateway.client import show_job
+    from placectl.clients.gateway import show_job
 
     view = ProgressView(job_id)
     try:

@@ -55,8 +55,13 @@ def write_result(out: Path, reply, parsed, events: list[ProgressEvent]) -> list[
 
     if reply.result:
         put("result.json", reply.result)  # the learner's bytes as they are, whatever their format
-    put("summary.json", json.dumps({"job_id": reply.job_id, "state": reply.state.value, "summary": reply.summary,
-                                    "error": reply.error}, indent=1))  # fmt: skip
+    put(
+        "summary.json",
+        json.dumps(
+            {"job_id": reply.job_id, "state": reply.state.value, "summary": reply.summary, "error": reply.error},
+            indent=1,
+        ),
+    )
     d = parsed if isinstance(parsed, dict) else {}
     seqs = {}
     for name, keys in (("learned", LEARNED_KEYS), ("initial", INITIAL_KEYS)):
@@ -81,7 +86,7 @@ def write_result(out: Path, reply, parsed, events: list[ProgressEvent]) -> list[
 
 def sequence_of(value):
     """A DMP sequence's JSON value as the encoder's DmpSequence (pydantic ValidationError if it is not one)."""
-    from placectl.encoder.convert import sequence_from_model
+    from placectl.schemas.convert_dmp import sequence_from_model
     from placectl.schemas.dmp import DmpSequenceModel
 
     return sequence_from_model(DmpSequenceModel.model_validate(value))
@@ -97,7 +102,7 @@ def _history(d: dict, events: list[ProgressEvent]) -> list[dict]:
 
 
 def _trajectories(seqs: dict) -> dict:
-    from placectl.encoder.plan import Planner
+    from placectl.dmp.plan import Planner
 
     traj: dict = {}
     for name, seq in seqs.items():
@@ -121,8 +126,13 @@ def _plot(fn) -> bool:
 def _plot_cost(history: list[dict], path: Path) -> None:
     from placectl.plots import plot_cost_history
 
-    rows = [SimpleNamespace(iteration=h["iteration"], best_cost=h["best_cost"], current_cost=h.get("current_cost", h["best_cost"]))
-            for h in history if isinstance(h.get("iteration"), int) and isinstance(h.get("best_cost"), (int, float))]  # fmt: skip
+    rows = [
+        SimpleNamespace(
+            iteration=h["iteration"], best_cost=h["best_cost"], current_cost=h.get("current_cost", h["best_cost"])
+        )
+        for h in history
+        if isinstance(h.get("iteration"), int) and isinstance(h.get("best_cost"), (int, float))
+    ]
     if not rows:
         raise ValueError("no iteration with a cost in the history")
     plot_cost_history(rows, path)
@@ -131,7 +141,7 @@ def _plot_cost(history: list[dict], path: Path) -> None:
 def _plot_trajectories(d: dict, seqs: dict, path: Path) -> None:
     import numpy as np
 
-    from placectl.encoder.plan import Planner
+    from placectl.dmp.plan import Planner
     from placectl.plots import plot_learned
 
     n = Planner.for_sequence(seqs["initial"]).plan(with_acc=False).t_s.shape[0]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import typer
@@ -11,7 +10,7 @@ import typer
 from placectl.cli.app import app
 from placectl.cli.common import build_options, note, parse_floats, print_json, read_demo_file
 from placectl.cli.encode_cmd import max_demo_bytes, read_options
-from placectl.encoder.pipeline import encode_demo
+from placectl.dmp.pipeline import encode_demo
 from placectl.errors import OptionError
 from placectl.schemas.encode import EncodeOptions
 
@@ -31,23 +30,24 @@ def jig_offset(text: str | None) -> tuple[float, float, float]:
 @app.command()
 def simulate(
     demo: Path = typer.Argument(..., help="demonstration CSV"),
-    jig_offset_m: Optional[str] = typer.Option(None, "--jig-offset", help="DX,DY,DZ [m]: the jig moved from where it was"),
-    split: Optional[str] = typer.Option(None, "--split", help="manual split times [s]"),
+    jig_offset_m: str | None = typer.Option(None, "--jig-offset", help="DX,DY,DZ [m]: the jig moved from where it was"),
+    split: str | None = typer.Option(None, "--split", help="manual split times [s]"),
     fmt: str = typer.Option("auto", "--format", help="auto | ur | rtde | rpy | quat"),
     length_unit: str = typer.Option("m", "--length-unit"),
     angle_unit: str = typer.Option("rad", "--angle-unit"),
-    rate: Optional[float] = typer.Option(None, "--rate"),
+    rate: float | None = typer.Option(None, "--rate"),
     as_json: bool = typer.Option(False, "--json", help="print JSON on stdout"),
-    render: Optional[Path] = typer.Option(None, "--render", help="write a PNG of the final state"),
+    render: Path | None = typer.Option(None, "--render", help="write a PNG of the final state"),
 ) -> None:
     """Encode DEMO and run its initial DMP sequence in the MuJoCo simulation of the UR5 and the jig."""
-    from placectl.encoder.convert import sequence_from_model
-    from placectl.sim_worker.samples import SampleEvaluator
-    from placectl.sim_worker.scene import SceneConfig, JigPose
+    from placectl.schemas.convert_dmp import sequence_from_model
+    from placectl.sim.samples import SampleEvaluator
+    from placectl.sim.scene import JigPose, SceneConfig
 
     offset = jig_offset(jig_offset_m)
     options = build_options(
-        EncodeOptions, read=read_options(fmt, length_unit, angle_unit, "s", rate, None, None, False),
+        EncodeOptions,
+        read=read_options(fmt, length_unit, angle_unit, "s", rate, None, None, False),
         split_s=parse_floats(split, "--split"),
     )
     limit = max_demo_bytes()
@@ -67,7 +67,9 @@ def simulate(
         "ik_fraction": result.ik_fraction,
         "cost": result.cost,
         "segment_costs": result.segment_costs.tolist(),
-        "pose_error": dict(zip(("x", "y", "z", "roll", "pitch", "yaw"), [None if np.isnan(v) else float(v) for v in result.pose_error])),
+        "pose_error": dict(
+            zip(("x", "y", "z", "roll", "pitch", "yaw"), [None if np.isnan(v) else float(v) for v in result.pose_error])
+        ),
         "peak_force_n": result.peak_force_n,
         "reason": result.reason,
         "jig_offset_m": list(offset),
@@ -77,12 +79,18 @@ def simulate(
         print_json(out)
     else:
         err = result.pose_error
-        print(f"placed: {'yes' if result.placed else 'no'}   executed: {'yes' if result.executed else 'no'}   "
-              f"ik_fraction: {result.ik_fraction:.3f}   cost: {result.cost:.3f}   peak force: {result.peak_force_n:.1f} N")
+        print(
+            f"placed: {'yes' if result.placed else 'no'}   executed: {'yes' if result.executed else 'no'}   "
+            f"ik_fraction: {result.ik_fraction:.3f}   cost: {result.cost:.3f}   peak force: {result.peak_force_n:.1f} N"
+        )
         if result.executed:
-            print("pose error in the jig frame: " + "  ".join(
-                f"{k} {v * (1e3 if i < 3 else 1):+.2f} {'mm' if i < 3 else 'rad'}"
-                for i, (k, v) in enumerate(zip(("x", "y", "z", "roll", "pitch", "yaw"), err))))
+            print(
+                "pose error in the jig frame: "
+                + "  ".join(
+                    f"{k} {v * (1e3 if i < 3 else 1):+.2f} {'mm' if i < 3 else 'rad'}"
+                    for i, (k, v) in enumerate(zip(("x", "y", "z", "roll", "pitch", "yaw"), err))
+                )
+            )
         if result.reason:
             print(f"why not placed: {result.reason}")
     if render is not None:
@@ -98,8 +106,8 @@ def demo_generate(
     out: Path = typer.Option(..., "-o", "--out", help="file to write"),
 ) -> None:
     """Write a human-like teach-in recording of the placement, made by driving the simulated scene."""
-    from placectl.encoder.synthetic import write_demo
-    from placectl.sim_worker.demo_gen import generate
+    from placectl.dmp.synthetic import write_demo
+    from placectl.sim.demo_gen import generate
 
     if fmt not in ("ur", "rtde"):
         raise OptionError(f"--format must be ur or rtde; got {fmt!r}")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -13,11 +12,19 @@ from placectl.up import DEFAULT_DB, DEFAULT_RUN_DIR, MAX_WORKERS, UpConfig, defa
 
 @app.command()
 def up(
-    workers: Optional[int] = typer.Option(None, "--workers", help=f"sim worker processes (default: one per core, here {default_workers()}; 0-{MAX_WORKERS})"),
-    listen: str = typer.Option("tcp/127.0.0.1:7447", "--listen", envvar="PLACE_ZENOH_LISTEN", help="the router's endpoint"),
+    workers: int | None = typer.Option(
+        None,
+        "--workers",
+        help=f"sim worker processes (default: one per core, here {default_workers()}; 0-{MAX_WORKERS})",
+    ),
+    listen: str = typer.Option(
+        "tcp/127.0.0.1:7447", "--listen", envvar="PLACE_ZENOH_LISTEN", help="the router's endpoint"
+    ),
     db: Path = typer.Option(DEFAULT_DB, "--db", envvar="PLACE_GATEWAY_DB", help="the gateway's SQLite job database"),
     run_dir: Path = typer.Option(DEFAULT_RUN_DIR, "--run-dir", help="where the services' logs go"),
-    as_json: bool = typer.Option(False, "--json", help="once ready, print the services (name, pid, log) as JSON on stdout"),
+    as_json: bool = typer.Option(
+        False, "--json", help="once ready, print the services (name, pid, log) as JSON on stdout"
+    ),
 ) -> int:
     """Run every service locally as separate processes until Ctrl-C or SIGTERM (then stop them all)."""
     config = UpConfig(workers=default_workers() if workers is None else workers, listen=listen, db=db, run_dir=run_dir)

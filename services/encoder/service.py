@@ -19,14 +19,14 @@ from collections.abc import Callable, Sequence
 
 import zenoh
 
-from placectl.service_runner import serve
-from placectl.encoder import pipeline
+from placectl.dmp import pipeline
 from placectl.encoder.settings import PROG, EncoderSettings, parse_settings
 from placectl.errors import PlaceError, RefusedError, UnavailableError
 from placectl.schemas.keys import encoder_key, encoder_token_key
 from placectl.schemas.messages import EncodeRequest
 from placectl.schemas.wire import MessageTooLargeError, decode_request, encode_error, encode_message
 from placectl.settings_util import run_main
+from placectl.transport.runner import serve
 
 ENVELOPE_OVERHEAD_BYTES = 1024 * 1024  # options, filename and framing around the demo bytes
 SHUTDOWN_GRACE_S = 30.0
@@ -57,12 +57,16 @@ def handle_request(payload: bytes, settings: EncoderSettings, encode: EncodeFn) 
 class EncoderService:
     """The queryable, its worker threads and the liveliness token on one open session."""
 
-    def __init__(self, session: zenoh.Session, settings: EncoderSettings, encode: EncodeFn = pipeline.encode_demo) -> None:
+    def __init__(
+        self, session: zenoh.Session, settings: EncoderSettings, encode: EncodeFn = pipeline.encode_demo
+    ) -> None:
         self._session, self._settings, self._encode = session, settings, encode
         self._queue: queue.Queue[zenoh.Query | None] = queue.Queue()
         self._slots = threading.BoundedSemaphore(settings.workers + settings.max_queued)  # queued + in progress
         self._closing = threading.Event()
-        self._threads = [threading.Thread(target=self._work, name=f"encoder-{i}", daemon=True) for i in range(settings.workers)]
+        self._threads = [
+            threading.Thread(target=self._work, name=f"encoder-{i}", daemon=True) for i in range(settings.workers)
+        ]
         self._queryable: zenoh.Queryable | None = None
         self._token: zenoh.LivelinessToken | None = None
 
@@ -78,7 +82,12 @@ class EncoderService:
             self._reply_now(query, UnavailableError("the encoder is shutting down; retry on another encoder"))
         elif not self._slots.acquire(blocking=False):
             busy = self._settings.workers + self._settings.max_queued
-            self._reply_now(query, RefusedError(f"the encoder is busy ({busy} requests in progress or waiting); retry later or start more encoders"))
+            self._reply_now(
+                query,
+                RefusedError(
+                    f"the encoder is busy ({busy} requests in progress or waiting); retry later or start more encoders"
+                ),
+            )
         else:
             self._queue.put(query)
 
@@ -119,7 +128,9 @@ class EncoderService:
 def run(settings: EncoderSettings) -> int:
     """Connect, serve until SIGINT/SIGTERM, shut down cleanly."""
     return serve(
-        PROG, settings, lambda session: EncoderService(session, settings),
+        PROG,
+        settings,
+        lambda session: EncoderService(session, settings),
         lambda service: f"serving {encoder_key()} (max demo {settings.max_demo_bytes} bytes)",
     )
 

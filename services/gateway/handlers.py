@@ -16,12 +16,20 @@ from collections.abc import Callable
 
 from pydantic import BaseModel
 
-from placectl.encoder.reading import load_demo
+from placectl.dmp.reading import load_demo
 from placectl.errors import BadMessageError, DemoTooLargeError, PlaceError, RefusedError, RemoteError, UnavailableError
 from placectl.gateway.settings import PROG, GatewaySettings
 from placectl.gateway.store import JobStore
 from placectl.schemas.encode import ReadOptions
-from placectl.schemas.jobs import GATEWAY_OPS, MAX_STATE_BYTES, ClaimReply, JobOptions, ListReply, Message, SubmitRequest
+from placectl.schemas.jobs import (
+    GATEWAY_OPS,
+    MAX_STATE_BYTES,
+    ClaimReply,
+    JobOptions,
+    ListReply,
+    Message,
+    SubmitRequest,
+)
 from placectl.schemas.wire import MessageTooLargeError, decode_message, encode_error, encode_message, message_type_of
 
 ENVELOPE_OVERHEAD_BYTES = 1024 * 1024  # options, ids, progress fields and framing around the bytes fields
@@ -43,17 +51,25 @@ def decode_request(op: str, payload: bytes, settings: GatewaySettings) -> Messag
     request_cls = GATEWAY_OPS[op][0]
     limit_bytes = max_request_bytes(op, settings)
     if len(payload) > limit_bytes:
-        what = f"demo files up to {settings.max_demo_bytes} bytes (PLACE_MAX_DEMO_BYTES)" if op == "submit" else f"up to {limit_bytes} bytes"
+        what = (
+            f"demo files up to {settings.max_demo_bytes} bytes (PLACE_MAX_DEMO_BYTES)"
+            if op == "submit"
+            else f"up to {limit_bytes} bytes"
+        )
         raise MessageTooLargeError(f"{op} request of {len(payload)} bytes is larger than this gateway accepts: {what}")
     try:
         request = decode_message(payload, request_cls, max_bytes=limit_bytes)
     except RemoteError:  # an error envelope as a request: answer it as what it is, never with the code it carries
-        raise BadMessageError(f"expected a {message_type_of(request_cls)!r} message, got an error reply; "
-                              "a request is never an error") from None  # fmt: skip
+        raise BadMessageError(
+            f"expected a {message_type_of(request_cls)!r} message, got an error reply; a request is never an error"
+        ) from None
     if isinstance(request, SubmitRequest):
         if len(request.demo) > settings.max_demo_bytes:
-            raise DemoTooLargeError(f"file is {len(request.demo)} bytes, over the gateway's limit of "
-                                    f"{settings.max_demo_bytes} bytes (PLACE_MAX_DEMO_BYTES)", source=request.filename)  # fmt: skip
+            raise DemoTooLargeError(
+                f"file is {len(request.demo)} bytes, over the gateway's limit of "
+                f"{settings.max_demo_bytes} bytes (PLACE_MAX_DEMO_BYTES)",
+                source=request.filename,
+            )
         request = request.model_copy(update={"options": within_limits(request.options, settings)})
         load_demo(request.demo, ReadOptions(), source=request.filename, max_bytes=settings.max_demo_bytes)
     return request
@@ -63,16 +79,24 @@ def within_limits(options: JobOptions, settings: GatewaySettings) -> JobOptions:
     """The options a job runs with: RefusedError (one line: option, value, allowed range) for a budget,
     iteration budget or wall-time limit over this gateway's; a budget or wall time left None gets the maximum."""
     if options.iterations > settings.max_iterations:
-        raise RefusedError(f"option iterations={options.iterations} refused: this gateway accepts 0 to "
-                           f"{settings.max_iterations} iterations (PLACE_GATEWAY_MAX_ITERATIONS)")  # fmt: skip
+        raise RefusedError(
+            f"option iterations={options.iterations} refused: this gateway accepts 0 to "
+            f"{settings.max_iterations} iterations (PLACE_GATEWAY_MAX_ITERATIONS)"
+        )
     if options.budget is not None and options.budget > settings.max_budget:
-        raise RefusedError(f"option budget={options.budget} refused: this gateway accepts 1 to "
-                           f"{settings.max_budget} rollouts (PLACE_GATEWAY_MAX_BUDGET)")  # fmt: skip
+        raise RefusedError(
+            f"option budget={options.budget} refused: this gateway accepts 1 to "
+            f"{settings.max_budget} rollouts (PLACE_GATEWAY_MAX_BUDGET)"
+        )
     if options.max_wall_s is not None and options.max_wall_s > settings.max_wall_s:
-        raise RefusedError(f"option max_wall_s={options.max_wall_s:g} refused: this gateway accepts more than 0 and "
-                           f"at most {settings.max_wall_s:g} s (PLACE_GATEWAY_MAX_WALL_S)")  # fmt: skip
-    filled = {"budget": settings.max_budget if options.budget is None else options.budget,
-              "max_wall_s": settings.max_wall_s if options.max_wall_s is None else options.max_wall_s}  # fmt: skip
+        raise RefusedError(
+            f"option max_wall_s={options.max_wall_s:g} refused: this gateway accepts more than 0 and "
+            f"at most {settings.max_wall_s:g} s (PLACE_GATEWAY_MAX_WALL_S)"
+        )
+    filled = {
+        "budget": settings.max_budget if options.budget is None else options.budget,
+        "max_wall_s": settings.max_wall_s if options.max_wall_s is None else options.max_wall_s,
+    }
     return options.model_copy(update=filled)
 
 

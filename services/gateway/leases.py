@@ -26,7 +26,16 @@ from contextlib import AbstractContextManager
 from typing import TYPE_CHECKING
 
 from placectl.errors import InputError, RefusedError
-from placectl.schemas.jobs import MAX_LEASE_S, MAX_STATE_BYTES, ClaimedJob, JobAck, JobOptions, JobState, ProgressEvent, RenewReply
+from placectl.schemas.jobs import (
+    MAX_LEASE_S,
+    MAX_STATE_BYTES,
+    ClaimedJob,
+    JobAck,
+    JobOptions,
+    JobState,
+    ProgressEvent,
+    RenewReply,
+)
 from placectl.schemas.keys import validate_id
 
 FINISH_STATES = (JobState.PLACED, JobState.NOT_PLACED, JobState.FAILED)
@@ -44,9 +53,13 @@ RETURNING job_id, previous_holder
 """
 # progress field -> (jobs column, accepted types): the summary a listing shows
 SUMMARY_FIELDS = {
-    "iteration": ("iterations", (int,)), "iterations": ("iterations", (int,)), "rollouts": ("rollouts", (int,)),
-    "best_cost": ("best_cost", (int, float)), "placed": ("placed", (bool,)), "first_placed_rollout": ("first_placed_rollout", (int,)),
-}  # fmt: skip
+    "iteration": ("iterations", (int,)),
+    "iterations": ("iterations", (int,)),
+    "rollouts": ("rollouts", (int,)),
+    "best_cost": ("best_cost", (int, float)),
+    "placed": ("placed", (bool,)),
+    "first_placed_rollout": ("first_placed_rollout", (int,)),
+}
 
 
 def check_ids(job_id: str, learner_id: str) -> None:
@@ -76,6 +89,7 @@ class LeaseOps:
 
     _conn: sqlite3.Connection
     if TYPE_CHECKING:  # provided by JobStore
+
         def transaction(self) -> AbstractContextManager[sqlite3.Connection]: ...
         def row(self, job_id: str) -> sqlite3.Row: ...
         def append_event(self, job_id: str, kind: str, data: dict | None = None) -> ProgressEvent: ...
@@ -94,22 +108,35 @@ class LeaseOps:
             if got["previous_holder"] is not None:
                 self.append_event(job_id, "requeued", {"learner_id": got["previous_holder"], "reason": "lease expired"})
             blobs = conn.execute("SELECT demo, checkpoint FROM job_blobs WHERE job_id = ?", (job_id,)).fetchone()
-            self.append_event(job_id, "claimed", {
-                "learner_id": learner_id, "claims": got["claims"], "lease_s": lease_s,
-                "checkpoint_iteration": got["checkpoint_iteration"],
-            })  # fmt: skip
+            self.append_event(
+                job_id,
+                "claimed",
+                {
+                    "learner_id": learner_id,
+                    "claims": got["claims"],
+                    "lease_s": lease_s,
+                    "checkpoint_iteration": got["checkpoint_iteration"],
+                },
+            )
         return ClaimedJob(
-            job_id=job_id, demo=bytes(blobs["demo"]), filename=got["filename"], options=JobOptions.model_validate_json(got["options"]),
+            job_id=job_id,
+            demo=bytes(blobs["demo"]),
+            filename=got["filename"],
+            options=JobOptions.model_validate_json(got["options"]),
             checkpoint=None if blobs["checkpoint"] is None else bytes(blobs["checkpoint"]),
-            checkpoint_iteration=got["checkpoint_iteration"], lease_s=lease_s, claims=got["claims"],
-        )  # fmt: skip
+            checkpoint_iteration=got["checkpoint_iteration"],
+            lease_s=lease_s,
+            claims=got["claims"],
+        )
 
     def requeue_expired(self) -> list[str]:
         """Running jobs whose lease expired go back to the queue (event "requeued"); their ids."""
         with self.transaction() as conn:
             rows = conn.execute(REQUEUE_SQL, {"now": self.now()}).fetchall()
             for row in rows:
-                self.append_event(row["job_id"], "requeued", {"learner_id": row["previous_holder"], "reason": "lease expired"})
+                self.append_event(
+                    row["job_id"], "requeued", {"learner_id": row["previous_holder"], "reason": "lease expired"}
+                )
         return [row["job_id"] for row in rows]
 
     def extend_leases(self, lease_s: float) -> int:
@@ -118,7 +145,10 @@ class LeaseOps:
         lease_s = check_lease(lease_s)
         with self.transaction() as conn:
             until = self.now() + lease_s
-            cur = conn.execute("UPDATE jobs SET lease_expires_at = MAX(COALESCE(lease_expires_at, 0), ?) WHERE state = 'running'", (until,))
+            cur = conn.execute(
+                "UPDATE jobs SET lease_expires_at = MAX(COALESCE(lease_expires_at, 0), ?) WHERE state = 'running'",
+                (until,),
+            )
         return cur.rowcount
 
     @staticmethod
@@ -155,7 +185,9 @@ class LeaseOps:
                 return RenewReply(ok=False, cancelled=cancelled, lease_expires_at=None, message=why)
             expires = self.now() + lease_s
             conn.execute("UPDATE jobs SET lease_expires_at = ? WHERE job_id = ?", (expires, job_id))
-        return RenewReply(ok=True, cancelled=False, lease_expires_at=expires, message=f"job {job_id} held for {lease_s:g} s more")
+        return RenewReply(
+            ok=True, cancelled=False, lease_expires_at=expires, message=f"job {job_id} held for {lease_s:g} s more"
+        )
 
     def _update_summary(self, job_id: str, data: dict, **more: object) -> None:
         updates = {**summary_updates(data), **more, "updated_at": self.now()}
@@ -186,14 +218,18 @@ class LeaseOps:
             event = self.append_event(job_id, "progress", data)
         return JobAck(job_id=job_id, seq=event.seq)
 
-    def checkpoint(self, job_id: str, learner_id: str, iteration: int, state: bytes, progress: dict | None = None) -> JobAck:
+    def checkpoint(
+        self, job_id: str, learner_id: str, iteration: int, state: bytes, progress: dict | None = None
+    ) -> JobAck:
         """Keep the holder's resumable state after ``iteration`` (replacing the previous one); event "checkpoint"."""
         check_ids(job_id, learner_id)
         progress = progress or {}
         if not isinstance(iteration, int) or iteration < 0:
             raise InputError(f"checkpoint iteration {iteration!r}: expected an integer >= 0")
         if len(state) > MAX_STATE_BYTES:
-            raise RefusedError(f"checkpoint of {len(state)} bytes is over the limit of {MAX_STATE_BYTES} bytes (64 MiB)")
+            raise RefusedError(
+                f"checkpoint of {len(state)} bytes is over the limit of {MAX_STATE_BYTES} bytes (64 MiB)"
+            )
         with self.transaction() as conn:
             self._holder_row(job_id, learner_id)
             data = {**progress, "iteration": iteration, "state_bytes": len(state)}
@@ -205,8 +241,15 @@ class LeaseOps:
             event = self.append_event(job_id, "checkpoint", data)
         return JobAck(job_id=job_id, seq=event.seq)
 
-    def finish(self, job_id: str, learner_id: str, state: JobState | str, result: bytes = b"",
-               summary: dict | None = None, error: str | None = None) -> JobAck:  # fmt: skip
+    def finish(
+        self,
+        job_id: str,
+        learner_id: str,
+        state: JobState | str,
+        result: bytes = b"",
+        summary: dict | None = None,
+        error: str | None = None,
+    ) -> JobAck:
         """The holder's outcome: placed, not_placed or failed, with the result bytes; event "finished". The same
         finish again from the learner that finished the job (a retry after a lost answer) is acknowledged
         with the stored event; any other finish of a finished job is refused."""
@@ -220,14 +263,23 @@ class LeaseOps:
         error = None if error is None else " ".join(str(error).split())[:2000]
         with self.transaction() as conn:
             row = self.row(job_id)
-            if row["state"] == final.value and row["claimed_by"] == learner_id:  # this learner's retry after a lost answer?
+            if (
+                row["state"] == final.value and row["claimed_by"] == learner_id
+            ):  # this learner's retry after a lost answer?
                 seq = self._repeat_of_last(job_id, "finished", {**summary, "state": final.value, "error": error})
                 if seq is not None:
                     return JobAck(job_id=job_id, seq=seq)
             self._holder_row(job_id, learner_id)
             conn.execute("UPDATE job_blobs SET result = ? WHERE job_id = ?", (bytes(result), job_id))
             placed = {JobState.PLACED: 1, JobState.NOT_PLACED: 0}.get(final, summary_updates(summary).get("placed"))
-            self._update_summary(job_id, summary, state=final.value, lease_expires_at=None, placed=placed, error=error,
-                                 summary=json.dumps(summary, allow_nan=False))  # fmt: skip
+            self._update_summary(
+                job_id,
+                summary,
+                state=final.value,
+                lease_expires_at=None,
+                placed=placed,
+                error=error,
+                summary=json.dumps(summary, allow_nan=False),
+            )
             event = self.append_event(job_id, "finished", {**summary, "state": final.value, "error": error})
         return JobAck(job_id=job_id, seq=event.seq)

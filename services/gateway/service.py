@@ -34,7 +34,6 @@ from collections.abc import Callable, Sequence
 
 import zenoh
 
-from placectl.service_runner import serve
 from placectl.errors import PlaceError, RefusedError, UnavailableError
 from placectl.gateway.handlers import answer, decode_request, failure_reply, run_op
 from placectl.gateway.settings import PROG, GatewaySettings, parse_settings
@@ -43,6 +42,7 @@ from placectl.schemas.jobs import GATEWAY_OPS, JobState
 from placectl.schemas.keys import gateway_key, gateway_selector, gateway_token_key, job_progress_key
 from placectl.schemas.wire import encode_error, encode_message
 from placectl.settings_util import run_main
+from placectl.transport.runner import serve
 
 SWEEP_INTERVAL_S = 1.0
 OPEN_TIMEOUT_S = 60.0
@@ -65,9 +65,13 @@ class GatewayService:
         self._opened = threading.Event()
         self._open_error: BaseException | None = None
         self.job_counts: dict[str, int] = {}
-        self._threads = [threading.Thread(target=self._intake_loop, args=(self._intake,), name="gateway-intake", daemon=True),
-                         threading.Thread(target=self._intake_loop, args=(self._submit_intake,), name="gateway-submit-intake", daemon=True),
-                         threading.Thread(target=self._store_loop, name="gateway-store", daemon=True)]  # fmt: skip
+        self._threads = [
+            threading.Thread(target=self._intake_loop, args=(self._intake,), name="gateway-intake", daemon=True),
+            threading.Thread(
+                target=self._intake_loop, args=(self._submit_intake,), name="gateway-submit-intake", daemon=True
+            ),
+            threading.Thread(target=self._store_loop, name="gateway-store", daemon=True),
+        ]
         self._intakes = 2
         self._entities: list = []
 
@@ -76,7 +80,9 @@ class GatewayService:
         for thread in self._threads:
             thread.start()
         if not self._opened.wait(OPEN_TIMEOUT_S):
-            raise UnavailableError(f"the job database {str(self._settings.db)!r} did not open within {OPEN_TIMEOUT_S:g} s")
+            raise UnavailableError(
+                f"the job database {str(self._settings.db)!r} did not open within {OPEN_TIMEOUT_S:g} s"
+            )
         if self._open_error is not None:
             self._intake.put(None)
             self._submit_intake.put(None)
@@ -88,8 +94,11 @@ class GatewayService:
     def _callback(self, op: str) -> Callable[[zenoh.Query], None]:
         submit = op == "submit"
         slots, intake = (self._submit_slots, self._submit_intake) if submit else (self._slots, self._intake)
-        busy = (f"{self._settings.max_queued_submits} submissions waiting to be read, PLACE_GATEWAY_MAX_QUEUED_SUBMITS" if submit
-                else f"{self._settings.max_queued} requests waiting, PLACE_GATEWAY_MAX_QUEUED")  # fmt: skip
+        busy = (
+            f"{self._settings.max_queued_submits} submissions waiting to be read, PLACE_GATEWAY_MAX_QUEUED_SUBMITS"
+            if submit
+            else f"{self._settings.max_queued} requests waiting, PLACE_GATEWAY_MAX_QUEUED"
+        )
 
         def on_query(query: zenoh.Query) -> None:
             """Runs on a zenoh thread: never block here."""
@@ -201,7 +210,9 @@ def run(settings: GatewaySettings) -> int:
     """Connect, serve until SIGINT/SIGTERM, shut down cleanly."""
 
     def ready(service: GatewayService) -> str:
-        counts = ", ".join(f"{service.job_counts[s.value]} {s.value}" for s in JobState if s.value in service.job_counts)
+        counts = ", ".join(
+            f"{service.job_counts[s.value]} {s.value}" for s in JobState if s.value in service.job_counts
+        )
         return f"serving {gateway_selector()} with {settings.db} ({counts or 'no jobs'})"
 
     return serve(PROG, settings, lambda session: GatewayService(session, settings), ready)

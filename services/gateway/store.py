@@ -69,11 +69,21 @@ def new_job_id() -> str:
 def summary_of(row: sqlite3.Row) -> JobSummary:
     """A jobs row as the listed summary."""
     return JobSummary(
-        job_id=row["job_id"], key=row["key"], client=row["client"], filename=row["filename"], state=row["state"],
-        created_at=row["created_at"], updated_at=row["updated_at"], iterations=row["iterations"], rollouts=row["rollouts"],
-        best_cost=row["best_cost"], placed=None if row["placed"] is None else bool(row["placed"]),
-        first_placed_rollout=row["first_placed_rollout"], claimed_by=row["claimed_by"], error=row["error"],
-    )  # fmt: skip
+        job_id=row["job_id"],
+        key=row["key"],
+        client=row["client"],
+        filename=row["filename"],
+        state=row["state"],
+        created_at=row["created_at"],
+        updated_at=row["updated_at"],
+        iterations=row["iterations"],
+        rollouts=row["rollouts"],
+        best_cost=row["best_cost"],
+        placed=None if row["placed"] is None else bool(row["placed"]),
+        first_placed_rollout=row["first_placed_rollout"],
+        claimed_by=row["claimed_by"],
+        error=row["error"],
+    )
 
 
 class JobStore(LeaseOps):
@@ -125,9 +135,13 @@ class JobStore(LeaseOps):
 
     def row(self, job_id: str) -> sqlite3.Row:
         """The jobs row of ``job_id``; NotFoundError if there is none."""
-        row = self._conn.execute("SELECT * FROM jobs WHERE job_id = ?", (validate_id(job_id, what="job id"),)).fetchone()
+        row = self._conn.execute(
+            "SELECT * FROM jobs WHERE job_id = ?", (validate_id(job_id, what="job id"),)
+        ).fetchone()
         if row is None:
-            raise NotFoundError(f"no job {job_id!r} in this gateway's store: give a job id as submit or list returned it")
+            raise NotFoundError(
+                f"no job {job_id!r} in this gateway's store: give a job id as submit or list returned it"
+            )
         return row
 
     def append_event(self, job_id: str, kind: str, data: dict | None = None) -> ProgressEvent:
@@ -145,7 +159,9 @@ class JobStore(LeaseOps):
             "UPDATE jobs SET next_seq = next_seq + 1 WHERE job_id = ? RETURNING next_seq - 1", (job_id,)
         ).fetchone()
         if got is None:
-            raise NotFoundError(f"no job {job_id!r} in this gateway's store: give a job id as submit or list returned it")
+            raise NotFoundError(
+                f"no job {job_id!r} in this gateway's store: give a job id as submit or list returned it"
+            )
         event = event.model_copy(update={"seq": int(got[0])})
         self._conn.execute(
             "INSERT INTO events (job_id, seq, kind, at, data) VALUES (?, ?, ?, ?, ?)",
@@ -156,7 +172,9 @@ class JobStore(LeaseOps):
 
     # ------------------------------------------------------------ users' operations
 
-    def submit(self, *, client: str, demo: bytes, filename: str, options: JobOptions, key: str | None = None) -> SubmitReply:
+    def submit(
+        self, *, client: str, demo: bytes, filename: str, options: JobOptions, key: str | None = None
+    ) -> SubmitReply:
         """Store a new queued job; with ``key``, the same client's resubmission re-attaches (created False)."""
         validate_id(client, what="client id")
         if key is not None:
@@ -195,19 +213,28 @@ class JobStore(LeaseOps):
                 (job_id, client, key, filename, sha256, len(demo), options_json, JobState.QUEUED.value, now, now),
             )
             conn.execute("INSERT INTO job_blobs (job_id, demo) VALUES (?, ?)", (job_id, demo))
-            self.append_event(job_id, "submitted", {"client": client, "key": key, "filename": filename[:200], "demo_bytes": len(demo)})
+            self.append_event(
+                job_id, "submitted", {"client": client, "key": key, "filename": filename[:200], "demo_bytes": len(demo)}
+            )
         return SubmitReply(job_id=job_id, created=True, state=JobState.QUEUED)
 
     def get(self, job_id: str) -> ShowReply:
         """Everything about one job but its blobs."""
         row = self.row(job_id)
         return ShowReply(
-            job=summary_of(row), options=JobOptions.model_validate_json(row["options"]), demo_bytes=row["demo_bytes"],
-            demo_sha256=row["demo_sha256"], claims=row["claims"], lease_expires_at=row["lease_expires_at"],
-            checkpoint_iteration=row["checkpoint_iteration"], next_seq=row["next_seq"],
-        )  # fmt: skip
+            job=summary_of(row),
+            options=JobOptions.model_validate_json(row["options"]),
+            demo_bytes=row["demo_bytes"],
+            demo_sha256=row["demo_sha256"],
+            claims=row["claims"],
+            lease_expires_at=row["lease_expires_at"],
+            checkpoint_iteration=row["checkpoint_iteration"],
+            next_seq=row["next_seq"],
+        )
 
-    def list(self, *, state: JobState | str | None = None, client: str | None = None, limit: int = 100) -> list[JobSummary]:
+    def list(
+        self, *, state: JobState | str | None = None, client: str | None = None, limit: int = 100
+    ) -> list[JobSummary]:
         """Jobs, newest first, optionally only those in ``state`` and/or of ``client``."""
         if not 1 <= limit <= MAX_LIST_JOBS:
             raise OptionError(f"list limit {limit} out of range: expected 1 to {MAX_LIST_JOBS} jobs")
@@ -220,7 +247,11 @@ class JobStore(LeaseOps):
         if client is not None:
             where.append("client = ?")
             args.append(validate_id(client, what="client id"))
-        sql = "SELECT * FROM jobs" + (f" WHERE {' AND '.join(where)}" if where else "") + " ORDER BY queue_pos DESC LIMIT ?"
+        sql = (
+            "SELECT * FROM jobs"
+            + (f" WHERE {' AND '.join(where)}" if where else "")
+            + " ORDER BY queue_pos DESC LIMIT ?"
+        )
         return [summary_of(row) for row in self._conn.execute(sql, (*args, limit))]
 
     def cancel(self, job_id: str) -> CancelReply:
@@ -231,23 +262,36 @@ class JobStore(LeaseOps):
             state = JobState(row["state"])
             if state not in ACTIVE_STATES:
                 why = "was already cancelled" if state is JobState.CANCELLED else f"already finished ({state.value})"
-                return CancelReply(job_id=job_id, cancelled=False, state=state, message=f"job {job_id} {why}; nothing to cancel")
+                return CancelReply(
+                    job_id=job_id, cancelled=False, state=state, message=f"job {job_id} {why}; nothing to cancel"
+                )
             conn.execute(
                 "UPDATE jobs SET state = ?, lease_expires_at = NULL, updated_at = ? WHERE job_id = ?",
                 (JobState.CANCELLED.value, self.now(), job_id),
             )
             self.append_event(job_id, "cancelled", {"was": state.value, "learner_id": row["claimed_by"]})
-        return CancelReply(job_id=job_id, cancelled=True, state=JobState.CANCELLED, message=f"job {job_id} cancelled (was {state.value})")
+        return CancelReply(
+            job_id=job_id,
+            cancelled=True,
+            state=JobState.CANCELLED,
+            message=f"job {job_id} cancelled (was {state.value})",
+        )
 
     def events(self, job_id: str, from_seq: int = 0, limit: int = MAX_EVENTS_PER_REPLY) -> EventsReply:
         """The job's events numbered ``from_seq`` and up, at most ``limit`` of them, in order."""
         row = self.row(job_id)
         if from_seq < 0 or not 1 <= limit <= MAX_EVENTS_PER_REPLY:
-            raise OptionError(f"events from {from_seq}, limit {limit}: expected from >= 0 and 1 to {MAX_EVENTS_PER_REPLY} events")
+            raise OptionError(
+                f"events from {from_seq}, limit {limit}: expected from >= 0 and 1 to {MAX_EVENTS_PER_REPLY} events"
+            )
         rows = self._conn.execute(
-            "SELECT seq, kind, at, data FROM events WHERE job_id = ? AND seq >= ? ORDER BY seq LIMIT ?", (job_id, from_seq, limit)
+            "SELECT seq, kind, at, data FROM events WHERE job_id = ? AND seq >= ? ORDER BY seq LIMIT ?",
+            (job_id, from_seq, limit),
         ).fetchall()
-        events = [ProgressEvent(job_id=job_id, seq=r["seq"], kind=r["kind"], at=r["at"], data=json.loads(r["data"])) for r in rows]
+        events = [
+            ProgressEvent(job_id=job_id, seq=r["seq"], kind=r["kind"], at=r["at"], data=json.loads(r["data"]))
+            for r in rows
+        ]
         return EventsReply(job_id=job_id, events=events, next_seq=row["next_seq"], state=row["state"])
 
     def result(self, job_id: str) -> ResultReply:
@@ -255,8 +299,13 @@ class JobStore(LeaseOps):
         row = self.row(job_id)
         blob = self._conn.execute("SELECT result FROM job_blobs WHERE job_id = ?", (job_id,)).fetchone()
         summary = json.loads(row["summary"]) if row["summary"] else {}
-        return ResultReply(job_id=job_id, state=row["state"], result=None if blob is None else blob["result"],
-                           summary=summary, error=row["error"])  # fmt: skip
+        return ResultReply(
+            job_id=job_id,
+            state=row["state"],
+            result=None if blob is None else blob["result"],
+            summary=summary,
+            error=row["error"],
+        )
 
     def demo(self, job_id: str) -> bytes:
         """The demonstration file of a job, as submitted."""

@@ -71,7 +71,9 @@ CREATE TABLE events (
 
 
 def _refuse(path: Path, why: str) -> InputError:
-    return InputError(f"job database {str(path)!r} {why}: give a placectl job database (--db / PLACE_GATEWAY_DB) or a new file name")
+    return InputError(
+        f"job database {str(path)!r} {why}: give a placectl job database (--db / PLACE_GATEWAY_DB) or a new file name"
+    )
 
 
 def open_database(path: str | Path) -> sqlite3.Connection:

@@ -53,12 +53,12 @@ from dataclasses import replace
 
 import zenoh
 
+from placectl.clients.workers import MAX_REPLY_BYTES, ZENOH_TIMEOUT_PAYLOAD
 from placectl.errors import BadMessageError, PlaceError, RemoteError, UnavailableError
 from placectl.learner.dispatch_state import DispatchStats, Item, Request, WorkerState, balanced_batch, preference
 from placectl.schemas.keys import worker_rollout_key, worker_tokens_selector
 from placectl.schemas.rollout import RolloutReply, RolloutRequest, SampleResultModel
 from placectl.schemas.wire import decode_message, encode_message
-from placectl.sim_worker.client import MAX_REPLY_BYTES, ZENOH_TIMEOUT_PAYLOAD
 
 __all__ = ["AbortedError", "DispatchStats", "Dispatcher", "RequestFactory", "balanced_batch"]
 
@@ -120,11 +120,12 @@ class Dispatcher:
         self._heard: set[str] = set()  # workers the subscriber reported (they override the initial get)
         self._cancel = zenoh.CancellationToken()
         self._closed = False
-        self._subscriber = session.liveliness().declare_subscriber(worker_tokens_selector(), self._on_token, history=True)
+        self._subscriber = session.liveliness().declare_subscriber(
+            worker_tokens_selector(), self._on_token, history=True
+        )
         for reply in session.liveliness().get(worker_tokens_selector(), timeout=TOKEN_GET_TIMEOUT_S):
             if reply.ok is not None:
                 self._token_event(_worker_of(reply.ok.key_expr), True, from_get=True)
-
 
     def _on_token(self, sample: zenoh.Sample) -> None:
         self._token_event(_worker_of(sample.key_expr), sample.kind == zenoh.SampleKind.PUT, from_get=False)
@@ -152,7 +153,6 @@ class Dispatcher:
 
         return zenoh.handlers.Callback(on_reply, on_close)
 
-
     def live_workers(self) -> list[str]:
         """Ids of the workers whose tokens are up now (sorted)."""
         with self._alive_lock:
@@ -162,8 +162,15 @@ class Dispatcher:
     def stats(self) -> DispatchStats:
         return replace(self._stats, by_worker=dict(self._stats.by_worker))
 
-    def evaluate(self, job_id: str, iteration: int, request_factory: RequestFactory, n_samples: int,
-                 *, should_abort: Callable[[], bool] | None = None) -> list[SampleResultModel]:  # fmt: skip
+    def evaluate(
+        self,
+        job_id: str,
+        iteration: int,
+        request_factory: RequestFactory,
+        n_samples: int,
+        *,
+        should_abort: Callable[[], bool] | None = None,
+    ) -> list[SampleResultModel]:
         """The results of samples 0 .. n_samples - 1 of one generation, in sample order.
 
         ``request_factory(first, n)`` builds the request of samples first .. first + n - 1 (called at most
@@ -229,7 +236,6 @@ class Dispatcher:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-
     def _samples_per_request(self, n_samples: int) -> int:
         """The item size B: see :func:`balanced_batch` (the live workers counted now)."""
         return balanced_batch(n_samples, max(1, len(self.live_workers())), self.max_samples_per_request)
@@ -273,9 +279,12 @@ class Dispatcher:
             self._stats.redispatched += item.attempts > 1
             try:
                 self._session.get(
-                    worker_rollout_key(worker.worker_id), self._handler(rid), payload=item.payload,
-                    timeout=self.request_timeout_s + self.late_window_s, cancellation_token=self._cancel,
-                )  # fmt: skip
+                    worker_rollout_key(worker.worker_id),
+                    self._handler(rid),
+                    payload=item.payload,
+                    timeout=self.request_timeout_s + self.late_window_s,
+                    cancellation_token=self._cancel,
+                )
             except Exception as err:  # noqa: BLE001 - zenoh refused to send: treat as this worker's failure
                 self._requests.pop(rid, None)
                 worker.open.discard(rid)
@@ -290,7 +299,9 @@ class Dispatcher:
             wake.append(no_worker_since + self.wait_for_workers_s)
         return max(0.0, min(wake) - now)
 
-    def _drain(self, timeout_s: float, gen: int, results: list | None = None, pending: deque[Item] | None = None) -> int:
+    def _drain(
+        self, timeout_s: float, gen: int, results: list | None = None, pending: deque[Item] | None = None
+    ) -> int:
         """Handle every queued event (waiting up to ``timeout_s`` for the first); the number of items taken."""
         taken = 0
         try:
@@ -339,8 +350,13 @@ class Dispatcher:
         req.answered = True
         if not ok:
             if payload == ZENOH_TIMEOUT_PAYLOAD:
-                self._fail(req, pending, gen, f"worker {req.worker_id} did not answer within "
-                                         f"{self.request_timeout_s + self.late_window_s:g} s (zenoh timeout)")  # fmt: skip
+                self._fail(
+                    req,
+                    pending,
+                    gen,
+                    f"worker {req.worker_id} did not answer within "
+                    f"{self.request_timeout_s + self.late_window_s:g} s (zenoh timeout)",
+                )
             else:
                 self._stats.error_replies += 1
                 self._fail(req, pending, gen, f"worker {req.worker_id}: {_error_text(payload)}")
@@ -362,7 +378,7 @@ class Dispatcher:
             self._stats.stale += 1
             return 0
         req.item.done = req.requeued = True
-        results[req.item.first:req.item.first + req.item.count] = reply.results
+        results[req.item.first : req.item.first + req.item.count] = reply.results
         self._stats.accepted += 1
         self._stats.samples += req.item.count
         self._stats.by_worker[req.worker_id] = self._stats.by_worker.get(req.worker_id, 0) + 1
@@ -396,8 +412,10 @@ class Dispatcher:
     def _no_worker_message(self, iteration: int, items: int) -> str:
         alive = [w.worker_id for w in self._workers.values() if w.alive]
         detail = f"{len(alive)} alive but resting after repeated failures" if alive else "none alive"
-        return (f"no sim worker could take iteration {iteration}'s {items} waiting requests for "
-                f"{self.wait_for_workers_s:g} s ({detail}): start place-sim-worker processes (`placectl up`)")  # fmt: skip
+        return (
+            f"no sim worker could take iteration {iteration}'s {items} waiting requests for "
+            f"{self.wait_for_workers_s:g} s ({detail}): start place-sim-worker processes (`placectl up`)"
+        )
 
 
 def _worker_of(key_expr: object) -> str:

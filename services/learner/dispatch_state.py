@@ -67,6 +67,7 @@ def balanced_batch(n_samples: int, workers: int, max_batch: int) -> int:
     requests, the thesis's pair in one). 10 samples, 2 workers, max 2: B = 1 (5 + 5 samples; B = 2 would
     give 5 items, shared 3 / 2, i.e. 6 + 4). 12 samples: B = 2 (3 items each). 10 samples, 1 worker: B = 2.
     """
+
     def makespan(b: int) -> int:
         loads = [0] * workers
         for first in range(0, n_samples, b):

@@ -15,8 +15,8 @@ import traceback
 
 import zenoh
 
+from placectl.clients import gateway as gw
 from placectl.errors import PlaceError
-from placectl.gateway import client as gw
 from placectl.learner.settings import PROG
 
 CALL_TIMEOUT_S = 10.0

@@ -1,6 +1,6 @@
 """The learning loop's ``evaluate(weights, goals)`` on sim workers over Zenoh (through a Dispatcher).
 
-:func:`problem_models` turns a prepared :class:`~placectl.learner.problem.Problem` into the parts of a
+:func:`problem_models` turns a prepared :class:`~placectl.search.problem.Problem` into the parts of a
 RolloutRequest that every request of the job shares (the sequence after the switches, the cost's
 reference trajectory, the scene, the pre-check's target); :class:`RemoteEvaluator` adds each call's
 samples and returns ``SampleResult`` objects, as the local evaluators do, in sample order.
@@ -18,15 +18,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from placectl.encoder.convert import sequence_to_model
 from placectl.errors import OptionError
 from placectl.learner.dispatch import Dispatcher
-from placectl.learner.problem import Problem
+from placectl.schemas.convert_dmp import sequence_to_model
+from placectl.schemas.convert_sim import result_from_model, scene_config_from_model
 from placectl.schemas.dmp import DmpSequenceModel, TrajectoryModel
 from placectl.schemas.rollout import POSE_DOFS, RolloutRequest
 from placectl.schemas.scene import JigPoseModel, SceneModel
-from placectl.sim_worker.convert import result_from_model, scene_config_from_model
-from placectl.sim_worker.samples import SampleResult
+from placectl.search.problem import Problem
+from placectl.sim.samples import SampleResult
 
 COST_FIELDS = ("shaping", "jerk_weight")  # Problem attributes the worker's cost depends on
 
@@ -45,12 +45,21 @@ class ProblemModels:
     target_end_pose: np.ndarray
     extra: dict = field(default_factory=dict)  # cost fields, when RolloutRequest has them
 
-    def request(self, job_id: str, iteration: int, first_sample: int, weights: np.ndarray, goals: np.ndarray) -> RolloutRequest:
+    def request(
+        self, job_id: str, iteration: int, first_sample: int, weights: np.ndarray, goals: np.ndarray
+    ) -> RolloutRequest:
         return RolloutRequest(
-            job_id=job_id, iteration=iteration, first_sample=first_sample, sequence=self.sequence, demo=self.demo,
-            scene=self.scene, weights=np.ascontiguousarray(weights, dtype=np.float64),
-            goals=np.ascontiguousarray(goals, dtype=np.float64), target_end_pose=self.target_end_pose, **self.extra,
-        )  # fmt: skip
+            job_id=job_id,
+            iteration=iteration,
+            first_sample=first_sample,
+            sequence=self.sequence,
+            demo=self.demo,
+            scene=self.scene,
+            weights=np.ascontiguousarray(weights, dtype=np.float64),
+            goals=np.ascontiguousarray(goals, dtype=np.float64),
+            target_end_pose=self.target_end_pose,
+            **self.extra,
+        )
 
 
 def problem_models(problem: Problem) -> ProblemModels:
@@ -68,10 +77,14 @@ def problem_models(problem: Problem) -> ProblemModels:
     jig = problem.scene.jig_pose
     scene = SceneModel(jig_pose=JigPoseModel(pos_m=tuple(float(v) for v in jig.pos_m), yaw_rad=float(jig.yaw_rad)))
     if scene_config_from_model(scene) != problem.scene:
-        raise UnsupportedByWorkersError("the job's scene differs from the default one in more than the jig's pose: "
-                                        "a rollout request carries only the jig's pose")  # fmt: skip
+        raise UnsupportedByWorkersError(
+            "the job's scene differs from the default one in more than the jig's pose: "
+            "a rollout request carries only the jig's pose"
+        )
     seq = sequence_to_model(problem.sequence)
-    demo = TrajectoryModel(t0_s=0.0, dt_s=seq.dt_s, dofs=list(POSE_DOFS), positions=np.asarray(problem.demo_pose, dtype=np.float64))
+    demo = TrajectoryModel(
+        t0_s=0.0, dt_s=seq.dt_s, dofs=list(POSE_DOFS), positions=np.asarray(problem.demo_pose, dtype=np.float64)
+    )
     return ProblemModels(seq, demo, scene, np.asarray(problem.target_end_pose, dtype=np.float64), extra)
 
 
@@ -82,8 +95,15 @@ class RemoteEvaluator:
     iteration k starts at k + 1, so the numbers match the learner's iterations).
     """
 
-    def __init__(self, dispatcher: Dispatcher, models: ProblemModels, job_id: str, *, first_iteration: int = 0,
-                 should_abort: Callable[[], bool] | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        dispatcher: Dispatcher,
+        models: ProblemModels,
+        job_id: str,
+        *,
+        first_iteration: int = 0,
+        should_abort: Callable[[], bool] | None = None,
+    ) -> None:
         self.dispatcher, self.models, self.job_id = dispatcher, models, job_id
         self.iteration = first_iteration
         self.should_abort = should_abort
@@ -94,9 +114,13 @@ class RemoteEvaluator:
         iteration = self.iteration
 
         def factory(first: int, n: int) -> RolloutRequest:
-            return self.models.request(self.job_id, iteration, first, weights[first:first + n], goals[first:first + n])
+            return self.models.request(
+                self.job_id, iteration, first, weights[first : first + n], goals[first : first + n]
+            )
 
-        models = self.dispatcher.evaluate(self.job_id, iteration, factory, weights.shape[0], should_abort=self.should_abort)
+        models = self.dispatcher.evaluate(
+            self.job_id, iteration, factory, weights.shape[0], should_abort=self.should_abort
+        )
         self.iteration += 1
         self.rollouts += len(models)
         return [result_from_model(m) for m in models]

@@ -66,24 +66,23 @@ from dataclasses import dataclass  # noqa: E402
 import numpy as np  # noqa: E402
 import zenoh  # noqa: E402
 
-from placectl.encoder.client import encode_remote  # noqa: E402
-from placectl.encoder.convert import sequence_to_model  # noqa: E402
+from placectl.clients import gateway as gw  # noqa: E402
+from placectl.clients.encoder import encode_remote  # noqa: E402
 from placectl.errors import PlaceError, RefusedError, UnavailableError  # noqa: E402
-from placectl.gateway import client as gw  # noqa: E402
-from placectl.learner.checkpoint import CheckpointError, dumps, loads  # noqa: E402
 from placectl.learner.dispatch import AbortedError, Dispatcher  # noqa: E402
 from placectl.learner.lease import CALL_TIMEOUT_S, Lease, StopSignals, log  # noqa: E402
-from placectl.learner.job import encode_options_of, new_run, problem_of, progress_dict, spec_from_options, with_params  # noqa: E402
-from placectl.learner.local_eval import LocalEvaluator  # noqa: E402
-from placectl.learner.loop import LearnRun, Progress  # noqa: E402
-from placectl.learner.problem import Problem  # noqa: E402
 from placectl.learner.remote_eval import RemoteEvaluator, UnsupportedByWorkersError, problem_models  # noqa: E402
 from placectl.learner.settings import PROG, LearnerSettings, parse_settings  # noqa: E402
+from placectl.schemas.convert_dmp import sequence_to_model  # noqa: E402
 from placectl.schemas.jobs import MAX_EVENT_TEXT_CHARS, ClaimedJob  # noqa: E402
 from placectl.schemas.keys import learner_token_key  # noqa: E402
+from placectl.search.checkpoint import CheckpointError, dumps, loads  # noqa: E402
+from placectl.search.job import encode_options_of, new_run, problem_of, progress_dict, spec_from_options, with_params  # noqa: E402
+from placectl.search.local_eval import LocalEvaluator  # noqa: E402
+from placectl.search.loop import LearnRun, Progress  # noqa: E402
+from placectl.search.problem import Problem  # noqa: E402
 from placectl.settings_util import run_main  # noqa: E402
-
-from placectl.zenoh_config import connect_session  # noqa: E402
+from placectl.transport.config import connect_session  # noqa: E402
 
 STORE_RETRY_S = 0.5  # while the gateway is away, checkpoints, progress and ends are retried this often
 STORE_PATIENCE_S = 600.0  # and for this long
@@ -131,10 +130,15 @@ class LearnerService:
         self._signals = signals or StopSignals()
         self._token = None
         self.dispatcher = Dispatcher(
-            session, request_timeout_s=settings.request_timeout_s, max_in_flight_per_worker=settings.max_in_flight,
-            max_failures=settings.max_failures, rest_s=settings.rest_s, max_samples_per_request=settings.samples_per_request,
-            wait_for_workers_s=settings.wait_for_workers_s, name=settings.learner_id,
-        )  # fmt: skip
+            session,
+            request_timeout_s=settings.request_timeout_s,
+            max_in_flight_per_worker=settings.max_in_flight,
+            max_failures=settings.max_failures,
+            rest_s=settings.rest_s,
+            max_samples_per_request=settings.samples_per_request,
+            wait_for_workers_s=settings.wait_for_workers_s,
+            name=settings.learner_id,
+        )
         self.outcomes: dict[str, int] = {}  # placed / not_placed / failed / stopped -> jobs
 
     def start(self) -> None:
@@ -145,7 +149,6 @@ class LearnerService:
             self._token.undeclare()
             self._token = None
         self.dispatcher.close()
-
 
     def serve(self) -> None:
         """Claim and run jobs until the stop signal."""
@@ -170,13 +173,14 @@ class LearnerService:
                 log(f"job {claimed.job_id}: unexpected error outside the job:")
                 traceback.print_exc(file=sys.stderr)
 
-
     def run_claimed(self, claimed: ClaimedJob) -> str:
         """Run one claimed job to its end; what became of it: placed, not_placed, failed, or stopped."""
         s = self._settings
         job_id = claimed.job_id
-        log(f"job {job_id} claimed (claim {claimed.claims}, checkpoint {claimed.checkpoint_iteration}, "
-            f"{claimed.options.optimizer}, seed {claimed.options.seed})")  # fmt: skip
+        log(
+            f"job {job_id} claimed (claim {claimed.claims}, checkpoint {claimed.checkpoint_iteration}, "
+            f"{claimed.options.optimizer}, seed {claimed.options.seed})"
+        )
         lease = Lease(self._session, job_id, s.learner_id, claimed.lease_s).start()
         outcome = "stopped"
         try:
@@ -225,18 +229,41 @@ class LearnerService:
             elapsed = max(time.monotonic() - started_s, 1e-9)
             data = {
                 **{k: _scalar(v) for k, v in progress_dict(progress).items() if k != "sigma_norms"},
-                "sigma_weights": _scalar(progress.sigma_norms["weights"]), "sigma_goals": _scalar(progress.sigma_norms["goals"]),
-                "live_workers": len(self.dispatcher.live_workers()), "rollouts_per_s": round(done_here / elapsed, 3),
-                "evaluator": where, "learner_id": s.learner_id, "resumed_from": state.resumed_from,
-            }  # fmt: skip
+                "sigma_weights": _scalar(progress.sigma_norms["weights"]),
+                "sigma_goals": _scalar(progress.sigma_norms["goals"]),
+                "live_workers": len(self.dispatcher.live_workers()),
+                "rollouts_per_s": round(done_here / elapsed, 3),
+                "evaluator": where,
+                "learner_id": s.learner_id,
+                "resumed_from": state.resumed_from,
+            }
             mine = {"claims": claimed.claims, "iteration": progress.iteration}
-            seq = self._call(lease, "checkpoint", lambda: gw.save_checkpoint(
-                self._session, job_id, s.learner_id, progress.iteration,
-                dumps({"format": CHECKPOINT_FORMAT, "job_id": job_id, "run": run, "problem": state.problem}, s.key_bytes()),
-                progress={k: data[k] for k in ("rollouts", "best_cost", "placed")}, timeout_s=60.0), after_seq=acked, **mine)  # fmt: skip
+            seq = self._call(
+                lease,
+                "checkpoint",
+                lambda: gw.save_checkpoint(
+                    self._session,
+                    job_id,
+                    s.learner_id,
+                    progress.iteration,
+                    dumps(
+                        {"format": CHECKPOINT_FORMAT, "job_id": job_id, "run": run, "problem": state.problem},
+                        s.key_bytes(),
+                    ),
+                    progress={k: data[k] for k in ("rollouts", "best_cost", "placed")},
+                    timeout_s=60.0,
+                ),
+                after_seq=acked,
+                **mine,
+            )
             acked = acked if seq is None else seq
-            seq = self._call(lease, "progress", lambda: gw.report_progress(
-                self._session, job_id, s.learner_id, data, timeout_s=CALL_TIMEOUT_S), after_seq=acked, **mine)  # fmt: skip
+            seq = self._call(
+                lease,
+                "progress",
+                lambda: gw.report_progress(self._session, job_id, s.learner_id, data, timeout_s=CALL_TIMEOUT_S),
+                after_seq=acked,
+                **mine,
+            )
             acked = acked if seq is None else seq
 
         if not run.started:
@@ -250,23 +277,35 @@ class LearnerService:
         learned_rollout = evaluate(*run.layout.unflatten(result.best_theta[None]))[0]
         learned = with_params(state.problem.sequence, run.layout, result.best_theta)
         summary = {
-            "placed": bool(learned_rollout.placed), "best_cost": _scalar(result.best_cost), "iterations": result.iterations,
-            "rollouts": result.rollouts, "first_placed_rollout": result.first_placed_rollout,
-            "stopped_because": result.stopped_because, "optimizer": spec.config.optimizer, "seed": spec.seed,
-            "reason": learned_rollout.reason[:MAX_EVENT_TEXT_CHARS], "claims": claimed.claims,
-            "resumed_from": state.resumed_from, "evaluator": where, "learner_id": s.learner_id,
-        }  # fmt: skip
+            "placed": bool(learned_rollout.placed),
+            "best_cost": _scalar(result.best_cost),
+            "iterations": result.iterations,
+            "rollouts": result.rollouts,
+            "first_placed_rollout": result.first_placed_rollout,
+            "stopped_because": result.stopped_because,
+            "optimizer": spec.config.optimizer,
+            "seed": spec.seed,
+            "reason": learned_rollout.reason[:MAX_EVENT_TEXT_CHARS],
+            "claims": claimed.claims,
+            "resumed_from": state.resumed_from,
+            "evaluator": where,
+            "learner_id": s.learner_id,
+        }
         document = {
-            "format": RESULT_FORMAT, "job_id": job_id, "summary": summary,
+            "format": RESULT_FORMAT,
+            "job_id": job_id,
+            "summary": summary,
             "learned": json.loads(sequence_to_model(learned).model_dump_json()),
             "initial": json.loads(sequence_to_model(state.problem.sequence).model_dump_json()),
             "best_theta": [float(v) for v in result.best_theta],
             "history": [progress_dict(p) for p in result.history],
-        }  # fmt: skip
+        }
         final = "placed" if summary["placed"] else "not_placed"
         self._finish(job_id, final, json.dumps(document, allow_nan=False).encode("utf-8"), summary)
-        log(f"job {job_id} finished {final}: best cost {result.best_cost:.4g}, {result.rollouts} rollouts, "
-            f"{result.iterations} iterations ({result.stopped_because})")  # fmt: skip
+        log(
+            f"job {job_id} finished {final}: best cost {result.best_cost:.4g}, {result.rollouts} rollouts, "
+            f"{result.iterations} iterations ({result.stopped_because})"
+        )
         return final
 
     def _encode(self, claimed: ClaimedJob, options):
@@ -296,6 +335,7 @@ class LearnerService:
         checkpoint and progress are not stored is not followed by another, so nothing is lost. Before
         a retry, the events since ``after_seq`` (this claim's last stored one) say whether the failed
         attempt was stored after all."""
+
         def stored() -> int | None:
             return self._stored(lease.job_id, claims, after_seq, what, iteration)
 
@@ -354,11 +394,18 @@ class LearnerService:
     def _restore(self, claimed: ClaimedJob) -> JobState | None:
         try:
             state = loads(claimed.checkpoint or b"", self._settings.key_bytes())
-            if not (isinstance(state, dict) and state.get("format") == CHECKPOINT_FORMAT and state.get("job_id") == claimed.job_id
-                    and isinstance(state.get("run"), LearnRun) and isinstance(state.get("problem"), Problem)):  # fmt: skip
+            if not (
+                isinstance(state, dict)
+                and state.get("format") == CHECKPOINT_FORMAT
+                and state.get("job_id") == claimed.job_id
+                and isinstance(state.get("run"), LearnRun)
+                and isinstance(state.get("problem"), Problem)
+            ):
                 raise CheckpointError("checkpoint is not a learner state of this job")
         except CheckpointError as err:
-            log(f"job {claimed.job_id}: checkpoint of iteration {claimed.checkpoint_iteration} refused ({err}); starting again")
+            log(
+                f"job {claimed.job_id}: checkpoint of iteration {claimed.checkpoint_iteration} refused ({err}); starting again"
+            )
             return None
         run = state["run"]
         log(f"job {claimed.job_id} resumed after iteration {run.iteration} ({run.rollouts} rollouts)")
@@ -372,17 +419,23 @@ class LearnerService:
                 raise
             log(f"job {job_id}: simulated in this learner ({err})")
             return LocalEvaluator(problem), "local"
-        return RemoteEvaluator(self.dispatcher, models, job_id, first_iteration=first_iteration,
-                               should_abort=self._should_abort), "remote"  # fmt: skip
+        return RemoteEvaluator(
+            self.dispatcher, models, job_id, first_iteration=first_iteration, should_abort=self._should_abort
+        ), "remote"
 
     def _should_abort(self) -> bool:
         """Abandon the iteration: a second stop signal, or a stop signal while no worker is alive."""
         return self._signals.abort.is_set() or (self._signals.stop.is_set() and not self.dispatcher.live_workers())
 
-    def _finish(self, job_id: str, state: str, result: bytes = b"", summary: dict | None = None, error: str | None = None) -> None:
+    def _finish(
+        self, job_id: str, state: str, result: bytes = b"", summary: dict | None = None, error: str | None = None
+    ) -> None:
         try:
-            self._until_stored(job_id, f"its end ({state})", lambda: gw.finish_job(
-                self._session, job_id, self._settings.learner_id, state, result, summary, error))
+            self._until_stored(
+                job_id,
+                f"its end ({state})",
+                lambda: gw.finish_job(self._session, job_id, self._settings.learner_id, state, result, summary, error),
+            )
         except PlaceError as err:
             log(f"job {job_id}: could not store its end ({state}): {err}")
 
@@ -391,14 +444,21 @@ def run(settings: LearnerSettings) -> int:
     """Connect, claim and run jobs until SIGINT/SIGTERM, shut down cleanly."""
     signals = StopSignals().install()
     connect_list = None if settings.connect is None else list(settings.connect)
-    session = connect_session(connect_list, config_path=settings.config, connect_timeout_s=settings.connect_timeout_s,
-                              user=settings.zenoh_user, password_file=settings.zenoh_password_file)
+    session = connect_session(
+        connect_list,
+        config_path=settings.config,
+        connect_timeout_s=settings.connect_timeout_s,
+        user=settings.zenoh_user,
+        password_file=settings.zenoh_password_file,
+    )
     try:
         service = LearnerService(session, settings, signals)
         try:
             service.start()
-            log(f"{settings.learner_id} claiming jobs (lease {settings.lease_s:g} s, request timeout "
-                f"{settings.request_timeout_s:g} s, {len(service.dispatcher.live_workers())} sim workers alive)")  # fmt: skip
+            log(
+                f"{settings.learner_id} claiming jobs (lease {settings.lease_s:g} s, request timeout "
+                f"{settings.request_timeout_s:g} s, {len(service.dispatcher.live_workers())} sim workers alive)"
+            )
             service.serve()
         finally:
             service.stop()

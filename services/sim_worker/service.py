@@ -49,18 +49,18 @@ from collections.abc import Callable, Sequence  # noqa: E402
 
 import zenoh  # noqa: E402
 
-from placectl.encoder.convert import sequence_from_model  # noqa: E402
 from placectl.errors import PlaceError, RefusedError, UnavailableError  # noqa: E402
+from placectl.schemas.convert_dmp import sequence_from_model  # noqa: E402
+from placectl.schemas.convert_sim import result_to_model, scene_config_from_model  # noqa: E402
 from placectl.schemas.keys import worker_info_key, worker_rollout_key, worker_token_key  # noqa: E402
 from placectl.schemas.rollout import RolloutReply, RolloutRequest, SampleResultModel, WorkerInfo  # noqa: E402
 from placectl.schemas.wire import MessageTooLargeError, decode_request, encode_error, encode_message  # noqa: E402
-from placectl.service_runner import serve  # noqa: E402
 from placectl.settings_util import run_main  # noqa: E402
-from placectl.sim_worker.convert import result_to_model, scene_config_from_model  # noqa: E402
-from placectl.sim_worker.cost import CostWeights  # noqa: E402
-from placectl.sim_worker.samples import EvaluatorOptions, SampleEvaluator  # noqa: E402
-from placectl.sim_worker.scene import SceneConfig  # noqa: E402
+from placectl.sim.cost import CostWeights  # noqa: E402
+from placectl.sim.samples import EvaluatorOptions, SampleEvaluator  # noqa: E402
+from placectl.sim.scene import SceneConfig  # noqa: E402
 from placectl.sim_worker.settings import PROG, SimWorkerSettings, parse_settings  # noqa: E402
+from placectl.transport.runner import serve  # noqa: E402
 
 SHUTDOWN_GRACE_S = 5.0
 MAX_CACHED_SCENES = 4
@@ -108,9 +108,13 @@ def handle_request(payload: bytes, settings: SimWorkerSettings, evaluate: Evalua
         req = decode_request(payload, RolloutRequest, max_bytes=settings.max_request_bytes)
         results = evaluate(req)
         reply = RolloutReply(
-            job_id=req.job_id, iteration=req.iteration, first_sample=req.first_sample, worker_id=settings.worker_id,
-            results=results, elapsed_s=time.perf_counter() - started_s,
-        )  # fmt: skip
+            job_id=req.job_id,
+            iteration=req.iteration,
+            first_sample=req.first_sample,
+            worker_id=settings.worker_id,
+            results=results,
+            elapsed_s=time.perf_counter() - started_s,
+        )
         return True, encode_message(reply)
     except Exception as err:  # noqa: BLE001 - every failure is answered, never raised into zenoh
         if not isinstance(err, PlaceError):
@@ -154,14 +158,22 @@ class SimWorkerService:
     def _on_rollout(self, query: zenoh.Query) -> None:
         """Runs on a zenoh thread: never block here."""
         if self._closing.is_set():
-            self._reply_now(query, UnavailableError(f"worker {self._settings.worker_id} is shutting down; send the request to another worker"))
+            self._reply_now(
+                query,
+                UnavailableError(
+                    f"worker {self._settings.worker_id} is shutting down; send the request to another worker"
+                ),
+            )
         elif not self._slots.acquire(blocking=False):
             with self._lock:
                 self._refused += 1
-            self._reply_now(query, RefusedError(
-                f"worker {self._settings.worker_id} is busy (1 request in progress, {self._settings.max_queued} waiting); "
-                "send the request to another worker or retry later"
-            ))  # fmt: skip
+            self._reply_now(
+                query,
+                RefusedError(
+                    f"worker {self._settings.worker_id} is busy (1 request in progress, {self._settings.max_queued} waiting); "
+                    "send the request to another worker or retry later"
+                ),
+            )
         else:
             with self._lock:
                 self._waiting += 1
@@ -184,10 +196,18 @@ class SimWorkerService:
             load_1m = None
         with self._lock:
             return WorkerInfo(
-                worker_id=self._settings.worker_id, host=self._host[:255], pid=os.getpid(), busy=self._busy,
-                served=self._served, failed=self._failed, refused=self._refused, queued=self._waiting,
-                max_queued=self._settings.max_queued, started_at=self._started_at, load_1m=load_1m,
-            )  # fmt: skip
+                worker_id=self._settings.worker_id,
+                host=self._host[:255],
+                pid=os.getpid(),
+                busy=self._busy,
+                served=self._served,
+                failed=self._failed,
+                refused=self._refused,
+                queued=self._waiting,
+                max_queued=self._settings.max_queued,
+                started_at=self._started_at,
+                load_1m=load_1m,
+            )
 
     @staticmethod
     def _reply_now(query: zenoh.Query, err: PlaceError) -> None:
@@ -206,9 +226,13 @@ class SimWorkerService:
             ok: bool | None = None
             try:
                 if self._closing.is_set():
-                    query.reply_err(encode_error(UnavailableError(
-                        f"worker {self._settings.worker_id} shut down before simulating the request; send it to another worker"
-                    )))  # fmt: skip
+                    query.reply_err(
+                        encode_error(
+                            UnavailableError(
+                                f"worker {self._settings.worker_id} shut down before simulating the request; send it to another worker"
+                            )
+                        )
+                    )
                     continue
                 payload = b"" if query.payload is None else query.payload.to_bytes()
                 ok, reply = handle_request(payload, self._settings, self._evaluate)
@@ -240,9 +264,13 @@ class SimWorkerService:
 def run(settings: SimWorkerSettings) -> int:
     """Connect, serve until SIGINT/SIGTERM, shut down cleanly."""
     return serve(
-        PROG, settings, lambda session: SimWorkerService(session, settings),
-        lambda service: (f"serving {worker_rollout_key(settings.worker_id)} and {worker_info_key(settings.worker_id)} "
-                         f"(max request {settings.max_request_bytes} bytes, {settings.max_queued} queued)"),
+        PROG,
+        settings,
+        lambda session: SimWorkerService(session, settings),
+        lambda service: (
+            f"serving {worker_rollout_key(settings.worker_id)} and {worker_info_key(settings.worker_id)} "
+            f"(max request {settings.max_request_bytes} bytes, {settings.max_queued} queued)"
+        ),
         stopped_line=f"{PROG} {settings.worker_id} stopped",
     )
 

@@ -3,18 +3,22 @@
 from __future__ import annotations
 
 import argparse
-import os
-import re
-import socket
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from pydantic import ConfigDict, Field, field_validator
 
 from placectl.errors import InputError
-from placectl.schemas.keys import MAX_ID_CHARS, validate_id
-from placectl.settings_util import CommaList, ZENOH_LOGIN_ENV, ZenohLogin, add_zenoh_login_flags, settings_from
-from placectl.zenoh_config import DEFAULT_CONNECT
+from placectl.schemas.keys import validate_id
+from placectl.settings_util import (
+    ZENOH_LOGIN_ENV,
+    CommaList,
+    ZenohLogin,
+    add_zenoh_login_flags,
+    default_worker_id,
+    settings_from,
+)
+from placectl.transport.config import DEFAULT_CONNECT
 
 PROG = "place-sim-worker"
 DEFAULT_MAX_REQUEST_BYTES = 64 * 1024 * 1024
@@ -29,18 +33,6 @@ ENV_NAMES = {
     "max_queued": "PLACE_WORKER_MAX_QUEUED",
 }
 
-_NOT_ID_CHAR = re.compile(r"[^A-Za-z0-9_.\-]+")
-
-
-def default_worker_id(hostname: str | None = None, pid: int | None = None) -> str:
-    """``<hostname>-<pid>`` made safe as a key chunk: other characters become ``-``, no leading or double dot,
-    the host part cut so that the whole id fits in 64 characters (the pid is always kept)."""
-    host = socket.gethostname() if hostname is None else hostname
-    suffix = f"-{os.getpid() if pid is None else pid}"
-    host = re.sub(r"\.{2,}", ".", _NOT_ID_CHAR.sub("-", host)).lstrip(".")
-    host = host[: MAX_ID_CHARS - len(suffix)].rstrip(".") or "worker"
-    return validate_id(host + suffix, what="worker id")
-
 
 class SimWorkerSettings(ZenohLogin):
     """Where the worker connects, its id and how much work it accepts."""
@@ -52,7 +44,9 @@ class SimWorkerSettings(ZenohLogin):
     )
     config: Path | None = Field(default=None, description="json5 zenoh config file, applied before the flags")
     connect_timeout_s: float = Field(default=10.0, gt=0, le=3600, description="bound on reaching the router at start")
-    worker_id: str = Field(default_factory=default_worker_id, description="this worker's key chunk (default <host>-<pid>)")
+    worker_id: str = Field(
+        default_factory=default_worker_id, description="this worker's key chunk (default <host>-<pid>)"
+    )
     max_request_bytes: int = Field(
         default=DEFAULT_MAX_REQUEST_BYTES, ge=1024, le=1024**3, description="largest rollout request accepted [bytes]"
     )
@@ -74,11 +68,22 @@ def parse_settings(argv: Sequence[str] | None = None, environ: Mapping[str, str]
     parser = argparse.ArgumentParser(
         prog=PROG, description="MuJoCo sim worker (queryables place/worker/<id>/rollout and place/worker/<id>/info)."
     )
-    parser.add_argument("--connect", help=f"comma-separated router endpoints (env PLACE_ZENOH_CONNECT; default {DEFAULT_CONNECT})")
+    parser.add_argument(
+        "--connect", help=f"comma-separated router endpoints (env PLACE_ZENOH_CONNECT; default {DEFAULT_CONNECT})"
+    )
     parser.add_argument("--config", help="json5 zenoh config file (env PLACE_ZENOH_CONFIG)")
-    parser.add_argument("--connect-timeout-s", dest="connect_timeout_s", type=float, help="env PLACE_ZENOH_CONNECT_TIMEOUT_S (default 10)")
+    parser.add_argument(
+        "--connect-timeout-s",
+        dest="connect_timeout_s",
+        type=float,
+        help="env PLACE_ZENOH_CONNECT_TIMEOUT_S (default 10)",
+    )
     add_zenoh_login_flags(parser)
     parser.add_argument("--worker-id", dest="worker_id", help="env PLACE_WORKER_ID (default <hostname>-<pid>)")
-    parser.add_argument("--max-request-bytes", dest="max_request_bytes", type=int, help="env PLACE_MAX_REQUEST_BYTES (default 64 MiB)")
-    parser.add_argument("--max-queued", dest="max_queued", type=int, help=f"env PLACE_WORKER_MAX_QUEUED (default {DEFAULT_MAX_QUEUED})")
+    parser.add_argument(
+        "--max-request-bytes", dest="max_request_bytes", type=int, help="env PLACE_MAX_REQUEST_BYTES (default 64 MiB)"
+    )
+    parser.add_argument(
+        "--max-queued", dest="max_queued", type=int, help=f"env PLACE_WORKER_MAX_QUEUED (default {DEFAULT_MAX_QUEUED})"
+    )
     return settings_from(SimWorkerSettings, parser.parse_args(argv), ENV_NAMES, environ)

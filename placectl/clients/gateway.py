@@ -1,0 +1,256 @@
+"""Client side of the gateway: one function per operation (a query on ``place/gateway/<op>``), and watching.
+
+Identifiers are checked here first (``validate_id``: InputError before anything is sent). The gateway's
+error replies are raised as the matching PlaceError class (``bad_input`` InputError, ``not_found``
+NotFoundError, ``refused`` RefusedError, ``unavailable`` UnavailableError, ``bad_message``
+BadMessageError; ``too_large`` and ``internal`` as RemoteError with that code), so each reaches the shell
+as its exit code. No answer within the timeout: UnavailableError.
+"""
+
+from __future__ import annotations
+
+import sys
+import traceback
+from collections.abc import Callable
+
+import zenoh
+from pydantic import ValidationError
+
+from placectl.errors import (
+    BadMessageError,
+    InputError,
+    NotFoundError,
+    PlaceError,
+    RefusedError,
+    RemoteError,
+    TimeoutError_,
+    UnavailableError,
+    WireCode,
+)
+from placectl.schemas.jobs import (
+    GATEWAY_OPS,
+    MAX_STATE_BYTES,
+    CancelReply,
+    ClaimedJob,
+    EventsReply,
+    JobAck,
+    JobOptions,
+    JobState,
+    JobSummary,
+    Message,
+    ProgressEvent,
+    RenewReply,
+    ResultReply,
+    ShowReply,
+    SubmitReply,
+)
+from placectl.schemas.keys import gateway_key, gateway_tokens_selector, job_progress_key, validate_id
+from placectl.schemas.wire import decode_message, encode_message
+from placectl.settings_util import first_error_line
+
+DEFAULT_TIMEOUT_S = 5.0
+MAX_REPLY_BYTES = 1024**3 + MAX_STATE_BYTES + 2 * 1024 * 1024  # a claim carries the demo (<= 1 GiB) and a checkpoint
+MAX_EVENT_BYTES = 256 * 1024
+ZENOH_TIMEOUT_PAYLOAD = b"Timeout"  # the error reply zenoh itself delivers when a query times out
+ERROR_CLASSES: dict[WireCode, type[PlaceError]] = {
+    WireCode.BAD_INPUT: InputError,
+    WireCode.NOT_FOUND: NotFoundError,
+    WireCode.REFUSED: RefusedError,
+    WireCode.UNAVAILABLE: UnavailableError,
+    WireCode.TIMEOUT: TimeoutError_,
+    WireCode.BAD_MESSAGE: BadMessageError,
+}
+
+
+def _request(op: str, **fields: object) -> Message:
+    try:
+        return GATEWAY_OPS[op][0](**fields)
+    except ValidationError as exc:
+        raise InputError(f"invalid {op} request: {first_error_line(exc)}") from None
+
+
+def call(
+    session: zenoh.Session,
+    op: str,
+    request: Message,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+    *,
+    max_reply_bytes: int = MAX_REPLY_BYTES,
+) -> Message:
+    """Send ``request`` to the gateway's ``op`` queryable; its reply model, or the PlaceError it answered."""
+    reply_cls = GATEWAY_OPS[op][1]
+    key = gateway_key(op)
+    for reply in session.get(key, payload=encode_message(request), timeout=timeout_s):
+        if reply.ok is not None:
+            return decode_message(reply.ok.payload.to_bytes(), reply_cls, max_bytes=max_reply_bytes)
+        err = reply.err.payload.to_bytes() if reply.err is not None else b""
+        if err == ZENOH_TIMEOUT_PAYLOAD:
+            break
+        try:
+            decode_message(err, reply_cls, max_bytes=max_reply_bytes)
+        except RemoteError as remote:
+            cls = ERROR_CLASSES.get(remote.code)
+            raise (remote if cls is None else cls(str(remote))) from None
+        raise BadMessageError(f"the gateway sent an error reply to {op} that carries no error envelope")
+    raise UnavailableError(f"no gateway answered on {key} within {timeout_s:g} s: is `placectl up` running?")
+
+
+# ---------------------------------------------------------------- users
+
+
+def submit_job(
+    session: zenoh.Session,
+    demo: bytes,
+    *,
+    client: str,
+    filename: str = "<demo>",
+    options: JobOptions = JobOptions(),
+    key: str | None = None,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+) -> SubmitReply:
+    """Submit a job; with ``key``, the same client's resubmission re-attaches (``created`` False)."""
+    validate_id(client, what="client id")
+    if key is not None:
+        validate_id(key, what="job key")
+    req = _request("submit", demo=demo, filename=filename, options=options, key=key, client=client)
+    return call(session, "submit", req, timeout_s)  # type: ignore[return-value]
+
+
+def list_jobs(
+    session: zenoh.Session,
+    *,
+    state: JobState | str | None = None,
+    client: str | None = None,
+    limit: int = 100,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+) -> list[JobSummary]:
+    """Jobs, newest first."""
+    if client is not None:
+        validate_id(client, what="client id")
+    return call(session, "list", _request("list", state=state, client=client, limit=limit), timeout_s).jobs  # type: ignore[attr-defined]
+
+
+def _job_call(session: zenoh.Session, op: str, job_id: str, timeout_s: float, **fields: object) -> Message:
+    validate_id(job_id, what="job id")
+    return call(session, op, _request(op, job_id=job_id, **fields), timeout_s)
+
+
+def show_job(session: zenoh.Session, job_id: str, timeout_s: float = DEFAULT_TIMEOUT_S) -> ShowReply:
+    return _job_call(session, "show", job_id, timeout_s)  # type: ignore[return-value]
+
+
+def cancel_job(session: zenoh.Session, job_id: str, timeout_s: float = DEFAULT_TIMEOUT_S) -> CancelReply:
+    """Cancel a queued or running job; a finished one stays as it is (``cancelled`` False says so)."""
+    return _job_call(session, "cancel", job_id, timeout_s)  # type: ignore[return-value]
+
+
+def job_events(
+    session: zenoh.Session, job_id: str, from_seq: int = 0, max_events: int = 1000, timeout_s: float = DEFAULT_TIMEOUT_S
+) -> EventsReply:
+    """The job's stored events numbered ``from_seq`` and up (replay)."""
+    return _job_call(session, "events", job_id, timeout_s, from_seq=from_seq, max_events=max_events)  # type: ignore[return-value]
+
+
+def job_result(session: zenoh.Session, job_id: str, timeout_s: float = 30.0) -> ResultReply:
+    return _job_call(session, "result", job_id, timeout_s)  # type: ignore[return-value]
+
+
+def subscribe_progress(
+    session: zenoh.Session, job_id: str, on_event: Callable[[ProgressEvent], None]
+) -> zenoh.Subscriber:
+    """Call ``on_event`` (on a zenoh thread: keep it short) with each live event of the job; undeclare when done.
+    Malformed publications are skipped. Replay what came before with :func:`job_events`."""
+
+    def handler(sample: zenoh.Sample) -> None:
+        try:
+            event = decode_message(sample.payload.to_bytes(), ProgressEvent, max_bytes=MAX_EVENT_BYTES)
+        except PlaceError:
+            return
+        try:
+            on_event(event)
+        except Exception:  # noqa: BLE001 - the caller's bug must not reach zenoh's thread
+            traceback.print_exc(file=sys.stderr)
+
+    return session.declare_subscriber(job_progress_key(job_id), handler)
+
+
+def gateways_alive(session: zenoh.Session, timeout_s: float = 2.0) -> list[str]:
+    """Liveliness-token keys of the gateways that are up (empty if none)."""
+    replies = session.liveliness().get(gateway_tokens_selector(), timeout=timeout_s)
+    return sorted(str(r.ok.key_expr) for r in replies if r.ok is not None)
+
+
+# ---------------------------------------------------------------- learners
+
+
+def claim_job(
+    session: zenoh.Session, learner_id: str, lease_s: float | None = None, timeout_s: float = 30.0
+) -> ClaimedJob | None:
+    """The next job for this learner (with the last checkpoint, if it was started before), or None."""
+    validate_id(learner_id, what="learner id")
+    return call(session, "claim", _request("claim", learner_id=learner_id, lease_s=lease_s), timeout_s).job  # type: ignore[attr-defined]
+
+
+def renew_lease(
+    session: zenoh.Session,
+    job_id: str,
+    learner_id: str,
+    lease_s: float | None = None,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+) -> RenewReply:
+    """Keep the job; ``ok`` False means stop working on it (``cancelled``, or the lease was lost)."""
+    validate_id(learner_id, what="learner id")
+    return _job_call(session, "renew", job_id, timeout_s, learner_id=learner_id, lease_s=lease_s)  # type: ignore[return-value]
+
+
+def report_progress(
+    session: zenoh.Session, job_id: str, learner_id: str, data: dict, timeout_s: float = DEFAULT_TIMEOUT_S
+) -> JobAck:
+    validate_id(learner_id, what="learner id")
+    return _job_call(session, "progress", job_id, timeout_s, learner_id=learner_id, data=data)  # type: ignore[return-value]
+
+
+def save_checkpoint(
+    session: zenoh.Session,
+    job_id: str,
+    learner_id: str,
+    iteration: int,
+    state: bytes,
+    progress: dict | None = None,
+    timeout_s: float = 60.0,
+) -> JobAck:
+    validate_id(learner_id, what="learner id")
+    return _job_call(
+        session,
+        "checkpoint",
+        job_id,
+        timeout_s,
+        learner_id=learner_id,
+        iteration=iteration,
+        state=state,
+        progress=progress or {},
+    )  # type: ignore[return-value]
+
+
+def finish_job(
+    session: zenoh.Session,
+    job_id: str,
+    learner_id: str,
+    state: str,
+    result: bytes = b"",
+    summary: dict | None = None,
+    error: str | None = None,
+    timeout_s: float = 60.0,
+) -> JobAck:
+    validate_id(learner_id, what="learner id")
+    return _job_call(
+        session,
+        "finish",
+        job_id,
+        timeout_s,
+        learner_id=learner_id,
+        state=state,
+        result=result,
+        summary=summary or {},
+        error=error,
+    )  # type: ignore[return-value]

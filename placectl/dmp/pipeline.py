@@ -1,0 +1,70 @@
+"""encode_demo: file bytes -> DMP sequence. The one entry point shared by the CLI and the service."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from placectl.dmp.demonstration import POSE_DOFS, POSE_FRAME, POSE_UNITS, Demonstration
+from placectl.dmp.dmp import DmpConstants, DmpSequence
+from placectl.dmp.fit import fit_sequence
+from placectl.dmp.plan import Planner
+from placectl.dmp.reading import load_demo
+from placectl.dmp.segment import auto_split, manual_split
+from placectl.dmp.smoothing import smooth_pose
+from placectl.schemas.convert_dmp import sequence_to_model
+from placectl.schemas.dmp import TrajectoryModel
+from placectl.schemas.encode import EncodeOptions, EncodeResult
+
+DEFAULT_MAX_BYTES = 64 * 1024 * 1024
+
+
+def constants_from(options: EncodeOptions) -> DmpConstants:
+    return DmpConstants(K=options.K, D=options.D, n_basis=options.n_basis, basis_spacing=options.basis_spacing)
+
+
+def encode_pose(demo: Demonstration, options: EncodeOptions) -> DmpSequence:
+    """Segment (manual or automatic, segment.py) and fit (fit.py) a read demonstration."""
+    n = demo.pose.shape[0]
+    pose = reference_pose(demo, options)
+    if options.split_s is not None:
+        bounds = manual_split(options.split_s, n, demo.dt_s)
+    else:
+        bounds = auto_split(pose, demo.dt_s, min_segment_s=options.min_segment_s, max_segments=options.max_segments)
+    return fit_sequence(
+        pose,
+        demo.dt_s,
+        bounds,
+        constants_from(options),
+        options.fit,
+        dofs=POSE_DOFS,
+        units=POSE_UNITS,
+        frame=POSE_FRAME,
+        source_sha256=demo.source_sha256,
+    )
+
+
+def reference_pose(demo: Demonstration, options: EncodeOptions) -> np.ndarray:
+    """(P, 6) what the DMPs are fitted to: the recording, smoothed when ``smooth_s`` is set."""
+    return demo.pose if options.smooth_s is None else smooth_pose(demo.pose, demo.dt_s, options.smooth_s)
+
+
+def reproduction_rms(seq: DmpSequence, pose: np.ndarray) -> np.ndarray:
+    """(n_dof,) RMS of demonstration minus the sequence's own rollout on the same grid."""
+    plan = Planner.for_sequence(seq).plan(with_acc=False)
+    return np.sqrt(np.mean((plan.pos[0] - pose) ** 2, axis=0))
+
+
+def encode_demo(
+    data: bytes, options: EncodeOptions, *, source: str = "<demo>", max_bytes: int = DEFAULT_MAX_BYTES
+) -> EncodeResult:
+    """Read, segment and fit a demonstration file. Raises a PlaceError subclass on bad input."""
+    demo = load_demo(data, options.read, source=source, max_bytes=max_bytes)
+    seq = encode_pose(demo, options)
+    pose = reference_pose(demo, options)
+    rms = reproduction_rms(seq, pose)
+    return EncodeResult(
+        sequence=sequence_to_model(seq),
+        demo=TrajectoryModel(t0_s=0.0, dt_s=demo.dt_s, dofs=list(POSE_DOFS), positions=pose),
+        rms={name: float(v) for name, v in zip(POSE_DOFS, rms)},
+        read=demo.report,
+    )

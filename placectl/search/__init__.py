@@ -1,0 +1,1 @@
+"""Core: policy search over DMP sequences (the thesis's PGPE, PGPE, CMA-ES) and the learning loop."""

@@ -1,0 +1,127 @@
+"""A whole local learning job: encode, apply the switches, search, and what to give back to the user.
+
+The steps are also used one by one by the learner service (service.py), which encodes on the encoder
+service, evaluates on sim workers and checkpoints the search after every iteration:
+:func:`spec_from_options` (a gateway job's options as a JobSpec, as ``placectl learn`` builds it from
+its flags), :func:`encode_options_of`, :func:`problem_of` and :func:`new_run`. ``run_job`` is these
+steps with the encoding and the rollouts done locally, so the same job gives the same result in both.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from placectl.dmp.dmp import DmpSequence
+from placectl.dmp.pipeline import encode_demo
+from placectl.schemas.convert_dmp import sequence_from_model
+from placectl.schemas.encode import EncodeOptions, EncodeResult
+from placectl.schemas.jobs import JobOptions
+from placectl.search.local_eval import make_evaluator
+from placectl.search.loop import LearnConfig, LearnResult, LearnRun, Progress
+from placectl.search.optimizers import make_optimizer
+from placectl.search.params import ParamLayout
+from placectl.search.problem import Problem, Switches, prepare
+
+
+@dataclass(frozen=True)
+class JobSpec:
+    encode: EncodeOptions = EncodeOptions()
+    switches: Switches = Switches()
+    config: LearnConfig = LearnConfig()
+    subspace: str = "all"
+    jig_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    seed: int = 0
+    workers: int = 1
+
+
+@dataclass(frozen=True)
+class JobOutcome:
+    problem: Problem
+    initial: DmpSequence
+    learned: DmpSequence
+    result: LearnResult
+    learned_rollout: object  # SampleResult of the learned parameters
+
+
+def with_params(seq: DmpSequence, layout: ParamLayout, theta: np.ndarray) -> DmpSequence:
+    W, G = layout.unflatten(theta[None])
+    segments = []
+    for k, s in enumerate(seq.segments):
+        x0 = s.x0 if k == 0 else G[0, k - 1].copy()
+        segments.append(replace(s, weights=W[0, k].copy(), goal=G[0, k].copy(), x0=x0))
+    return replace(seq, segments=tuple(segments))
+
+
+def spec_from_options(options: JobOptions) -> JobSpec:
+    """A gateway job's options as the JobSpec ``placectl learn`` would build from the same flags."""
+    return JobSpec(
+        encode=EncodeOptions(split_s=options.split_s),
+        switches=Switches(
+            smooth_s=options.smooth_s or None,
+            jig_frame=options.jig_frame,
+            known_target=options.known_target,
+            shaping=options.shaping,
+        ),
+        config=LearnConfig(
+            optimizer=options.optimizer,
+            max_iterations=options.iterations,
+            max_rollouts=options.budget,
+            stop_on_placed=not options.keep_going,
+            max_wall_s=options.max_wall_s,
+        ),
+        subspace=options.subspace,
+        jig_offset_m=tuple(float(v) for v in options.jig_offset_m),
+        seed=options.seed,
+    )
+
+
+def encode_options_of(spec: JobSpec) -> EncodeOptions:
+    """The encoder's options: the smoothing switch is an encoder option."""
+    if spec.switches.smooth_s is None:
+        return spec.encode
+    return spec.encode.model_copy(update={"smooth_s": spec.switches.smooth_s})
+
+
+def problem_of(encoded: EncodeResult, spec: JobSpec) -> Problem:
+    """The learning problem of an encoded demonstration: the switches and the jig offset applied."""
+    seq0 = sequence_from_model(encoded.sequence)
+    return prepare(seq0, np.asarray(encoded.demo.positions), spec.switches, spec.jig_offset_m)
+
+
+def new_run(problem: Problem, spec: JobSpec) -> LearnRun:
+    """A fresh search from the problem's fit: the optimiser and the generator seeded by ``spec.seed``."""
+    layout = ParamLayout.of(problem.sequence)
+    theta0 = layout.initial(problem.sequence)
+    optimizer = make_optimizer(
+        spec.config.optimizer, layout, theta0, seed=spec.seed, popsize=spec.config.popsize, subspace=spec.subspace
+    )
+    return LearnRun(layout, theta0, optimizer, spec.config, np.random.default_rng(spec.seed))
+
+
+def run_job(data: bytes, spec: JobSpec, *, source: str = "<demo>", on_progress=None, should_stop=None) -> JobOutcome:
+    encoded = encode_demo(data, encode_options_of(spec), source=source)
+    problem = problem_of(encoded, spec)
+    run = new_run(problem, spec)
+    evaluate = make_evaluator(problem, spec.workers)
+    try:
+        result = run.run(evaluate, on_progress=on_progress, should_stop=should_stop)
+        learned_rollout = evaluate(*run.layout.unflatten(result.best_theta[None]))[0]
+    finally:
+        evaluate.close()
+    learned = with_params(problem.sequence, run.layout, result.best_theta)
+    return JobOutcome(problem, problem.sequence, learned, result, learned_rollout)
+
+
+def progress_dict(p: Progress) -> dict:
+    return {
+        "iteration": p.iteration,
+        "rollouts": p.rollouts,
+        "best_cost": p.best_cost,
+        "current_cost": p.current_cost,
+        "placed": p.placed,
+        "first_placed_rollout": p.first_placed_rollout,
+        "executed": p.executed,
+        "sigma_norms": p.sigma_norms,
+    }

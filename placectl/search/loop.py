@@ -1,0 +1,254 @@
+"""The learning loop: ask the optimiser, evaluate the samples, tell it the costs, report, stop.
+
+Stops at the rollout budget, the iteration budget, a target (the first successful placement, or a cost
+at or below ``target_cost``), the wall-time limit, or when ``should_stop()`` says so. After every
+iteration a ``Progress`` goes to ``on_progress``. The evaluation is a callback, so the loop does not care
+whether rollouts run in this process, in a pool, or on sim workers over Zenoh; the result depends only
+on the inputs and the seed (the callback must return results in the order of the samples).
+
+Limits: the rollout budget is never exceeded, the search stops before a generation that would not fit
+in what is left of it (budget 300 with 10 samples per generation: 1 + 29 x 10 = 291 rollouts). The wall
+time is the time spent in the iterations (rollouts, optimiser, the progress hook), summed over every
+process that ran the search (``wall_s`` is part of the state); it is checked after each iteration, so a
+run stops at most one iteration after its ``max_wall_s`` (then the result is time-dependent, unlike
+every other stop).
+
+Resumable: :class:`LearnRun` is the loop's whole state (optimiser, random generator, counters, best,
+history). ``learn()`` drives one; a job service drives it iteration by iteration, pickles it after each
+(:meth:`LearnRun.to_bytes`, checkpoint.py) and, after a crash, restores it in another process
+(:meth:`LearnRun.from_bytes`) to continue exactly as if it had not stopped: the evaluation callback and
+the hooks are arguments of the calls, never part of the state.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from placectl.search.params import ParamLayout
+
+Evaluate = Callable[[np.ndarray, np.ndarray], list]  # (weights, goals) -> [SampleResult]
+now = time.monotonic  # the wall clock of max_wall_s (tests replace it)
+
+
+@dataclass(frozen=True)
+class LearnConfig:
+    optimizer: str = "thesis"
+    max_iterations: int = 150
+    max_rollouts: int | None = None
+    stop_on_placed: bool = True
+    target_cost: float | None = None
+    popsize: int = 10
+    max_wall_s: float | None = None  # wall time of the search [s]
+
+
+@dataclass(frozen=True)
+class Progress:
+    iteration: int
+    rollouts: int
+    best_cost: float
+    current_cost: float  # mean cost of this iteration's samples
+    placed: bool  # any sample placed so far
+    first_placed_rollout: int | None
+    executed: int  # samples of this iteration that passed the pre-check
+    sigma_norms: dict[str, float]
+
+
+@dataclass(frozen=True)
+class LearnResult:
+    best_theta: np.ndarray
+    best_cost: float
+    placed: bool
+    iterations: int
+    rollouts: int
+    first_placed_rollout: int | None
+    stopped_because: str
+    history: tuple[Progress, ...] = field(default_factory=tuple)
+
+
+class LearnRun:
+    """The state of one search: everything ``learn()`` keeps between iterations, picklable.
+
+    ``start(evaluate)`` evaluates theta0 (iteration 0), ``stop_reason()`` says whether to stop (the
+    loop's rules, in its order), ``step(evaluate)`` runs one iteration; both return the iteration's
+    Progress, recorded in ``history`` before they return. ``result()`` is the LearnResult so far.
+    """
+
+    def __init__(
+        self, layout: ParamLayout, theta0: np.ndarray, optimizer, config: LearnConfig, rng: np.random.Generator
+    ) -> None:
+        self.layout, self.config, self.optimizer, self.rng = layout, config, optimizer, rng
+        self.theta0 = np.array(theta0, dtype=float)
+        self.history: list[Progress] = []
+        self.iteration = 0
+        self.rollouts = 0
+        self.best_theta = self.theta0.copy()
+        self.best_cost = float("inf")
+        self.placed = False
+        self.first_placed: int | None = None
+        self.stopped_because = ""
+        self.wall_s = 0.0  # time spent in start() and step() so far, in every process that ran this search
+
+    @property
+    def started(self) -> bool:
+        return bool(self.history)
+
+    def _record(self, progress: Progress, on_progress: Callable[[Progress], None] | None, t0: float) -> Progress:
+        """Keep the iteration's progress and its time since ``t0``, then call the hook (its time counts too)."""
+        self.history.append(progress)
+        self.wall_s = getattr(self, "wall_s", 0.0) + (now() - t0)  # a run pickled before the limit existed has none
+        if on_progress:
+            t1 = now()
+            on_progress(progress)
+            self.wall_s += now() - t1
+        return progress
+
+    def start(
+        self,
+        evaluate: Evaluate | None = None,
+        initial_results: list | None = None,
+        on_progress: Callable[[Progress], None] | None = None,
+    ) -> Progress:
+        """Iteration 0: the fit's own rollout (``initial_results`` if already done, else evaluated)."""
+        if self.started:
+            raise RuntimeError("this LearnRun has already started")
+        t0 = now()
+        first = initial_results if initial_results is not None else evaluate(*self.layout.unflatten(self.theta0[None]))
+        self.rollouts = 1
+        self.best_theta, self.best_cost = self.theta0.copy(), float(first[0].cost)
+        self.placed = bool(first[0].placed)
+        self.first_placed = 1 if self.placed else None
+        progress = Progress(
+            0,
+            self.rollouts,
+            self.best_cost,
+            self.best_cost,
+            self.placed,
+            self.first_placed,
+            int(first[0].executed),
+            self.optimizer.sigma_norms(),
+        )
+        return self._record(progress, on_progress, t0)
+
+    def generation_size(self) -> int:
+        """How many rollouts the next iteration runs (the optimiser's samples per ask)."""
+        size = getattr(self.optimizer, "samples_per_ask", None)
+        if size is None and len(self.history) > 1:
+            size = self.history[-1].rollouts - self.history[-2].rollouts
+        return max(1, int(size or 1))
+
+    def stop_reason(self, should_stop: Callable[[], bool] | None = None) -> str:
+        """Why the search stops now ("" to go on): placed, target cost, iteration or rollout budget (the next
+        generation would not fit), wall-time limit, request."""
+        c = self.config
+        if self.placed and c.stop_on_placed:
+            return "placed"
+        if c.target_cost is not None and self.best_cost <= c.target_cost:
+            return "target cost reached"
+        if self.iteration >= c.max_iterations:
+            return "iteration budget"
+        if c.max_rollouts is not None and self.rollouts + self.generation_size() > c.max_rollouts:
+            return "rollout budget"
+        if (
+            c.max_wall_s is not None and getattr(self, "wall_s", 0.0) >= c.max_wall_s
+        ):  # no wall_s: pickled before it existed
+            return f"wall-time limit of {c.max_wall_s:g} s"
+        if should_stop is not None and should_stop():
+            return "stopped on request"
+        return ""
+
+    def step(self, evaluate: Evaluate, on_progress: Callable[[Progress], None] | None = None) -> Progress:
+        """One iteration: ask, evaluate, tell, update the best."""
+        if not self.started:
+            raise RuntimeError("start() the LearnRun before step()")
+        t0 = now()
+        self.iteration += 1
+        theta = self.optimizer.ask(self.rng)
+        results = evaluate(*self.layout.unflatten(theta))
+        costs = np.array([r.cost for r in results])
+        segment_costs = np.stack([r.segment_costs for r in results])
+        self.optimizer.tell(theta, costs, segment_costs)
+        for i, r in enumerate(results):
+            if r.placed and self.first_placed is None:
+                self.first_placed = self.rollouts + i + 1
+            if costs[i] < self.best_cost or (r.placed and not self.placed):
+                self.best_cost, self.best_theta = float(costs[i]), theta[i].copy()
+            self.placed = self.placed or bool(r.placed)
+        self.rollouts += len(results)
+        progress = Progress(
+            self.iteration,
+            self.rollouts,
+            self.best_cost,
+            float(costs.mean()),
+            self.placed,
+            self.first_placed,
+            int(sum(r.executed for r in results)),
+            self.optimizer.sigma_norms(),
+        )
+        return self._record(progress, on_progress, t0)
+
+    def result(self, stopped_because: str | None = None) -> LearnResult:
+        if stopped_because is not None:
+            self.stopped_because = stopped_because
+        return LearnResult(
+            self.best_theta.copy(),
+            self.best_cost,
+            self.placed,
+            self.iteration,
+            self.rollouts,
+            self.first_placed,
+            self.stopped_because,
+            tuple(self.history),
+        )
+
+    def run(
+        self,
+        evaluate: Evaluate,
+        *,
+        on_progress: Callable[[Progress], None] | None = None,
+        should_stop: Callable[[], bool] | None = None,
+        initial_results: list | None = None,
+    ) -> LearnResult:
+        """Start (unless started, e.g. restored from a checkpoint) and step until a stop reason."""
+        if not self.started:
+            self.start(evaluate, initial_results, on_progress)
+        while not (why := self.stop_reason(should_stop)):
+            self.step(evaluate, on_progress)
+        return self.result(why)
+
+    def to_bytes(self, key: bytes | None = None) -> bytes:
+        """The whole state as bytes (checkpoint.py: a versioned pickle, signed with ``key`` if given)."""
+        from placectl.search.checkpoint import dumps
+
+        return dumps(self, key)
+
+    @classmethod
+    def from_bytes(cls, data: bytes, key: bytes | None = None) -> LearnRun:
+        """Restore a state saved by :meth:`to_bytes` (CheckpointError if it is not one)."""
+        from placectl.search.checkpoint import loads
+
+        run = loads(data, key)
+        if not isinstance(run, cls):
+            raise TypeError(f"checkpoint holds a {type(run).__name__}, not a LearnRun")
+        return run
+
+
+def learn(
+    layout: ParamLayout,
+    theta0: np.ndarray,
+    optimizer,
+    evaluate: Evaluate,
+    config: LearnConfig,
+    rng: np.random.Generator,
+    *,
+    on_progress: Callable[[Progress], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+    initial_results: list | None = None,
+) -> LearnResult:
+    """Run policy search from theta0 (the encoder's fit). ``initial_results``: the fit's own rollout,
+    if already done; otherwise it is evaluated first (iteration 0: did the demonstration place?)."""
+    run = LearnRun(layout, theta0, optimizer, config, rng)
+    return run.run(evaluate, on_progress=on_progress, should_stop=should_stop, initial_results=initial_results)

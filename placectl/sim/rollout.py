@@ -1,0 +1,145 @@
+"""One simulated execution of a tool trajectory: IK, physics with release and settling, evaluation.
+
+1. IK (Pinocchio, kinematics.py) of every waypoint, warm-started from the previous one; at the first
+   waypoint that fails (residual, joint limit, joint speed) the robot executes only the converted
+   prefix, as MoveIt's computeCartesianPath did in the thesis (``ik_fraction``).
+2. Physics (MuJoCo, one ``mujoco.rollout`` call): the servos follow the joint plan (tracking.py), the
+   part welded to the gripper; at the end of the plan the weld is switched off (the gripper lets go,
+   via the rollout's per-step EQ_ACTIVE control) and the arm holds still for ``settle_s``.
+3. Evaluation (evaluate.py) of the final state: placed = part pose in the jig frame within Table 7-1's
+   margins AND part captured under the latch tooth with the latch back at rest AND peak contact force
+   on the part below ``force_bound_n``.
+
+Deterministic: the model is built once, ``mj_resetData`` before every run, the solver's warm start
+zeroed, so the same trajectory gives bitwise the same outcome in any process.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from placectl.sim.evaluate import Evaluation, evaluate_final_state
+from placectl.sim.kinematics import Q_SEED_RAD, IkOptions, Ur5Kinematics  # noqa: F401 (Q_SEED_RAD re-exported)
+from placectl.sim.robot_model import TOOL_POS_SENSOR, TOOL_QUAT_SENSOR, arm_qpos_ids, servo_actuator_ids
+from placectl.sim.scene import (
+    PART,
+    TOUCH_SENSOR,
+    WELD,
+    SceneConfig,
+    T_tool0_part,
+    compile_scene,
+)
+from placectl.sim.tracking import servo_controls
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    settle_s: float = 0.6  # after release [s]
+    force_bound_n: float = 100.0  # peak contact force on the part for a placement to count [N]
+    ik: IkOptions = field(default_factory=IkOptions)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one execution did. Arrays are read-only.
+
+    ik_fraction: share of waypoints converted to joints; ik_reason: '' or why IK stopped.
+    q_rad (n, 6): the executed joint plan (n = converted waypoints); tool_pose (n, 6): tool0 x, y, z [m],
+    roll, pitch, yaw [rad] as MuJoCo executed it, at the plan's sample times. evaluation: placed, why
+    not, pose error, peak force, latch state. warnings: MuJoCo warnings raised (0 expected).
+    """
+
+    ik_fraction: float
+    ik_reason: str
+    q_rad: np.ndarray
+    tool_pos_m: np.ndarray
+    tool_quat: np.ndarray
+    evaluation: Evaluation
+    warnings: int
+
+    @property
+    def placed(self) -> bool:
+        return self.evaluation.placed
+
+
+class Simulator:
+    """One compiled scene per process; ``run`` any number of trajectories on it."""
+
+    def __init__(self, config: SceneConfig | None = None, options: SimOptions | None = None) -> None:
+        self.config = config or SceneConfig()
+        self.options = options or SimOptions()
+        self.model = compile_scene(self.config)
+        self.data = mujoco.MjData(self.model)
+        self.kinematics = Ur5Kinematics()
+        self._pos_ids, self._vel_ids = servo_actuator_ids(self.model)
+        self._qpos_ids = arm_qpos_ids(self.model)
+        self._part_qpos = self.model.joint(PART).qposadr[0]
+        self._weld = self.model.equality(WELD).id
+
+    def run(self, tool_pose: np.ndarray, dt_s: float) -> Outcome:
+        """Execute (N, 6) tool0 poses x, y, z [m], roll, pitch, yaw [rad] sampled every dt_s [s]."""
+        ik = self.kinematics.solve_trajectory_xyzrpy(tool_pose, Q_SEED_RAD, dt_s, self.options.ik)
+        n_ok = len(tool_pose) if ik.first_failure is None else ik.first_failure
+        q_plan = np.asarray(ik.q_rad[: max(n_ok, 1)]) if n_ok else np.asarray(ik.q_rad[:1])
+        if not np.all(np.isfinite(q_plan)):
+            q_plan = Q_SEED_RAD[None].copy()
+        state, sensordata, r = self._simulate(q_plan, dt_s)
+        m = self.model
+        rows = np.arange(0, q_plan.shape[0] * r, r)
+        pos_adr, quat_adr = m.sensor(TOOL_POS_SENSOR).adr[0], m.sensor(TOOL_QUAT_SENSOR).adr[0]
+        touch = sensordata[:, m.sensor(TOUCH_SENSOR).adr[0]]
+        mujoco.mj_setState(m, self.data, state[-1], STATE_SPEC)
+        mujoco.mj_forward(m, self.data)
+        evaluation = evaluate_final_state(m, self.data, self.config, float(touch.max()), self.options.force_bound_n)
+        warnings = int(sum(w.number for w in self.data.warning))
+        arrays = [
+            np.ascontiguousarray(a)
+            for a in (q_plan, sensordata[rows, pos_adr : pos_adr + 3], sensordata[rows, quat_adr : quat_adr + 4])
+        ]
+        for a in arrays:
+            a.flags.writeable = False
+        return Outcome(ik.ik_fraction, ik.reason, arrays[0], arrays[1], arrays[2], evaluation, warnings)
+
+    def _simulate(self, q_plan: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray, int]:
+        m, d = self.model, self.data
+        q_cmd, dq_cmd, r = servo_controls(q_plan, dt_s, m.opt.timestep)
+        n_settle = int(round(self.options.settle_s / m.opt.timestep))
+        n_move = q_cmd.shape[0]
+        control = np.zeros((n_move + n_settle, m.nu + m.neq))
+        control[:n_move, self._pos_ids] = q_cmd
+        control[:n_move, self._vel_ids] = dq_cmd
+        control[n_move:, self._pos_ids] = q_cmd[-1]  # hold still, zero velocity feed-forward
+        control[:n_move, m.nu + self._weld] = 1.0  # gripper holds, then lets go
+
+        mujoco.mj_resetData(m, d)
+        d.qpos[self._qpos_ids] = q_cmd[0]
+        d.qvel[self._qpos_ids] = dq_cmd[0]
+        mujoco.mj_kinematics(m, d)
+        T_base_part = _tool0_pose(m, d) @ T_tool0_part()
+        d.qpos[self._part_qpos : self._part_qpos + 3] = T_base_part[:3, 3]
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, T_base_part[:3, :3].ravel())
+        d.qpos[self._part_qpos + 3 : self._part_qpos + 7] = quat
+        initial = np.empty(mujoco.mj_stateSize(m, STATE_SPEC))
+        mujoco.mj_getState(m, d, initial, STATE_SPEC)
+        state, sensordata = mujoco.rollout.rollout(
+            m, d, initial, control, control_spec=CONTROL_SPEC, initial_warmstart=np.zeros(m.nv)
+        )
+        return state[0], sensordata[0], r
+
+
+def _tool0_pose(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
+    from placectl.sim.robot_model import TOOL_SITE
+
+    site = m.site(TOOL_SITE).id
+    T = np.eye(4)
+    T[:3, :3] = d.site_xmat[site].reshape(3, 3)
+    T[:3, 3] = d.site_xpos[site]
+    return T

@@ -1,0 +1,151 @@
+"""Rollouts of DMP parameter samples: plan, pre-check, simulate, evaluate, cost. The sim worker's core.
+
+For each sample (weights (n_seg, 6, n_basis), goals (n_seg, 6)) of a DMP sequence:
+
+1. plan the tool trajectory (the encoder's batched plan, all samples in one call);
+2. pre-check its end point against Table 7-1's margins around the target end pose (thesis 7.3.3): a
+   sample outside is not executed (``executed`` False) and no simulation is spent on it;
+3. simulate it (rollout.py): IK, physics, release, settle;
+4. evaluate placement (evaluate.py) and the cost of Eq. 7-10 (cost.py), with each segment's share.
+
+Bad samples (NaN parameters, an unreachable goal, a path through a singularity) come back as failed
+results with the reason, never as an exception.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from placectl.dmp.dmp import DmpSequence, sequence_digest
+from placectl.dmp.plan import Planner
+from placectl.sim.cost import CostWeights, cost_7_10, placement_shaping
+from placectl.sim.precheck import Margins, end_within_margins, explain_margin_failure, pose_diff
+from placectl.sim.rollout import SimOptions, Simulator
+from placectl.sim.scene import SceneConfig
+
+
+@dataclass(frozen=True)
+class SampleResult:
+    """One sample's rollout. pose_error (6,): part in the jig frame minus placed [m, rad] (NaN if not
+    simulated); segment_costs (n_seg,) sum to cost; tool_pose (T, 6) executed tool0 trajectory (the plan
+    where not simulated), x, y, z [m], roll, pitch, yaw [rad]."""
+
+    placed: bool
+    executed: bool
+    ik_fraction: float
+    reason: str
+    pose_error: np.ndarray
+    peak_force_n: float
+    cost: float
+    segment_costs: np.ndarray
+    tool_pose: np.ndarray
+
+
+@dataclass(frozen=True)
+class EvaluatorOptions:
+    """shaping: weight of cost.placement_shaping added to a not-placed sample's last segment (0 = the
+    thesis's binary final cost)."""
+
+    sim: SimOptions = field(default_factory=SimOptions)
+    cost: CostWeights = field(default_factory=CostWeights)
+    margins: Margins = field(default_factory=Margins)
+    shaping: float = 0.0
+
+
+class SampleEvaluator:
+    """Holds one simulator (one compiled scene) and a planner per sequence."""
+
+    def __init__(self, scene: SceneConfig | None = None, options: EvaluatorOptions | None = None) -> None:
+        self.options = options or EvaluatorOptions()
+        self.simulator = Simulator(scene, self.options.sim)
+        self._planners: dict[bytes, Planner] = {}
+
+    def _planner(self, seq: DmpSequence) -> Planner:
+        """The planner of ``seq``, kept for the latest sequence by content (every request of a job
+        carries the same sequence, decoded anew: ~2 ms saved per request)."""
+        key = sequence_digest(seq)
+        if key not in self._planners:
+            self._planners = {key: Planner.for_sequence(seq)}  # keep only the latest sequence
+        return self._planners[key]
+
+    def evaluate(
+        self,
+        seq: DmpSequence,
+        demo_pose: np.ndarray,
+        weights: np.ndarray,
+        goals: np.ndarray,
+        target_end_pose: np.ndarray | None = None,
+    ) -> list[SampleResult]:
+        """weights (B, n_seg, n_dof, n_basis), goals (B, n_seg, n_dof); demo_pose (T, 6) on the plan grid.
+        target_end_pose (6,): where the end point must be for the pre-check (default: the demo's end)."""
+        planner = self._planner(seq)
+        W = np.asarray(weights, dtype=float)
+        G = np.asarray(goals, dtype=float)
+        target = np.asarray(demo_pose[-1] if target_end_pose is None else target_end_pose, dtype=float)
+        finite = np.all(np.isfinite(W.reshape(W.shape[0], -1)), axis=1) & np.all(
+            np.isfinite(G.reshape(G.shape[0], -1)), axis=1
+        )
+        pos = planner.plan(np.where(np.isfinite(W), W, 0.0), np.where(np.isfinite(G), G, 0.0), with_acc=False).pos
+        plan_ok = finite & np.all(np.isfinite(pos.reshape(pos.shape[0], -1)), axis=1)
+        pos = np.where(plan_ok[:, None, None], pos, demo_pose[None])  # keep the cost finite for bad samples
+        within = end_within_margins(pos[:, -1], target, self.options.margins) & plan_ok
+
+        placed = np.zeros(W.shape[0], dtype=bool)
+        outcomes: list = [None] * W.shape[0]
+        for b in np.flatnonzero(within):
+            outcomes[b] = self.simulator.run(pos[b], seq.dt_s)
+            placed[b] = outcomes[b].placed
+        costs = cost_7_10(
+            pos, demo_pose, np.asarray(planner.plan(with_acc=False).bounds), placed, self.options.cost, dt_s=seq.dt_s
+        )
+        segment_costs = np.array(costs.per_segment)
+        if self.options.shaping > 0:
+            pose_error = np.array([np.full(6, np.nan) if o is None else o.evaluation.pose_error for o in outcomes])
+            latch = np.array([0.0 if o is None else o.evaluation.latch_m for o in outcomes])
+            shaped = placement_shaping(
+                pose_error, latch, pose_diff(pos[:, -1], target[None]), self.options.margins.as_array()
+            )
+            segment_costs[:, -1] += np.where(placed, 0.0, self.options.shaping * shaped)
+
+        results = []
+        for b in range(W.shape[0]):
+            out = outcomes[b]
+            if not plan_ok[b]:
+                reason = (
+                    "parameters are not finite numbers"
+                    if not finite[b]
+                    else "the plan diverged (non-finite trajectory)"
+                )
+            elif out is None:
+                reason = "not executed: " + (explain_margin_failure(pos[b, -1], target, self.options.margins) or "")
+            else:
+                reason = "; ".join(
+                    r for r in (out.ik_reason and f"IK stopped at {out.ik_reason}", out.evaluation.reason) if r
+                )
+            results.append(
+                SampleResult(
+                    placed=bool(placed[b]),
+                    executed=out is not None,
+                    ik_fraction=0.0 if out is None else out.ik_fraction,
+                    reason=reason,
+                    pose_error=np.full(6, np.nan) if out is None else out.evaluation.pose_error,
+                    peak_force_n=0.0 if out is None else out.evaluation.peak_force_n,
+                    cost=float(segment_costs[b].sum()),
+                    segment_costs=segment_costs[b],
+                    tool_pose=pos[b] if out is None else _executed_pose(out, pos[b]),
+                )
+            )
+        return results
+
+
+def _executed_pose(out, planned: np.ndarray) -> np.ndarray:
+    """(T, 6) executed tool0 pose; after an IK stop the rest of the plan is padded with the last pose."""
+    from placectl.dmp.rotations import quat_to_rpy
+
+    rpy = np.unwrap(quat_to_rpy(np.asarray(out.tool_quat)), axis=0)
+    executed = np.column_stack([out.tool_pos_m, rpy])
+    if executed.shape[0] < planned.shape[0]:
+        executed = np.vstack([executed, np.repeat(executed[-1:], planned.shape[0] - executed.shape[0], axis=0)])
+    return executed

@@ -1,0 +1,1 @@
+"""Zenoh transport shared by every service and client: config, sessions, servers, requests."""
