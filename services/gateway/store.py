@@ -66,24 +66,26 @@ def new_job_id() -> str:
     return JOB_ID_PREFIX + secrets.token_hex(6)
 
 
+_SUMMARY_COLUMNS = [
+    "job_id",
+    "key",
+    "client",
+    "filename",
+    "state",
+    "created_at",
+    "updated_at",
+    "iterations",
+    "rollouts",
+    "best_cost",
+]
+_SUMMARY_COLUMNS += ["first_placed_rollout", "claimed_by", "error"]
+_SHOW_COLUMNS = ["demo_bytes", "demo_sha256", "claims", "lease_expires_at", "checkpoint_iteration", "next_seq"]
+
+
 def summary_of(row: sqlite3.Row) -> JobSummary:
-    """A jobs row as the listed summary."""
-    return JobSummary(
-        job_id=row["job_id"],
-        key=row["key"],
-        client=row["client"],
-        filename=row["filename"],
-        state=row["state"],
-        created_at=row["created_at"],
-        updated_at=row["updated_at"],
-        iterations=row["iterations"],
-        rollouts=row["rollouts"],
-        best_cost=row["best_cost"],
-        placed=None if row["placed"] is None else bool(row["placed"]),
-        first_placed_rollout=row["first_placed_rollout"],
-        claimed_by=row["claimed_by"],
-        error=row["error"],
-    )
+    """A jobs row as the listed summary (``placed`` is stored as 0/1/NULL)."""
+    placed = None if row["placed"] is None else bool(row["placed"])
+    return JobSummary(**{name: row[name] for name in _SUMMARY_COLUMNS}, placed=placed)
 
 
 class JobStore(LeaseOps):
@@ -181,7 +183,8 @@ class JobStore(LeaseOps):
             validate_id(key, what="job key")
         if len(demo) > self.limits.max_demo_bytes:
             raise DemoTooLargeError(
-                f"file is {len(demo)} bytes, over the gateway's limit of {self.limits.max_demo_bytes} bytes (PLACE_MAX_DEMO_BYTES)",
+                f"file is {len(demo)} bytes, over the gateway's limit of {self.limits.max_demo_bytes} bytes"
+                " (PLACE_MAX_DEMO_BYTES)",
                 source=filename,
             )
         sha256, options_json = hashlib.sha256(demo).hexdigest(), options.model_dump_json()
@@ -202,14 +205,15 @@ class JobStore(LeaseOps):
             limit = self.limits.max_jobs_per_client
             if active >= limit:
                 raise RefusedError(
-                    f"client {client} has {active} jobs queued or running; the limit is {limit} (PLACE_MAX_JOBS_PER_CLIENT)"
+                    f"client {client} has {active} jobs queued or running;"
+                    f" the limit is {limit} (PLACE_MAX_JOBS_PER_CLIENT)"
                 )
             job_id, now = new_job_id(), self.now()
             while conn.execute("SELECT 1 FROM jobs WHERE job_id = ?", (job_id,)).fetchone():
                 job_id = new_job_id()
             conn.execute(
-                "INSERT INTO jobs (job_id, client, key, filename, demo_sha256, demo_bytes, options, state, created_at, updated_at)"
-                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "INSERT INTO jobs (job_id, client, key, filename, demo_sha256, demo_bytes, options, state,"
+                " created_at, updated_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (job_id, client, key, filename, sha256, len(demo), options_json, JobState.QUEUED.value, now, now),
             )
             conn.execute("INSERT INTO job_blobs (job_id, demo) VALUES (?, ?)", (job_id, demo))
@@ -224,12 +228,7 @@ class JobStore(LeaseOps):
         return ShowReply(
             job=summary_of(row),
             options=JobOptions.model_validate_json(row["options"]),
-            demo_bytes=row["demo_bytes"],
-            demo_sha256=row["demo_sha256"],
-            claims=row["claims"],
-            lease_expires_at=row["lease_expires_at"],
-            checkpoint_iteration=row["checkpoint_iteration"],
-            next_seq=row["next_seq"],
+            **{name: row[name] for name in _SHOW_COLUMNS},
         )
 
     def list(
