@@ -17,42 +17,40 @@ bad settings.
 
 from __future__ import annotations
 
-import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import ClassVar
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from placectl.settings_util import CommaList, install_stop_handlers, run_main, settings_from
+from placectl.settings import PlaceSettings
+from placectl.settings_util import CommaList, install_stop_handlers, run_main
 from placectl.transport.config import DEFAULT_LISTEN, build_config, listen_endpoints, open_session
 
 PROG = "place-router"
-ENV_NAMES = {"listen": "PLACE_ZENOH_LISTEN", "config": "PLACE_ZENOH_CONFIG"}
+DESCRIPTION = "Zenoh router for placectl services."
 
 
-class RouterSettings(BaseModel):
-    """What the router listens on and which zenoh config file it starts from."""
+class RouterSettings(PlaceSettings):
+    """What the router listens on and which zenoh config file it starts from (PLACE_ZENOH_LISTEN, _CONFIG)."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    env_prefix: ClassVar[str] = "PLACE_ZENOH_"
 
     listen: CommaList | None = Field(
         default=None,
         min_length=1,
-        description=f"endpoints to listen on; None = the config file's, else {DEFAULT_LISTEN}",
+        description=f"comma-separated endpoints to listen on; None = the config file's, else {DEFAULT_LISTEN}",
     )
     config: Path | None = Field(default=None, description="json5 zenoh config file, applied before the flags")
 
 
-def parse_settings(argv: Sequence[str] | None = None) -> RouterSettings:
+ENV_NAMES = RouterSettings.env_names()
+
+
+def parse_settings(argv: Sequence[str] | None = None, environ: Mapping[str, str] | None = None) -> RouterSettings:
     """Flags over PLACE_* environment variables over defaults."""
-    parser = argparse.ArgumentParser(prog=PROG, description="Zenoh router for placectl services.")
-    parser.add_argument(
-        "--listen",
-        help=f"comma-separated endpoints (env PLACE_ZENOH_LISTEN; default: the config file's, else {DEFAULT_LISTEN})",
-    )
-    parser.add_argument("--config", help="json5 zenoh config file (env PLACE_ZENOH_CONFIG)")
-    return settings_from(RouterSettings, parser.parse_args(argv), ENV_NAMES)
+    return RouterSettings.parse(argv, environ, prog=PROG, description=DESCRIPTION)
 
 
 def run(settings: RouterSettings) -> int:

@@ -1,32 +1,27 @@
-"""Settings and entry points of a service process: command-line flags over PLACE_* environment variables over defaults.
+"""What every service process shares besides its settings (those: placectl/settings.py).
 
-A service declares a frozen pydantic settings class and a table ``{field: "PLACE_..."}``;
-:func:`settings_from` merges an ``argparse`` namespace (flags left at ``None`` are "not given"),
-the environment and the class defaults, and turns validation errors into one-line OptionErrors.
 List-valued settings (endpoints) are comma separated in the environment: :data:`CommaList`.
-Every service logs in to the router the same way: :class:`ZenohLogin` (fields ``zenoh_user`` and
-``zenoh_password_file``), :data:`ZENOH_LOGIN_ENV` and :func:`add_zenoh_login_flags`.
+:func:`run_main` parses and runs, one line on stderr and an exit code for a PlaceError;
+:func:`install_stop_handlers` turns SIGINT/SIGTERM into an event; :func:`default_worker_id` is the
+``<host>-<pid>`` id of a worker or learner; :func:`first_error_line` makes a validation error one line.
+This module imports only pydantic (the CLI uses it too).
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import re
 import signal
 import socket
 import sys
 import threading
-from collections.abc import Callable, Mapping, Sequence
-from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from collections.abc import Callable, Sequence
+from typing import Annotated, Any
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, BeforeValidator, ValidationError
 
-from placectl.errors import ExitCode, OptionError, PlaceError
+from placectl.errors import ExitCode, PlaceError
 from placectl.schemas.keys import MAX_ID_CHARS, validate_id
-
-M = TypeVar("M", bound=BaseModel)
 
 
 def split_list(value: Any) -> Any:
@@ -40,41 +35,8 @@ def split_list(value: Any) -> Any:
 
 CommaList = Annotated[tuple[str, ...], BeforeValidator(split_list)]
 
-ZENOH_LOGIN_ENV = {"zenoh_user": "PLACE_ZENOH_USER", "zenoh_password_file": "PLACE_ZENOH_PASSWORD_FILE"}
-
-
-class ZenohLogin(BaseModel):
-    """The login to the Zenoh router (``transport/auth/usrpwd``), applied over the config file's.
-
-    There is no password setting: the password is read from ``zenoh_password_file`` (a secret on a
-    command line or in the environment is visible to other users and in process listings)."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    zenoh_user: str | None = Field(
-        default=None,
-        min_length=1,
-        max_length=128,
-        pattern=r"^[^\s:]+$",
-        description="user name to log in to the router; None = the config file's (transport/auth/usrpwd/user)",
-    )
-    zenoh_password_file: Path | None = Field(
-        default=None, description="file holding the password of zenoh_user (one line); None = the config file's"
-    )
-
-
-def add_zenoh_login_flags(parser: argparse.ArgumentParser) -> None:
-    """``--zenoh-user`` and ``--zenoh-password-file`` (for a settings class derived from ZenohLogin)."""
-    parser.add_argument(
-        "--zenoh-user",
-        dest="zenoh_user",
-        help="user name to log in to the router (env PLACE_ZENOH_USER; default: the config file's)",
-    )
-    parser.add_argument(
-        "--zenoh-password-file",
-        dest="zenoh_password_file",
-        help="file holding that user's password (env PLACE_ZENOH_PASSWORD_FILE)",
-    )
+# PLACE_MAX_DEMO_BYTES's default: the largest demonstration file the CLI, the gateway and the encoder accept [bytes].
+DEFAULT_MAX_DEMO_BYTES = 64 * 1024 * 1024
 
 
 def first_error_line(exc: ValidationError) -> str:
@@ -86,31 +48,6 @@ def first_error_line(exc: ValidationError) -> str:
     loc = ".".join(str(part) for part in first.get("loc", ())) or "(top level)"
     more = "" if len(errors) == 1 else f" (and {len(errors) - 1} more errors)"
     return " ".join(f"{loc}: {first.get('msg', 'invalid value')}{more}".split())
-
-
-def settings_from(
-    cls: type[M],
-    flags: argparse.Namespace | Mapping[str, Any],
-    env_names: Mapping[str, str],
-    environ: Mapping[str, str] | None = None,
-) -> M:
-    """Flags (not None) > environment (non-empty) > the class defaults, validated by ``cls``."""
-    environ = os.environ if environ is None else environ
-    given = vars(flags) if isinstance(flags, argparse.Namespace) else dict(flags)
-    values: dict[str, Any] = {}
-    for field in cls.model_fields:
-        if given.get(field) is not None:
-            values[field] = given[field]
-        elif field in env_names and environ.get(env_names[field], "").strip():
-            values[field] = environ[env_names[field]].strip()
-    try:
-        return cls(**values)
-    except ValidationError as exc:
-        errors = exc.errors(include_url=False, include_input=False)
-        field = str(errors[0]["loc"][0]) if errors and errors[0]["loc"] else "?"
-        where = f"--{field.replace('_', '-')}" + (f" / {env_names[field]}" if field in env_names else "")
-        msg = errors[0]["msg"] if errors else "invalid value"
-        raise OptionError(f"setting {where}: {msg}") from None
 
 
 def run_main(

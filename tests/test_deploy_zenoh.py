@@ -36,7 +36,7 @@ from zenoh_helpers import (
 
 from placectl.clients.workers import live_workers, worker_info, workers_info
 from placectl.errors import InputError, OptionError, UnavailableError
-from placectl.settings_util import ZENOH_LOGIN_ENV
+from placectl.settings import ZENOH_LOGIN_ENV
 from placectl.transport.config import build_config, check_users_file, connect_session, read_password_file
 
 ROOT = Path(__file__).resolve().parents[1]

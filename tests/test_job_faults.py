@@ -416,7 +416,7 @@ def test_a_sim_worker_sigstopped_mid_job_times_out_and_its_late_answer_is_droppe
 
 @pytest.mark.zenoh
 def test_two_learners_run_two_jobs_at_once_on_the_same_workers(stack: Stack, session: zenoh.Session, local) -> None:
-    from placectl.learner.settings import learner_tokens_selector
+    from placectl.schemas.keys import learner_tokens_selector
 
     ids = ["fw-1", "fw-2"]
     with processes(*(stack.worker(w) for w in ids), stack.learner("fl-a"), stack.learner("fl-b")):
