@@ -49,13 +49,17 @@ def default_client_id() -> str:
 @contextlib.contextmanager
 def connected(connect: str | None, config: Path | None, *, need_gateway: bool = True) -> Iterator:
     """An open client session (closed afterwards); UnavailableError if the router, or the gateway, is not there."""
-    from placectl.clients.gateway import gateways_alive
-    from placectl.transport.config import connect_session, login_from_env
+    from placectl.cli.reachable import check_listening
+    from placectl.transport.config import build_config, connect_endpoints, login_from_env, open_session
 
     endpoints = list(split_list(connect)) if connect and connect.strip() else None
     login = login_from_env()  # PLACE_ZENOH_USER, PLACE_ZENOH_PASSWORD_FILE
-    session = connect_session(endpoints, config_path=config, **login)
+    zenoh_config = build_config(connect=endpoints, mode="client", config_path=config, **login)
+    check_listening(connect_endpoints(zenoh_config))  # nothing listens: say so now, not after zenoh's retries
+    session = open_session(zenoh_config)
     try:
+        from placectl.clients.gateway import gateways_alive  # numpy, through the message schemas: after the checks
+
         if need_gateway and not gateways_alive(session, timeout_s=2.0):
             where = ", ".join(endpoints) if endpoints else "the configured router"
             user = login["user"] or _config_user(config)

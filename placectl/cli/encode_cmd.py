@@ -4,20 +4,25 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from placectl.cli.app import app
 from placectl.cli.common import build_options, note, parse_floats, print_json, read_demo_file
-from placectl.dmp.pipeline import DEFAULT_MAX_BYTES, encode_demo
-from placectl.schemas.encode import EncodeOptions, EncodeResult, ReadOptions
+from placectl.settings_util import DEFAULT_MAX_DEMO_BYTES
+
+if TYPE_CHECKING:  # numpy, through the array fields; imported where a command uses them
+    from placectl.schemas.encode import EncodeResult, ReadOptions
 
 
 def max_demo_bytes() -> int:
-    return int(os.environ.get("PLACE_MAX_DEMO_BYTES", DEFAULT_MAX_BYTES))
+    return int(os.environ.get("PLACE_MAX_DEMO_BYTES", DEFAULT_MAX_DEMO_BYTES))
 
 
 def read_options(fmt, length_unit, angle_unit, time_unit, rate, columns, resample_hz, no_trim) -> ReadOptions:
+    from placectl.schemas.encode import ReadOptions
+
     cols = None if columns is None else [c.strip() for c in columns.split(",")]
     return build_options(
         ReadOptions,
@@ -54,6 +59,9 @@ def encode(
     out: Path | None = typer.Option(None, "--out", help="write the full encoding (DMPs + demo) as JSON"),
 ) -> None:
     """Encode a demonstration into a sequence of DMPs (no services needed)."""
+    from placectl.dmp.pipeline import encode_demo
+    from placectl.schemas.encode import EncodeOptions
+
     options = build_options(
         EncodeOptions,
         read=read_options(fmt, length_unit, angle_unit, time_unit, rate, columns, resample_hz, no_trim),

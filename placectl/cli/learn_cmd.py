@@ -6,7 +6,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 import typer
 
 from placectl.cli.app import app
@@ -14,7 +13,6 @@ from placectl.cli.common import build_options, note, parse_floats, print_json, r
 from placectl.cli.encode_cmd import max_demo_bytes, read_options
 from placectl.cli.sim_cmd import jig_offset
 from placectl.errors import ExitCode, OptionError
-from placectl.schemas.encode import EncodeOptions
 
 MAX_ITERATIONS = 100_000
 
@@ -92,6 +90,9 @@ def learn(
     out: Path | None = typer.Option(None, "--out", help="directory for the learned DMPs, history and plots"),
 ) -> None:
     """Improve the demonstration's DMPs by policy search in the simulation, locally."""
+    import numpy as np
+
+    from placectl.schemas.encode import EncodeOptions
     from placectl.search.job import JobSpec, run_job
     from placectl.search.loop import LearnConfig
     from placectl.search.optimizers import OPTIMIZERS, SUBSPACES

@@ -4,15 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import typer
 
 from placectl.cli.app import app
 from placectl.cli.common import build_options, note, parse_floats, print_json, read_demo_file
 from placectl.cli.encode_cmd import max_demo_bytes, read_options
-from placectl.dmp.pipeline import encode_demo
 from placectl.errors import OptionError
-from placectl.schemas.encode import EncodeOptions
 
 demo_app = typer.Typer(help="Demonstrations to learn from.", no_args_is_help=True)
 app.add_typer(demo_app, name="demo")
@@ -40,7 +37,11 @@ def simulate(
     render: Path | None = typer.Option(None, "--render", help="write a PNG of the final state"),
 ) -> None:
     """Encode DEMO and run its initial DMP sequence in the MuJoCo simulation of the UR5 and the jig."""
+    import numpy as np
+
+    from placectl.dmp.pipeline import encode_demo
     from placectl.schemas.convert_dmp import sequence_from_model
+    from placectl.schemas.encode import EncodeOptions
     from placectl.sim.samples import SampleEvaluator
     from placectl.sim.scene import JigPose, SceneConfig
 
@@ -106,6 +107,8 @@ def demo_generate(
     out: Path = typer.Option(..., "-o", "--out", help="file to write"),
 ) -> None:
     """Write a human-like teach-in recording of the placement, made by driving the simulated scene."""
+    import numpy as np
+
     from placectl.dmp.synthetic import write_demo
     from placectl.sim.demo_gen import generate
 
