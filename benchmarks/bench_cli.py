@@ -189,9 +189,9 @@ def main(argv: list[str] | None = None) -> int:
             rows.append((f"placectl {name}, stack up", report["stack"][key]))
     for name, s in rows:
         print(f"{name:<40} {s['median_s']:>7.3f}s {s['min_s']:>7.3f}s", file=out)
-    ok = "ok" if h["ratio"] <= HELP_RATIO_TARGET else "OVER"
+    ok = "PASS" if h["ratio"] <= HELP_RATIO_TARGET else "MISS"
     print(f"--help / import numpy: {h['ratio']:.2f} (target <= {HELP_RATIO_TARGET:g}: {ok})", file=out)
-    ok = "ok" if n["median_s"] <= CONNECT_TIMEOUT_S else "OVER"
+    ok = "PASS" if n["median_s"] <= CONNECT_TIMEOUT_S else "MISS"
     print(f"list, no router: {n['median_s']:.2f} s (target <= {CONNECT_TIMEOUT_S:g} s: {ok}): {n['message']}", file=out)
     if "stack" in report:
         print(f"stack ready after {report['stack']['ready_s']:.1f} s; job {report['stack']['job']}", file=out)
