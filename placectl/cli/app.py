@@ -1,4 +1,10 @@
-"""``placectl``: the user's command line. Each command module registers itself on ``app``."""
+"""``placectl``: the user's command line. Each command module registers itself on ``app``.
+
+``placectl --help`` imports every command module, so a command module imports at its top only typer,
+pydantic and light placectl modules; numpy, scipy, the DMP pipeline, MuJoCo, zenoh, matplotlib and the
+numpy-backed schemas are imported inside the command that uses them (tests/test_cli_fast.py checks it,
+benchmarks/bench_cli.py times it). The help is click's plain rendering: rich's costs ~0.15 s of imports.
+"""
 
 from __future__ import annotations
 
