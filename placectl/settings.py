@@ -5,8 +5,8 @@ name is derived, ``<env_prefix><FIELD>`` (the class's ``env_prefix``, ``PLACE_``
 otherwise), unless the field names its own with ``json_schema_extra=env("PLACE_...")``; each field's
 flag is derived too, ``--field-name``, its help the field's description plus the environment name and
 the default, its type the annotation's (``int``, ``float``, a ``Literal``'s choices, else a string
-that the model validates). A field whose value must never be on a command line (a secret: process
-listings show it) says ``env(..., flag=False)``.
+that the model validates). A secret (``SecretStr``) never gets a flag: process listings show command
+lines; nor does a field that says ``env(..., flag=False)``.
 
 :meth:`PlaceSettings.parse` merges flags (given), the environment (non-empty) and the defaults, and
 turns the first validation error into one line, ``setting --flag / PLACE_NAME: message`` (an
@@ -24,7 +24,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, ClassVar, Literal, Self
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, SecretBytes, SecretStr, ValidationError
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
@@ -45,14 +45,20 @@ def _extra(info: FieldInfo) -> dict[str, Any]:
     return extra if isinstance(extra, dict) else {}
 
 
-def _flag_type(annotation: Any) -> tuple[Any, tuple[str, ...] | None]:
-    """The argparse ``type`` and ``choices`` of a field's annotation (``X | None`` and ``Annotated`` unwrapped)."""
+def _unwrapped(annotation: Any) -> Any:
+    """``X`` of ``Annotated[X, ...]`` and of ``X | None``."""
     while typing.get_origin(annotation) is typing.Annotated:
         annotation = typing.get_args(annotation)[0]
     if typing.get_origin(annotation) in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(annotation) if a is not type(None)]
         if len(args) == 1:
-            return _flag_type(args[0])
+            return _unwrapped(args[0])
+    return annotation
+
+
+def _flag_type(annotation: Any) -> tuple[Any, tuple[str, ...] | None]:
+    """The argparse ``type`` and ``choices`` of a field's annotation."""
+    annotation = _unwrapped(annotation)
     if typing.get_origin(annotation) is Literal:
         return None, tuple(str(a) for a in typing.get_args(annotation))
     if annotation is bool:
@@ -87,8 +93,11 @@ class PlaceSettings(BaseModel):
 
     @classmethod
     def flag_of(cls, field: str) -> str | None:
-        """``--field-name``, or None for a field without a flag."""
-        return f"--{field.replace('_', '-')}" if _extra(cls.model_fields[field]).get("flag", True) else None
+        """``--field-name``, or None for a field without a flag: one that says so, and every secret."""
+        info = cls.model_fields[field]
+        if not _extra(info).get("flag", True) or _unwrapped(info.annotation) in (SecretStr, SecretBytes):
+            return None
+        return f"--{field.replace('_', '-')}"
 
     @classmethod
     def add_flags(cls, parser: argparse.ArgumentParser) -> argparse.ArgumentParser:

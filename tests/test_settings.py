@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import ClassVar, Literal
 
 import pytest
-from pydantic import Field
+from pydantic import Field, SecretStr
 
 from placectl.errors import OptionError
 from placectl.settings import DEFAULT_CONNECT_TEXT, PlaceSettings, ZenohClientSettings, env
@@ -26,9 +26,10 @@ class Demo(PlaceSettings):
     rate_hz: float = Field(default=125.0, gt=0, description="sample rate [Hz]")
     mode: Literal["fast", "slow"] = Field(default="fast", description="which way")
     path: Path | None = Field(default=None, description="a file", json_schema_extra=env("PLACE_SHARED_PATH"))
-    secret: str | None = Field(
-        default=None, description="never on a command line", json_schema_extra=env("PLACE_KEY", flag=False)
+    hidden: str | None = Field(
+        default=None, description="not on a command line", json_schema_extra=env("PLACE_KEY", flag=False)
     )
+    token: SecretStr | None = Field(default=None, description="a secret: never a flag")
 
 
 def test_env_names_are_derived_unless_a_field_names_its_own() -> None:
@@ -37,7 +38,8 @@ def test_env_names_are_derived_unless_a_field_names_its_own() -> None:
         "rate_hz": "PLACE_DEMO_RATE_HZ",
         "mode": "PLACE_DEMO_MODE",
         "path": "PLACE_SHARED_PATH",
-        "secret": "PLACE_KEY",
+        "hidden": "PLACE_KEY",
+        "token": "PLACE_DEMO_TOKEN",
     }
 
     class Plain(PlaceSettings):
@@ -49,19 +51,20 @@ def test_env_names_are_derived_unless_a_field_names_its_own() -> None:
 def test_flags_are_derived_with_type_choices_and_help() -> None:
     parser = Demo.add_flags(argparse.ArgumentParser(prog="demo"))
     actions = {a.dest: a for a in parser._actions if a.dest != "help"}
-    assert set(actions) == {"count", "rate_hz", "mode", "path"}  # no flag for the secret
+    assert set(actions) == {"count", "rate_hz", "mode", "path"}  # none for hidden and the secret
     assert actions["rate_hz"].option_strings == ["--rate-hz"] and actions["rate_hz"].type is float
     assert actions["count"].type is int and actions["mode"].choices == ("fast", "slow")
     assert actions["count"].help == "how many (env PLACE_DEMO_COUNT; default 3)"
     assert actions["path"].help == "a file (env PLACE_SHARED_PATH)"
     assert all(a.default is None for a in actions.values())  # None = not given: the environment decides
-    assert "--secret" not in parser.format_help()
+    assert "--hidden" not in parser.format_help() and "--token" not in parser.format_help()
 
 
 def test_flags_over_environment_over_defaults() -> None:
     environ = {"PLACE_DEMO_COUNT": "5", "PLACE_DEMO_MODE": " slow ", "PLACE_KEY": "k", "PLACE_DEMO_RATE_HZ": "  "}
-    from_env = Demo.parse([], environ, prog="demo", description="")
-    assert (from_env.count, from_env.mode, from_env.secret, from_env.rate_hz) == (5, "slow", "k", 125.0)
+    from_env = Demo.parse([], {**environ, "PLACE_DEMO_TOKEN": "t0k"}, prog="demo", description="")
+    assert (from_env.count, from_env.mode, from_env.hidden, from_env.rate_hz) == (5, "slow", "k", 125.0)
+    assert from_env.token is not None and from_env.token.get_secret_value() == "t0k" and "t0k" not in repr(from_env)
     flags = Demo.parse(["--count", "7", "--path", "/x"], environ, prog="demo", description="")
     assert (flags.count, flags.path, flags.mode) == (7, Path("/x"), "slow")
     assert Demo.parse([], {}, prog="demo", description="") == Demo()
@@ -75,7 +78,9 @@ def test_errors_are_one_line_naming_flag_and_environment() -> None:
     with pytest.raises(OptionError, match=r"^setting --mode / PLACE_DEMO_MODE: Input should be 'fast' or 'slow'"):
         Demo.parse([], {"PLACE_DEMO_MODE": "medium"}, prog="demo", description="")
     with pytest.raises(OptionError, match=r"^setting PLACE_KEY: "):  # no flag to name
-        Demo.from_sources({"secret": 3}, {})
+        Demo.from_sources({"hidden": 3}, {})
+    with pytest.raises(SystemExit):  # no such flag
+        Demo.parse(["--token", "t"], {}, prog="demo", description="")
     with pytest.raises(SystemExit):  # argparse: a flag that is not a number, as before
         Demo.parse(["--count", "many"], {}, prog="demo", description="")
 

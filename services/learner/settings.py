@@ -60,10 +60,8 @@ class LearnerSettings(ZenohClientSettings):
         default="local",
         description="a job the sim workers cannot cost alike (shaping, jerk term): simulate it here, or fail it",
     )
-    checkpoint_key: SecretStr | None = Field(
-        default=None,
-        description="sign and verify checkpoints with this key (same on every learner)",
-        json_schema_extra=env("PLACE_LEARNER_CHECKPOINT_KEY", flag=False),
+    checkpoint_key: SecretStr | None = Field(  # a secret: no flag (placectl/settings.py)
+        default=None, description="sign and verify checkpoints with this key (same on every learner)"
     )
 
     @field_validator("learner_id")
