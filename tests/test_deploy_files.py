@@ -73,7 +73,7 @@ def compose() -> dict:
 
 
 def env_names(script: str) -> dict[str, str]:
-    """The ``{field: "PLACE_..."}`` table a console script's settings read (PlaceSettings.from_sources reads exactly these)."""
+    """The ``{field: "PLACE_..."}`` table a console script's settings read (PlaceSettings.env_names())."""
     module_name = SCRIPTS[script].split(":")[0]
     candidates = [module_name]
     if module_name.endswith(".service"):
