@@ -1,12 +1,14 @@
 """The dispatcher's bookkeeping: its counters, what it knows of each worker, the items of a generation
-and the requests in flight (services/learner/dispatch.py), and the item size that shares a generation
-evenly between the live workers (:func:`balanced_batch`). Plain data, no I/O.
+and the requests in flight (the state machine's, dispatch_core.py), and the item size that shares a
+generation evenly between the live workers (:func:`balanced_batch`). Plain data, no I/O.
 """
 
 from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass, field
+
+from placectl.learner.dispatch_events import Send
 
 
 @dataclass
@@ -43,7 +45,6 @@ class Item:
     iteration: int
     first: int
     count: int
-    payload: bytes | None = None
     attempts: int = 0
     done: bool = False
     last_error: str = ""
@@ -55,10 +56,15 @@ class Request:
     gen: int
     item: Item
     worker_id: str
-    deadline: float  # request_timeout_s after sending
+    deadline: float  # request_timeout_s after sending [s, the caller's clock]
     answered: bool = False
     requeued: bool = False  # the item went back to the queue (or was taken): do not re-queue it again
     failed: bool = False  # counted against the worker (once per request)
+
+    def send(self, timeout_s: float) -> Send:
+        """The action that sends this request (its query stays open ``timeout_s``)."""
+        i = self.item
+        return Send(self.rid, self.worker_id, i.job_id, i.iteration, i.first, i.count, self.deadline, timeout_s)
 
 
 def balanced_batch(n_samples: int, workers: int, max_batch: int) -> int:

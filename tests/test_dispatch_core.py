@@ -1,0 +1,329 @@
+"""The dispatcher's state machine on a fake clock: the failure matrix without processes, sleeps or zenoh.
+
+Each test feeds DispatchCore events by hand (tokens, replies, closed queries, ticks at chosen times)
+and checks what it asks to do: timeouts, late and duplicate replies, rests and their end, lost
+answers, a worker leaving mid-request, all workers gone, abort. Milliseconds each.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from placectl.errors import RefusedError, UnavailableError
+from placectl.learner.dispatch_core import DispatchCore
+from placectl.learner.dispatch_events import (
+    Abort,
+    AbortedError,
+    Closed,
+    DispatchRules,
+    Done,
+    Replied,
+    ReplyKind,
+    Requeued,
+    Rested,
+    Send,
+    SendFailed,
+    Tick,
+    TokenChanged,
+)
+from placectl.learner.dispatch_state import preference
+from placectl.schemas.rollout import RolloutReply, SampleResultModel
+from placectl.schemas.wire import encode_error, encode_message
+
+JOB = "job-1"
+
+
+def result(sample: int) -> SampleResultModel:
+    """A stand-in result whose cost names its sample (so the order can be checked)."""
+    return SampleResultModel(
+        placed=False,
+        executed=True,
+        ik_fraction=1.0,
+        reason="",
+        pose_error=np.zeros(6),
+        peak_force_n=0.0,
+        cost=float(sample),
+        segment_costs=np.array([float(sample)]),
+    )
+
+
+def reply_to(send: Send, *, first: int | None = None) -> bytes:
+    first = send.first if first is None else first
+    results = [result(i) for i in range(first, first + send.count)]
+    reply = RolloutReply(
+        job_id=send.job_id,
+        iteration=send.iteration,
+        first_sample=first,
+        worker_id=send.worker_id,
+        results=results,
+        elapsed_s=0.1,
+    )
+    return encode_message(reply)
+
+
+class Bench:
+    """A DispatchCore on a fake clock; every Send it asked for, and what else it said."""
+
+    def __init__(self, workers: tuple[str, ...] = ("w-a", "w-b"), **rules: object) -> None:
+        self.now_s = 100.0
+        self.core = DispatchCore(DispatchRules(**rules), name="learner-1")
+        self.sends: list[Send] = []
+        self.actions: list = []
+        for worker in workers:
+            self.feed(TokenChanged(worker, True))
+
+    def feed(self, event) -> list:
+        actions = self.core.handle(event, self.now_s)
+        self.sends += [a for a in actions if isinstance(a, Send)]
+        self.actions += actions
+        return actions
+
+    def begin(self, n_samples: int, iteration: int = 0) -> list:
+        actions = self.core.begin(JOB, iteration, n_samples, self.now_s)
+        self.sends += [a for a in actions if isinstance(a, Send)]
+        self.actions += actions
+        return actions
+
+    def at(self, now_s: float) -> list:
+        self.now_s = now_s
+        return self.feed(Tick())
+
+    def answer(self, send: Send) -> list:
+        return self.feed(Replied(send.rid, ReplyKind.OK, reply_to(send))) + self.feed(Closed(send.rid))
+
+    def refuse(self, send: Send) -> list:
+        payload = encode_error(RefusedError("queue full"))
+        return self.feed(Replied(send.rid, ReplyKind.ERROR, payload)) + self.feed(Closed(send.rid))
+
+    def to(self, worker_id: str) -> list[Send]:
+        return [s for s in self.sends if s.worker_id == worker_id]
+
+
+def done_of(actions: list) -> Done:
+    done = [a for a in actions if isinstance(a, Done)]
+    assert len(done) == 1, actions
+    return done[0]
+
+
+def costs(done: Done) -> list[float]:
+    return [r.cost for r in done.results]
+
+
+def test_a_generation_is_split_evenly_and_its_results_come_back_in_sample_order() -> None:
+    bench = Bench()
+    first = bench.begin(4)
+    assert [(s.first, s.count) for s in first] == [(0, 2), (2, 2)]  # balanced_batch(4, 2, 2) = 2
+    assert {s.worker_id for s in first} == {"w-a", "w-b"}
+    assert all(s.deadline_s == 100.0 + 30.0 and s.timeout_s == 90.0 for s in first)
+    assert bench.answer(first[1]) == []
+    done = done_of(bench.answer(first[0]))
+    assert costs(done) == [0.0, 1.0, 2.0, 3.0] and not bench.core.active and bench.core.open_requests == 0
+    stats = bench.core.stats
+    assert (stats.requests, stats.accepted, stats.samples, stats.redispatched) == (2, 2, 4, 0)
+    assert stats.by_worker == {"w-a": 1, "w-b": 1}
+
+
+def test_no_samples_is_done_at_once() -> None:
+    assert Bench().begin(0) == [Done(())]
+
+
+def test_at_most_max_in_flight_per_worker_and_the_next_item_when_one_closes() -> None:
+    bench = Bench(workers=("w-a",))
+    sends = bench.begin(8)
+    assert [(s.first, s.count) for s in sends] == [(0, 2), (2, 2)]  # 2 in flight, 2 items waiting
+    assert bench.at(101.0) == []
+    nxt = bench.answer(sends[0])
+    assert [(s.first, s.count) for s in nxt] == []  # sends happen on the next tick
+    assert [(s.first, s.count) for s in bench.at(101.0)] == [(4, 2)]
+
+
+def test_equally_loaded_workers_are_taken_in_the_learners_own_order() -> None:
+    workers = tuple(f"w-{i}" for i in range(5))
+    bench = Bench(workers=workers)
+    (send,) = bench.begin(1, iteration=7)
+    assert send.worker_id == min(workers, key=lambda w: preference(f"learner-1/{JOB}/7", w))
+
+
+def test_a_timeout_sends_the_item_elsewhere_and_a_late_first_answer_still_counts() -> None:
+    bench = Bench(request_timeout_s=5.0)
+    (a, b) = bench.begin(2)  # one sample each (2 workers)
+    assert bench.core.next_wake_s(bench.now_s) == 105.0  # the deadlines
+    bench.answer(b)
+    assert bench.at(104.9) == []
+    again = bench.at(105.0)
+    resent = [x for x in again if isinstance(x, Send)]
+    assert len(resent) == 1 and resent[0].first == a.first and resent[0].worker_id == b.worker_id
+    assert bench.core.stats.timeouts == 1 and bench.core.stats.redispatched == 1
+    done = done_of(bench.answer(a))  # the hung worker answers first after all: taken
+    assert costs(done) == [0.0, 1.0]
+    assert bench.answer(resent[0]) == [] and bench.core.stats.duplicates == 1  # the re-sent one is dropped
+    assert bench.core.stats.accepted == 2 and bench.core.stats.samples == 2  # nothing counted twice
+
+
+def test_a_late_answer_after_the_resent_one_is_dropped_and_the_suspect_worker_gets_nothing_meanwhile() -> None:
+    bench = Bench(request_timeout_s=5.0)
+    sends = bench.begin(4)  # pairs: (0, 2) and (2, 2)
+    slow = next(s for s in sends if s.first == 0)
+    fast = next(s for s in sends if s.first == 2)
+    bench.answer(fast)
+    resent = [s for s in bench.at(105.0) if isinstance(s, Send)]
+    assert [(s.first, s.worker_id) for s in resent] == [(0, fast.worker_id)]
+    assert bench.at(106.0) == []  # the suspect worker takes nothing new while its query is open
+    done = done_of(bench.answer(resent[0]))
+    assert costs(done) == [0.0, 1.0, 2.0, 3.0]
+    assert bench.answer(slow) == []  # its late answer: dropped, counted
+    stats = bench.core.stats
+    assert (stats.duplicates, stats.accepted, stats.samples, stats.timeouts) == (1, 2, 4, 1)
+
+
+def test_a_second_reply_to_one_query_is_a_duplicate() -> None:
+    bench = Bench(workers=("w-a",))
+    (send,) = bench.begin(1)
+    done_of(bench.feed(Replied(send.rid, ReplyKind.OK, reply_to(send))))
+    assert bench.feed(Replied(send.rid, ReplyKind.OK, reply_to(send))) == []
+    assert bench.core.stats.duplicates == 1 and bench.core.stats.accepted == 1
+
+
+def test_repeated_failures_rest_a_worker_until_its_rest_ends() -> None:
+    bench = Bench(workers=("w-a",), max_failures=2, rest_s=10.0)
+    sends = bench.begin(2)  # one worker: one pair
+    assert len(sends) == 1
+    assert [type(a) for a in bench.refuse(sends[0])] == [Requeued]
+    second = [s for s in bench.at(100.0) if isinstance(s, Send)]
+    rested = bench.refuse(second[0])
+    assert Rested("w-a", 110.0) in rested and bench.core.stats.rests == 1 and bench.core.stats.error_replies == 2
+    assert bench.at(100.0) == [] and bench.core.next_wake_s(100.0) == 110.0  # resting: nothing sent
+    assert bench.at(109.9) == []
+    back = [s for s in bench.at(110.0) if isinstance(s, Send)]
+    assert len(back) == 1 and back[0].first == 0  # the rest is over
+    assert costs(done_of(bench.answer(back[0]))) == [0.0, 1.0]
+    assert bench.core.stats.redispatched == 2
+
+
+def test_a_success_resets_the_failure_count() -> None:
+    bench = Bench(workers=("w-a",), max_failures=2, max_in_flight_per_worker=1)
+    bench.begin(3)  # items of 2 and 1
+    bench.refuse(bench.sends[-1])
+    bench.at(100.0)
+    bench.answer(bench.sends[-1])
+    bench.at(100.0)
+    bench.refuse(bench.sends[-1])  # one failure since the success: no rest
+    assert bench.core.stats.rests == 0
+
+
+def test_a_query_closed_with_no_reply_is_redone() -> None:
+    bench = Bench()
+    a, b = bench.begin(2)
+    assert bench.feed(Closed(a.rid)) == [
+        Requeued(a.first, a.count, f"worker {a.worker_id} closed the query with no reply (gone?)")
+    ]
+    redo = [s for s in bench.at(100.0) if isinstance(s, Send)]
+    assert [s.first for s in redo] == [a.first]
+    bench.answer(b)
+    assert costs(done_of(bench.answer(redo[0]))) == [0.0, 1.0]
+    assert bench.core.stats.no_reply == 1
+
+
+def test_a_worker_leaving_mid_request_has_its_items_redone_at_once_and_its_close_counts_once() -> None:
+    bench = Bench()
+    a, b = bench.begin(2)
+    gone = bench.feed(TokenChanged(a.worker_id, False))
+    assert [type(x) for x in gone] == [Requeued]
+    redo = [s for s in bench.at(100.001) if isinstance(s, Send)]
+    assert [(s.first, s.worker_id) for s in redo] == [(a.first, b.worker_id)]  # no timeout waited for
+    assert bench.feed(Closed(a.rid)) == []  # its query closes later: counted, not re-queued again
+    bench.answer(b)
+    assert costs(done_of(bench.answer(redo[0]))) == [0.0, 1.0]
+    stats = bench.core.stats
+    assert (stats.no_reply, stats.timeouts, stats.redispatched, stats.requests) == (1, 0, 1, 3)
+    assert bench.core.alive_workers() == [b.worker_id]
+
+
+def test_all_workers_gone_waits_for_one_then_is_unavailable() -> None:
+    bench = Bench(wait_for_workers_s=5.0)
+    a, b = bench.begin(2)
+    bench.feed(TokenChanged("w-a", False))
+    bench.feed(TokenChanged("w-b", False))
+    assert bench.at(101.0) == [] and bench.core.next_wake_s(101.0) == 106.0
+    with pytest.raises(UnavailableError, match=r"iteration 0's 2 waiting requests for 5 s \(none alive\)"):
+        bench.at(106.0)
+    assert not bench.core.active
+
+
+def test_a_worker_coming_back_within_the_wait_takes_the_items() -> None:
+    bench = Bench(workers=("w-a",), wait_for_workers_s=5.0)
+    (a,) = bench.begin(2)
+    bench.feed(TokenChanged("w-a", False))
+    bench.at(104.0)
+    bench.feed(TokenChanged("w-c", True))
+    (redo,) = [s for s in bench.at(104.5) if isinstance(s, Send)]
+    assert redo.worker_id == "w-c"
+    assert costs(done_of(bench.answer(redo))) == [0.0, 1.0]
+
+
+def test_no_worker_at_all_and_resting_ones_are_told_apart() -> None:
+    bench = Bench(workers=("w-a",), max_failures=1, rest_s=60.0, wait_for_workers_s=2.0)
+    (a,) = bench.begin(1)
+    bench.refuse(a)
+    bench.at(101.0)
+    with pytest.raises(UnavailableError, match=r"1 alive but resting after repeated failures"):
+        bench.at(103.0)
+
+
+def test_an_item_failing_everywhere_raises_its_last_error() -> None:
+    bench = Bench(max_attempts=3, max_failures=100)
+    bench.begin(1)
+    with pytest.raises(
+        UnavailableError, match=r"samples 0-0 failed on 3 attempts; the last: worker w-.: refused: queue full"
+    ):
+        for _ in range(3):
+            bench.refuse(bench.sends[-1])
+            bench.at(100.0)
+
+
+def test_abort_gives_the_generation_up_and_its_answers_come_in_stale() -> None:
+    bench = Bench()
+    a, b = bench.begin(2)
+    with pytest.raises(AbortedError, match="second signal"):
+        bench.feed(Abort("second signal"))
+    assert not bench.core.active
+    assert bench.answer(a) == [] and bench.core.stats.stale == 1
+    c, d = bench.begin(2, iteration=1)  # the next generation runs as usual
+    bench.answer(c)
+    assert costs(done_of(bench.answer(d))) == [0.0, 1.0]
+    bench.answer(b)
+    assert bench.core.stats.stale == 2 and bench.core.stats.accepted == 2
+
+
+def test_bad_replies_and_zenoh_timeouts_are_redone() -> None:
+    bench = Bench(workers=("w-a",))
+    (a,) = bench.begin(2)
+    wrong = bench.feed(Replied(a.rid, ReplyKind.OK, reply_to(a, first=1)))
+    assert [type(x) for x in wrong] == [Requeued] and "answered another batch" in wrong[0].why
+    bench.feed(Closed(a.rid))
+    (b,) = [s for s in bench.at(100.0) if isinstance(s, Send)]
+    late = bench.feed(Replied(b.rid, ReplyKind.TIMEOUT, b"Timeout"))
+    assert late == [Requeued(0, 2, "worker w-a did not answer within 90 s (zenoh timeout)")]
+    stats = bench.core.stats
+    assert (stats.bad_replies, stats.error_replies, stats.accepted) == (1, 0, 0)
+
+
+def test_a_send_zenoh_refused_goes_to_the_next_free_worker() -> None:
+    bench = Bench()
+    a, b = bench.begin(2)
+    again = bench.feed(SendFailed(a.rid, "session closed"))
+    (resent,) = [s for s in again if isinstance(s, Send)]
+    assert resent.first == a.first and bench.core.stats.redispatched == 1
+    bench.answer(b)
+    assert costs(done_of(bench.answer(resent))) == [0.0, 1.0]
+
+
+def test_the_rules_are_checked() -> None:
+    with pytest.raises(ValueError, match="request_timeout_s > 0"):
+        DispatchRules(request_timeout_s=0)
+    assert DispatchRules(request_timeout_s=4.0).late_window_s == 8.0
+    with pytest.raises(RuntimeError):
+        bench = Bench()
+        bench.begin(1)
+        bench.begin(1)
