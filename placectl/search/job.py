@@ -42,7 +42,7 @@ class JobOutcome:
     initial: DmpSequence
     learned: DmpSequence
     result: LearnResult
-    learned_rollout: object  # SampleResult of the learned parameters
+    learned_rollout: object  # SampleResult of the learned parameters (kept by the search, not re-simulated)
 
 
 def with_params(seq: DmpSequence, layout: ParamLayout, theta: np.ndarray) -> DmpSequence:
@@ -107,11 +107,10 @@ def run_job(data: bytes, spec: JobSpec, *, source: str = "<demo>", on_progress=N
     evaluate = make_evaluator(problem, spec.workers)
     try:
         result = run.run(evaluate, on_progress=on_progress, should_stop=should_stop)
-        learned_rollout = evaluate(*run.layout.unflatten(result.best_theta[None]))[0]
     finally:
         evaluate.close()
     learned = with_params(problem.sequence, run.layout, result.best_theta)
-    return JobOutcome(problem, problem.sequence, learned, result, learned_rollout)
+    return JobOutcome(problem, problem.sequence, learned, result, result.best_result)  # simulated in the search
 
 
 def progress_dict(p: Progress) -> dict:

@@ -13,6 +13,11 @@ process that ran the search (``wall_s`` is part of the state); it is checked aft
 run stops at most one iteration after its ``max_wall_s`` (then the result is time-dependent, unlike
 every other stop).
 
+The best sample's outcome is kept with its parameters (``best_placed``, ``best_reason``; in the process
+that simulated it also ``best_result``, its SampleResult), so nothing is simulated again after the
+search and ``rollouts`` is the number of rollouts made. Checkpoints hold the outcome, not the
+SampleResult (checkpoint.py unpickles only the types a search state needs).
+
 Resumable: :class:`LearnRun` is the loop's whole state (optimiser, random generator, counters, best,
 history). ``learn()`` drives one; a job service drives it iteration by iteration, pickles it after each
 (:meth:`LearnRun.to_bytes`, checkpoint.py) and, after a crash, restores it in another process
@@ -67,6 +72,9 @@ class LearnResult:
     first_placed_rollout: int | None
     stopped_because: str
     history: tuple[Progress, ...] = field(default_factory=tuple)
+    best_placed: bool | None = None  # did the best sample place (None: a run checkpointed before this was kept)
+    best_reason: str = ""  # the best sample's reason ('' when placed)
+    best_result: object | None = None  # its SampleResult, if simulated in this process
 
 
 class LearnRun:
@@ -87,10 +95,26 @@ class LearnRun:
         self.rollouts = 0
         self.best_theta = self.theta0.copy()
         self.best_cost = float("inf")
+        self.best_placed: bool | None = None
+        self.best_reason = ""
+        self.best_result: object | None = None  # the best sample's SampleResult (not checkpointed)
         self.placed = False
         self.first_placed: int | None = None
         self.stopped_because = ""
         self.wall_s = 0.0  # time spent in start() and step() so far, in every process that ran this search
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("best_result", None)  # a SampleResult: not a type a checkpoint may hold
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update({"best_placed": None, "best_reason": "", **state, "best_result": None})
+
+    def _keep_best(self, theta: np.ndarray, result) -> None:
+        """``theta`` (n_theta,) and its SampleResult are the best so far."""
+        self.best_theta, self.best_cost, self.best_result = theta.copy(), float(result.cost), result
+        self.best_placed, self.best_reason = bool(result.placed), str(getattr(result, "reason", ""))
 
     @property
     def started(self) -> bool:
@@ -118,7 +142,7 @@ class LearnRun:
         t0 = now()
         first = initial_results if initial_results is not None else evaluate(*self.layout.unflatten(self.theta0[None]))
         self.rollouts = 1
-        self.best_theta, self.best_cost = self.theta0.copy(), float(first[0].cost)
+        self._keep_best(self.theta0, first[0])
         self.placed = bool(first[0].placed)
         self.first_placed = 1 if self.placed else None
         progress = Progress(
@@ -175,7 +199,7 @@ class LearnRun:
             if r.placed and self.first_placed is None:
                 self.first_placed = self.rollouts + i + 1
             if costs[i] < self.best_cost or (r.placed and not self.placed):
-                self.best_cost, self.best_theta = float(costs[i]), theta[i].copy()
+                self._keep_best(theta[i], r)
             self.placed = self.placed or bool(r.placed)
         self.rollouts += len(results)
         progress = Progress(
@@ -202,6 +226,9 @@ class LearnRun:
             self.first_placed,
             self.stopped_because,
             tuple(self.history),
+            self.best_placed,
+            self.best_reason,
+            self.best_result,
         )
 
     def run(
