@@ -27,7 +27,7 @@ def log(text: str) -> None:
 
 
 class StopSignals:
-    """SIGINT / SIGTERM: the first asks to stop after the iteration (``stop``), a second one to abandon it (``abort``)."""
+    """SIGINT / SIGTERM: the first asks to stop after the iteration (``stop``), a second to abandon it (``abort``)."""
 
     def __init__(self) -> None:
         self.stop, self.abort = threading.Event(), threading.Event()

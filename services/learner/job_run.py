@@ -1,0 +1,146 @@
+"""Running one claimed job: its search state, the iterations with their reports, and its end.
+
+A fresh job is encoded on the encoder service (retried while no encoder answers) and prepared as
+``placectl learn`` would (``job.spec_from_options``, ``problem_of``, ``new_run``); a job claimed again
+resumes from its checkpoint (job_state.py). Rollouts run on the sim workers (remote_eval.py) or, for a
+problem a rollout request cannot carry, in this process. After every iteration its checkpoint and its
+progress are stored (gateway_link.py); at the end the job is finished ``placed`` / ``not_placed`` as
+its best sample did in the search (the loop keeps it: nothing is simulated again), with the result
+document (result_doc.py).
+"""
+
+from __future__ import annotations
+
+import time
+
+import zenoh
+
+from placectl.clients.encoder import encode_remote
+from placectl.errors import UnavailableError
+from placectl.learner.dispatch import Dispatcher
+from placectl.learner.gateway_link import ClaimReports, GatewayLink
+from placectl.learner.job_state import JobState, checkpoint_bytes, restore
+from placectl.learner.lease import Lease, StopSignals, log
+from placectl.learner.remote_eval import RemoteEvaluator, UnsupportedByWorkersError, problem_models
+from placectl.learner.result_doc import job_summary, progress_data, result_document
+from placectl.learner.settings import LearnerSettings
+from placectl.schemas.jobs import ClaimedJob
+from placectl.search.job import encode_options_of, new_run, problem_of, spec_from_options, with_params
+from placectl.search.local_eval import LocalEvaluator
+from placectl.search.loop import Progress
+from placectl.search.problem import Problem
+
+ENCODER_RETRY_S = 0.5
+
+
+class Stopped(Exception):  # noqa: N818 - not an error: the job is left to its lease, unfinished
+    """The job stops without being finished (stop signal, cancelled, lease lost)."""
+
+
+class JobRunner:
+    """Runs claimed jobs with the learner's session, settings, stop signals, dispatcher and gateway link."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        settings: LearnerSettings,
+        signals: StopSignals,
+        dispatcher: Dispatcher,
+        gateway: GatewayLink,
+    ) -> None:
+        self._session, self._settings, self._signals = session, settings, signals
+        self.dispatcher, self.gateway = dispatcher, gateway
+
+    def run(self, claimed: ClaimedJob, lease: Lease) -> str:
+        """Run the job to its end: ``placed`` or ``not_placed`` (finished). Raises Stopped when it must be
+        left unfinished, AbortedError on a second stop signal, any other error when it failed."""
+        s = self._settings
+        job_id, spec = claimed.job_id, spec_from_options(claimed.options)
+        started_s = time.monotonic()
+        state = restore(claimed, s.key_bytes()) if claimed.checkpoint is not None else None
+        if state is None:
+            problem = problem_of(self._encode(claimed, encode_options_of(spec)), spec)
+            state = JobState(problem, new_run(problem, spec), None)
+        run = state.run
+        evaluate, where = self._evaluator(state.problem, job_id, run.iteration + 1 if run.started else 0)
+        reports = self.gateway.reports(lease, claimed.claims)
+        done_here = 0
+
+        def after(progress: Progress) -> None:
+            nonlocal done_here
+            done_here += progress.rollouts - (run.history[-2].rollouts if len(run.history) > 1 else 0)
+            self._report(reports, state, progress, where, done_here / max(time.monotonic() - started_s, 1e-9))
+
+        if not run.started:
+            run.start(evaluate, on_progress=after)
+        while not (why := run.stop_reason()):
+            self._check_stop(lease)
+            run.step(evaluate, on_progress=after)
+        result = run.result(why)
+        if lease.lost.is_set():
+            raise Stopped(lease.message)
+        placed, reason = result.best_placed, result.best_reason
+        if placed is None:  # a run checkpointed before the loop kept its best sample's outcome: simulate it once
+            rollout = evaluate(*run.layout.unflatten(result.best_theta[None]))[0]
+            placed, reason = bool(rollout.placed), rollout.reason
+        more = {"claims": claimed.claims, "resumed_from": state.resumed_from, "evaluator": where}
+        summary = job_summary(result, spec, placed, reason, **more, learner_id=s.learner_id)
+        learned = with_params(state.problem.sequence, run.layout, result.best_theta)
+        document = result_document(job_id, summary, learned, state.problem.sequence, result)
+        final = "placed" if summary["placed"] else "not_placed"
+        self.gateway.finish(job_id, final, document, summary)
+        log(
+            f"job {job_id} finished {final}: best cost {result.best_cost:.4g}, {result.rollouts} rollouts, "
+            f"{result.iterations} iterations ({result.stopped_because})"
+        )
+        return final
+
+    def _report(self, reports: ClaimReports, state: JobState, progress: Progress, where: str, per_s: float) -> None:
+        """After an iteration: its checkpoint, then its progress event (each stored once)."""
+        s = self._settings
+        data = progress_data(
+            progress,
+            live_workers=len(self.dispatcher.live_workers()),
+            rollouts_per_s=round(per_s, 3),
+            evaluator=where,
+            learner_id=s.learner_id,
+            resumed_from=state.resumed_from,
+        )
+        checkpoint = checkpoint_bytes(reports.lease.job_id, state, s.key_bytes())
+        reports.checkpoint(progress.iteration, checkpoint, {k: data[k] for k in ("rollouts", "best_cost", "placed")})
+        reports.progress(progress.iteration, data)
+
+    def _encode(self, claimed: ClaimedJob, options):
+        """The encoder service's EncodeResult; while no encoder answers, ask again until encode_timeout_s."""
+        deadline = time.monotonic() + self._settings.encode_timeout_s
+        while True:
+            left = deadline - time.monotonic()
+            try:
+                return encode_remote(self._session, claimed.demo, options, claimed.filename, timeout_s=max(left, 0.1))
+            except UnavailableError:
+                if left <= ENCODER_RETRY_S:
+                    raise
+                if self._signals.stop.wait(ENCODER_RETRY_S):
+                    raise Stopped("stop signal while waiting for an encoder") from None
+
+    def _check_stop(self, lease: Lease) -> None:
+        if self._signals.stop.is_set():
+            raise Stopped("stop signal (the job stays claimed until its lease expires; another learner resumes it)")
+        if lease.lost.is_set():
+            raise Stopped(lease.message)
+
+    def _evaluator(self, problem: Problem, job_id: str, first_iteration: int):
+        try:
+            models = problem_models(problem)
+        except UnsupportedByWorkersError as err:
+            if self._settings.unsupported == "fail":
+                raise
+            log(f"job {job_id}: simulated in this learner ({err})")
+            return LocalEvaluator(problem), "local"
+        return RemoteEvaluator(
+            self.dispatcher, models, job_id, first_iteration=first_iteration, should_abort=self._should_abort
+        ), "remote"
+
+    def _should_abort(self) -> bool:
+        """Abandon the iteration: a second stop signal, or a stop signal while no worker is alive."""
+        return self._signals.abort.is_set() or (self._signals.stop.is_set() and not self.dispatcher.live_workers())
