@@ -223,13 +223,12 @@ def catch_any_busy(session: zenoh.Session, worker_ids: list[str], timeout_s: flo
     """Poll the workers until one is simulating; its id."""
     from placectl.clients.workers import worker_info
 
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        for w in worker_ids:
-            if worker_info(session, w).busy:
-                return w
-        time.sleep(0.002)
-    raise AssertionError(f"none of {worker_ids} was seen simulating within {timeout_s} s")
+    return wait_until(
+        lambda: next((w for w in worker_ids if worker_info(session, w).busy), None),
+        f"one of {worker_ids} seen simulating",
+        timeout_s,
+        every_s=0.002,
+    )
 
 
 def stats_since(lines: list[dict], job_id: str) -> dict:
@@ -340,7 +339,7 @@ def test_a_sim_worker_sigstopped_then_sigconted_its_late_answer_is_dropped_as_a_
     events = gw.job_events(session, job_id).events
     assert_one_claim(events, "ml-stop")
     assert_contiguous(events, local_longer)
-    samples = local_longer.result.rollouts + 1  # and the final rollout of the best parameters
+    samples = local_longer.result.rollouts  # every rollout of the search (no final re-simulation)
     assert (stats["timeouts"], stats["redispatched"], stats["duplicates"], stats["stale"]) == (1, 1, 1, 0), stats
     assert stats["samples"] == samples and stats["accepted"] == samples  # every sample taken once
     assert stats["requests"] == samples + 1  # the one re-sent
@@ -378,8 +377,8 @@ def router_outage(stack: RouterStack, observer: tuple[zenoh.Session, Tokens], le
     session, tokens = observer
     learner_id = learner.args[learner.args.index("--learner-id") + 1]
     job_id = submit(session, LONGER, "t-router")
-    seen: list[float] = []
-    subscriber = gw.subscribe_progress(session, job_id, lambda e: seen.append(time.monotonic()))
+    seen: list[tuple[float, str]] = []  # (time, kind) of each event the subscriber got
+    subscriber = gw.subscribe_progress(session, job_id, lambda e: seen.append((time.monotonic(), e.kind)))
     try:
         wait_iteration(session, job_id, 3)
         catch_any_busy(session, WORKERS)
@@ -392,7 +391,8 @@ def router_outage(stack: RouterStack, observer: tuple[zenoh.Session, Tokens], le
             wait_until(lambda: tokens.back(t_kill, expected_tokens(learner_id)), "every token again", BACK_TIMEOUT_S)
         back = tokens.back(t_kill, expected_tokens(learner_id)) or {}
         assert wait_finished(session, job_id, timeout_s=90) in FINISHED
-        time.sleep(0.2)  # the finished event to the subscriber
+        with contextlib.suppress(AssertionError):  # the subscriber may have missed it: events_after says
+            wait_until(lambda: any(kind == "finished" for _, kind in seen), "the finished event at the subscriber", 5)
     finally:
         subscriber.undeclare()
     return RouterOutage(
@@ -403,7 +403,7 @@ def router_outage(stack: RouterStack, observer: tuple[zenoh.Session, Tokens], le
         failed,
         {k: t - t_kill for k, t in back.items()},
         stats_since(dispatch_stats(stderr_text(learner)), job_id),
-        len([t for t in seen if t > t_kill]),
+        len([t for t, _ in seen if t > t_kill]),
         stderr_text(learner),
     )
 
@@ -454,7 +454,7 @@ def test_the_router_sigkilled_and_restarted_on_the_same_port_every_service_recon
     assert_one_claim(events, "ml-router")  # kept its lease through the outage
     assert_contiguous(events, local_longer)
     assert o.events_after > 0, "the observer's progress subscriber got nothing after the restart"
-    assert o.stats["samples"] == local_longer.result.rollouts + 1, o.stats  # every sample taken once
+    assert o.stats["samples"] == local_longer.result.rollouts, o.stats  # every sample taken once
     # the kill hit the rollouts in flight (re-sent), or else the learner's next gateway call (retried)
     assert o.stats["redispatched"] >= 1 or "not stored yet" in o.log, o.stats
     lines = [s for s in dispatch_stats(o.log) if s["job_id"] == o.job_id]
@@ -513,7 +513,7 @@ def test_a_progress_report_stored_but_whose_answer_was_lost_with_the_router_is_n
         job_id = submit(session, LONGER, "t-lost-answer")
         signal_at(session, job_id, "checkpoint", 3, gateway.pid, signal.SIGSTOP)
         try:
-            time.sleep(0.3)  # the learner's progress report reaches the stopped gateway's socket
+            time.sleep(0.3)  # the learner's report reaches the stopped gateway's socket (nothing to wait on)
             stack.kill_router()
         finally:
             os.kill(gateway.pid, signal.SIGCONT)

@@ -209,16 +209,13 @@ def catch_busy(session: zenoh.Session, worker_id: str, job_id: str, timeout_s: f
     """Poll the worker until it is simulating."""
     from placectl.clients.workers import worker_info
 
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        info = worker_info(session, worker_id)
-        if info.busy:
-            return
-        time.sleep(0.002)
-    raise AssertionError(
-        f"worker {worker_id} was not seen simulating for job {job_id} within {timeout_s} s "
-        f"(job {gw.show_job(session, job_id).job.state.value})"
-    )
+    try:
+        wait_until(lambda: worker_info(session, worker_id).busy, f"worker {worker_id} simulating", timeout_s, 0.002)
+    except AssertionError:
+        raise AssertionError(
+            f"worker {worker_id} was not seen simulating for job {job_id} within {timeout_s} s "
+            f"(job {gw.show_job(session, job_id).job.state.value})"
+        ) from None
 
 
 def progress_of(events: list[ProgressEvent]) -> list[dict]:
@@ -320,8 +317,8 @@ def test_one_worker_and_three_workers_give_the_result_of_run_job(stack: Stack, s
     assert {p["live_workers"] for p in progress_of(events_three)} == {3}
     per_worker = {w: after[w] - before[w] for w in ids}
     print(f"requests served: {alone} for the 1-worker job, {per_worker} for the 3-worker job")
-    assert alone == local.result.iterations + 2  # iteration 0, one pair per iteration, the final rollout
-    assert sum(per_worker.values()) == local.result.rollouts + 1  # one request per sample, and the final rollout
+    assert alone == local.result.iterations + 1  # iteration 0 and one pair per iteration (no final re-simulation)
+    assert sum(per_worker.values()) == local.result.rollouts  # one request per sample, nothing after the search
     assert len([w for w in ids if per_worker[w]]) >= 2
 
 
@@ -385,14 +382,14 @@ def test_a_sim_worker_sigstopped_mid_job_times_out_and_its_late_answer_is_droppe
             os.kill(hung.pid, signal.SIGCONT)
         assert wait_finished(session, job_id) in (JobState.PLACED, JobState.NOT_PLACED)
         wait_until(
-            lambda: served_total(session, ids) - before >= local.result.rollouts + 2,
+            lambda: served_total(session, ids) - before >= local.result.rollouts + 1,
             "the stopped worker's late answer",
             10,
         )
-        time.sleep(0.3)
+        time.sleep(0.3)  # not a wait for something: time for an answer that must not come (asserted: extra == 1)
         extra = (
-            served_total(session, ids) - before - (local.result.rollouts + 1)
-        )  # one request per sample, and the final one
+            served_total(session, ids) - before - local.result.rollouts
+        )  # one request per sample (no final re-simulation)
         log = stderr_text(learner)
     print(
         f"{first} SIGSTOPped at the checkpoint of iteration 2, SIGCONTed {waited_s:.2f} s later; {extra} answer(s) more than taken"
@@ -516,8 +513,8 @@ def test_the_gateway_sigkilled_mid_job_and_restarted_the_job_s_progress_events_a
 
 @pytest.fixture(scope="module")
 def outage_at_the_end(stack: Stack, session: zenoh.Session, local) -> Outage:
-    """OPTIONS on two workers; the gateway dies at the progress of the last iteration, while the learner
-    simulates the best parameters once more before it finishes the job; back once the learner noticed."""
+    """OPTIONS on two workers; the gateway dies at the progress of the last iteration, just before the
+    learner finishes the job; back once the learner noticed."""
     return gateway_outage(
         stack, session, OPTIONS, local, local.result.iterations, ["fw-1", "fw-2"], "fl-6", "could not store its end"
     )
