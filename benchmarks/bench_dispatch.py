@@ -91,7 +91,7 @@ BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__")
 import msgpack  # noqa: E402 - after the BLAS thread pinning above
 import numpy as np  # noqa: E402
 
-import placectl.learner.dispatch as dispatch_mod  # noqa: E402
+import placectl.learner.dispatch_replies as dispatch_mod  # noqa: E402 - where the dispatcher decodes replies
 from placectl.learner.dispatch import Dispatcher  # noqa: E402
 from placectl.learner.remote_eval import RemoteEvaluator, problem_models  # noqa: E402
 from placectl.schemas.convert_sim import result_to_model  # noqa: E402
@@ -120,7 +120,7 @@ _DECODE = dispatch_mod.decode_message
 
 
 def _recording_decode(payload, model, **kwargs):
-    """dispatch.py's decode_message, recording each RolloutReply's worker and elapsed_s (same decode, once)."""
+    """dispatch_replies.py's decode_message, recording each RolloutReply's worker and elapsed_s (same decode, once)."""
     msg = _DECODE(payload, model, **kwargs)
     if isinstance(msg, RolloutReply):
         REPLIES.append((msg.job_id, msg.iteration, msg.worker_id, msg.first_sample, len(msg.results), msg.elapsed_s))
