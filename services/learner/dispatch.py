@@ -225,9 +225,10 @@ class Dispatcher:
                 todo.extend(self._core.handle(SendFailed(action.rid, str(err)), self._clock()))
 
     def _wait_s(self) -> float:
+        """How long to wait for the next event: until the machine's next deadline, at most MAX_WAKE_S."""
         now = self._clock()
         wake = self._core.next_wake_s(now)
-        return max(0.0, min(now + MAX_WAKE_S, now + MAX_WAKE_S if wake is None else wake) - now)
+        return MAX_WAKE_S if wake is None else max(0.0, min(MAX_WAKE_S, wake - now))
 
     def _drain(self, timeout_s: float) -> Done | None:
         """Feed every queued event to the machine (waiting up to ``timeout_s`` for the first); Done if it said so."""
