@@ -58,21 +58,21 @@ def limit_blas_threads(environ: MutableMapping[str, str] = os.environ, loaded: b
 limit_blas_threads()
 
 import traceback  # noqa: E402 - after the BLAS thread limit, which must precede numpy
-from collections.abc import Sequence  # noqa: E402
+from collections.abc import Sequence  # noqa: E402 - after limit_blas_threads
 
-import zenoh  # noqa: E402
+import zenoh  # noqa: E402 - after limit_blas_threads
 
-from placectl.errors import PlaceError  # noqa: E402
-from placectl.learner.dispatch import AbortedError, Dispatcher  # noqa: E402
-from placectl.learner.gateway_link import GatewayLink  # noqa: E402
-from placectl.learner.job_run import JobRunner, Stopped  # noqa: E402
-from placectl.learner.lease import Lease, StopSignals, log  # noqa: E402
-from placectl.learner.result_doc import one_line  # noqa: E402
-from placectl.learner.settings import PROG, LearnerSettings, parse_settings  # noqa: E402
-from placectl.schemas.jobs import ClaimedJob  # noqa: E402
-from placectl.schemas.keys import learner_token_key  # noqa: E402
-from placectl.settings_util import run_main  # noqa: E402
-from placectl.transport.config import connect_session  # noqa: E402
+from placectl.errors import PlaceError  # noqa: E402 - after limit_blas_threads
+from placectl.learner.dispatch import AbortedError, Dispatcher  # noqa: E402 - after limit_blas_threads
+from placectl.learner.gateway_link import GatewayLink  # noqa: E402 - after limit_blas_threads
+from placectl.learner.job_run import JobRunner, Stopped  # noqa: E402 - after limit_blas_threads
+from placectl.learner.lease import Lease, StopSignals, log  # noqa: E402 - after limit_blas_threads
+from placectl.learner.result_doc import one_line  # noqa: E402 - after limit_blas_threads
+from placectl.learner.settings import PROG, LearnerSettings, parse_settings  # noqa: E402 - after limit_blas_threads
+from placectl.schemas.jobs import ClaimedJob  # noqa: E402 - after limit_blas_threads
+from placectl.schemas.keys import learner_token_key  # noqa: E402 - after limit_blas_threads
+from placectl.settings_util import run_main  # noqa: E402 - after limit_blas_threads
+from placectl.transport.config import connect_session  # noqa: E402 - after limit_blas_threads
 
 
 class LearnerService:
