@@ -30,8 +30,9 @@ from placectl.schemas.messages import EncodeRequest
 from placectl.schemas.rollout import RolloutReply, RolloutRequest, SampleResultModel
 from placectl.schemas.scene import SceneModel
 from placectl.schemas.wire import decode_message, encode_message
-from placectl.sim_worker.service import SimWorkerService, limit_blas_threads
+from placectl.sim_worker.service import SimWorkerService
 from placectl.sim_worker.settings import SimWorkerSettings, default_worker_id, parse_settings
+from placectl.transport.blas import limit_blas_threads
 from placectl.transport.config import connect_session
 
 WORKER_READY = "place-sim-worker serving"

@@ -11,9 +11,7 @@ queries, finish the queued ones, close the session, exit 0.
 
 from __future__ import annotations
 
-import queue
 import sys
-import threading
 import traceback
 from collections.abc import Callable, Sequence
 
@@ -21,12 +19,13 @@ import zenoh
 
 from placectl.dmp import pipeline
 from placectl.encoder.settings import PROG, EncoderSettings, parse_settings
-from placectl.errors import PlaceError, RefusedError, UnavailableError
+from placectl.errors import PlaceError
 from placectl.schemas.keys import encoder_key, encoder_token_key
 from placectl.schemas.messages import EncodeRequest
 from placectl.schemas.wire import MessageTooLargeError, decode_request, encode_error, encode_message
 from placectl.settings_util import run_main
 from placectl.transport.runner import serve
+from placectl.transport.server import QueuedServer, busy_error, unavailable_error
 
 ENVELOPE_OVERHEAD_BYTES = 1024 * 1024  # options, filename and framing around the demo bytes
 SHUTDOWN_GRACE_S = 30.0
@@ -55,74 +54,39 @@ def handle_request(payload: bytes, settings: EncoderSettings, encode: EncodeFn) 
 
 
 class EncoderService:
-    """The queryable, its worker threads and the liveliness token on one open session."""
+    """The queryable, its worker threads (a QueuedServer) and the liveliness token on one open session."""
 
     def __init__(
         self, session: zenoh.Session, settings: EncoderSettings, encode: EncodeFn = pipeline.encode_demo
     ) -> None:
         self._session, self._settings, self._encode = session, settings, encode
-        self._queue: queue.Queue[zenoh.Query | None] = queue.Queue()
-        self._slots = threading.BoundedSemaphore(settings.workers + settings.max_queued)  # queued + in progress
-        self._closing = threading.Event()
-        self._threads = [
-            threading.Thread(target=self._work, name=f"encoder-{i}", daemon=True) for i in range(settings.workers)
-        ]
-        self._queryable: zenoh.Queryable | None = None
-        self._token: zenoh.LivelinessToken | None = None
+        busy = settings.workers + settings.max_queued  # in progress + waiting
+        self._server = QueuedServer(
+            "encoder",
+            threads=settings.workers,
+            capacity=busy,
+            busy=busy_error(
+                f"the encoder is busy ({busy} requests in progress or waiting); retry later or start more encoders"
+            ),
+            closing=unavailable_error("the encoder is shutting down; retry on another encoder"),
+        )
+        self._entities: list = []
 
     def start(self) -> None:
-        for thread in self._threads:
-            thread.start()
-        self._queryable = self._session.declare_queryable(encoder_key(), self._on_query)
-        self._token = self._session.liveliness().declare_token(encoder_token_key(str(self._session.zid())))
+        """Serve, then announce: once the token is visible, the queryable is known to the router."""
+        self._server.start()
+        self._entities.append(self._server.declare(self._session, encoder_key(), self._handle))
+        self._entities.append(self._session.liveliness().declare_token(encoder_token_key(str(self._session.zid()))))
 
-    def _on_query(self, query: zenoh.Query) -> None:
-        """Runs on a zenoh thread: never block here."""
-        if self._closing.is_set():
-            self._reply_now(query, UnavailableError("the encoder is shutting down; retry on another encoder"))
-        elif not self._slots.acquire(blocking=False):
-            busy = self._settings.workers + self._settings.max_queued
-            self._reply_now(
-                query,
-                RefusedError(
-                    f"the encoder is busy ({busy} requests in progress or waiting); retry later or start more encoders"
-                ),
-            )
-        else:
-            self._queue.put(query)
-
-    @staticmethod
-    def _reply_now(query: zenoh.Query, err: PlaceError) -> None:
-        try:
-            query.reply_err(encode_error(err))
-        finally:
-            query.drop()
-
-    def _work(self) -> None:
-        while (query := self._queue.get()) is not None:
-            try:
-                payload = b"" if query.payload is None else query.payload.to_bytes()
-                ok, reply = handle_request(payload, self._settings, self._encode)
-                if ok:
-                    query.reply(encoder_key(), reply)
-                else:
-                    query.reply_err(reply)
-            except Exception:  # noqa: BLE001 - a failed reply (querier gone) must not kill the worker
-                traceback.print_exc(file=sys.stderr)
-            finally:
-                query.drop()
-                self._slots.release()
+    def _handle(self, payload: bytes) -> tuple[bool, bytes]:
+        return handle_request(payload, self._settings, self._encode)
 
     def stop(self, grace_s: float = SHUTDOWN_GRACE_S) -> None:
-        """Stop taking queries, let the workers finish what is queued (bounded), undeclare."""
-        self._closing.set()
-        for entity in (self._token, self._queryable):
-            if entity is not None:
-                entity.undeclare()
-        for _ in self._threads:
-            self._queue.put(None)
-        for thread in self._threads:
-            thread.join(timeout=grace_s)
+        """Stop taking queries (token first), let the workers finish what is queued (bounded)."""
+        for entity in reversed(self._entities):
+            entity.undeclare()
+        self._entities.clear()
+        self._server.stop(grace_s)
 
 
 def run(settings: EncoderSettings) -> int:
