@@ -16,17 +16,7 @@ from collections.abc import Callable
 import zenoh
 from pydantic import ValidationError
 
-from placectl.errors import (
-    BadMessageError,
-    InputError,
-    NotFoundError,
-    PlaceError,
-    RefusedError,
-    RemoteError,
-    TimeoutError_,
-    UnavailableError,
-    WireCode,
-)
+from placectl.errors import InputError, PlaceError
 from placectl.schemas.jobs import (
     GATEWAY_OPS,
     MAX_STATE_BYTES,
@@ -47,19 +37,11 @@ from placectl.schemas.jobs import (
 from placectl.schemas.keys import gateway_key, gateway_tokens_selector, job_progress_key, validate_id
 from placectl.schemas.wire import decode_message, encode_message
 from placectl.settings_util import first_error_line
+from placectl.transport.request import request
 
 DEFAULT_TIMEOUT_S = 5.0
 MAX_REPLY_BYTES = 1024**3 + MAX_STATE_BYTES + 2 * 1024 * 1024  # a claim carries the demo (<= 1 GiB) and a checkpoint
 MAX_EVENT_BYTES = 256 * 1024
-ZENOH_TIMEOUT_PAYLOAD = b"Timeout"  # the error reply zenoh itself delivers when a query times out
-ERROR_CLASSES: dict[WireCode, type[PlaceError]] = {
-    WireCode.BAD_INPUT: InputError,
-    WireCode.NOT_FOUND: NotFoundError,
-    WireCode.REFUSED: RefusedError,
-    WireCode.UNAVAILABLE: UnavailableError,
-    WireCode.TIMEOUT: TimeoutError_,
-    WireCode.BAD_MESSAGE: BadMessageError,
-}
 
 
 def _request(op: str, **fields: object) -> Message:
@@ -72,30 +54,24 @@ def _request(op: str, **fields: object) -> Message:
 def call(
     session: zenoh.Session,
     op: str,
-    request: Message,
+    request_msg: Message,
     timeout_s: float = DEFAULT_TIMEOUT_S,
     *,
     max_reply_bytes: int = MAX_REPLY_BYTES,
 ) -> Message:
-    """Send ``request`` to the gateway's ``op`` queryable; its reply model, or the PlaceError it answered."""
-    reply_cls = GATEWAY_OPS[op][1]
+    """Send ``request_msg`` to the gateway's ``op`` queryable; its reply model, or the PlaceError it answered."""
     key = gateway_key(op)
-    for reply in session.get(key, payload=encode_message(request), timeout=timeout_s):
-        if reply.ok is not None:
-            return decode_message(reply.ok.payload.to_bytes(), reply_cls, max_bytes=max_reply_bytes)
-        err = reply.err.payload.to_bytes() if reply.err is not None else b""
-        if err == ZENOH_TIMEOUT_PAYLOAD:
-            break
-        try:
-            decode_message(err, reply_cls, max_bytes=max_reply_bytes)
-        except RemoteError as remote:
-            cls = ERROR_CLASSES.get(remote.code)
-            raise (remote if cls is None else cls(str(remote))) from None
-        raise BadMessageError(f"the gateway sent an error reply to {op} that carries no error envelope")
-    raise UnavailableError(f"no gateway answered on {key} within {timeout_s:g} s: is `placectl up` running?")
-
-
-# ---------------------------------------------------------------- users
+    return request(
+        session,
+        key,
+        encode_message(request_msg),
+        GATEWAY_OPS[op][1],
+        timeout_s=timeout_s,
+        max_reply_bytes=max_reply_bytes,
+        peer=f"the gateway ({op})",
+        unanswered=f"no gateway answered on {key} within {timeout_s:g} s: is `placectl up` running?",
+        local_errors=True,
+    )
 
 
 def submit_job(
@@ -104,7 +80,7 @@ def submit_job(
     *,
     client: str,
     filename: str = "<demo>",
-    options: JobOptions = JobOptions(),
+    options: JobOptions | None = None,
     key: str | None = None,
     timeout_s: float = DEFAULT_TIMEOUT_S,
 ) -> SubmitReply:
@@ -112,7 +88,7 @@ def submit_job(
     validate_id(client, what="client id")
     if key is not None:
         validate_id(key, what="job key")
-    req = _request("submit", demo=demo, filename=filename, options=options, key=key, client=client)
+    req = _request("submit", demo=demo, filename=filename, options=options or JobOptions(), key=key, client=client)
     return call(session, "submit", req, timeout_s)  # type: ignore[return-value]
 
 
@@ -178,9 +154,6 @@ def gateways_alive(session: zenoh.Session, timeout_s: float = 2.0) -> list[str]:
     """Liveliness-token keys of the gateways that are up (empty if none)."""
     replies = session.liveliness().get(gateway_tokens_selector(), timeout=timeout_s)
     return sorted(str(r.ok.key_expr) for r in replies if r.ok is not None)
-
-
-# ---------------------------------------------------------------- learners
 
 
 def claim_job(

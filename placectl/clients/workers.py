@@ -15,12 +15,12 @@ from placectl.schemas.arrays import MAX_ARRAY_BYTES
 from placectl.schemas.keys import worker_info_key, worker_rollout_key, worker_tokens_selector, workers_info_selector
 from placectl.schemas.rollout import RolloutReply, RolloutRequest, WorkerInfo
 from placectl.schemas.wire import decode_message, encode_message
+from placectl.transport.request import request as request_reply
 
 DEFAULT_TIMEOUT_S = 120.0
 DEFAULT_INFO_TIMEOUT_S = 2.0
 MAX_REPLY_BYTES = 2 * MAX_ARRAY_BYTES
 MAX_INFO_BYTES = 64 * 1024
-ZENOH_TIMEOUT_PAYLOAD = b"Timeout"  # the error reply zenoh itself delivers when a query times out
 
 
 def _check_reply(reply: RolloutReply, request: RolloutRequest, worker_id: str) -> RolloutReply:
@@ -28,7 +28,8 @@ def _check_reply(reply: RolloutReply, request: RolloutRequest, worker_id: str) -
     got = (reply.job_id, reply.iteration, reply.first_sample, len(reply.results))
     if got != sent:
         raise BadMessageError(
-            f"worker {worker_id} answered another batch: expected (job, iteration, first sample, samples) {sent}, got {got}"
+            f"worker {worker_id} answered another batch: expected (job, iteration, first sample, samples) {sent}, "
+            f"got {got}"
         )
     return reply
 
@@ -48,20 +49,18 @@ def rollout_remote(
     is full), BadMessageError for a reply that is not the RolloutReply of this request.
     """
     key = worker_rollout_key(worker_id)
-    replies = session.get(key, payload=encode_message(request), timeout=timeout_s)
-    for reply in replies:
-        if reply.ok is not None:
-            decoded = decode_message(reply.ok.payload.to_bytes(), RolloutReply, max_bytes=max_reply_bytes)
-            return _check_reply(decoded, request, worker_id)
-        err = reply.err.payload.to_bytes() if reply.err is not None else b""
-        if err == ZENOH_TIMEOUT_PAYLOAD:
-            break
-        decode_message(err, RolloutReply, max_bytes=max_reply_bytes)  # raises RemoteError
-        raise BadMessageError(f"worker {worker_id} sent an error reply that carries no error envelope")
-    raise UnavailableError(
-        f"worker {worker_id} did not answer on {key} within {timeout_s:g} s: it is gone, hung or too slow; "
-        "send the batch to another live worker"
+    reply = request_reply(
+        session,
+        key,
+        encode_message(request),
+        RolloutReply,
+        timeout_s=timeout_s,
+        max_reply_bytes=max_reply_bytes,
+        peer=f"worker {worker_id}",
+        unanswered=f"worker {worker_id} did not answer on {key} within {timeout_s:g} s: it is gone, hung or too slow; "
+        "send the batch to another live worker",
     )
+    return _check_reply(reply, request, worker_id)
 
 
 def live_workers(session: zenoh.Session, timeout_s: float = DEFAULT_INFO_TIMEOUT_S) -> list[str]:

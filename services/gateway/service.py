@@ -7,17 +7,18 @@ renew, progress, checkpoint, finish for learners. Every event the store appends 
 ``place/job/<job_id>/progress`` after it is committed; watchers that missed some read them again with
 ``events`` from any number. Liveliness token ``place/alive/gateway/<zid>``.
 
-Threads: zenoh callbacks only queue the query (a blocking callback stalls the whole session, DESIGN.md
-section 5). Two intake threads decode and check the requests, one for submissions (each demonstration
-is read with the encoder's reader, up to seconds for a large file: a malformed file is refused at
-once) and one for every other operation, so that reading demonstrations never delays the learners'
-renewals and progress or the users' small requests; both hand the valid requests to the store thread,
-which owns the SQLite connection, runs the operation, publishes the new events, replies and drops the
-query (events first: a client that subscribes once answered gets only later events); every second it
-also requeues jobs whose learner's lease expired. Replies are sent after COMMIT, so an acknowledged
-job survives a SIGKILL of the gateway. On start, running jobs get one more lease (their learners could
-not renew while no gateway ran). Beyond ``max_queued`` waiting requests, or ``max_queued_submits``
-waiting submissions (each holds its demonstration in memory): ``refused``.
+Threads: zenoh callbacks only queue the query (placectl.transport.server: a blocking callback stalls the
+whole session, DESIGN.md section 5). Two queued servers decode and check the requests, one (one thread)
+for submissions (each demonstration is read with the encoder's reader, up to seconds for a large file: a
+malformed file is refused at once) and one (two threads) for every other operation, so that reading
+demonstrations never delays the learners' renewals and progress or the users' small requests; both hand
+the valid requests to the store thread, which owns the SQLite connection, runs the operation and
+publishes the new events before the server thread replies (events first: a client that subscribes once
+answered gets only later events); every second it also requeues jobs whose learner's lease expired.
+Replies are sent after COMMIT, so an acknowledged job survives a SIGKILL of the gateway. On start,
+running jobs get one more lease (their learners could not renew while no gateway ran). Beyond
+``max_queued`` requests in progress or waiting, or ``max_queued_submits`` submissions (each holds its
+demonstration in memory): ``refused``.
 SIGINT/SIGTERM: stop taking queries, answer the queued ones, close the store and the session, exit 0.
 
 One gateway per database file: zenoh does not load-balance queries, two gateways would both answer.
@@ -25,123 +26,96 @@ One gateway per database file: zenoh does not load-balance queries, two gateways
 
 from __future__ import annotations
 
+import functools
 import queue
 import sys
 import threading
 import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
+from concurrent.futures import Future
 
 import zenoh
 
-from placectl.errors import PlaceError, RefusedError, UnavailableError
+from placectl.errors import UnavailableError
 from placectl.gateway.handlers import answer, decode_request, failure_reply, run_op
 from placectl.gateway.settings import PROG, GatewaySettings, parse_settings
 from placectl.gateway.store import Clock, JobStore
-from placectl.schemas.jobs import GATEWAY_OPS, JobState
+from placectl.schemas.jobs import GATEWAY_OPS, JobState, Message
 from placectl.schemas.keys import gateway_key, gateway_selector, gateway_token_key, job_progress_key
-from placectl.schemas.wire import encode_error, encode_message
+from placectl.schemas.wire import encode_message
 from placectl.settings_util import run_main
 from placectl.transport.runner import serve
+from placectl.transport.server import Handler, QueuedServer, busy_error, unavailable_error
 
 SWEEP_INTERVAL_S = 1.0
 OPEN_TIMEOUT_S = 60.0
 SHUTDOWN_GRACE_S = 30.0
+OPS_THREADS = 2  # one decodes the next request while the other waits for the store
 
-Item = tuple[str, zenoh.Query, object] | None
+Work = tuple[str, Message, "Future[tuple[bool, bytes]]"] | None
 
 
 class GatewayService:
-    """The queryables, the intake and store threads, and the liveliness token on one open session."""
+    """The queryables (two queued servers), the store thread and the liveliness token on one open session."""
 
     def __init__(self, session: zenoh.Session, settings: GatewaySettings, clock: Clock = time.time) -> None:
         self._session, self._settings, self._clock = session, settings, clock
-        self._intake: queue.Queue[Item] = queue.Queue()
-        self._submit_intake: queue.Queue[Item] = queue.Queue()
-        self._work: queue.Queue[Item] = queue.Queue()
-        self._slots = threading.BoundedSemaphore(settings.max_queued)
-        self._submit_slots = threading.BoundedSemaphore(settings.max_queued_submits)
-        self._closing = threading.Event()
+        closing = unavailable_error("the gateway is shutting down; retry when it is back")
+        self._ops = QueuedServer(
+            "gateway-intake",
+            threads=OPS_THREADS,
+            capacity=settings.max_queued,
+            busy=busy_error(
+                f"the gateway is busy ({settings.max_queued} requests waiting, PLACE_GATEWAY_MAX_QUEUED); retry later"
+            ),
+            closing=closing,
+        )
+        self._submits = QueuedServer(
+            "gateway-submit-intake",
+            threads=1,
+            capacity=settings.max_queued_submits,
+            busy=busy_error(
+                f"the gateway is busy ({settings.max_queued_submits} submissions waiting to be read, "
+                "PLACE_GATEWAY_MAX_QUEUED_SUBMITS); retry later"
+            ),
+            closing=closing,
+        )
+        self._work: queue.Queue[Work] = queue.Queue()
         self._opened = threading.Event()
         self._open_error: BaseException | None = None
         self.job_counts: dict[str, int] = {}
-        self._threads = [
-            threading.Thread(target=self._intake_loop, args=(self._intake,), name="gateway-intake", daemon=True),
-            threading.Thread(
-                target=self._intake_loop, args=(self._submit_intake,), name="gateway-submit-intake", daemon=True
-            ),
-            threading.Thread(target=self._store_loop, name="gateway-store", daemon=True),
-        ]
-        self._intakes = 2
+        self._store_thread = threading.Thread(target=self._store_loop, name="gateway-store", daemon=True)
         self._entities: list = []
 
     def start(self) -> None:
         """Open the store (on its thread), then serve every operation, then announce the token."""
-        for thread in self._threads:
-            thread.start()
+        self._store_thread.start()
         if not self._opened.wait(OPEN_TIMEOUT_S):
             raise UnavailableError(
                 f"the job database {str(self._settings.db)!r} did not open within {OPEN_TIMEOUT_S:g} s"
             )
         if self._open_error is not None:
-            self._intake.put(None)
-            self._submit_intake.put(None)
             raise self._open_error
+        self._ops.start()
+        self._submits.start()
         for op in GATEWAY_OPS:
-            self._entities.append(self._session.declare_queryable(gateway_key(op), self._callback(op)))
+            server = self._submits if op == "submit" else self._ops
+            self._entities.append(server.declare(self._session, gateway_key(op), self._handler(op)))
         self._entities.append(self._session.liveliness().declare_token(gateway_token_key(str(self._session.zid()))))
 
-    def _callback(self, op: str) -> Callable[[zenoh.Query], None]:
-        submit = op == "submit"
-        slots, intake = (self._submit_slots, self._submit_intake) if submit else (self._slots, self._intake)
-        busy = (
-            f"{self._settings.max_queued_submits} submissions waiting to be read, PLACE_GATEWAY_MAX_QUEUED_SUBMITS"
-            if submit
-            else f"{self._settings.max_queued} requests waiting, PLACE_GATEWAY_MAX_QUEUED"
-        )
-
-        def on_query(query: zenoh.Query) -> None:
-            """Runs on a zenoh thread: never block here."""
-            if self._closing.is_set():
-                self._reply_error(query, UnavailableError("the gateway is shutting down; retry when it is back"))
-            elif not slots.acquire(blocking=False):
-                self._reply_error(query, RefusedError(f"the gateway is busy ({busy}); retry later"))
-            else:
-                intake.put((op, query, None))
-
-        return on_query
-
-    @staticmethod
-    def _reply_error(query: zenoh.Query, err: PlaceError) -> None:
-        try:
-            query.reply_err(encode_error(err))
-        except Exception:  # noqa: BLE001 - the querier may be gone
-            traceback.print_exc(file=sys.stderr)
-        finally:
-            query.drop()
-
-    def _intake_loop(self, intake: queue.Queue[Item]) -> None:
-        """Decode and check each request; hand the valid ones to the store thread, answer the others."""
-        while (item := intake.get()) is not None:
-            op, query, _ = item
+    def _handler(self, op: str) -> Handler:
+        def handle(payload: bytes) -> tuple[bool, bytes]:
+            """On a server thread: decode and check, then let the store thread run it; (ok, reply)."""
             try:
-                payload = b"" if query.payload is None else query.payload.to_bytes()
-                self._work.put((op, query, decode_request(op, payload, self._settings)))
+                request = decode_request(op, payload, self._settings)
             except Exception as err:  # noqa: BLE001 - answered, never raised
-                self._finish(op, query, False, failure_reply(op, err))
-        self._work.put(None)
+                return False, failure_reply(op, err)
+            done: Future[tuple[bool, bytes]] = Future()
+            self._work.put((op, request, done))
+            return done.result()
 
-    def _finish(self, op: str, query: zenoh.Query, ok: bool, reply: bytes) -> None:
-        try:
-            if ok:
-                query.reply(gateway_key(op), reply)
-            else:
-                query.reply_err(reply)
-        except Exception:  # noqa: BLE001 - a failed reply (querier gone) must not stop the gateway
-            traceback.print_exc(file=sys.stderr)
-        finally:
-            query.drop()
-            (self._submit_slots if op == "submit" else self._slots).release()
+        return handle
 
     def _store_loop(self) -> None:
         try:
@@ -160,7 +134,6 @@ class GatewayService:
 
     def _serve(self, store: JobStore) -> None:
         next_sweep_s = time.monotonic()
-        intakes_open = self._intakes
         while True:
             if time.monotonic() >= next_sweep_s:
                 self._sweep(store)
@@ -169,15 +142,12 @@ class GatewayService:
                 item = self._work.get(timeout=max(0.0, next_sweep_s - time.monotonic()))
             except queue.Empty:
                 continue
-            if item is None:  # one intake thread is done; the last one ends the store's work
-                intakes_open -= 1
-                if intakes_open == 0:
-                    return
-                continue
-            op, query, request = item
-            ok, reply = answer(op, lambda: run_op(op, request, store, self._settings))
+            if item is None:  # both servers have stopped: nothing more will come
+                return
+            op, request, done = item
+            ok, reply = answer(op, functools.partial(run_op, op, request, store, self._settings))
             self._publish(store)  # before the reply: whoever subscribes once answered gets only later events
-            self._finish(op, query, ok, reply)
+            done.set_result((ok, reply))
 
     def _sweep(self, store: JobStore) -> None:
         """Requeue the jobs whose learner's lease expired; publish the events."""
@@ -196,14 +166,16 @@ class GatewayService:
 
     def stop(self, grace_s: float = SHUTDOWN_GRACE_S) -> None:
         """Stop taking queries (token first), answer the queued ones, close the store (bounded)."""
-        self._closing.set()
         for entity in reversed(self._entities):
             entity.undeclare()
         self._entities.clear()
-        self._intake.put(None)
-        self._submit_intake.put(None)
-        for thread in self._threads:
-            thread.join(timeout=grace_s)
+        self._ops.close()
+        self._submits.close()
+        self._ops.stop(grace_s)
+        self._submits.stop(grace_s)
+        self._work.put(None)
+        if self._store_thread.is_alive():
+            self._store_thread.join(timeout=grace_s)
 
 
 def run(settings: GatewaySettings) -> int:

@@ -53,12 +53,13 @@ from dataclasses import replace
 
 import zenoh
 
-from placectl.clients.workers import MAX_REPLY_BYTES, ZENOH_TIMEOUT_PAYLOAD
+from placectl.clients.workers import MAX_REPLY_BYTES
 from placectl.errors import BadMessageError, PlaceError, RemoteError, UnavailableError
 from placectl.learner.dispatch_state import DispatchStats, Item, Request, WorkerState, balanced_batch, preference
 from placectl.schemas.keys import worker_rollout_key, worker_tokens_selector
 from placectl.schemas.rollout import RolloutReply, RolloutRequest, SampleResultModel
 from placectl.schemas.wire import decode_message, encode_message
+from placectl.transport.request import ZENOH_TIMEOUT_PAYLOAD
 
 __all__ = ["AbortedError", "DispatchStats", "Dispatcher", "RequestFactory", "balanced_batch"]
 
