@@ -1,5 +1,11 @@
 """The pieces of ``placectl up`` that concern one child process: its endpoint, a free port, the Linux
-parent-death signal, and :class:`Service` (a child and how to tell it is ready).
+parent-death signal, and :class:`Service` (a child and the liveliness token that says it is ready).
+
+Parent-death signal without ``preexec_fn`` (which is not safe once ``up`` runs zenoh's threads, and
+``up`` spawns the services after it has opened its session to the router): on Linux each child is
+started as ``python -m placectl.local_processes <up's pid> <module> [args]``, which asks Linux to
+SIGTERM it when ``up`` dies (PR_SET_PDEATHSIG), exits if ``up`` is already gone, and then runs
+``<module>`` as ``python -m <module>`` would, in the same process (same PID).
 """
 
 from __future__ import annotations
@@ -8,11 +14,12 @@ import ctypes
 import errno
 import os
 import re
+import runpy
 import signal
 import socket
 import subprocess
 import sys
-from collections.abc import Callable
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +27,7 @@ from placectl.errors import OptionError, UnavailableError
 
 _ENDPOINT = re.compile(r"^(?P<proto>[a-z0-9]+)/(?P<host>\[[0-9a-fA-F:.]+\]|[^:/\[\]]+):(?P<port>\d{1,5})$")
 _PR_SET_PDEATHSIG = 1
+LAUNCHER = "placectl.local_processes"  # python -m LAUNCHER <parent pid> <module> [args]
 
 
 def connect_endpoint(listen: str) -> str:
@@ -50,7 +58,8 @@ def check_port_free(listen: str) -> None:
         except OSError as exc:
             if exc.errno == errno.EADDRINUSE:
                 raise UnavailableError(
-                    f"cannot listen on {listen}: port {port} is already in use (another `placectl up` or place-router?); "
+                    f"cannot listen on {listen}: port {port} is already in use "
+                    "(another `placectl up` or place-router?); "
                     "stop it, or choose a free port with --listen tcp/127.0.0.1:<port>"
                 ) from None
             raise UnavailableError(
@@ -58,23 +67,24 @@ def check_port_free(listen: str) -> None:
             ) from None
 
 
-def pdeathsig() -> Callable[[], None] | None:
-    """A preexec_fn asking Linux to SIGTERM the child when ``up`` dies (None elsewhere)."""
+def set_parent_death_signal(parent_pid: int) -> None:
+    """Linux: SIGTERM this process when its parent dies; exit at once if the parent (``parent_pid``) is gone."""
     if not sys.platform.startswith("linux"):
-        return None
+        return
     try:
         libc = ctypes.CDLL(None, use_errno=True)
-        prctl = libc.prctl
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
     except (OSError, AttributeError):
-        return None
-    parent = os.getpid()
+        return
+    if os.getppid() != parent_pid:  # up died before prctl
+        os._exit(1)
 
-    def preexec() -> None:
-        prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
-        if os.getppid() != parent:  # up died between fork and prctl
-            os._exit(1)
 
-    return preexec
+def child_command(module: str, args: Sequence[str]) -> list[str]:
+    """The command line of a child running ``module``: through this module's launcher on Linux."""
+    if not sys.platform.startswith("linux"):
+        return [sys.executable, "-m", module, *args]
+    return [sys.executable, "-m", LAUNCHER, str(os.getpid()), module, *args]
 
 
 @dataclass
@@ -89,7 +99,7 @@ class Service:
     optional: bool = False
     proc: subprocess.Popen | None = None
     ready: bool = False
-    token: str | None = None  # the liveliness key (or selector) that means ready
+    token: str | None = None  # the liveliness key or selector whose token means ready; None: ready once reached
     note: str = ""
     started_at: float = 0.0
     ready_after_s: float | None = None
@@ -111,3 +121,16 @@ class Service:
 
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``python -m placectl.local_processes <parent pid> <module> [args...]``: see the module."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parent_pid, module, *args = argv
+    set_parent_death_signal(int(parent_pid))
+    sys.argv = [module, *args]
+    runpy.run_module(module, run_name="__main__", alter_sys=True)
+
+
+if __name__ == "__main__":
+    main()

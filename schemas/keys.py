@@ -125,3 +125,8 @@ def learner_token_key(learner_id: str) -> str:
 def learner_tokens_selector() -> str:
     """Matches the liveliness tokens of every learner."""
     return f"{PREFIX}/alive/learner/*"
+
+
+def alive_selector() -> str:
+    """Matches the liveliness tokens of every placectl process."""
+    return f"{PREFIX}/alive/**"

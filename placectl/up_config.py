@@ -1,0 +1,89 @@
+"""What ``placectl up`` starts: :class:`UpConfig` (its options, their defaults), the children in order and
+their environment."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from placectl.errors import OptionError
+from placectl.local_processes import Service, connect_endpoint
+
+DEFAULT_RUN_DIR = Path(".placectl/run")
+DEFAULT_DB = Path(".placectl/jobs.sqlite3")
+MAX_WORKERS = 256
+READY_TIMEOUT_S = 90.0
+STOP_TIMEOUT_S = 10.0
+LEARNER_MODULE = "placectl.learner.service"
+# Settings of the user's shell that must not reach the children: up chooses these itself.
+CHILD_ENV_DROP = (
+    "PLACE_ZENOH_CONNECT",
+    "PLACE_ZENOH_LISTEN",
+    "PLACE_ZENOH_CONFIG",
+    "PLACE_ZENOH_USER",
+    "PLACE_ZENOH_PASSWORD_FILE",
+    "PLACE_WORKER_ID",
+    "PLACE_GATEWAY_DB",
+)
+
+
+def default_workers() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+def learner_available() -> bool:
+    """Whether ``placectl.learner.service`` is installed (found, not imported)."""
+    try:
+        return importlib.util.find_spec(LEARNER_MODULE) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+@dataclass
+class UpConfig:
+    workers: int = field(default_factory=default_workers)
+    listen: str = "tcp/127.0.0.1:7447"
+    db: Path = DEFAULT_DB
+    run_dir: Path = DEFAULT_RUN_DIR
+    learner: bool | None = None  # None: if installed
+    ready_timeout_s: float = READY_TIMEOUT_S
+    stop_timeout_s: float = STOP_TIMEOUT_S
+
+    def check(self) -> None:
+        if not 0 <= self.workers <= MAX_WORKERS:
+            raise OptionError(f"--workers must be between 0 and {MAX_WORKERS}; got {self.workers}")
+        connect_endpoint(self.listen)
+
+
+def child_env(environ: Mapping[str, str], endpoint: str) -> dict[str, str]:
+    """The children's environment: ``environ`` without CHILD_ENV_DROP, with the router's endpoint."""
+    env = {k: v for k, v in environ.items() if k not in CHILD_ENV_DROP}
+    env.update({"PYTHONUNBUFFERED": "1", "PLACE_ZENOH_CONNECT": endpoint, "MPLBACKEND": "Agg"})
+    return env
+
+
+def plan_services(config: UpConfig, endpoint: str, *, want_learner: bool) -> list[Service]:
+    """The children in the order of their start: router, gateway, encoder, workers, learner."""
+    run, ep = config.run_dir, endpoint
+    plan = [
+        Service("router", "placectl.router", ["--listen", config.listen], run / "router.log", "router"),
+        Service(
+            "gateway",
+            "placectl.gateway.service",
+            ["--connect", ep, "--db", str(config.db)],
+            run / "gateway.log",
+            "gateway",
+        ),
+        Service("encoder", "placectl.encoder.service", ["--connect", ep], run / "encoder.log", "encoder"),
+    ]
+    for i in range(1, config.workers + 1):
+        plan.append(
+            Service(f"worker-{i}", "placectl.sim_worker.service", ["--connect", ep], run / f"worker-{i}.log", "worker")
+        )
+    if want_learner:
+        # The learner gets the router from PLACE_ZENOH_CONNECT (every service reads it).
+        plan.append(Service("learner", LEARNER_MODULE, [], run / "learner.log", "learner", optional=True))
+    return plan
