@@ -150,7 +150,12 @@ class SimWorkerService:
 
     def _on_info(self, query: zenoh.Query) -> None:
         """Runs on a zenoh thread; answers at once (a few counters under a short lock)."""
-        send_reply(query, self._info_key, True, encode_message(self.info()))
+        try:
+            ok, payload = True, encode_message(self.info())
+        except Exception as err:  # noqa: BLE001 - answered as an error reply, never raised into zenoh
+            traceback.print_exc(file=sys.stderr)
+            ok, payload = False, encode_error(err)
+        send_reply(query, self._info_key, ok, payload)
 
     def info(self) -> WorkerInfo:
         """This worker's self-report now."""
