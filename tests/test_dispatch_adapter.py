@@ -16,8 +16,7 @@ import pytest
 
 import placectl.learner.dispatch as dispatch
 from placectl.errors import UnavailableError
-from placectl.learner.dispatch import AbortedError, Dispatcher, classify_reply
-from placectl.learner.dispatch_events import ReplyKind
+from placectl.learner.dispatch import AbortedError, Dispatcher
 from placectl.schemas.rollout import RolloutReply, SampleResultModel
 from placectl.schemas.wire import encode_message
 
@@ -49,11 +48,15 @@ class Handle:
 
 class FakeSession:
     """Workers by id: "ok" answers, "refuse-send" makes ``get`` raise, "silent" closes with no reply,
-    "timeout" answers with zenoh's own timeout reply."""
+    "timeout" answers with zenoh's own timeout reply once the query's timeout has passed on :meth:`clock`."""
 
     def __init__(self, workers: dict[str, str]) -> None:
         self.workers = workers
         self.sent: list[tuple[str, dict]] = []
+        self.now_s = 0.0
+
+    def clock(self) -> float:
+        return self.now_s
 
     def liveliness(self) -> FakeSession:
         return self
@@ -72,6 +75,7 @@ class FakeSession:
         if self.workers[worker] == "ok":
             handler.callback(Reply(ok=Sample(key, Payload(answer(worker, request)))))
         elif self.workers[worker] == "timeout":
+            self.now_s += timeout
             handler.callback(Reply(err=Sample(key, Payload(b"Timeout"))))
         handler.drop()
         return None
@@ -153,7 +157,7 @@ def test_a_send_zenoh_refuses_is_redone_on_another_worker() -> None:
 
 def test_zenoh_timeout_replies_are_failures_and_an_item_failing_everywhere_raises() -> None:
     session = FakeSession({"w-a": "timeout"})
-    with Dispatcher(session, max_attempts=3, max_failures=100) as dispatcher:
+    with Dispatcher(session, max_attempts=3, max_failures=100, clock=session.clock) as dispatcher:
         with pytest.raises(UnavailableError, match=r"failed on 3 attempts; the last: .*\(zenoh timeout\)"):
             run(dispatcher, 1)
         assert dispatcher.stats.error_replies == 0  # zenoh's own timeout is not the worker's error reply
@@ -183,10 +187,3 @@ def test_a_closed_dispatcher_is_unavailable() -> None:
     dispatcher.close()  # twice is fine
     with pytest.raises(UnavailableError, match="closed"):
         run(dispatcher, 1)
-
-
-def test_replies_are_classified_by_kind() -> None:
-    assert classify_reply(Reply(ok=Sample("k", Payload(b"x")))) == (ReplyKind.OK, b"x")
-    assert classify_reply(Reply(err=Sample("k", Payload(b"Timeout")))) == (ReplyKind.TIMEOUT, b"Timeout")
-    assert classify_reply(Reply(err=Sample("k", Payload(b"\x81")))) == (ReplyKind.ERROR, b"\x81")
-    assert classify_reply(Reply()) == (ReplyKind.ERROR, b"")

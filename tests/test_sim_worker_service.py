@@ -31,8 +31,9 @@ from placectl.schemas.rollout import RolloutReply, RolloutRequest, SampleResultM
 from placectl.schemas.scene import SceneModel
 from placectl.schemas.wire import decode_message, encode_message
 from placectl.settings_util import default_worker_id
-from placectl.sim_worker.service import SimWorkerService, limit_blas_threads
+from placectl.sim_worker.service import SimWorkerService
 from placectl.sim_worker.settings import SimWorkerSettings, parse_settings
+from placectl.transport.blas import limit_blas_threads
 from placectl.transport.config import connect_session
 
 WORKER_READY = "place-sim-worker serving"

@@ -24,7 +24,7 @@ from collections.abc import Callable
 
 import zenoh
 
-from placectl.clients.workers import MAX_REPLY_BYTES, ZENOH_TIMEOUT_PAYLOAD
+from placectl.clients.workers import MAX_REPLY_BYTES
 from placectl.errors import UnavailableError
 from placectl.learner.dispatch_core import DispatchCore
 from placectl.learner.dispatch_events import (
@@ -49,23 +49,15 @@ from placectl.learner.dispatch_state import DispatchStats, balanced_batch
 from placectl.schemas.keys import worker_rollout_key, worker_tokens_selector
 from placectl.schemas.rollout import RolloutRequest, SampleResultModel
 from placectl.schemas.wire import encode_message
+from placectl.transport.request import classify_reply
 
-__all__ = ["AbortedError", "DispatchStats", "Dispatcher", "RequestFactory", "balanced_batch", "classify_reply"]
+__all__ = ["AbortedError", "DispatchStats", "Dispatcher", "RequestFactory", "balanced_batch"]
 
 RequestFactory = Callable[[int, int], RolloutRequest]
 """(first_sample, n_samples) -> the RolloutRequest of samples first_sample .. first_sample + n_samples - 1."""
 
 MAX_WAKE_S = 0.25  # longest wait between checks of the abort callback and the deadlines
 TOKEN_GET_TIMEOUT_S = 2.0
-
-
-def classify_reply(reply: zenoh.Reply) -> tuple[ReplyKind, bytes]:
-    """One zenoh reply as (ok / error / timeout, payload). The one place that reads a reply's kind (to be
-    replaced by placectl.transport.request's classifier, which does not match zenoh's timeout text)."""
-    if reply.ok is not None:
-        return ReplyKind.OK, reply.ok.payload.to_bytes()
-    payload = b"" if reply.err is None else reply.err.payload.to_bytes()
-    return (ReplyKind.TIMEOUT if payload == ZENOH_TIMEOUT_PAYLOAD else ReplyKind.ERROR), payload
 
 
 class Dispatcher:
@@ -125,11 +117,14 @@ class Dispatcher:
             (self._alive.add if alive else self._alive.discard)(worker_id)
         self._events.put(TokenChanged(worker_id, alive))
 
-    def _handler(self, rid: int) -> zenoh.handlers.Callback:
-        events = self._events
+    def _handler(self, rid: int, timeout_s: float) -> zenoh.handlers.Callback:
+        """The callbacks of one request sent now: each reply classified by :func:`classify_reply` (a timeout
+        is zenoh's envelope-less error reply at the request's deadline, measured on this dispatcher's clock)."""
+        events, clock, sent_s = self._events, self._clock, self._clock()
 
         def on_reply(reply: zenoh.Reply) -> None:
-            events.put(Replied(rid, *classify_reply(reply)))
+            kind, payload = classify_reply(reply, elapsed_s=clock() - sent_s, timeout_s=timeout_s)
+            events.put(Replied(rid, kind, payload))
 
         def on_close() -> None:
             events.put(Closed(rid))
@@ -216,7 +211,7 @@ class Dispatcher:
             try:
                 self._session.get(
                     worker_rollout_key(action.worker_id),
-                    self._handler(action.rid),
+                    self._handler(action.rid, action.timeout_s),
                     payload=payloads[action.first],
                     timeout=action.timeout_s,
                     cancellation_token=self._cancel,

@@ -18,11 +18,11 @@ until ``until_s``) and :class:`Done` (the generation's results, in sample order)
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
 
 from placectl.errors import PlaceError
 from placectl.schemas.arrays import MAX_ARRAY_BYTES
+from placectl.transport.request import ReplyKind
 
 DEFAULT_REQUEST_TIMEOUT_S = 30.0
 DEFAULT_WAIT_FOR_WORKERS_S = 60.0
@@ -64,12 +64,6 @@ class DispatchRules:
     def query_timeout_s(self) -> float:
         """How long a query stays open: the request timeout, then the window for late answers."""
         return self.request_timeout_s + self.late_window_s
-
-
-class ReplyKind(enum.Enum):
-    OK = "ok"
-    ERROR = "error"
-    TIMEOUT = "timeout"
 
 
 @dataclass(frozen=True)

@@ -33,46 +33,29 @@ Liveliness token ``place/alive/learner/<learner_id>`` (keys.learner_token_key). 
 after the current iteration; the job stays claimed until its lease expires, then another learner resumes
 it from the last checkpoint. A second signal abandons the iteration at once.
 
-BLAS threads: OPENBLAS_NUM_THREADS and OMP_NUM_THREADS are set to 1 (unless set) before numpy is
-imported, as in place-sim-worker.
+BLAS threads: pinned to one by the package's ``__init__`` (placectl.transport.blas) before numpy is
+imported, as in every service.
 """
 
 from __future__ import annotations
 
-import os
 import sys
-from collections.abc import MutableMapping
+import traceback
+from collections.abc import Sequence
 
-BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
+import zenoh
 
-
-def limit_blas_threads(environ: MutableMapping[str, str] = os.environ, loaded: bool | None = None) -> None:
-    """Set each of BLAS_THREAD_VARS to 1 unless given; a no-op once numpy is loaded (too late to matter)."""
-    if ("numpy" in sys.modules) if loaded is None else loaded:
-        return
-    for name in BLAS_THREAD_VARS:
-        if not environ.get(name, "").strip():
-            environ[name] = "1"
-
-
-limit_blas_threads()
-
-import traceback  # noqa: E402 - after the BLAS thread limit, which must precede numpy
-from collections.abc import Sequence  # noqa: E402 - after limit_blas_threads
-
-import zenoh  # noqa: E402 - after limit_blas_threads
-
-from placectl.errors import PlaceError  # noqa: E402 - after limit_blas_threads
-from placectl.learner.dispatch import AbortedError, Dispatcher  # noqa: E402 - after limit_blas_threads
-from placectl.learner.gateway_link import GatewayLink  # noqa: E402 - after limit_blas_threads
-from placectl.learner.job_run import JobRunner, Stopped  # noqa: E402 - after limit_blas_threads
-from placectl.learner.lease import Lease, StopSignals, log  # noqa: E402 - after limit_blas_threads
-from placectl.learner.result_doc import one_line  # noqa: E402 - after limit_blas_threads
-from placectl.learner.settings import PROG, LearnerSettings, parse_settings  # noqa: E402 - after limit_blas_threads
-from placectl.schemas.jobs import ClaimedJob  # noqa: E402 - after limit_blas_threads
-from placectl.schemas.keys import learner_token_key  # noqa: E402 - after limit_blas_threads
-from placectl.settings_util import run_main  # noqa: E402 - after limit_blas_threads
-from placectl.transport.config import connect_session  # noqa: E402 - after limit_blas_threads
+from placectl.errors import PlaceError
+from placectl.learner.dispatch import AbortedError, Dispatcher
+from placectl.learner.gateway_link import GatewayLink
+from placectl.learner.job_run import JobRunner, Stopped
+from placectl.learner.lease import Lease, StopSignals, log
+from placectl.learner.result_doc import one_line
+from placectl.learner.settings import PROG, LearnerSettings, parse_settings
+from placectl.schemas.jobs import ClaimedJob
+from placectl.schemas.keys import learner_token_key
+from placectl.settings_util import run_main
+from placectl.transport.config import connect_session
 
 
 class LearnerService:
