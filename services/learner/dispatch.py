@@ -39,7 +39,6 @@ from placectl.learner.dispatch_events import (
     Done,
     Event,
     Replied,
-    ReplyKind,
     Send,
     SendFailed,
     Tick,
