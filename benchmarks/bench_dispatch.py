@@ -2,7 +2,7 @@
 """Dispatch benchmark: the same job of rollouts over Zenoh (router + place-sim-worker processes + the
 learner's Dispatcher) against an in-process PoolEvaluator of as many spawned processes, side by side.
 
-The job: the partial demonstration placectl/examples/demo_partial.csv, encoded with JobSpec()'s
+The job: the partial demonstration placectl/examples/demo_partial.csv, encoded with THESIS_SPEC's
 EncodeOptions and prepared with the switches off (learner.job.problem_of: no smoothing, no jig frame,
 no known target, shaping 0, jerk weight 0), so that a sim worker costs every sample exactly as the local
 evaluators do. Then a fixed list of --batches K batches (default 8) of --batch B samples (default 10,
@@ -286,10 +286,10 @@ def make_job(batches: int, batch: int, seed: int, w_sigma: float, g_sigma: float
     from importlib.resources import files
 
     from placectl.dmp.pipeline import encode_demo
-    from placectl.search.job import JobSpec, problem_of
+    from placectl.search.job import THESIS_SPEC, problem_of
     from placectl.search.params import ParamLayout
 
-    spec = JobSpec()  # switches off
+    spec = THESIS_SPEC  # switches off
     data = files("placectl").joinpath(DEMO_NAME).read_bytes()
     problem = problem_of(encode_demo(data, spec.encode, source=DEMO_NAME), spec)
     layout = ParamLayout.of(problem.sequence)
@@ -663,7 +663,7 @@ def main(argv: list[str] | None = None) -> int:
         },
         "job": {
             "demo": DEMO_NAME,
-            "switches": "off (JobSpec())",
+            "switches": "off (THESIS_SPEC)",
             "plan_points": int(problem.demo_pose.shape[0]),
             "segments": layout.n_segments,
             "parameters": layout.size,

@@ -389,14 +389,14 @@ def measured(path: Path_, server_pids: list[int], fn, *args) -> dict:
 
 
 def job_of(demo: str, options=None):
-    """(spec, problem, models) of a demonstration with the gateway's default job options (or JobSpec())."""
+    """(spec, problem, models) of a demonstration with the gateway's default job options (or THESIS_SPEC)."""
     from importlib.resources import files
 
     from placectl.dmp.pipeline import encode_demo
     from placectl.learner.remote_eval import problem_models
-    from placectl.search.job import JobSpec, encode_options_of, problem_of, spec_from_options
+    from placectl.search.job import THESIS_SPEC, encode_options_of, problem_of, spec_from_options
 
-    spec = JobSpec() if options is None else spec_from_options(options)
+    spec = THESIS_SPEC if options is None else spec_from_options(options)
     data = files("placectl").joinpath(demo).read_bytes()
     problem = problem_of(encode_demo(data, encode_options_of(spec), source=demo), spec)
     return spec, problem, problem_models(problem), data
@@ -439,7 +439,7 @@ def sizes_section(models_main, reply_models, problem_main) -> dict:
 
     rows = []
     for demo in SIZE_DEMOS:
-        for label, options in (("JobOptions()", JobOptions()), ("JobSpec()", None)):
+        for label, options in (("JobOptions()", JobOptions()), ("THESIS_SPEC", None)):
             _, problem, models, data = job_of(demo, options)
             _, _, (W, G) = samples_of(problem, 2)
             req = {n: len(encode_message(models.request("job-bench", 1, 0, W[:n], G[:n]))) for n in (1, 2)}

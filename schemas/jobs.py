@@ -6,10 +6,9 @@
 Users submit, list, show, cancel, read events and results; learners claim a job for a lease, renew it,
 report progress and checkpoints, and finish it. Events are numbered 0, 1, 2, ... per job ("submitted" is
 0), replayable from any number (EventsRequest). Every identifier passes ``keys.validate_id`` (no wildcard
-can reach a key). JobOptions mirror ``placectl learn``'s flags (placectl/cli/learn_cmd.py), plus the job's
-wall-time limit; the bounds here are what any gateway could accept, each gateway refuses more than its own
-limits (gateway/settings.py) and fills in its maximum for a budget or wall time left None. Integers that
-reach the store fit SQLite's 64 bits; names shown on terminals (file names, event fields) have no
+can reach a key). A job's options are a JobOptions (schemas/options.py: the flags of ``placectl learn`` and
+``placectl submit``, their defaults, and the bounds any gateway could accept). Integers that reach the
+store fit SQLite's 64 bits; names shown on terminals (file names, event fields) have no
 control characters.
 """
 
@@ -23,6 +22,12 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
 from placectl.errors import InputError
 from placectl.schemas.keys import validate_id
+from placectl.schemas.options import (
+    MAX_BUDGET as MAX_BUDGET,
+)  # re-exported: the gateway's limits are checked against it
+from placectl.schemas.options import MAX_ITERATIONS as MAX_ITERATIONS
+from placectl.schemas.options import MAX_WALL_S as MAX_WALL_S
+from placectl.schemas.options import JobOptions
 
 MAX_STATE_BYTES = 64 * 1024 * 1024  # a learner's checkpoint or result
 MAX_EVENT_FIELDS = 64
@@ -31,10 +36,6 @@ MAX_EVENT_TEXT_CHARS = 2000
 MAX_EVENTS_PER_REPLY = 1000
 MAX_LIST_JOBS = 1000
 MAX_LEASE_S = 3600.0
-MAX_JIG_OFFSET_M = 0.2
-MAX_ITERATIONS = 100_000
-MAX_BUDGET = 1_000_000
-MAX_WALL_S = 30 * 86400.0  # the most any gateway may allow one job (its own limit: PLACE_GATEWAY_MAX_WALL_S)
 MAX_INT = 2**63 - 1  # SQLite's INTEGER: larger numbers would not reach the store
 MIN_INT = -(2**63)
 
@@ -54,7 +55,6 @@ JobKey = Annotated[str, AfterValidator(_id_checker("job key"))]
 ClientId = Annotated[str, AfterValidator(_id_checker("client id"))]
 LearnerId = Annotated[str, AfterValidator(_id_checker("learner id"))]
 Scalar = str | bool | int | float | None
-OffsetM = Annotated[float, Field(ge=-MAX_JIG_OFFSET_M, le=MAX_JIG_OFFSET_M, allow_inf_nan=False)]
 
 
 def _control_char(text: str) -> str | None:
@@ -101,12 +101,6 @@ EventData = Annotated[dict[str, Scalar], AfterValidator(_data_checker(MAX_EVENT_
 ReportData = Annotated[dict[str, Scalar], AfterValidator(_data_checker(MAX_REPORT_FIELDS))]
 
 
-def _check_split(v: list[float] | None) -> list[float] | None:
-    if v is not None and any(b <= a for a, b in zip(v, v[1:])):
-        raise ValueError("split times must be strictly increasing")
-    return v
-
-
 class Message(BaseModel):
     """Base of the gateway's messages: immutable, unknown fields refused."""
 
@@ -125,43 +119,6 @@ class JobState(str, enum.Enum):
 
 
 ACTIVE_STATES = (JobState.QUEUED, JobState.RUNNING)
-
-
-class JobOptions(Message):
-    """What to learn and how: the flags of ``placectl learn`` (without --workers: the sim workers are shared)."""
-
-    optimizer: Literal["thesis", "thesis-basic", "pgpe", "cma"] = "cma"
-    iterations: int = Field(default=150, ge=0, le=MAX_ITERATIONS, description="iteration budget")
-    budget: int | None = Field(
-        default=300,
-        ge=1,
-        le=MAX_BUDGET,
-        description="rollout budget (the search never exceeds it); None = the gateway's maximum",
-    )
-    seed: int = Field(default=0, ge=0, le=2**63 - 1, description="the same seed gives the same result")
-    jig_offset_m: tuple[OffsetM, OffsetM, OffsetM] = Field(
-        default=(0.0, 0.0, 0.0), description="the jig moved since the demonstration [m]"
-    )
-    split_s: Annotated[
-        list[Annotated[float, Field(gt=0, allow_inf_nan=False)]] | None, AfterValidator(_check_split)
-    ] = Field(default=None, max_length=100, description="manual split times [s]; None = automatic")
-    smooth_s: float | None = Field(
-        default=0.6, ge=0, le=5.0, allow_inf_nan=False, description="Savitzky-Golay window [s]; 0 or None = off"
-    )
-    jig_frame: bool = Field(default=True, description="goals move with the jig")
-    known_target: bool = Field(default=True, description="the last goal is the jig's placed pose")
-    shaping: float = Field(
-        default=1.0, ge=0, le=1e6, allow_inf_nan=False, description="weight of the dense cost; 0 = binary"
-    )
-    subspace: Literal["all", "goals", "last"] = Field(default="goals", description="what pgpe / cma learn")
-    keep_going: bool = Field(default=False, description="do not stop at the first placement")
-    max_wall_s: float | None = Field(
-        default=None,
-        gt=0,
-        le=MAX_WALL_S,
-        allow_inf_nan=False,
-        description="wall-time limit of the search [s], checked after every iteration; None = the gateway's maximum",
-    )
 
 
 class SubmitRequest(Message):

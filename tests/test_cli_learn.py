@@ -77,12 +77,17 @@ def test_bad_learning_options_are_refused(args, message):
 def test_the_result_does_not_depend_on_the_number_of_worker_processes():
     from placectl.search.job import JobSpec, run_job
     from placectl.search.loop import LearnConfig
+    from placectl.search.problem import SWITCHES_OFF
 
     data = (EXAMPLES / "demo_partial.csv").read_bytes()
     runs = []
     for workers in (1, 2):
         spec = JobSpec(
-            config=LearnConfig(optimizer="thesis", max_rollouts=9, stop_on_placed=False), seed=4, workers=workers
+            switches=SWITCHES_OFF,
+            config=LearnConfig(optimizer="thesis", max_rollouts=9, stop_on_placed=False),
+            subspace="all",
+            seed=4,
+            workers=workers,
         )
         runs.append(run_job(data, spec))
     a, b = (r.result for r in runs)

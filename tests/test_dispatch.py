@@ -50,9 +50,9 @@ def worker_args(endpoint: str, config_path: Path, worker_id: str) -> list[str]:
 @pytest.fixture(scope="module")
 def problem():
     from placectl.dmp.pipeline import encode_demo
-    from placectl.search.job import JobSpec, problem_of
+    from placectl.search.job import THESIS_SPEC, problem_of
 
-    spec = JobSpec()  # the switches off: what a sim worker costs exactly as the local evaluator does
+    spec = THESIS_SPEC  # the switches off: what a sim worker costs exactly as the local evaluator does
     return problem_of(encode_demo(DEMO, spec.encode), spec)
 
 

@@ -142,9 +142,15 @@ def test_the_placement_search_resumes_exactly(name: str, budget: int, k: int) ->
     from placectl.search.job import JobSpec, problem_of, run_job
     from placectl.search.job import new_run as job_run
     from placectl.search.local_eval import LocalEvaluator
+    from placectl.search.problem import SWITCHES_OFF
 
     data = files("placectl").joinpath("examples/demo_partial.csv").read_bytes()
-    spec = JobSpec(config=LearnConfig(optimizer=name, max_rollouts=budget, stop_on_placed=False, popsize=4), seed=7)
+    spec = JobSpec(
+        switches=SWITCHES_OFF,
+        config=LearnConfig(optimizer=name, max_rollouts=budget, stop_on_placed=False, popsize=4),
+        subspace="all",
+        seed=7,
+    )
     whole = run_job(data, spec).result
     problem = problem_of(encode_demo(data, spec.encode), spec)
     evaluate = LocalEvaluator(problem)

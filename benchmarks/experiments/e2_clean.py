@@ -25,18 +25,20 @@ import numpy as np  # noqa: E402
 
 def one(args):
     seed, optimizer, budget, jerk_weight = args
+    from dataclasses import replace
+
     from placectl.dmp.plan import Planner
     from placectl.dmp.synthetic import write_demo
     from placectl.search.job import JobSpec, run_job
     from placectl.search.loop import LearnConfig
-    from placectl.search.problem import Switches
+    from placectl.search.problem import SWITCHES_OFF
     from placectl.sim.cost import jerk_per_segment
     from placectl.sim.demo_gen import generate
 
     demo = generate("clean", np.random.default_rng(seed))
     data = write_demo(demo.t_s, demo.pose, fmt="ur", rng=np.random.default_rng(seed), quirks={"flip"})
     spec = JobSpec(
-        switches=Switches(jerk_weight=jerk_weight),
+        switches=replace(SWITCHES_OFF, jerk_weight=jerk_weight),
         seed=seed,
         subspace="all",
         config=LearnConfig(optimizer=optimizer, max_iterations=10**6, max_rollouts=budget, stop_on_placed=False),

@@ -46,17 +46,19 @@ EXPERIMENTS = {"clean": "E2", "noisy": "E3", "partial": "E4", "shifted": "E5"}
 
 def one_run(args: tuple) -> dict:
     experiment, config_name, seed, budget, jerk = args
+    from dataclasses import replace
+
     from placectl.dmp.synthetic import write_demo
     from placectl.search.job import JobSpec, run_job
     from placectl.search.loop import LearnConfig
-    from placectl.search.problem import Switches
+    from placectl.search.problem import SWITCHES_OFF
     from placectl.sim.demo_gen import generate
 
     optimizer, switches, subspace = CONFIGS[config_name]
     demo = generate(experiment, np.random.default_rng(seed))
     data = write_demo(demo.t_s, demo.pose, fmt="ur", rng=np.random.default_rng(seed), quirks={"flip"})
     spec = JobSpec(
-        switches=Switches(**switches),
+        switches=replace(SWITCHES_OFF, **switches),
         config=LearnConfig(optimizer=optimizer, max_iterations=10**6, max_rollouts=budget, stop_on_placed=not jerk),
         subspace=subspace,
         jig_offset_m=demo.jig_offset_m,

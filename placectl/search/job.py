@@ -2,9 +2,11 @@
 
 The steps are also used one by one by the learner service (service.py), which encodes on the encoder
 service, evaluates on sim workers and checkpoints the search after every iteration:
-:func:`spec_from_options` (a gateway job's options as a JobSpec, as ``placectl learn`` builds it from
-its flags), :func:`encode_options_of`, :func:`problem_of` and :func:`new_run`. ``run_job`` is these
-steps with the encoding and the rollouts done locally, so the same job gives the same result in both.
+:func:`spec_from_options` (a job's options as a JobSpec: the one way ``placectl learn``, ``placectl
+submit`` and the learner turn options into the search's types), :func:`encode_options_of`,
+:func:`problem_of` and :func:`new_run`. ``run_job`` is these steps with the encoding and the rollouts done
+locally, so the same options and seed give the same result in both; :func:`result_of` is its result
+document (schemas/result.py), as the learner service assembles it.
 """
 
 from __future__ import annotations
@@ -16,24 +18,33 @@ import numpy as np
 from placectl.dmp.dmp import DmpSequence
 from placectl.dmp.pipeline import encode_demo
 from placectl.schemas.convert_dmp import sequence_from_model
+from placectl.schemas.convert_result import job_result
 from placectl.schemas.encode import EncodeOptions, EncodeResult
-from placectl.schemas.jobs import JobOptions
+from placectl.schemas.options import DEFAULTS, JobOptions
+from placectl.schemas.result import JobResult
 from placectl.search.local_eval import make_evaluator
 from placectl.search.loop import LearnConfig, LearnResult, LearnRun, Progress
 from placectl.search.optimizers import make_optimizer
 from placectl.search.params import ParamLayout
-from placectl.search.problem import Problem, Switches, prepare
+from placectl.search.problem import SWITCHES_OFF, Problem, Switches, prepare
 
 
 @dataclass(frozen=True)
 class JobSpec:
+    """A job as the search runs it; the defaults are ``spec_from_options(JobOptions())``'s. ``workers``:
+    local processes for the rollouts (no effect on the result)."""
+
     encode: EncodeOptions = EncodeOptions()
     switches: Switches = Switches()
     config: LearnConfig = LearnConfig()
-    subspace: str = "all"
-    jig_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    seed: int = 0
+    subspace: str = DEFAULTS.subspace
+    jig_offset_m: tuple[float, float, float] = DEFAULTS.jig_offset_m
+    seed: int = DEFAULTS.seed
     workers: int = 1
+
+
+THESIS_SPEC = JobSpec(switches=SWITCHES_OFF, config=LearnConfig(optimizer="thesis", max_rollouts=None), subspace="all")
+"""The thesis's problem and optimiser: every switch off, all parameters learned, no rollout budget."""
 
 
 @dataclass(frozen=True)
@@ -54,10 +65,10 @@ def with_params(seq: DmpSequence, layout: ParamLayout, theta: np.ndarray) -> Dmp
     return replace(seq, segments=tuple(segments))
 
 
-def spec_from_options(options: JobOptions) -> JobSpec:
-    """A gateway job's options as the JobSpec ``placectl learn`` would build from the same flags."""
+def spec_from_options(options: JobOptions, *, workers: int = 1) -> JobSpec:
+    """A job's options as the JobSpec the search runs (``placectl learn`` and the learner service alike)."""
     return JobSpec(
-        encode=EncodeOptions(split_s=options.split_s),
+        encode=EncodeOptions(read=options.read_options(), split_s=options.split_s),
         switches=Switches(
             smooth_s=options.smooth_s or None,
             jig_frame=options.jig_frame,
@@ -69,11 +80,13 @@ def spec_from_options(options: JobOptions) -> JobSpec:
             max_iterations=options.iterations,
             max_rollouts=options.budget,
             stop_on_placed=not options.keep_going,
+            target_cost=options.target_cost,
             max_wall_s=options.max_wall_s,
         ),
         subspace=options.subspace,
         jig_offset_m=tuple(float(v) for v in options.jig_offset_m),
         seed=options.seed,
+        workers=workers,
     )
 
 
@@ -112,6 +125,21 @@ def run_job(data: bytes, spec: JobSpec, *, source: str = "<demo>", on_progress=N
         evaluate.close()
     learned = with_params(problem.sequence, run.layout, result.best_theta)
     return JobOutcome(problem, problem.sequence, learned, result, learned_rollout)
+
+
+def result_of(outcome: JobOutcome, spec: JobSpec, job_id: str | None = None) -> JobResult:
+    """The result document of a local run (``placectl learn --out``)."""
+    return job_result(
+        initial=outcome.initial,
+        learned=outcome.learned,
+        result=outcome.result,
+        placed=bool(outcome.learned_rollout.placed),
+        reason=outcome.learned_rollout.reason,
+        optimizer=spec.config.optimizer,
+        seed=spec.seed,
+        demo_pose=outcome.problem.demo_pose,
+        job_id=job_id,
+    )
 
 
 def progress_dict(p: Progress) -> dict:

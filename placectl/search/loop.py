@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from placectl.schemas.options import DEFAULTS
 from placectl.search.params import ParamLayout
 
 Evaluate = Callable[[np.ndarray, np.ndarray], list]  # (weights, goals) -> [SampleResult]
@@ -36,13 +37,16 @@ now = time.monotonic  # the wall clock of max_wall_s (tests replace it)
 
 @dataclass(frozen=True)
 class LearnConfig:
-    optimizer: str = "thesis"
-    max_iterations: int = 150
-    max_rollouts: int | None = None
-    stop_on_placed: bool = True
-    target_cost: float | None = None
+    """The loop's options; the defaults are the user's (schemas/options.py DEFAULTS), a JobOptions makes one
+    with search/job.py spec_from_options. ``popsize``: samples per iteration."""
+
+    optimizer: str = DEFAULTS.optimizer
+    max_iterations: int = DEFAULTS.iterations
+    max_rollouts: int | None = DEFAULTS.budget
+    stop_on_placed: bool = not DEFAULTS.keep_going
+    target_cost: float | None = DEFAULTS.target_cost
     popsize: int = 10
-    max_wall_s: float | None = None  # wall time of the search [s]
+    max_wall_s: float | None = DEFAULTS.max_wall_s  # wall time of the search [s]
 
 
 @dataclass(frozen=True)

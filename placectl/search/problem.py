@@ -24,6 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from placectl.dmp.dmp import DmpSequence
+from placectl.schemas.options import DEFAULTS
 from placectl.sim.placement_path import placed_tool_pose
 from placectl.sim.scene import JigPose, SceneConfig
 
@@ -32,11 +33,17 @@ PRESS_M = 0.001
 
 @dataclass(frozen=True)
 class Switches:
-    smooth_s: float | None = None
-    jig_frame: bool = False
-    known_target: bool = False
-    shaping: float = 0.0  # weight of the dense placement cost (cost.placement_shaping); 0 = binary
+    """The switches; the defaults are the user's (schemas/options.py DEFAULTS), :data:`SWITCHES_OFF` is the
+    thesis's problem."""
+
+    smooth_s: float | None = DEFAULTS.smooth_s or None  # Savitzky-Golay window [s]; None = off
+    jig_frame: bool = DEFAULTS.jig_frame
+    known_target: bool = DEFAULTS.known_target
+    shaping: float = DEFAULTS.shaping  # weight of the dense placement cost (cost.placement_shaping); 0 = binary
     jerk_weight: float = 0.0  # the jerk term of 8.2.2 (cost.CostWeights.jerk_weight)
+
+
+SWITCHES_OFF = Switches(smooth_s=None, jig_frame=False, known_target=False, shaping=0.0)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,77 @@
+"""The result document of a learning job: written by ``placectl learn --out`` and by the learner service,
+read by ``placectl result`` and ``placectl export``.
+
+The learner finishes a job with it as the result's bytes (JSON, opaque to the gateway: FinishRequest.result);
+``placectl result JOB --out DIR`` keeps those bytes as ``DIR/result.json``. ``placectl learn --out DIR``
+writes the same document split in files (placectl/cli/result_files.py): ``result.json`` without the two
+DMP sequences and the history, which lie next to it as ``learned.json``, ``initial.json`` and
+``history.json``. JSON Schema: schemas/json/files/job_result.json (scripts/export_schemas.py).
+
+Readers take documents of other producers too: unknown fields are ignored and every field may be missing
+(a document without a learned sequence has nothing to export). Writers set every field they know; dumping
+with ``exclude_unset`` gives back exactly the keys a document had.
+"""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from placectl.schemas.arrays import NDArray
+from placectl.schemas.dmp import DmpSequenceModel
+
+RESULT_FORMAT = 1
+RESULT_FILE = "result.json"
+
+
+class _Document(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="ignore")
+
+
+class ResultSummary(_Document):
+    """What came of the search: the job's summary (also the gateway's ``finished`` event and job summary)."""
+
+    placed: bool | None = Field(default=None, description="the learned parameters place the part")
+    best_cost: float | None = Field(default=None, description="the best cost found (Eq. 7-10); None if not finite")
+    iterations: int | None = Field(default=None, description="iterations run, iteration 0 (the fit) not counted")
+    rollouts: int | None = Field(default=None, description="rollouts simulated, the fit's included")
+    first_placed_rollout: int | None = Field(default=None, description="number of the first placing rollout")
+    stopped_because: str | None = Field(default=None, description="why the search stopped")
+    optimizer: str | None = None
+    seed: int | None = None
+    reason: str | None = Field(default=None, description="why the learned parameters do not place ('' if they do)")
+    claims: int | None = Field(default=None, description="learner service: how many learners claimed the job")
+    resumed_from: int | None = Field(default=None, description="learner service: the checkpoint it resumed from")
+    evaluator: str | None = Field(default=None, description="learner service: where the rollouts ran")
+    learner_id: str | None = Field(default=None, description="learner service: who finished the job")
+
+
+class HistoryRow(_Document):
+    """One iteration of the search (search/loop.py Progress)."""
+
+    iteration: int
+    best_cost: float
+    rollouts: int | None = None
+    current_cost: float | None = Field(default=None, description="mean cost of the iteration's samples")
+    placed: bool | None = Field(default=None, description="any sample placed so far")
+    first_placed_rollout: int | None = None
+    executed: int | None = Field(default=None, description="samples of the iteration that passed the pre-check")
+    sigma_norms: dict[str, float] | None = Field(default=None, description="exploration: weights, goals")
+
+
+class JobResult(_Document):
+    """A learning job's result: the learned and the initial DMP sequence, the summary, the history."""
+
+    format: int | str = Field(default=RESULT_FORMAT, description="the document's format (1)")
+    job_id: str | None = Field(default=None, description="the gateway's job id; None for a local run")
+    summary: ResultSummary = ResultSummary()
+    learned: DmpSequenceModel | None = Field(default=None, description="the DMP sequence learned")
+    initial: DmpSequenceModel | None = Field(default=None, description="the DMP sequence the search started from")
+    best_theta: list[float] | None = Field(default=None, description="the learned parameters, flattened (ParamLayout)")
+    history: list[HistoryRow] = []
+    demo_pose: NDArray | None = Field(
+        default=None, description="(T, n_dof) the cost's reference trajectory on the plan grid [m, rad]"
+    )
+
+    def to_json(self, **dump) -> str:
+        """The document's JSON text (only the fields it was given: ``exclude_unset``)."""
+        return self.model_dump_json(exclude_unset=True, **dump)
