@@ -49,8 +49,8 @@ class HistoryRow(_Document):
     """One iteration of the search (search/loop.py Progress)."""
 
     iteration: int
-    best_cost: float
     rollouts: int | None = None
+    best_cost: float
     current_cost: float | None = Field(default=None, description="mean cost of the iteration's samples")
     placed: bool | None = Field(default=None, description="any sample placed so far")
     first_placed_rollout: int | None = None

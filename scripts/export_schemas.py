@@ -5,6 +5,8 @@
                                 (``model_json_schema()``, as ``schemas.wire.message_json_schemas()``)
     schemas/json/envelope.json  the msgpack envelope: {"v": 1, "type": <type>, "body": <that type's body>}
                                 or the error envelope {"v": 1, "type": "error", "code": <WireCode>, "message"}
+    schemas/json/files/<name>.json  documents users read as files, not messages (DOCUMENTS: the result
+                                of a job, schemas/result.py JobResult, as ``placectl learn --out`` writes it)
 
 Files are JSON with sorted keys, indent 2 and a trailing newline. A ``<type>.json`` whose type is no
 longer registered is deleted. Run after changing a message model or the registry:
@@ -22,11 +24,14 @@ from pathlib import Path
 
 from placectl.errors import WireCode
 from placectl.schemas.messages import MESSAGE_TYPES
+from placectl.schemas.result import JobResult
 from placectl.schemas.wire import ERROR_TYPE, MAX_ERROR_CHARS, WIRE_VERSION, message_json_schemas
 
 JSON_DIR = Path(__file__).resolve().parents[1] / "schemas" / "json"
 ENVELOPE_FILE = "envelope.json"
 JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+FILES_DIR = "files"
+DOCUMENTS = {"job_result": JobResult}
 
 
 def render(schema: dict) -> str:
@@ -78,18 +83,26 @@ def envelope_schema() -> dict:
     }
 
 
+def document_schema(name: str) -> dict:
+    """JSON Schema of a document of DOCUMENTS (a file, not a message)."""
+    return {"$schema": JSON_SCHEMA_DIALECT, **DOCUMENTS[name].model_json_schema(mode="serialization")}
+
+
 def expected_files() -> dict[str, str]:
-    """File name -> text of everything ``schemas/json/`` should hold."""
+    """File name (relative to ``schemas/json/``) -> text of everything ``schemas/json/`` should hold."""
     files = {f"{name}.json": render(schema) for name, schema in message_json_schemas().items()}
     if ENVELOPE_FILE in files:
         raise RuntimeError(f"a message type may not be named {ENVELOPE_FILE[:-5]!r}: its file would be the envelope's")
     files[ENVELOPE_FILE] = render(envelope_schema())
+    files.update({f"{FILES_DIR}/{name}.json": render(document_schema(name)) for name in DOCUMENTS})
     return dict(sorted(files.items()))
 
 
 def stale_files(out: Path, files: dict[str, str]) -> list[Path]:
-    """``*.json`` files in ``out`` that no registered type (nor the envelope) accounts for."""
-    return sorted(p for p in out.glob("*.json") if p.name not in files)
+    """``*.json`` files in ``out`` (and ``out/files``) that no registered type, document or the envelope
+    accounts for."""
+    found = [*out.glob("*.json"), *(out / FILES_DIR).glob("*.json")]
+    return sorted(p for p in found if p.relative_to(out).as_posix() not in files)
 
 
 def out_of_date(out: Path) -> list[str]:
@@ -117,6 +130,7 @@ def export(out: Path) -> list[Path]:
     for name, text in files.items():
         path = out / name
         if not path.is_file() or path.read_text(encoding="utf-8") != text:
+            path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(text, encoding="utf-8")
             changed.append(path)
     return changed

@@ -9,16 +9,18 @@ placectl.robot_program. Same result and options, byte-identical output.
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
 import typer
 
 from placectl.cli.app import app
-from placectl.cli.common import note
-from placectl.cli.result_files import finite_or_none, learned_sequence_of, parse_json, read_result_file, summary_of
+from placectl.cli.common import note, print_json
+from placectl.cli.result_files import learned_sequence_of, parse_json, read_result_file, result_model
 from placectl.errors import InputError, NotFoundError, OptionError
 from placectl.schemas.keys import validate_id
+from placectl.schemas.result import JobResult, ResultSummary
 
 FORMATS = ("urscript", "joints-csv", "json")
 MOTIONS = ("servoj", "movel")
@@ -66,8 +68,9 @@ def _check_options(
         raise OptionError(f"--blend must be between 0 and 0.05 m; got {blend}")
 
 
-def _from_gateway(job_id: str, connect: str | None, config: Path | None) -> tuple[dict, str | None]:
-    """The job's result document and its state; NotFoundError when it is unfinished or has none."""
+def _from_gateway(job_id: str, connect: str | None, config: Path | None) -> tuple[JobResult, str | None]:
+    """The job's result document (its summary completed by the gateway's) and its state; NotFoundError when
+    it is unfinished or has none."""
     from placectl.cli.connection import connected
     from placectl.cli.progress_view import TERMINAL
     from placectl.clients.gateway import job_result
@@ -79,25 +82,25 @@ def _from_gateway(job_id: str, connect: str | None, config: Path | None) -> tupl
         raise NotFoundError(
             f"job {job_id} is {state}: not finished, nothing to export yet; `placectl watch {job_id}` waits for it"
         )
-    doc = parse_json(reply.result)
-    if not isinstance(doc, dict):
+    value = parse_json(reply.result)
+    if not isinstance(value, dict):
         error = f" (error: {reply.error})" if reply.error else ""
         raise NotFoundError(f"job {job_id} is {state} and has no result to export{error}")
-    own = doc.get("summary") if isinstance(doc.get("summary"), dict) else {}
-    return {**doc, "summary": {**(reply.summary or {}), **own}}, state
+    doc = result_model(value, f"job {job_id}")
+    own = doc.summary.model_dump(exclude_unset=True)
+    summary = ResultSummary.model_validate({**(reply.summary or {}), **own})
+    return doc.model_copy(update={"summary": summary}), state
 
 
-def _info(doc: dict, job_id: str):
+def _info(doc: JobResult, job_id: str):
     from placectl.robot_program import ProgramInfo
 
-    s = summary_of(doc)
-    seed = s.get("seed")
-    placed = s.get("placed")
+    s = doc.summary
     return ProgramInfo(
         job_id=job_id,
-        seed=seed if isinstance(seed, int) and not isinstance(seed, bool) else None,
-        best_cost=finite_or_none(s.get("best_cost")),
-        placed=placed if isinstance(placed, bool) else None,
+        seed=s.seed,
+        best_cost=s.best_cost if s.best_cost is not None and math.isfinite(s.best_cost) else None,
+        placed=s.placed,
     )
 
 
@@ -142,6 +145,9 @@ def export(
         None, "--connect", envvar="PLACE_ZENOH_CONNECT", help="router endpoints, comma separated"
     ),
     config: Path | None = typer.Option(None, "--config", envvar="PLACE_ZENOH_CONFIG", help="json5 zenoh config file"),
+    as_json: bool = typer.Option(
+        False, "--json", help="print what was exported as JSON on stdout (needs -o FILE: stdout carries the JSON)"
+    ),
 ) -> int:
     from placectl import robot_program as rp
     from placectl.sim.joint_trajectory import executable_joint_trajectory
@@ -150,14 +156,15 @@ def export(
     if (job_id is None) == (result_path is None):
         raise OptionError("give exactly one of JOB (a job on the gateway) or --result PATH (a result.json)")
     _check_options(fmt, motion, time_scale, lookahead, gain, spacing, blend)
+    if as_json and (out is None or out == "-"):
+        raise OptionError("--json prints a summary on stdout: give -o FILE for the exported text")
     if job_id is not None:
         validate_id(job_id, what="job id")
         doc, state = _from_gateway(job_id, connect, config)
         name = job_id
     else:
         doc, state = read_result_file(result_path), None
-        found = doc.get("job_id")
-        name = found if isinstance(found, str) and found.strip() else LOCAL_JOB
+        name = doc.job_id if doc.job_id and doc.job_id.strip() else LOCAL_JOB
     seq = learned_sequence_of(doc, f"job {name}" if job_id else str(result_path))
     info = _info(doc, name)
     traj = executable_joint_trajectory(seq, Ur5Kinematics(), time_scale=time_scale)
@@ -171,6 +178,25 @@ def export(
         text = rp.urscript_servoj(traj, info, lookahead_time_s=lookahead, gain=gain)
     where = _write(text, out)
     fastest = int((traj.max_speed_rad_s / traj.speed_limit_rad_s).argmax())
+    if as_json:
+        print_json(
+            {
+                "job_id": name,
+                "state": state,
+                "format": fmt,
+                "motion": motion if fmt == "urscript" else None,
+                "out": where,
+                "samples": traj.n_samples,
+                "duration_s": traj.duration_s,
+                "dt_s": traj.dt_s,
+                "fastest_joint": traj.joint_names[fastest],
+                "fastest_joint_speed_rad_s": float(traj.max_speed_rad_s[fastest]),
+                "fastest_joint_limit_rad_s": float(traj.speed_limit_rad_s[fastest]),
+                "placed": info.placed,
+                "seed": info.seed,
+                "best_cost": info.best_cost,
+            }
+        )
     note(
         f"exported job {name} as {fmt}{f' ({motion})' if fmt == 'urscript' else ''} to {where}: {traj.n_samples} samples, "
         f"{traj.duration_s:.3f} s at {1 / traj.dt_s:g} Hz, fastest joint {traj.joint_names[fastest]} "

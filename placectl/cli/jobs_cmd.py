@@ -13,74 +13,22 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
-from typing import get_args
 
 import typer
+from pydantic import ValidationError
 
 from placectl.cli.app import app
-from placectl.cli.common import build_options, note, parse_floats, print_json, read_demo_file
+from placectl.cli.common import note, print_json, read_demo_file
 from placectl.cli.connection import config_opt, connect_opt, connected, default_client_id, json_opt
 from placectl.cli.encode_cmd import max_demo_bytes
-from placectl.cli.learn_cmd import MAX_ITERATIONS
+from placectl.cli.option_flags import job_option_flags
 from placectl.cli.progress_view import TERMINAL, fmt_cost, watch_and_report, yes_no
-from placectl.cli.result_files import parse_json, write_result
-from placectl.cli.sim_cmd import jig_offset
-from placectl.errors import NotFoundError, OptionError
-from placectl.schemas.jobs import MAX_WALL_S, JobOptions, JobState, ProgressEvent
+from placectl.cli.result_files import parse_json, result_model, write_result
+from placectl.errors import InputError, NotFoundError, OptionError
+from placectl.schemas.jobs import JobState, ProgressEvent
 from placectl.schemas.keys import validate_id
-
-
-def job_options(
-    *,
-    optimizer: str,
-    iterations: int,
-    budget: int | None,
-    seed: int,
-    jig_offset_m: str | None,
-    smooth: float | None,
-    jig_frame: bool,
-    known_target: bool,
-    shaping: float,
-    subspace: str,
-    keep_going: bool,
-    split: str | None,
-    max_wall_s: float | None = None,
-) -> JobOptions:
-    """The flags of ``placectl learn`` checked with its messages, as the JobOptions the gateway stores."""
-    optimizers = get_args(JobOptions.model_fields["optimizer"].annotation)
-    subspaces = get_args(JobOptions.model_fields["subspace"].annotation)
-    if optimizer not in optimizers:
-        raise OptionError(f"--optimizer must be one of {', '.join(optimizers)}; got {optimizer!r}")
-    if subspace not in subspaces:
-        raise OptionError(f"--subspace must be one of {', '.join(subspaces)}; got {subspace!r}")
-    if not 0 <= iterations <= MAX_ITERATIONS:
-        raise OptionError(f"--iterations must be between 0 and {MAX_ITERATIONS}; got {iterations}")
-    if budget is not None and not 1 <= budget <= 10 * MAX_ITERATIONS:
-        raise OptionError(f"--budget must be between 1 and {10 * MAX_ITERATIONS} rollouts; got {budget}")
-    if seed < 0:
-        raise OptionError(f"--seed must be a non-negative integer; got {seed}")
-    if not (math.isfinite(shaping) and shaping >= 0) or (
-        smooth is not None and not (math.isfinite(smooth) and 0 <= smooth <= 5)
-    ):
-        raise OptionError("--shaping must be >= 0 and --smooth between 0 and 5 s")
-    if max_wall_s is not None and not (math.isfinite(max_wall_s) and 0 < max_wall_s <= MAX_WALL_S):
-        raise OptionError(f"--max-wall-s must be more than 0 and at most {MAX_WALL_S:.0f} s; got {max_wall_s:g}")
-    return build_options(
-        JobOptions,
-        optimizer=optimizer,
-        iterations=iterations,
-        budget=budget,
-        seed=seed,
-        jig_offset_m=jig_offset(jig_offset_m),
-        split_s=parse_floats(split, "--split"),
-        smooth_s=0.0 if smooth is None else smooth,
-        jig_frame=jig_frame,
-        known_target=known_target,
-        shaping=shaping,
-        subspace=subspace,
-        keep_going=keep_going,
-        max_wall_s=max_wall_s,
-    )
+from placectl.schemas.options import JobOptions
+from placectl.schemas.result import ResultSummary
 
 
 def _check_timeout(timeout: float | None) -> None:
@@ -93,32 +41,12 @@ def _check_job_id(job_id: str) -> str:
 
 
 @app.command()
+@job_option_flags()
 def submit(
     demo: Path = typer.Argument(..., help="demonstration CSV"),
     wait: bool = typer.Option(False, "--wait", help="follow the job's progress and exit with its outcome"),
     as_json: bool = json_opt(),
     key: str | None = typer.Option(None, "--key", help="your job key: submitting again with it re-attaches to the job"),
-    optimizer: str = typer.Option("cma", "--optimizer", help="thesis | thesis-basic | pgpe | cma"),
-    iterations: int = typer.Option(150, "--iterations", help="iteration budget"),
-    budget: int | None = typer.Option(300, "--budget", help="rollout budget"),
-    seed: int = typer.Option(0, "--seed", help="seed of the search: the same seed gives the same result"),
-    split: str | None = typer.Option(None, "--split", help="manual split times [s]"),
-    jig_offset_m: str | None = typer.Option(
-        None, "--jig-offset", help="DX,DY,DZ [m]: the jig moved since the demonstration"
-    ),
-    smooth: float | None = typer.Option(0.6, "--smooth", help="Savitzky-Golay window [s] before encoding; 0 = off"),
-    jig_frame: bool = typer.Option(True, "--jig-frame/--no-jig-frame", help="goals move with the jig"),
-    known_target: bool = typer.Option(
-        True, "--known-target/--no-known-target", help="the last goal is the jig's placed pose"
-    ),
-    shaping: float = typer.Option(
-        1.0, "--shaping", help="weight of the dense placement cost; 0 = the thesis's binary cost"
-    ),
-    subspace: str = typer.Option("goals", "--subspace", help="what pgpe / cma learn: all | goals | last"),
-    keep_going: bool = typer.Option(False, "--keep-going", help="do not stop at the first placement"),
-    max_wall_s: float | None = typer.Option(
-        None, "--max-wall-s", help="stop the search after this many seconds (default: the gateway's limit)"
-    ),
     client: str | None = typer.Option(
         None, "--client", envvar="PLACE_CLIENT_ID", help="client id (default: your user name)"
     ),
@@ -127,25 +55,11 @@ def submit(
     ),
     connect: str | None = connect_opt(),
     config: Path | None = config_opt(),
+    options: JobOptions | None = None,
 ) -> int:
     """Submit a learning job to the gateway; prints its id (with --wait: follows it, exits with its outcome)."""
     from placectl.clients.gateway import submit_job
 
-    options = job_options(
-        optimizer=optimizer,
-        iterations=iterations,
-        budget=budget,
-        seed=seed,
-        jig_offset_m=jig_offset_m,
-        smooth=smooth,
-        jig_frame=jig_frame,
-        known_target=known_target,
-        shaping=shaping,
-        subspace=subspace,
-        keep_going=keep_going,
-        split=split,
-        max_wall_s=max_wall_s,
-    )
     _check_timeout(timeout)
     client_id = validate_id(client, what="client id (--client)") if client else default_client_id()
     if key is not None:
@@ -313,10 +227,14 @@ def result(
                 f"job {job_id} is {reply.state.value}: no result yet; `placectl watch {job_id}` waits for it"
             )
         events = _all_events(session, job_id) if out is not None else []
-    parsed = parse_json(reply.result)
+    doc = _result_doc(reply)
     written: list[str] = []
     if out is not None:
-        written = write_result(out, reply, parsed, events)
+        written = write_result(out, reply, events)
+    try:
+        summary = ResultSummary.model_validate(reply.summary)
+    except ValidationError:  # a gateway's summary of another learner's making: the JSON still has it all
+        summary = ResultSummary()
     if as_json:
         print_json(
             {
@@ -325,28 +243,33 @@ def result(
                 "summary": reply.summary,
                 "error": reply.error,
                 "result_bytes": None if reply.result is None else len(reply.result),
-                "result": parsed,
+                "result": None if doc is None else doc.model_dump(mode="json", exclude_unset=True),
                 "files": written,
             }
         )
     else:
-        s = reply.summary
         line = f"{job_id}: {reply.state.value}"
         for name in ("best_cost", "iterations", "rollouts", "first_placed_rollout", "stopped_because"):
-            if s.get(name) is not None:
-                value = (
-                    fmt_cost(s[name])
-                    if name == "best_cost"
-                    else yes_no(s[name])
-                    if isinstance(s[name], bool)
-                    else s[name]
-                )
-                line += f"   {name.replace('_', ' ')} {value}"
+            value = getattr(summary, name)
+            if value is not None:
+                line += f"   {name.replace('_', ' ')} {fmt_cost(value) if name == 'best_cost' else value}"
         print(line + (f"   error: {reply.error}" if reply.error else ""))
         if not reply.result:
             note(f"job {job_id} has no result ({reply.state.value})")
     if written:
         note(f"wrote {', '.join(written)} in {out}")
+
+
+def _result_doc(reply):
+    """The reply's result document, or None when it has none or its bytes are not one (said on stderr)."""
+    value = parse_json(reply.result)
+    if not isinstance(value, dict):
+        return None
+    try:
+        return result_model(value, f"job {reply.job_id}")
+    except InputError as err:
+        note(f"note: {err}")
+        return None
 
 
 def _all_events(session, job_id: str) -> list[ProgressEvent]:

@@ -1,22 +1,27 @@
-"""``placectl learn``: a learning job run locally (no Zenoh), with progress and outputs."""
+"""``placectl learn``: a learning job run locally (no Zenoh), with progress and outputs.
+
+Its learning and reading flags are JobOptions's fields (option_flags.py), as ``placectl submit``'s are: the
+same options and seed give the same result locally and as a job. ``--out DIR`` writes the result document
+(schemas/result.py) as files (result_files.write_result_files) and the plots."""
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
-import numpy as np
 import typer
 
 from placectl.cli.app import app
-from placectl.cli.common import build_options, note, parse_floats, print_json, read_demo_file
-from placectl.cli.encode_cmd import max_demo_bytes, read_options
-from placectl.cli.sim_cmd import jig_offset
+from placectl.cli.common import note, print_json, read_demo_file
+from placectl.cli.encode_cmd import max_demo_bytes
+from placectl.cli.option_flags import job_option_flags
+from placectl.cli.progress_view import fmt_cost
+from placectl.cli.result_files import write_result_files
 from placectl.errors import ExitCode, OptionError
-from placectl.schemas.encode import EncodeOptions
+from placectl.schemas.options import JobOptions
+from placectl.schemas.result import JobResult
 
-MAX_ITERATIONS = 100_000
+MAX_WORKERS = 64
 
 
 class ProgressPrinter:
@@ -66,75 +71,20 @@ class StopOnInterrupt:
 
 
 @app.command()
+@job_option_flags()
 def learn(
     demo: Path = typer.Argument(..., help="demonstration CSV"),
-    optimizer: str = typer.Option("cma", "--optimizer", help="thesis | thesis-basic | pgpe | cma"),
-    iterations: int = typer.Option(150, "--iterations", help="iteration budget"),
-    budget: int | None = typer.Option(300, "--budget", help="rollout budget"),
-    seed: int = typer.Option(0, "--seed", help="seed of the search: the same seed gives the same result"),
-    jig_offset_m: str | None = typer.Option(
-        None, "--jig-offset", help="DX,DY,DZ [m]: the jig moved since the demonstration"
-    ),
-    workers: int = typer.Option(1, "--workers", help="processes for rollouts"),
-    smooth: float | None = typer.Option(0.6, "--smooth", help="Savitzky-Golay window [s] before encoding; 0 = off"),
-    jig_frame: bool = typer.Option(True, "--jig-frame/--no-jig-frame", help="goals move with the jig"),
-    known_target: bool = typer.Option(
-        True, "--known-target/--no-known-target", help="the last goal is the jig's placed pose"
-    ),
-    shaping: float = typer.Option(
-        1.0, "--shaping", help="weight of the dense placement cost; 0 = the thesis's binary cost"
-    ),
-    subspace: str = typer.Option("goals", "--subspace", help="what pgpe / cma learn: all | goals | last"),
-    keep_going: bool = typer.Option(False, "--keep-going", help="do not stop at the first placement"),
-    target_cost: float | None = typer.Option(None, "--target-cost", help="stop once the best cost is at or below this"),
-    split: str | None = typer.Option(None, "--split", help="manual split times [s]"),
+    workers: int = typer.Option(1, "--workers", help="processes for rollouts (the result does not depend on it)"),
     as_json: bool = typer.Option(False, "--json", help="print JSON on stdout"),
     out: Path | None = typer.Option(None, "--out", help="directory for the learned DMPs, history and plots"),
-) -> None:
+    options: JobOptions | None = None,
+) -> int:
     """Improve the demonstration's DMPs by policy search in the simulation, locally."""
-    from placectl.search.job import JobSpec, run_job
-    from placectl.search.loop import LearnConfig
-    from placectl.search.optimizers import OPTIMIZERS, SUBSPACES
-    from placectl.search.problem import Switches
+    from placectl.search.job import result_of, run_job, spec_from_options
 
-    if optimizer not in OPTIMIZERS:
-        raise OptionError(f"--optimizer must be one of {', '.join(OPTIMIZERS)}; got {optimizer!r}")
-    if subspace not in SUBSPACES:
-        raise OptionError(f"--subspace must be one of {', '.join(SUBSPACES)}; got {subspace!r}")
-    if not 0 <= iterations <= MAX_ITERATIONS:
-        raise OptionError(f"--iterations must be between 0 and {MAX_ITERATIONS}; got {iterations}")
-    if budget is not None and not 1 <= budget <= 10 * MAX_ITERATIONS:
-        raise OptionError(f"--budget must be between 1 and {10 * MAX_ITERATIONS} rollouts; got {budget}")
-    if not 1 <= workers <= 64:
-        raise OptionError(f"--workers must be between 1 and 64; got {workers}")
-    if seed < 0:
-        raise OptionError(f"--seed must be a non-negative integer; got {seed}")
-    if target_cost is not None and not (np.isfinite(target_cost) and target_cost >= 0):
-        raise OptionError(f"--target-cost must be a finite number >= 0; got {target_cost}")
-    if not (np.isfinite(shaping) and shaping >= 0) or (
-        smooth is not None and not (np.isfinite(smooth) and 0 <= smooth <= 5)
-    ):
-        raise OptionError("--shaping must be >= 0 and --smooth between 0 and 5 s")
-    encode = build_options(
-        EncodeOptions,
-        read=read_options("auto", "m", "rad", "s", None, None, None, False),
-        split_s=parse_floats(split, "--split"),
-    )
-    spec = JobSpec(
-        encode=encode,
-        switches=Switches(smooth_s=smooth or None, jig_frame=jig_frame, known_target=known_target, shaping=shaping),
-        config=LearnConfig(
-            optimizer=optimizer,
-            max_iterations=iterations,
-            max_rollouts=budget,
-            stop_on_placed=not keep_going,
-            target_cost=target_cost,
-        ),
-        subspace=subspace,
-        jig_offset_m=jig_offset(jig_offset_m),
-        seed=seed,
-        workers=workers,
-    )
+    if not 1 <= workers <= MAX_WORKERS:
+        raise OptionError(f"--workers must be between 1 and {MAX_WORKERS}; got {workers}")
+    spec = spec_from_options(options, workers=workers)
     printer = ProgressPrinter()
     limit = max_demo_bytes()
     stop = StopOnInterrupt()
@@ -143,43 +93,28 @@ def learn(
     finally:
         stop.restore()
         printer.close()
-    r = job.result
-    summary = {
-        "placed": bool(job.learned_rollout.placed),
-        "best_cost": r.best_cost,
-        "iterations": r.iterations,
-        "rollouts": r.rollouts,
-        "first_placed_rollout": r.first_placed_rollout,
-        "stopped_because": r.stopped_because,
-        "optimizer": optimizer,
-        "seed": seed,
-        "reason": job.learned_rollout.reason,
-    }
+    doc = result_of(job, spec)
+    s = doc.summary
     if out is not None:
-        write_outputs(out, job, summary)
+        write_outputs(out, job, doc)
     if as_json:
-        print_json(summary)
+        print_json(s.model_dump(mode="json", exclude_unset=True))
     else:
         print(
-            f"placed: {'yes' if summary['placed'] else 'no'}   best cost {r.best_cost:.3f}   {r.iterations} iterations, "
-            f"{r.rollouts} rollouts   first placed at rollout {r.first_placed_rollout}   ({r.stopped_because})"
+            f"placed: {'yes' if s.placed else 'no'}   best cost {fmt_cost(s.best_cost)}   {s.iterations} iterations, "
+            f"{s.rollouts} rollouts   first placed at rollout {s.first_placed_rollout}   ({s.stopped_because})"
         )
-        if job.learned_rollout.reason:
-            print(f"why not placed: {job.learned_rollout.reason}")
+        if s.reason:
+            print(f"why not placed: {s.reason}")
     if out is not None:
-        note(f"wrote {out}/learned.json, history.json, result.json, trajectories.png, cost.png")
-    return 0 if summary["placed"] else int(ExitCode.NOT_PLACED)
+        note(f"wrote {out}/result.json, learned.json, initial.json, history.json, trajectories.png, cost.png")
+    return 0 if s.placed else int(ExitCode.NOT_PLACED)
 
 
-def write_outputs(out: Path, job, summary: dict) -> None:
+def write_outputs(out: Path, job, doc: JobResult) -> None:
+    """The result document's files (result_files.write_result_files) and the plots."""
     from placectl.plots import plot_cost_history, plot_learned
-    from placectl.schemas.convert_dmp import sequence_to_model
-    from placectl.search.job import progress_dict
 
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "learned.json").write_text(sequence_to_model(job.learned).model_dump_json(indent=1))
-    (out / "initial.json").write_text(sequence_to_model(job.initial).model_dump_json(indent=1))
-    (out / "history.json").write_text(json.dumps([progress_dict(p) for p in job.result.history], indent=1))
-    (out / "result.json").write_text(json.dumps(summary, indent=1))
+    write_result_files(out, doc)
     plot_learned(job.problem.demo_pose, job.initial, job.learned, out / "trajectories.png")
     plot_cost_history(job.result.history, out / "cost.png")

@@ -18,7 +18,6 @@ import time
 from collections import deque
 
 from placectl.cli.common import note, print_json
-from placectl.cli.result_files import first_of
 from placectl.errors import ExitCode, TimeoutError_, UnavailableError
 from placectl.schemas.jobs import JobState, JobSummary, ProgressEvent
 
@@ -106,7 +105,7 @@ class ProgressView:
                 value = d.get(name, d.get("iterations") if name == "iteration" else None)
                 if value is not None:
                     setattr(self, name, value)
-            reported = first_of(d, "live_workers", "workers")
+            reported = d.get("live_workers")
             if isinstance(reported, int) and not isinstance(reported, bool):
                 self.workers = reported
             rate = d.get("rollouts_per_s")

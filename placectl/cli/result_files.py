@@ -1,27 +1,33 @@
-"""A finished job's result as files: what ``placectl result --out`` writes and ``placectl export`` reads.
+"""A job's result document (schemas/result.py JobResult) as files: what ``placectl learn --out`` and
+``placectl result --out`` write, and what ``placectl export --result`` reads.
 
-The learner's result is a JSON document (services/learner/service.py: ``learned`` and ``initial`` DMP
-sequences, ``summary``, ``best_theta``, ``history``); the helpers read it tolerantly (other names for the
-same things, a missing history) so that a result of another format still gives what it can.
-``placectl learn --out DIR`` writes the same sequences as ``learned.json`` / ``initial.json`` next to a
-``result.json`` that holds only the summary: :func:`read_result_file` accepts both layouts.
+    DIR/result.json       the document. ``result --out``: the learner's bytes as they are; ``learn --out``: the
+                          document without the two DMP sequences and the history, which lie next to it as
+    DIR/learned.json      the learned DMP sequence,
+    DIR/initial.json      the sequence the search started from,
+    DIR/history.json      the history (``result --out``: the job's progress events if the document has none).
+
+``result --out`` adds summary.json (the gateway's view: job id, state, summary, error), trajectory.json
+(the sequences' planned poses) and the plots cost.png and trajectories.png. :func:`read_result_file`
+reads either layout back into one JobResult.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
-import math
 from pathlib import Path
 from types import SimpleNamespace
+
+from pydantic import ValidationError
 
 from placectl.cli.common import note
 from placectl.errors import InputError, NotFoundError
 from placectl.schemas.jobs import ProgressEvent
+from placectl.schemas.result import RESULT_FILE, HistoryRow, JobResult
 
-LEARNED_KEYS = ("learned", "learned_dmps", "learned_sequence")
-INITIAL_KEYS = ("initial", "initial_dmps", "initial_sequence")
 MAX_RESULT_BYTES = 256 * 1024 * 1024
+PARTS = {"learned": "learned.json", "initial": "initial.json", "history": "history.json"}  # learn --out's own files
 
 
 def parse_json(data: bytes | None):
@@ -34,71 +40,102 @@ def parse_json(data: bytes | None):
         return None
 
 
-def first_of(d: dict, *names: str):
-    """The value of the first of ``names`` that ``d`` has (and is not None), else None."""
-    for name in names:
-        if d.get(name) is not None:
-            return d[name]
-    return None
+def result_model(value: dict, where: str) -> JobResult:
+    """A result document's JSON object as the JobResult; InputError (one line) when it is not one."""
+    try:
+        return JobResult.model_validate(value)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        at = ".".join(str(p) for p in first["loc"])
+        if first["loc"] and first["loc"][0] in ("learned", "initial"):
+            raise InputError(
+                f"{where}: the {first['loc'][0]} sequence is not a valid DMP sequence: {at}: {first['msg']}"
+            ) from None
+        raise InputError(f"{where}: not a result document: {at}: {first['msg']}") from None
 
 
-def write_result(out: Path, reply, parsed, events: list[ProgressEvent]) -> list[str]:
-    """result.json (the raw bytes, always when there are any) and summary.json; then what can be made of the
-    result: learned.json / initial.json (DMP sequences), trajectory.json (their planned poses), history.json
-    and cost.png (the result's history, else the progress events), trajectories.png."""
+def write_result_files(out: Path, doc: JobResult) -> list[str]:
+    """``learn --out``'s layout: result.json without the parts, and each part that the document has."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / RESULT_FILE).write_text(doc.to_json(exclude=set(PARTS), indent=1))
+    return [RESULT_FILE, *_write_parts(out, doc, doc.history)]
+
+
+def _write_parts(out: Path, doc: JobResult, history: list[HistoryRow]) -> list[str]:
+    written = []
+    for name in ("learned", "initial"):
+        seq = getattr(doc, name)
+        if seq is not None:
+            (out / PARTS[name]).write_text(seq.model_dump_json(indent=1))
+            written.append(PARTS[name])
+    if history:
+        rows = [row.model_dump(mode="json", exclude_unset=True) for row in history]
+        (out / PARTS["history"]).write_text(json.dumps(rows, indent=1))
+        written.append(PARTS["history"])
+    return written
+
+
+def write_result(out: Path, reply, events: list[ProgressEvent]) -> list[str]:
+    """``result --out``: result.json (the raw bytes, whenever there are any) and summary.json; then what the
+    document gives: its sequences and history (else the progress events'), trajectory.json and the plots."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
-
-    def put(name: str, text: str | bytes) -> None:
-        (out / name).write_bytes(text if isinstance(text, bytes) else text.encode())
-        written.append(name)
-
     if reply.result:
-        put("result.json", reply.result)  # the learner's bytes as they are, whatever their format
-    put(
-        "summary.json",
-        json.dumps(
-            {"job_id": reply.job_id, "state": reply.state.value, "summary": reply.summary, "error": reply.error},
-            indent=1,
-        ),
-    )
-    d = parsed if isinstance(parsed, dict) else {}
+        (out / RESULT_FILE).write_bytes(reply.result)  # the learner's bytes as they are
+        written.append(RESULT_FILE)
+    gateway_view = {"job_id": reply.job_id, "state": reply.state.value, "summary": reply.summary, "error": reply.error}
+    (out / "summary.json").write_text(json.dumps(gateway_view, indent=1))
+    written.append("summary.json")
+    doc = _readable(reply)
+    history = doc.history or _event_history(events)
+    written += _write_parts(out, doc, history)
+    if history and _plot(lambda: _plot_cost(history, out / "cost.png")):
+        written.append("cost.png")
     seqs = {}
-    for name, keys in (("learned", LEARNED_KEYS), ("initial", INITIAL_KEYS)):
-        value = first_of(d, *keys)
-        if value is None:
-            continue
-        put(f"{name}.json", json.dumps(value, indent=1))
-        with contextlib.suppress(Exception):
-            seqs[name] = sequence_of(value)
-    history = _history(d, events)
-    if history:
-        put("history.json", json.dumps(history, indent=1))
-        if _plot(lambda: _plot_cost(history, out / "cost.png")):
-            written.append("cost.png")
+    for name, seq in (("learned", doc.learned), ("initial", doc.initial)):
+        with contextlib.suppress(Exception):  # a sequence whose shapes do not fit: its JSON file is all it gives
+            seqs[name] = sequence_of(seq)
     if "learned" in seqs:
         with contextlib.suppress(Exception):
-            put("trajectory.json", json.dumps(_trajectories(seqs), indent=1))
-        if "initial" in seqs and _plot(lambda: _plot_trajectories(d, seqs, out / "trajectories.png")):
+            (out / "trajectory.json").write_text(json.dumps(_trajectories(seqs), indent=1))
+            written.append("trajectory.json")
+        if "initial" in seqs and _plot(lambda: _plot_trajectories(doc, seqs, out / "trajectories.png")):
             written.append("trajectories.png")
     return written
 
 
-def sequence_of(value):
-    """A DMP sequence's JSON value as the encoder's DmpSequence (pydantic ValidationError if it is not one)."""
-    from placectl.schemas.convert_dmp import sequence_from_model
-    from placectl.schemas.dmp import DmpSequenceModel
+def _readable(reply) -> JobResult:
+    """The reply's document, or an empty one (with a note) when its bytes are not a result document."""
+    value = parse_json(reply.result)
+    if reply.result and not isinstance(value, dict):
+        note(f"note: the result of job {reply.job_id} is not a JSON object: kept as result.json only")
+        return JobResult()
+    try:
+        return result_model(value or {}, f"job {reply.job_id}")
+    except InputError as err:
+        note(f"note: {err}; kept as result.json only")
+        return JobResult()
 
-    return sequence_from_model(DmpSequenceModel.model_validate(value))
 
-
-def _history(d: dict, events: list[ProgressEvent]) -> list[dict]:
-    """Per-iteration costs: the result's own history if it has one, else the progress events'."""
-    value = first_of(d, "history", "cost_history")
-    if isinstance(value, list) and all(isinstance(h, dict) for h in value):
-        return value
-    rows = [dict(e.data) for e in events if e.kind == "progress" and "iteration" in e.data and "best_cost" in e.data]
+def _event_history(events: list[ProgressEvent]) -> list[HistoryRow]:
+    """Per-iteration costs from the job's progress events (rows without a finite cost left out)."""
+    rows = []
+    for e in events:
+        if e.kind == "progress":
+            try:
+                rows.append(HistoryRow.model_validate(e.data))
+            except ValidationError:
+                continue
     return rows
+
+
+def sequence_of(model):
+    """A DmpSequenceModel as the core DmpSequence (ValueError if its shapes do not fit together; None: None)."""
+    from placectl.schemas.convert_dmp import sequence_from_model
+
+    if model is None:
+        raise ValueError("no sequence")
+    return sequence_from_model(model)
 
 
 def _trajectories(seqs: dict) -> dict:
@@ -123,49 +160,48 @@ def _plot(fn) -> bool:
         return False
 
 
-def _plot_cost(history: list[dict], path: Path) -> None:
+def _plot_cost(history: list[HistoryRow], path: Path) -> None:
     from placectl.plots import plot_cost_history
 
     rows = [
         SimpleNamespace(
-            iteration=h["iteration"], best_cost=h["best_cost"], current_cost=h.get("current_cost", h["best_cost"])
+            iteration=h.iteration,
+            best_cost=h.best_cost,
+            current_cost=h.best_cost if h.current_cost is None else h.current_cost,
         )
         for h in history
-        if isinstance(h.get("iteration"), int) and isinstance(h.get("best_cost"), (int, float))
     ]
-    if not rows:
-        raise ValueError("no iteration with a cost in the history")
     plot_cost_history(rows, path)
 
 
-def _plot_trajectories(d: dict, seqs: dict, path: Path) -> None:
+def _plot_trajectories(doc: JobResult, seqs: dict, path: Path) -> None:
     import numpy as np
 
     from placectl.dmp.plan import Planner
     from placectl.plots import plot_learned
 
-    n = Planner.for_sequence(seqs["initial"]).plan(with_acc=False).t_s.shape[0]
-    demo = first_of(d, "demo_pose", "demo_positions", "demonstration")
-    demo_pose = np.asarray(demo, dtype=float) if demo is not None else None
-    if demo_pose is None or demo_pose.shape != (n, len(seqs["initial"].dofs)):
-        demo_pose = np.full((n, len(seqs["initial"].dofs)), np.nan)  # not in the result: only the DMPs are drawn
+    shape = (Planner.for_sequence(seqs["initial"]).plan(with_acc=False).t_s.shape[0], len(seqs["initial"].dofs))
+    demo_pose = doc.demo_pose
+    if demo_pose is None or demo_pose.shape != shape:
+        demo_pose = np.full(shape, np.nan)  # not in the result: only the DMPs are drawn
     plot_learned(demo_pose, seqs["initial"], seqs["learned"], path)
 
 
-def read_result_file(path: Path) -> dict:
-    """The result document at ``path`` (a result.json, or a directory holding one); when it has no learned
-    sequence but a ``learned.json`` lies next to it (``placectl learn --out``), that one is taken in.
-    InputError when the file is missing, unreadable, too large or not a JSON object."""
+def read_result_file(path: Path) -> JobResult:
+    """The result document at ``path`` (a result.json, or a directory holding one), with the parts that
+    ``learn --out`` wrote next to it. InputError when a file is missing, unreadable, too large, not JSON or
+    not a result document."""
     path = Path(path)
     if path.is_dir():
-        path = path / "result.json"
+        path = path / RESULT_FILE
     doc = _read_json(path, "result file")
     if not isinstance(doc, dict):
         raise InputError(f"{path}: not a result document (a JSON object): got {type(doc).__name__}")
-    sibling = path.parent / "learned.json"
-    if first_of(doc, *LEARNED_KEYS) is None and sibling.is_file():
-        doc = {**doc, "learned": _read_json(sibling, "learned sequence")}
-    return doc
+    for name, file_name in PARTS.items():
+        sibling = path.parent / file_name
+        if doc.get(name) is None and sibling.is_file():
+            doc = {**doc, name: _read_json(sibling, f"{name} part of a result")}
+    return result_model(doc, str(path))
 
 
 def _read_json(path: Path, what: str):
@@ -184,26 +220,12 @@ def _read_json(path: Path, what: str):
     return parsed
 
 
-def learned_sequence_of(doc: dict, job: str):
+def learned_sequence_of(doc: JobResult, job: str):
     """The document's learned DmpSequence; NotFoundError when it has none, InputError when it is not one."""
-    value = first_of(doc, *LEARNED_KEYS)
-    if value is None:
+    if doc.learned is None:
         raise NotFoundError(f"{job} has no learned sequence in its result")
     try:
-        return sequence_of(value)
-    except Exception as exc:  # noqa: BLE001 - pydantic or shape errors: one line
+        return sequence_of(doc.learned)
+    except (ValueError, IndexError) as exc:  # shapes that do not fit together: one line
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise InputError(f"{job}: the learned sequence is not a valid DMP sequence: {first}") from None
-
-
-def summary_of(doc: dict) -> dict:
-    """The result's summary (``summary`` or the document itself, as learn --out's result.json is)."""
-    summary = doc.get("summary")
-    return summary if isinstance(summary, dict) else doc
-
-
-def finite_or_none(value):
-    """A finite number as float, else None (a cost may be missing, null or not a number)."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
-        return float(value)
-    return None

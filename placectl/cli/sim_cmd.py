@@ -104,6 +104,7 @@ def demo_generate(
     seed: int = typer.Option(0, "--seed", help="seed of the operator's timing and of the noise"),
     fmt: str = typer.Option("ur", "--format", help="ur (timestamp,x,y,z,rx,ry,rz) | rtde"),
     out: Path = typer.Option(..., "-o", "--out", help="file to write"),
+    as_json: bool = typer.Option(False, "--json", help="print what was written as JSON on stdout"),
 ) -> None:
     """Write a human-like teach-in recording of the placement, made by driving the simulated scene."""
     from placectl.dmp.synthetic import write_demo
@@ -116,7 +117,22 @@ def demo_generate(
     rng = np.random.default_rng(seed)
     demo = generate(variant, rng)
     quirks = {"flip"} if fmt == "ur" else {"duplicates", "rtde_extra_columns"}
-    out.write_bytes(write_demo(demo.t_s, demo.pose, fmt=fmt, rng=rng, quirks=quirks))
+    data = write_demo(demo.t_s, demo.pose, fmt=fmt, rng=rng, quirks=quirks)
+    out.write_bytes(data)
     for line in demo.notes:
         note(f"note: {line}")
     note(f"wrote {out}: {variant}, {demo.t_s[-1]:.2f} s at 125 Hz, {fmt} format")
+    if as_json:
+        print_json(
+            {
+                "out": str(out),
+                "variant": variant,
+                "seed": seed,
+                "format": fmt,
+                "duration_s": float(demo.t_s[-1]),
+                "samples": int(demo.t_s.shape[0]),
+                "bytes": len(data),
+                "jig_offset_m": [float(v) for v in demo.jig_offset_m],
+                "notes": list(demo.notes),
+            }
+        )

@@ -20,7 +20,6 @@ from placectl.dmp.reading import load_demo
 from placectl.errors import BadMessageError, DemoTooLargeError, PlaceError, RefusedError, RemoteError, UnavailableError
 from placectl.gateway.settings import PROG, GatewaySettings
 from placectl.gateway.store import JobStore
-from placectl.schemas.encode import ReadOptions
 from placectl.schemas.jobs import (
     GATEWAY_OPS,
     MAX_STATE_BYTES,
@@ -71,7 +70,9 @@ def decode_request(op: str, payload: bytes, settings: GatewaySettings) -> Messag
                 source=request.filename,
             )
         request = request.model_copy(update={"options": within_limits(request.options, settings)})
-        load_demo(request.demo, ReadOptions(), source=request.filename, max_bytes=settings.max_demo_bytes)
+        load_demo(
+            request.demo, request.options.read_options(), source=request.filename, max_bytes=settings.max_demo_bytes
+        )
     return request
 
 

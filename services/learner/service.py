@@ -56,8 +56,7 @@ def limit_blas_threads(environ: MutableMapping[str, str] = os.environ, loaded: b
 
 limit_blas_threads()
 
-import json  # noqa: E402 - after the BLAS thread limit, which must precede numpy
-import math  # noqa: E402
+import math  # noqa: E402 - after the BLAS thread limit, which must precede numpy
 import time  # noqa: E402
 import traceback  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
@@ -73,7 +72,7 @@ from placectl.learner.dispatch import AbortedError, Dispatcher  # noqa: E402
 from placectl.learner.lease import CALL_TIMEOUT_S, Lease, StopSignals, log  # noqa: E402
 from placectl.learner.remote_eval import RemoteEvaluator, UnsupportedByWorkersError, problem_models  # noqa: E402
 from placectl.learner.settings import PROG, LearnerSettings, parse_settings  # noqa: E402
-from placectl.schemas.convert_dmp import sequence_to_model  # noqa: E402
+from placectl.schemas.convert_result import job_result  # noqa: E402
 from placectl.schemas.jobs import MAX_EVENT_TEXT_CHARS, ClaimedJob  # noqa: E402
 from placectl.schemas.keys import learner_token_key  # noqa: E402
 from placectl.search.checkpoint import CheckpointError, dumps, loads  # noqa: E402
@@ -87,7 +86,6 @@ from placectl.transport.config import connect_session  # noqa: E402
 STORE_RETRY_S = 0.5  # while the gateway is away, checkpoints, progress and ends are retried this often
 STORE_PATIENCE_S = 600.0  # and for this long
 
-RESULT_FORMAT = 1
 CHECKPOINT_FORMAT = 1
 CLAIM_TIMEOUT_S = 30.0
 ENCODER_RETRY_S = 0.5
@@ -276,32 +274,24 @@ class LearnerService:
             raise Stopped(lease.message)
         learned_rollout = evaluate(*run.layout.unflatten(result.best_theta[None]))[0]
         learned = with_params(state.problem.sequence, run.layout, result.best_theta)
-        summary = {
-            "placed": bool(learned_rollout.placed),
-            "best_cost": _scalar(result.best_cost),
-            "iterations": result.iterations,
-            "rollouts": result.rollouts,
-            "first_placed_rollout": result.first_placed_rollout,
-            "stopped_because": result.stopped_because,
-            "optimizer": spec.config.optimizer,
-            "seed": spec.seed,
-            "reason": learned_rollout.reason[:MAX_EVENT_TEXT_CHARS],
-            "claims": claimed.claims,
-            "resumed_from": state.resumed_from,
-            "evaluator": where,
-            "learner_id": s.learner_id,
-        }
-        document = {
-            "format": RESULT_FORMAT,
-            "job_id": job_id,
-            "summary": summary,
-            "learned": json.loads(sequence_to_model(learned).model_dump_json()),
-            "initial": json.loads(sequence_to_model(state.problem.sequence).model_dump_json()),
-            "best_theta": [float(v) for v in result.best_theta],
-            "history": [progress_dict(p) for p in result.history],
-        }
-        final = "placed" if summary["placed"] else "not_placed"
-        self._finish(job_id, final, json.dumps(document, allow_nan=False).encode("utf-8"), summary)
+        document = job_result(
+            job_id=job_id,
+            initial=state.problem.sequence,
+            learned=learned,
+            result=result,
+            placed=bool(learned_rollout.placed),
+            reason=learned_rollout.reason[:MAX_EVENT_TEXT_CHARS],
+            optimizer=spec.config.optimizer,
+            seed=spec.seed,
+            demo_pose=state.problem.demo_pose,
+            claims=claimed.claims,
+            resumed_from=state.resumed_from,
+            evaluator=where,
+            learner_id=s.learner_id,
+        )
+        summary = document.summary.model_dump(mode="json", exclude_unset=True)
+        final = "placed" if document.summary.placed else "not_placed"
+        self._finish(job_id, final, document.to_json().encode("utf-8"), summary)
         log(
             f"job {job_id} finished {final}: best cost {result.best_cost:.4g}, {result.rollouts} rollouts, "
             f"{result.iterations} iterations ({result.stopped_because})"
