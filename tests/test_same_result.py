@@ -1,0 +1,87 @@
+"""A local ``placectl learn`` and a job (``placectl submit --wait`` on a real stack: router, gateway, encoder,
+a sim worker and a learner, each a process) with the same flags and seed give the same result: the same
+best parameters, cost, placement, rollouts and history. Both turn the flags into JobOptions the same way
+(cli/option_flags.py) and the options into the search's types with one function (search/job.py
+spec_from_options); the learner runs with ``--unsupported fail``, so its rollouts are the sim worker's."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from test_learner_service import common, learner, processes, wait_until
+from zenoh_helpers import running_router, service_env
+
+from placectl.clients import gateway as gw
+from placectl.transport.config import connect_session
+
+pytestmark = pytest.mark.zenoh
+
+DEMO = Path(__file__).resolve().parents[1] / "placectl" / "examples" / "demo_partial.csv"
+FLAGS = [
+    "--seed",
+    "5",
+    "--budget",
+    "21",
+    "--keep-going",
+    "--shaping",
+    "0",
+    "--format",
+    "ur",
+    "--jig-offset",
+    "0.005,0,0",
+]
+SAME = ("placed", "best_cost", "iterations", "rollouts", "first_placed_rollout", "stopped_because", "optimizer", "seed")
+
+
+def placectl(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    argv = [sys.executable, "-m", "placectl", *args]
+    return subprocess.run(argv, capture_output=True, text=True, timeout=timeout, env=service_env({"MPLBACKEND": "Agg"}))
+
+
+@pytest.fixture(scope="module")
+def stack(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[list[str]]:
+    """The stack's processes; yields the CLI's --connect / --config flags."""
+    from placectl.clients.workers import live_workers
+
+    db = tmp_path_factory.mktemp("same-result") / "jobs.sqlite3"
+    with running_router(zenoh_config_file) as endpoint:
+        c = common(endpoint, zenoh_config_file)
+        with processes(
+            (["-m", "placectl.gateway.service", *c, "--db", str(db)], "place-gateway serving"),
+            (["-m", "placectl.encoder.service", *c], "place-encoder serving"),
+            (["-m", "placectl.sim_worker.service", *c, "--worker-id", "same-w1"], "place-sim-worker serving"),
+            learner(endpoint, zenoh_config_file, "same-learner", "--unsupported", "fail"),
+        ):
+            s = connect_session([endpoint], config_path=zenoh_config_file)
+            try:
+                wait_until(lambda: gw.gateways_alive(s, timeout_s=1.0), "the gateway up")
+                wait_until(lambda: live_workers(s, timeout_s=1.0) == ["same-w1"], "the worker up")
+            finally:
+                s.close()
+            yield c
+
+
+def test_a_local_run_and_a_job_with_the_same_options_give_the_same_result(stack: list[str], tmp_path: Path) -> None:
+    local = placectl("learn", str(DEMO), *FLAGS, "--json", "--out", str(tmp_path / "local"))
+    assert local.returncode in (0, 10), local.stderr
+    submitted = placectl("submit", str(DEMO), *FLAGS, "--wait", "--json", "--timeout", "240", *stack)
+    assert submitted.returncode == local.returncode, submitted.stderr
+    job_id = json.loads(submitted.stdout)["job_id"]
+    fetched = placectl("result", job_id, "--json", *stack)
+    assert fetched.returncode == 0, fetched.stderr
+
+    mine = json.loads(local.stdout)
+    theirs = json.loads(fetched.stdout)["result"]
+    assert {k: mine[k] for k in SAME} == {k: theirs["summary"][k] for k in SAME}
+    assert mine["rollouts"] == 21 and mine["seed"] == 5
+    local_doc = json.loads((tmp_path / "local" / "result.json").read_text())
+    assert local_doc["best_theta"] == theirs["best_theta"]  # bit-identical parameters
+    history = json.loads((tmp_path / "local" / "history.json").read_text())
+    assert [h["best_cost"] for h in history] == [h["best_cost"] for h in theirs["history"]]
+    assert [h["current_cost"] for h in history] == [h["current_cost"] for h in theirs["history"]]
+    assert theirs["summary"]["evaluator"] != "local"  # the job's rollouts ran on the sim worker
