@@ -198,12 +198,14 @@ def export(
             }
         )
     note(
-        f"exported job {name} as {fmt}{f' ({motion})' if fmt == 'urscript' else ''} to {where}: {traj.n_samples} samples, "
+        f"exported job {name} as {fmt}{f' ({motion})' if fmt == 'urscript' else ''} to {where}: "
+        f"{traj.n_samples} samples, "
         f"{traj.duration_s:.3f} s at {1 / traj.dt_s:g} Hz, fastest joint {traj.joint_names[fastest]} "
         f"{traj.max_speed_rad_s[fastest]:.3f} rad/s (limit {traj.speed_limit_rad_s[fastest]:.3f})"
     )
     if info.placed is False or state == "not_placed":
         note(
-            f"warning: job {name} did not place the part in the simulation: check it there before running it on the robot"
+            f"warning: job {name} did not place the part in the simulation: "
+            "check it there before running it on the robot"
         )
     return 0

@@ -5,7 +5,9 @@ PLACE_ZENOH_CONFIG), checks that a gateway is alive (liveliness token) and says 
 either is missing (exit 4; the connect phase is bounded by zenoh_config's timeout, the gateway's replies
 by the client's). ``--json`` puts the data on stdout; messages and progress go to stderr.
 
-Connecting: placectl/cli/connection.py; watching (``watch``, ``submit --wait``): placectl/cli/progress_view.py.
+Connecting: placectl/cli/connection.py; watching (``watch``, ``submit --wait``): placectl/cli/progress_view.py;
+``result``: placectl/cli/result_cmd.py. ``submit``'s learning and reading flags are JobOptions's fields
+(placectl/cli/option_flags.py), as ``learn``'s are.
 """
 
 from __future__ import annotations
@@ -15,20 +17,17 @@ import time
 from pathlib import Path
 
 import typer
-from pydantic import ValidationError
 
 from placectl.cli.app import app
 from placectl.cli.common import note, print_json, read_demo_file
 from placectl.cli.connection import config_opt, connect_opt, connected, default_client_id, json_opt
 from placectl.cli.encode_cmd import max_demo_bytes
 from placectl.cli.option_flags import job_option_flags
-from placectl.cli.progress_view import TERMINAL, fmt_cost, watch_and_report, yes_no
-from placectl.cli.result_files import parse_json, result_model, write_result
-from placectl.errors import InputError, NotFoundError, OptionError
-from placectl.schemas.jobs import JobState, ProgressEvent
+from placectl.cli.progress_view import fmt_cost, watch_and_report, yes_no
+from placectl.errors import OptionError
+from placectl.schemas.jobs import JobState
 from placectl.schemas.keys import validate_id
 from placectl.schemas.options import JobOptions
-from placectl.schemas.result import ResultSummary
 
 
 def _check_timeout(timeout: float | None) -> None:
@@ -172,7 +171,8 @@ def status(
         f"  client {j.client}  key {j.key or '-'}  submitted {_age(j.created_at)} ago, updated {_age(j.updated_at)} ago"
     )
     print(
-        f"  iterations {j.iterations}  rollouts {j.rollouts}  best cost {fmt_cost(j.best_cost)}  placed {yes_no(j.placed)}"
+        f"  iterations {j.iterations}  rollouts {j.rollouts}  best cost {fmt_cost(j.best_cost)}  "
+        f"placed {yes_no(j.placed)}"
         + (f"  first placed at rollout {j.first_placed_rollout}" if j.first_placed_rollout is not None else "")
     )
     if j.claimed_by or shown.claims:
@@ -207,83 +207,6 @@ def cancel(
 
 
 @app.command()
-def result(
-    job_id: str = typer.Argument(..., help="job id of a finished job"),
-    out: Path | None = typer.Option(
-        None, "--out", help="directory for result.json, the learned DMPs, history and plots"
-    ),
-    as_json: bool = json_opt(),
-    connect: str | None = connect_opt(),
-    config: Path | None = config_opt(),
-) -> None:
-    """A finished job's result: its summary, and with --out its files."""
-    from placectl.clients.gateway import job_result
-
-    _check_job_id(job_id)
-    with connected(connect, config) as session:
-        reply = job_result(session, job_id)
-        if reply.state not in TERMINAL:
-            raise NotFoundError(
-                f"job {job_id} is {reply.state.value}: no result yet; `placectl watch {job_id}` waits for it"
-            )
-        events = _all_events(session, job_id) if out is not None else []
-    doc = _result_doc(reply)
-    written: list[str] = []
-    if out is not None:
-        written = write_result(out, reply, events)
-    try:
-        summary = ResultSummary.model_validate(reply.summary)
-    except ValidationError:  # a gateway's summary of another learner's making: the JSON still has it all
-        summary = ResultSummary()
-    if as_json:
-        print_json(
-            {
-                "job_id": job_id,
-                "state": reply.state.value,
-                "summary": reply.summary,
-                "error": reply.error,
-                "result_bytes": None if reply.result is None else len(reply.result),
-                "result": None if doc is None else doc.model_dump(mode="json", exclude_unset=True),
-                "files": written,
-            }
-        )
-    else:
-        line = f"{job_id}: {reply.state.value}"
-        for name in ("best_cost", "iterations", "rollouts", "first_placed_rollout", "stopped_because"):
-            value = getattr(summary, name)
-            if value is not None:
-                line += f"   {name.replace('_', ' ')} {fmt_cost(value) if name == 'best_cost' else value}"
-        print(line + (f"   error: {reply.error}" if reply.error else ""))
-        if not reply.result:
-            note(f"job {job_id} has no result ({reply.state.value})")
-    if written:
-        note(f"wrote {', '.join(written)} in {out}")
-
-
-def _result_doc(reply):
-    """The reply's result document, or None when it has none or its bytes are not one (said on stderr)."""
-    value = parse_json(reply.result)
-    if not isinstance(value, dict):
-        return None
-    try:
-        return result_model(value, f"job {reply.job_id}")
-    except InputError as err:
-        note(f"note: {err}")
-        return None
-
-
-def _all_events(session, job_id: str) -> list[ProgressEvent]:
-    from placectl.clients.gateway import job_events
-
-    events: list[ProgressEvent] = []
-    while True:
-        reply = job_events(session, job_id, len(events) and events[-1].seq + 1)
-        events += reply.events
-        if not reply.events or events[-1].seq + 1 >= reply.next_seq:
-            return events
-
-
-@app.command()
 def workers(
     as_json: bool = json_opt(),
     connect: str | None = connect_opt(),
@@ -312,7 +235,8 @@ def workers(
         note("no live sim workers (start some with `placectl up` or place-sim-worker)")
         return
     print(
-        f"{'WORKER':<32} {'HOST':<20} {'PID':>7} {'BUSY':>4} {'SERVED':>6} {'FAILED':>6} {'QUEUED':>6} {'LOAD':>5} {'UP':>6}"
+        f"{'WORKER':<32} {'HOST':<20} {'PID':>7} {'BUSY':>4} {'SERVED':>6} {'FAILED':>6} {'QUEUED':>6} "
+        f"{'LOAD':>5} {'UP':>6}"
     )
     for r in rows:
         if not r["answered"]:
@@ -320,6 +244,7 @@ def workers(
             continue
         load = "-" if r.get("load_1m") is None else f"{r['load_1m']:.2f}"
         print(
-            f"{r['worker_id']:<32} {r['host']:<20} {r['pid']:>7} {yes_no(r['busy']):>4} {r['served']:>6} {r['failed']:>6} "
+            f"{r['worker_id']:<32} {r['host']:<20} {r['pid']:>7} {yes_no(r['busy']):>4} {r['served']:>6} "
+            f"{r['failed']:>6} "
             f"{r['queued']:>3}/{r['max_queued']:<2} {load:>5} {_age(r['started_at']):>6}"
         )
