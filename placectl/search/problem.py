@@ -64,10 +64,11 @@ def prepare(
     demo_pose: np.ndarray,
     switches: Switches,
     jig_offset_m=(0.0, 0.0, 0.0),
-    demo_jig: JigPose = JigPose(),
+    demo_jig: JigPose | None = None,
 ) -> Problem:
-    """Apply the switches to an encoded demonstration recorded at ``demo_jig``, for a jig now moved by
-    ``jig_offset_m`` (3,) [m]."""
+    """Apply the switches to an encoded demonstration recorded at ``demo_jig`` (default: the scene's JigPose()),
+    for a jig now moved by ``jig_offset_m`` (3,) [m]."""
+    demo_jig = JigPose() if demo_jig is None else demo_jig
     offset = np.asarray(jig_offset_m, dtype=float)
     scene = SceneConfig(jig_pose=demo_jig.moved(offset))
     demo_pose = np.asarray(demo_pose, dtype=float).copy()
