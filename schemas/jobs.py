@@ -6,105 +6,35 @@
 Users submit, list, show, cancel, read events and results; learners claim a job for a lease, renew it,
 report progress and checkpoints, and finish it. Events are numbered 0, 1, 2, ... per job ("submitted" is
 0), replayable from any number (EventsRequest). Every identifier passes ``keys.validate_id`` (no wildcard
-can reach a key). JobOptions mirror ``placectl learn``'s flags (placectl/cli/learn_cmd.py), plus the job's
-wall-time limit; the bounds here are what any gateway could accept, each gateway refuses more than its own
-limits (gateway/settings.py) and fills in its maximum for a budget or wall time left None. Integers that
-reach the store fit SQLite's 64 bits; names shown on terminals (file names, event fields) have no
+can reach a key). A job's options are a JobOptions (schemas/options.py: the flags of ``placectl learn`` and
+``placectl submit``, their defaults, and the bounds any gateway could accept). Integers that reach the
+store fit SQLite's 64 bits; names shown on terminals (file names, event fields) have no
 control characters.
 """
 
 from __future__ import annotations
 
 import enum
-import math
-from typing import Annotated, Literal
+from typing import Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field
 
-from placectl.errors import InputError
-from placectl.schemas.keys import validate_id
+# The field types and their limits (job_fields.py) and the option limits (options.py) are re-exported:
+# the gateway and the learner check against them as schemas.jobs's.
+from placectl.schemas.job_fields import MAX_EVENT_FIELDS as MAX_EVENT_FIELDS
+from placectl.schemas.job_fields import MAX_EVENT_TEXT_CHARS as MAX_EVENT_TEXT_CHARS
+from placectl.schemas.job_fields import MAX_INT as MAX_INT
+from placectl.schemas.job_fields import MAX_REPORT_FIELDS as MAX_REPORT_FIELDS
+from placectl.schemas.job_fields import ClientId, EventData, JobId, JobKey, LearnerId, Printable, ReportData
+from placectl.schemas.options import MAX_BUDGET as MAX_BUDGET
+from placectl.schemas.options import MAX_ITERATIONS as MAX_ITERATIONS
+from placectl.schemas.options import MAX_WALL_S as MAX_WALL_S
+from placectl.schemas.options import JobOptions
 
 MAX_STATE_BYTES = 64 * 1024 * 1024  # a learner's checkpoint or result
-MAX_EVENT_FIELDS = 64
-MAX_REPORT_FIELDS = 56  # a learner's report; the gateway adds a few fields to the event it makes of it
-MAX_EVENT_TEXT_CHARS = 2000
 MAX_EVENTS_PER_REPLY = 1000
 MAX_LIST_JOBS = 1000
 MAX_LEASE_S = 3600.0
-MAX_JIG_OFFSET_M = 0.2
-MAX_ITERATIONS = 100_000
-MAX_BUDGET = 1_000_000
-MAX_WALL_S = 30 * 86400.0  # the most any gateway may allow one job (its own limit: PLACE_GATEWAY_MAX_WALL_S)
-MAX_INT = 2**63 - 1  # SQLite's INTEGER: larger numbers would not reach the store
-MIN_INT = -(2**63)
-
-
-def _id_checker(what: str):
-    def check(value: str) -> str:
-        try:
-            return validate_id(value, what=what)
-        except InputError as err:  # pydantic reports ValueErrors as validation errors, not other exceptions
-            raise ValueError(str(err)) from None
-
-    return check
-
-
-JobId = Annotated[str, AfterValidator(_id_checker("job id"))]
-JobKey = Annotated[str, AfterValidator(_id_checker("job key"))]
-ClientId = Annotated[str, AfterValidator(_id_checker("client id"))]
-LearnerId = Annotated[str, AfterValidator(_id_checker("learner id"))]
-Scalar = str | bool | int | float | None
-OffsetM = Annotated[float, Field(ge=-MAX_JIG_OFFSET_M, le=MAX_JIG_OFFSET_M, allow_inf_nan=False)]
-
-
-def _control_char(text: str) -> str | None:
-    """The first control character (C0, DEL, C1) of ``text`` as U+XXXX, or None."""
-    for ch in text:
-        if ord(ch) < 0x20 or 0x7F <= ord(ch) <= 0x9F:
-            return f"U+{ord(ch):04X}"
-    return None
-
-
-def _check_printable(value: str) -> str:
-    if (bad := _control_char(value)) is not None:
-        raise ValueError(
-            f"contains the control character {bad}: names are shown on terminals, use printable characters"
-        )
-    return value
-
-
-Printable = Annotated[str, AfterValidator(_check_printable)]
-
-
-def _data_checker(max_fields: int):
-    def check(data: dict[str, Scalar]) -> dict[str, Scalar]:
-        if len(data) > max_fields:
-            raise ValueError(f"at most {max_fields} fields, got {len(data)}")
-        for name, value in data.items():
-            if not 1 <= len(name) <= 100:
-                raise ValueError("field names must be 1-100 characters")
-            if (bad := _control_char(name)) is not None:
-                raise ValueError(f"field name {name[:40]!r} contains the control character {bad}")
-            if isinstance(value, int) and not isinstance(value, bool) and not MIN_INT <= value <= MAX_INT:
-                raise ValueError(f"field {name!r} is {value}: integers must fit in 64 bits (-2**63 to 2**63-1)")
-            if isinstance(value, float) and not math.isfinite(value):
-                raise ValueError(f"field {name!r} is {value}: numbers must be finite (JSON)")
-            if isinstance(value, str) and len(value) > MAX_EVENT_TEXT_CHARS:
-                raise ValueError(f"field {name!r} is longer than {MAX_EVENT_TEXT_CHARS} characters")
-        return data
-
-    return check
-
-
-# Flat JSON-able data of an event: names -> str, bool, int, finite float or None; a learner's report has fewer fields.
-EventData = Annotated[dict[str, Scalar], AfterValidator(_data_checker(MAX_EVENT_FIELDS))]
-ReportData = Annotated[dict[str, Scalar], AfterValidator(_data_checker(MAX_REPORT_FIELDS))]
-
-
-def _check_split(v: list[float] | None) -> list[float] | None:
-    if v is not None and any(b <= a for a, b in zip(v, v[1:])):
-        raise ValueError("split times must be strictly increasing")
-    return v
 
 
 class Message(BaseModel):
@@ -125,43 +55,6 @@ class JobState(str, enum.Enum):
 
 
 ACTIVE_STATES = (JobState.QUEUED, JobState.RUNNING)
-
-
-class JobOptions(Message):
-    """What to learn and how: the flags of ``placectl learn`` (without --workers: the sim workers are shared)."""
-
-    optimizer: Literal["thesis", "thesis-basic", "pgpe", "cma"] = "cma"
-    iterations: int = Field(default=150, ge=0, le=MAX_ITERATIONS, description="iteration budget")
-    budget: int | None = Field(
-        default=300,
-        ge=1,
-        le=MAX_BUDGET,
-        description="rollout budget (the search never exceeds it); None = the gateway's maximum",
-    )
-    seed: int = Field(default=0, ge=0, le=2**63 - 1, description="the same seed gives the same result")
-    jig_offset_m: tuple[OffsetM, OffsetM, OffsetM] = Field(
-        default=(0.0, 0.0, 0.0), description="the jig moved since the demonstration [m]"
-    )
-    split_s: Annotated[
-        list[Annotated[float, Field(gt=0, allow_inf_nan=False)]] | None, AfterValidator(_check_split)
-    ] = Field(default=None, max_length=100, description="manual split times [s]; None = automatic")
-    smooth_s: float | None = Field(
-        default=0.6, ge=0, le=5.0, allow_inf_nan=False, description="Savitzky-Golay window [s]; 0 or None = off"
-    )
-    jig_frame: bool = Field(default=True, description="goals move with the jig")
-    known_target: bool = Field(default=True, description="the last goal is the jig's placed pose")
-    shaping: float = Field(
-        default=1.0, ge=0, le=1e6, allow_inf_nan=False, description="weight of the dense cost; 0 = binary"
-    )
-    subspace: Literal["all", "goals", "last"] = Field(default="goals", description="what pgpe / cma learn")
-    keep_going: bool = Field(default=False, description="do not stop at the first placement")
-    max_wall_s: float | None = Field(
-        default=None,
-        gt=0,
-        le=MAX_WALL_S,
-        allow_inf_nan=False,
-        description="wall-time limit of the search [s], checked after every iteration; None = the gateway's maximum",
-    )
 
 
 class SubmitRequest(Message):

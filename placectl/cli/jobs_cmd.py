@@ -5,7 +5,9 @@ PLACE_ZENOH_CONFIG), checks that a gateway is alive (liveliness token) and says 
 either is missing (exit 4; the connect phase is bounded by zenoh_config's timeout, the gateway's replies
 by the client's). ``--json`` puts the data on stdout; messages and progress go to stderr.
 
-Connecting: placectl/cli/connection.py; watching (``watch``, ``submit --wait``): placectl/cli/progress_view.py.
+Connecting: placectl/cli/connection.py; watching (``watch``, ``submit --wait``): placectl/cli/progress_view.py;
+``result``: placectl/cli/result_cmd.py. ``submit``'s learning and reading flags are JobOptions's fields
+(placectl/cli/option_flags.py), as ``learn``'s are.
 """
 
 from __future__ import annotations
@@ -13,74 +15,19 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
-from typing import get_args
 
 import typer
 
 from placectl.cli.app import app
-from placectl.cli.common import build_options, note, parse_floats, print_json, read_demo_file
+from placectl.cli.common import note, print_json, read_demo_file
 from placectl.cli.connection import config_opt, connect_opt, connected, default_client_id, json_opt
 from placectl.cli.encode_cmd import max_demo_bytes
-from placectl.cli.learn_cmd import MAX_ITERATIONS
-from placectl.cli.progress_view import TERMINAL, fmt_cost, watch_and_report, yes_no
-from placectl.cli.result_files import parse_json, write_result
-from placectl.cli.sim_cmd import jig_offset
-from placectl.errors import NotFoundError, OptionError
-from placectl.schemas.jobs import MAX_WALL_S, JobOptions, JobState, ProgressEvent
+from placectl.cli.option_flags import job_option_flags
+from placectl.cli.progress_view import fmt_cost, watch_and_report, yes_no
+from placectl.errors import OptionError
+from placectl.schemas.jobs import JobState
 from placectl.schemas.keys import validate_id
-
-
-def job_options(
-    *,
-    optimizer: str,
-    iterations: int,
-    budget: int | None,
-    seed: int,
-    jig_offset_m: str | None,
-    smooth: float | None,
-    jig_frame: bool,
-    known_target: bool,
-    shaping: float,
-    subspace: str,
-    keep_going: bool,
-    split: str | None,
-    max_wall_s: float | None = None,
-) -> JobOptions:
-    """The flags of ``placectl learn`` checked with its messages, as the JobOptions the gateway stores."""
-    optimizers = get_args(JobOptions.model_fields["optimizer"].annotation)
-    subspaces = get_args(JobOptions.model_fields["subspace"].annotation)
-    if optimizer not in optimizers:
-        raise OptionError(f"--optimizer must be one of {', '.join(optimizers)}; got {optimizer!r}")
-    if subspace not in subspaces:
-        raise OptionError(f"--subspace must be one of {', '.join(subspaces)}; got {subspace!r}")
-    if not 0 <= iterations <= MAX_ITERATIONS:
-        raise OptionError(f"--iterations must be between 0 and {MAX_ITERATIONS}; got {iterations}")
-    if budget is not None and not 1 <= budget <= 10 * MAX_ITERATIONS:
-        raise OptionError(f"--budget must be between 1 and {10 * MAX_ITERATIONS} rollouts; got {budget}")
-    if seed < 0:
-        raise OptionError(f"--seed must be a non-negative integer; got {seed}")
-    if not (math.isfinite(shaping) and shaping >= 0) or (
-        smooth is not None and not (math.isfinite(smooth) and 0 <= smooth <= 5)
-    ):
-        raise OptionError("--shaping must be >= 0 and --smooth between 0 and 5 s")
-    if max_wall_s is not None and not (math.isfinite(max_wall_s) and 0 < max_wall_s <= MAX_WALL_S):
-        raise OptionError(f"--max-wall-s must be more than 0 and at most {MAX_WALL_S:.0f} s; got {max_wall_s:g}")
-    return build_options(
-        JobOptions,
-        optimizer=optimizer,
-        iterations=iterations,
-        budget=budget,
-        seed=seed,
-        jig_offset_m=jig_offset(jig_offset_m),
-        split_s=parse_floats(split, "--split"),
-        smooth_s=0.0 if smooth is None else smooth,
-        jig_frame=jig_frame,
-        known_target=known_target,
-        shaping=shaping,
-        subspace=subspace,
-        keep_going=keep_going,
-        max_wall_s=max_wall_s,
-    )
+from placectl.schemas.options import JobOptions
 
 
 def _check_timeout(timeout: float | None) -> None:
@@ -93,32 +40,12 @@ def _check_job_id(job_id: str) -> str:
 
 
 @app.command()
+@job_option_flags()
 def submit(
     demo: Path = typer.Argument(..., help="demonstration CSV"),
     wait: bool = typer.Option(False, "--wait", help="follow the job's progress and exit with its outcome"),
     as_json: bool = json_opt(),
     key: str | None = typer.Option(None, "--key", help="your job key: submitting again with it re-attaches to the job"),
-    optimizer: str = typer.Option("cma", "--optimizer", help="thesis | thesis-basic | pgpe | cma"),
-    iterations: int = typer.Option(150, "--iterations", help="iteration budget"),
-    budget: int | None = typer.Option(300, "--budget", help="rollout budget"),
-    seed: int = typer.Option(0, "--seed", help="seed of the search: the same seed gives the same result"),
-    split: str | None = typer.Option(None, "--split", help="manual split times [s]"),
-    jig_offset_m: str | None = typer.Option(
-        None, "--jig-offset", help="DX,DY,DZ [m]: the jig moved since the demonstration"
-    ),
-    smooth: float | None = typer.Option(0.6, "--smooth", help="Savitzky-Golay window [s] before encoding; 0 = off"),
-    jig_frame: bool = typer.Option(True, "--jig-frame/--no-jig-frame", help="goals move with the jig"),
-    known_target: bool = typer.Option(
-        True, "--known-target/--no-known-target", help="the last goal is the jig's placed pose"
-    ),
-    shaping: float = typer.Option(
-        1.0, "--shaping", help="weight of the dense placement cost; 0 = the thesis's binary cost"
-    ),
-    subspace: str = typer.Option("goals", "--subspace", help="what pgpe / cma learn: all | goals | last"),
-    keep_going: bool = typer.Option(False, "--keep-going", help="do not stop at the first placement"),
-    max_wall_s: float | None = typer.Option(
-        None, "--max-wall-s", help="stop the search after this many seconds (default: the gateway's limit)"
-    ),
     client: str | None = typer.Option(
         None, "--client", envvar="PLACE_CLIENT_ID", help="client id (default: your user name)"
     ),
@@ -127,25 +54,11 @@ def submit(
     ),
     connect: str | None = connect_opt(),
     config: Path | None = config_opt(),
+    options: JobOptions | None = None,
 ) -> int:
     """Submit a learning job to the gateway; prints its id (with --wait: follows it, exits with its outcome)."""
     from placectl.clients.gateway import submit_job
 
-    options = job_options(
-        optimizer=optimizer,
-        iterations=iterations,
-        budget=budget,
-        seed=seed,
-        jig_offset_m=jig_offset_m,
-        smooth=smooth,
-        jig_frame=jig_frame,
-        known_target=known_target,
-        shaping=shaping,
-        subspace=subspace,
-        keep_going=keep_going,
-        split=split,
-        max_wall_s=max_wall_s,
-    )
     _check_timeout(timeout)
     client_id = validate_id(client, what="client id (--client)") if client else default_client_id()
     if key is not None:
@@ -258,7 +171,8 @@ def status(
         f"  client {j.client}  key {j.key or '-'}  submitted {_age(j.created_at)} ago, updated {_age(j.updated_at)} ago"
     )
     print(
-        f"  iterations {j.iterations}  rollouts {j.rollouts}  best cost {fmt_cost(j.best_cost)}  placed {yes_no(j.placed)}"
+        f"  iterations {j.iterations}  rollouts {j.rollouts}  best cost {fmt_cost(j.best_cost)}  "
+        f"placed {yes_no(j.placed)}"
         + (f"  first placed at rollout {j.first_placed_rollout}" if j.first_placed_rollout is not None else "")
     )
     if j.claimed_by or shown.claims:
@@ -293,74 +207,6 @@ def cancel(
 
 
 @app.command()
-def result(
-    job_id: str = typer.Argument(..., help="job id of a finished job"),
-    out: Path | None = typer.Option(
-        None, "--out", help="directory for result.json, the learned DMPs, history and plots"
-    ),
-    as_json: bool = json_opt(),
-    connect: str | None = connect_opt(),
-    config: Path | None = config_opt(),
-) -> None:
-    """A finished job's result: its summary, and with --out its files."""
-    from placectl.clients.gateway import job_result
-
-    _check_job_id(job_id)
-    with connected(connect, config) as session:
-        reply = job_result(session, job_id)
-        if reply.state not in TERMINAL:
-            raise NotFoundError(
-                f"job {job_id} is {reply.state.value}: no result yet; `placectl watch {job_id}` waits for it"
-            )
-        events = _all_events(session, job_id) if out is not None else []
-    parsed = parse_json(reply.result)
-    written: list[str] = []
-    if out is not None:
-        written = write_result(out, reply, parsed, events)
-    if as_json:
-        print_json(
-            {
-                "job_id": job_id,
-                "state": reply.state.value,
-                "summary": reply.summary,
-                "error": reply.error,
-                "result_bytes": None if reply.result is None else len(reply.result),
-                "result": parsed,
-                "files": written,
-            }
-        )
-    else:
-        s = reply.summary
-        line = f"{job_id}: {reply.state.value}"
-        for name in ("best_cost", "iterations", "rollouts", "first_placed_rollout", "stopped_because"):
-            if s.get(name) is not None:
-                value = (
-                    fmt_cost(s[name])
-                    if name == "best_cost"
-                    else yes_no(s[name])
-                    if isinstance(s[name], bool)
-                    else s[name]
-                )
-                line += f"   {name.replace('_', ' ')} {value}"
-        print(line + (f"   error: {reply.error}" if reply.error else ""))
-        if not reply.result:
-            note(f"job {job_id} has no result ({reply.state.value})")
-    if written:
-        note(f"wrote {', '.join(written)} in {out}")
-
-
-def _all_events(session, job_id: str) -> list[ProgressEvent]:
-    from placectl.clients.gateway import job_events
-
-    events: list[ProgressEvent] = []
-    while True:
-        reply = job_events(session, job_id, len(events) and events[-1].seq + 1)
-        events += reply.events
-        if not reply.events or events[-1].seq + 1 >= reply.next_seq:
-            return events
-
-
-@app.command()
 def workers(
     as_json: bool = json_opt(),
     connect: str | None = connect_opt(),
@@ -389,7 +235,8 @@ def workers(
         note("no live sim workers (start some with `placectl up` or place-sim-worker)")
         return
     print(
-        f"{'WORKER':<32} {'HOST':<20} {'PID':>7} {'BUSY':>4} {'SERVED':>6} {'FAILED':>6} {'QUEUED':>6} {'LOAD':>5} {'UP':>6}"
+        f"{'WORKER':<32} {'HOST':<20} {'PID':>7} {'BUSY':>4} {'SERVED':>6} {'FAILED':>6} {'QUEUED':>6} "
+        f"{'LOAD':>5} {'UP':>6}"
     )
     for r in rows:
         if not r["answered"]:
@@ -397,6 +244,7 @@ def workers(
             continue
         load = "-" if r.get("load_1m") is None else f"{r['load_1m']:.2f}"
         print(
-            f"{r['worker_id']:<32} {r['host']:<20} {r['pid']:>7} {yes_no(r['busy']):>4} {r['served']:>6} {r['failed']:>6} "
+            f"{r['worker_id']:<32} {r['host']:<20} {r['pid']:>7} {yes_no(r['busy']):>4} {r['served']:>6} "
+            f"{r['failed']:>6} "
             f"{r['queued']:>3}/{r['max_queued']:<2} {load:>5} {_age(r['started_at']):>6}"
         )

@@ -22,9 +22,10 @@ from placectl.learner.gateway_link import ClaimReports, GatewayLink
 from placectl.learner.job_state import JobState, checkpoint_bytes, restore
 from placectl.learner.lease import Lease, StopSignals, log
 from placectl.learner.remote_eval import RemoteEvaluator, UnsupportedByWorkersError, problem_models
-from placectl.learner.result_doc import job_summary, progress_data, result_document
+from placectl.learner.result_doc import progress_data
 from placectl.learner.settings import LearnerSettings
-from placectl.schemas.jobs import ClaimedJob
+from placectl.schemas.convert_result import job_result
+from placectl.schemas.jobs import MAX_EVENT_TEXT_CHARS, ClaimedJob
 from placectl.search.job import encode_options_of, new_run, problem_of, spec_from_options, with_params
 from placectl.search.local_eval import LocalEvaluator
 from placectl.search.loop import Progress
@@ -83,12 +84,25 @@ class JobRunner:
         if placed is None:  # a run checkpointed before the loop kept its best sample's outcome: simulate it once
             rollout = evaluate(*run.layout.unflatten(result.best_theta[None]))[0]
             placed, reason = bool(rollout.placed), rollout.reason
-        more = {"claims": claimed.claims, "resumed_from": state.resumed_from, "evaluator": where}
-        summary = job_summary(result, spec, placed, reason, **more, learner_id=s.learner_id)
         learned = with_params(state.problem.sequence, run.layout, result.best_theta)
-        document = result_document(job_id, summary, learned, state.problem.sequence, result)
-        final = "placed" if summary["placed"] else "not_placed"
-        self.gateway.finish(job_id, final, document, summary)
+        document = job_result(
+            job_id=job_id,
+            initial=state.problem.sequence,
+            learned=learned,
+            result=result,
+            placed=bool(placed),
+            reason=reason[:MAX_EVENT_TEXT_CHARS],
+            optimizer=spec.config.optimizer,
+            seed=spec.seed,
+            demo_pose=state.problem.demo_pose,
+            claims=claimed.claims,
+            resumed_from=state.resumed_from,
+            evaluator=where,
+            learner_id=s.learner_id,
+        )
+        summary = document.summary.model_dump(mode="json", exclude_unset=True)
+        final = "placed" if document.summary.placed else "not_placed"
+        self.gateway.finish(job_id, final, document.to_json().encode("utf-8"), summary)
         log(
             f"job {job_id} finished {final}: best cost {result.best_cost:.4g}, {result.rollouts} rollouts, "
             f"{result.iterations} iterations ({result.stopped_because})"
