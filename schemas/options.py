@@ -20,7 +20,7 @@ from typing import Annotated, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
-from placectl.schemas.encode import DemoFormat, ReadOptions
+from placectl.schemas.read_options import DemoFormat, ReadOptions
 
 MAX_JIG_OFFSET_M = 0.2
 MAX_ITERATIONS = 100_000

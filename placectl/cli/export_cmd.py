@@ -12,15 +12,17 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from placectl.cli.app import app
 from placectl.cli.common import note, print_json
-from placectl.cli.result_files import learned_sequence_of, parse_json, read_result_file, result_model
 from placectl.errors import InputError, NotFoundError, OptionError
 from placectl.schemas.keys import validate_id
-from placectl.schemas.result import JobResult, ResultSummary
+
+if TYPE_CHECKING:
+    from placectl.schemas.result import JobResult
 
 FORMATS = ("urscript", "joints-csv", "json")
 MOTIONS = ("servoj", "movel")
@@ -73,7 +75,9 @@ def _from_gateway(job_id: str, connect: str | None, config: Path | None) -> tupl
     it is unfinished or has none."""
     from placectl.cli.connection import connected
     from placectl.cli.progress_view import TERMINAL
+    from placectl.cli.result_files import parse_json, result_model
     from placectl.clients.gateway import job_result
+    from placectl.schemas.result import ResultSummary
 
     with connected(connect, config) as session:
         reply = job_result(session, job_id)
@@ -150,6 +154,7 @@ def export(
     ),
 ) -> int:
     from placectl import robot_program as rp
+    from placectl.cli.result_files import learned_sequence_of, read_result_file
     from placectl.sim.joint_trajectory import executable_joint_trajectory
     from placectl.sim.kinematics import Ur5Kinematics
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
@@ -16,10 +17,11 @@ from placectl.cli.common import note, print_json, read_demo_file
 from placectl.cli.encode_cmd import max_demo_bytes
 from placectl.cli.option_flags import job_option_flags
 from placectl.cli.progress_view import fmt_cost
-from placectl.cli.result_files import write_result_files
 from placectl.errors import ExitCode, OptionError
 from placectl.schemas.options import JobOptions
-from placectl.schemas.result import JobResult
+
+if TYPE_CHECKING:
+    from placectl.schemas.result import JobResult
 
 MAX_WORKERS = 64
 
@@ -113,6 +115,7 @@ def learn(
 
 def write_outputs(out: Path, job, doc: JobResult) -> None:
     """The result document's files (result_files.write_result_files) and the plots."""
+    from placectl.cli.result_files import write_result_files
     from placectl.plots import plot_cost_history, plot_learned
 
     write_result_files(out, doc)

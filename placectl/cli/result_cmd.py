@@ -15,11 +15,9 @@ from placectl.cli.app import app
 from placectl.cli.common import note, print_json
 from placectl.cli.connection import config_opt, connect_opt, connected, json_opt
 from placectl.cli.progress_view import TERMINAL, fmt_cost
-from placectl.cli.result_files import parse_json, result_model, write_result
 from placectl.errors import InputError, NotFoundError
 from placectl.schemas.jobs import ProgressEvent
 from placectl.schemas.keys import validate_id
-from placectl.schemas.result import ResultSummary
 
 
 @app.command()
@@ -33,7 +31,9 @@ def result(
     config: Path | None = config_opt(),
 ) -> None:
     """A finished job's result: its summary, and with --out its files."""
+    from placectl.cli.result_files import write_result
     from placectl.clients.gateway import job_result
+    from placectl.schemas.result import ResultSummary
 
     validate_id(job_id, what="job id")
     with connected(connect, config) as session:
@@ -78,6 +78,8 @@ def result(
 
 def _result_doc(reply):
     """The reply's result document, or None when it has none or its bytes are not one (said on stderr)."""
+    from placectl.cli.result_files import parse_json, result_model
+
     value = parse_json(reply.result)
     if not isinstance(value, dict):
         return None

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from placectl.cli.app import app
-from placectl.up import DEFAULT_DB, DEFAULT_RUN_DIR, MAX_WORKERS, UpConfig, default_workers, run_up
+from placectl.up_config import DEFAULT_DB, DEFAULT_RUN_DIR, MAX_WORKERS, UpConfig, default_workers
 
 
 @app.command()
@@ -27,5 +27,7 @@ def up(
     ),
 ) -> int:
     """Run every service locally as separate processes until Ctrl-C or SIGTERM (then stop them all)."""
+    from placectl.up import run_up  # zenoh: only when the stack is started
+
     config = UpConfig(workers=default_workers() if workers is None else workers, listen=listen, db=db, run_dir=run_dir)
     return run_up(config, as_json=as_json)

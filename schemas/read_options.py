@@ -1,0 +1,34 @@
+"""How to read a demonstration file: its format and units (thesis 7.1.1-7.1.3).
+
+Apart from schemas/encode.py so that JobOptions (and so every CLI command's flags) can use it without
+importing the DMP models and numpy.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+DemoFormat = Literal["auto", "ur", "rtde", "rpy", "quat"]
+
+
+class ReadOptions(BaseModel):
+    """How to read a demonstration file (thesis 7.1.1-7.1.3)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    format: DemoFormat = "auto"
+    length_unit: Literal["m", "mm"] = "m"
+    angle_unit: Literal["rad", "deg"] = "rad"
+    time_unit: Literal["s", "ms"] = "s"
+    rate_hz: float | None = Field(
+        default=None, gt=0, le=10_000, description="sample rate of a file without a time column"
+    )
+    columns: list[str] | None = Field(
+        default=None, max_length=1000, description="column names of a file without a header"
+    )
+    resample_hz: float = Field(
+        default=125.0, ge=1, le=2000, description="uniform grid the demonstration is resampled to"
+    )
+    trim: bool = Field(default=True, description="trim the still start and the still tail")
