@@ -7,7 +7,7 @@ rollout the budget did not count. Checkpoints keep the outcome (placed, reason),
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib.resources import files
 
 import msgpack
@@ -64,12 +64,12 @@ def test_a_run_pickled_before_the_best_outcome_was_kept_says_it_does_not_know() 
 
 def test_run_job_reports_the_search_s_own_rollout_of_the_learned_parameters() -> None:
     from placectl.schemas.convert_sim import result_to_model
-    from placectl.search.job import JobSpec, run_job
+    from placectl.search.job import THESIS_SPEC, run_job
     from placectl.search.local_eval import LocalEvaluator
     from placectl.search.loop import LearnConfig
     from placectl.search.params import ParamLayout
 
-    spec = JobSpec(config=LearnConfig(max_iterations=2, stop_on_placed=False))
+    spec = replace(THESIS_SPEC, config=LearnConfig(optimizer="thesis", max_iterations=2, stop_on_placed=False))
     outcome = run_job(DEMO, spec)
     layout = ParamLayout.of(outcome.problem.sequence)
     again = LocalEvaluator(outcome.problem)(*layout.unflatten(outcome.result.best_theta[None]))[0]
