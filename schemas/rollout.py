@@ -20,6 +20,7 @@ from typing import Annotated
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
+from placectl.dmp.pose import POSE_DOFS
 from placectl.errors import InputError
 from placectl.schemas.arrays import NDArray, finite
 from placectl.schemas.dmp import DmpSequenceModel, TrajectoryModel
@@ -27,7 +28,6 @@ from placectl.schemas.keys import validate_id, worker_info_key, workers_info_sel
 from placectl.schemas.scene import SceneModel
 
 MAX_SAMPLES = 256
-POSE_DOFS = ("x", "y", "z", "roll", "pitch", "yaw")
 PARAM_DTYPE = "float64"
 MAX_REASON_CHARS = 4000
 

@@ -11,6 +11,7 @@ from placectl.cli.app import app
 from placectl.cli.common import build_options, note, parse_floats, print_json, read_demo_file
 from placectl.cli.encode_cmd import max_demo_bytes, read_options
 from placectl.dmp.pipeline import encode_demo
+from placectl.dmp.pose import POSE_DOFS
 from placectl.errors import OptionError
 from placectl.schemas.encode import EncodeOptions
 
@@ -67,9 +68,7 @@ def simulate(
         "ik_fraction": result.ik_fraction,
         "cost": result.cost,
         "segment_costs": result.segment_costs.tolist(),
-        "pose_error": dict(
-            zip(("x", "y", "z", "roll", "pitch", "yaw"), [None if np.isnan(v) else float(v) for v in result.pose_error])
-        ),
+        "pose_error": dict(zip(POSE_DOFS, [None if np.isnan(v) else float(v) for v in result.pose_error])),
         "peak_force_n": result.peak_force_n,
         "reason": result.reason,
         "jig_offset_m": list(offset),
@@ -88,7 +87,7 @@ def simulate(
                 "pose error in the jig frame: "
                 + "  ".join(
                     f"{k} {v * (1e3 if i < 3 else 1):+.2f} {'mm' if i < 3 else 'rad'}"
-                    for i, (k, v) in enumerate(zip(("x", "y", "z", "roll", "pitch", "yaw"), err))
+                    for i, (k, v) in enumerate(zip(POSE_DOFS, err))
                 )
             )
         if result.reason:

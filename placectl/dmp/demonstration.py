@@ -8,10 +8,6 @@ import numpy as np
 
 from placectl.schemas.encode import ReadReport
 
-POSE_DOFS = ("x", "y", "z", "roll", "pitch", "yaw")
-POSE_UNITS = ("m", "m", "m", "rad", "rad", "rad")
-POSE_FRAME = "ur_base"  # the frame UR's controller reports actual_TCP_pose in
-
 
 @dataclass(frozen=True)
 class Demonstration:
@@ -19,7 +15,7 @@ class Demonstration:
 
     t_s: (P,) uniform time grid starting at 0 [s], step dt_s.
     pose: (P, 6) x, y, z [m] and roll, pitch, yaw [rad] (Eq. 7-3 to 7-5, ZYX as in appendix C),
-        unwrapped so that no 2 pi jump remains, in POSE_FRAME.
+        unwrapped so that no 2 pi jump remains, in placectl.dmp.pose.POSE_FRAME.
     """
 
     t_s: np.ndarray

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+from placectl.dmp.pose import POSE_DOFS
 from placectl.errors import DemoError, OptionError
 
 Orientation = Literal["rotvec", "rpy", "quat"]
@@ -27,7 +28,7 @@ POSE_COLUMNS: dict[str, tuple[str, ...]] = {
     "rtde": RTDE_POSE,
     "ur": ("x", "y", "z", "rx", "ry", "rz"),
     "quat": ("x", "y", "z", "qw", "qx", "qy", "qz"),
-    "rpy": ("x", "y", "z", "roll", "pitch", "yaw"),
+    "rpy": POSE_DOFS,
 }
 ORIENTATION: dict[str, Orientation] = {"rtde": "rotvec", "ur": "rotvec", "quat": "quat", "rpy": "rpy"}
 FORMAT_HELP = (
@@ -38,8 +39,8 @@ FORMAT_HELP = (
 HEADERLESS_DEFAULTS: dict[tuple[str, int], tuple[str, ...]] = {
     ("ur", 7): ("timestamp", "x", "y", "z", "rx", "ry", "rz"),
     ("ur", 6): ("x", "y", "z", "rx", "ry", "rz"),
-    ("rpy", 7): ("timestamp", "x", "y", "z", "roll", "pitch", "yaw"),
-    ("rpy", 6): ("x", "y", "z", "roll", "pitch", "yaw"),
+    ("rpy", 7): ("timestamp", *POSE_DOFS),
+    ("rpy", 6): POSE_DOFS,
 }
 KNOWN_NAMES = frozenset(TIME_NAMES) | {n for cols in POSE_COLUMNS.values() for n in cols}
 

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from placectl.dmp.demonstration import POSE_DOFS, POSE_FRAME, POSE_UNITS, Demonstration
+from placectl.dmp.demonstration import Demonstration
 from placectl.dmp.dmp import DmpConstants, DmpSequence
 from placectl.dmp.fit import fit_sequence
 from placectl.dmp.plan import Planner
+from placectl.dmp.pose import POSE_DOFS, POSE_FRAME, POSE_UNITS
 from placectl.dmp.reading import load_demo
 from placectl.dmp.segment import auto_split, manual_split
 from placectl.dmp.smoothing import smooth_pose

@@ -29,7 +29,7 @@ from placectl.dmp.csv_table import (
     read_numeric,
     split_fields,
 )
-from placectl.dmp.demonstration import POSE_DOFS, Demonstration
+from placectl.dmp.demonstration import Demonstration
 from placectl.dmp.formats import (
     TIME_NAMES,
     ColumnPlan,
@@ -38,6 +38,7 @@ from placectl.dmp.formats import (
     is_header,
     plan_columns,
 )
+from placectl.dmp.pose import POSE_DOFS
 from placectl.dmp.resample import (
     combined_speed,
     first_of_each_time,

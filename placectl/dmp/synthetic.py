@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from placectl.dmp.pose import ANGLE_DOFS, POSE_DOFS, POSITION_DOFS
 from placectl.dmp.rotations import (
     quat_hemisphere_continuous,
     quat_to_rotvec,
@@ -158,7 +159,7 @@ def write_demo(
     names, orient = _orientation_columns(fmt, pose[:, 3:], quirks, rng)
     pos = pose[:, :3] * (1000.0 if "mm_deg" in quirks else 1.0)
     body = np.concatenate([pos, orient], axis=1)
-    names = ["x", "y", "z"] + names
+    names = list(POSE_DOFS[POSITION_DOFS]) + names
     if fmt == "rtde":
         names = [f"actual_TCP_pose_{i}" for i in range(6)]
         t = t + RTDE_CLOCK_OFFSET_S
@@ -191,7 +192,7 @@ def _orientation_columns(
     if fmt == "rpy":
         # "flip" for rpy: angles wrapped to (-pi, pi] as an RPY logger writes them (roll jumps at +-pi).
         values = np.angle(np.exp(1j * rpy)) if "flip" in quirks else rpy
-        return ["roll", "pitch", "yaw"], values * deg
+        return list(POSE_DOFS[ANGLE_DOFS]), values * deg
     flipped = _random_runs(rpy.shape[0], rng) if "flip" in quirks else np.zeros(rpy.shape[0], dtype=bool)
     quat, _ = quat_hemisphere_continuous(rpy_to_quat(rpy))
     if fmt == "quat":

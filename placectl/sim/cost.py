@@ -62,8 +62,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from placectl.dmp.pose import ANGLE_DOFS, N_POSE_DOF
 from placectl.errors import OptionError
-from placectl.sim.precheck import ANGLE_DOFS, N_POSE_DOF, pose_diff
+from placectl.sim.precheck import pose_diff
 
 SCALE_FLOOR = (0.01, 0.01, 0.01, 0.05, 0.05, 0.05)  # x, y, z [m]; roll, pitch, yaw [rad]
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from placectl.dmp.pose import POSE_DOFS
 from placectl.dmp.rotations import matrix_to_rpy
 from placectl.sim.precheck import MARGINS
 from placectl.sim.scene import JIG, PART, SceneConfig
@@ -24,7 +25,6 @@ from placectl.sim.scene import JIG, PART, SceneConfig
 LATCH_REST_TOL_M = 0.0005
 TOOTH_GRIP_M = 0.0005
 PENETRATION_TOL_M = 0.0003
-POSE_DOFS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,7 @@ from scipy.interpolate import CubicSpline
 
 from placectl.dmp.dmp import DmpSequence
 from placectl.dmp.plan import Planner
+from placectl.dmp.pose import POSE_DOFS, POSE_FRAME
 from placectl.errors import OptionError, TrajectoryRefusedError
 from placectl.sim.kinematics import Q_SEED_RAD, IkOptions, Ur5Kinematics
 from placectl.sim.ur5_description import JOINT_NAMES
@@ -157,9 +158,9 @@ def joint_trajectory(
         raise OptionError(f"time scale must be between {1 / MAX_TIME_SCALE:g} and {MAX_TIME_SCALE:g}; got {time_scale}")
     if not (math.isfinite(dt_s) and dt_s > 0):
         raise OptionError(f"dt_s must be a positive number of seconds; got {dt_s}")
-    if tuple(seq.dofs) != ("x", "y", "z", "roll", "pitch", "yaw") or seq.frame != "ur_base":
+    if tuple(seq.dofs) != POSE_DOFS or seq.frame != POSE_FRAME:
         raise OptionError(
-            f"the sequence must be tool poses x, y, z, roll, pitch, yaw in ur_base; got "
+            f"the sequence must be tool poses {', '.join(POSE_DOFS)} in {POSE_FRAME}; got "
             f"{', '.join(seq.dofs)} in {seq.frame}"
         )
     plan = Planner.for_sequence(seq).plan(with_acc=False)

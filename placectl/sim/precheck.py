@@ -16,11 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from placectl.dmp.pose import ANGLE_DOFS, N_POSE_DOF, POSE_DOFS
 from placectl.errors import OptionError
 
-DOF_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
-N_POSE_DOF = 6
-ANGLE_DOFS = slice(3, 6)  # roll, pitch, yaw [rad]; x, y, z [m] are 0:3
 # Table 7-1: x, y, z [m]; roll, pitch, yaw [rad]. Determined empirically in the thesis.
 MARGINS = (0.013, 0.013, 0.013, 0.05, 0.05, 0.07)
 
@@ -55,7 +53,9 @@ class Margins:
                 f"Margins must be 6 finite values > 0 (x, y, z [m], roll, pitch, yaw [rad]), got {tuple(values)}"
             )
         if np.any(values[ANGLE_DOFS] >= np.pi):
-            raise OptionError(f"angle margins must be < pi rad (differences are wrapped), got {tuple(values[3:])}")
+            raise OptionError(
+                f"angle margins must be < pi rad (differences are wrapped), got {tuple(values[ANGLE_DOFS])}"
+            )
 
     def as_array(self) -> np.ndarray:
         """(6,) margins x, y, z [m], roll, pitch, yaw [rad]."""
@@ -92,8 +92,8 @@ def end_within_margins(end_pose: np.ndarray, target_pose: np.ndarray, margins: M
 
 def _format_dof(j: int, error: float, margin: float) -> str:
     if j < 3:
-        return f"{DOF_NAMES[j]} off by {error * 1e3:.1f} mm > {margin * 1e3:g} mm margin"
-    return f"{DOF_NAMES[j]} off by {error:.3f} rad > {margin:g} rad margin"
+        return f"{POSE_DOFS[j]} off by {error * 1e3:.1f} mm > {margin * 1e3:g} mm margin"
+    return f"{POSE_DOFS[j]} off by {error:.3f} rad > {margin:g} rad margin"
 
 
 def explain_margin_failure(end_pose: np.ndarray, target_pose: np.ndarray, margins: Margins = Margins()) -> str | None:
