@@ -10,7 +10,10 @@ import pytest
 
 from placectl.errors import OptionError
 from placectl.sim import ur5_analytic_ik as ana
-from placectl.sim.kinematics import IkOptions, T_from_xyzrpy, Ur5Kinematics, _chain_fk
+from placectl.sim.chain_fk import chain_fk
+from placectl.sim.ik_types import IkOptions
+from placectl.sim.kinematics import Ur5Kinematics
+from placectl.sim.poses import T_from_xyzrpy
 from placectl.sim.ur5_description import UR5_MAX_JOINT_SPEED_RAD_S, ur5_urdf_path
 
 DT_S = 0.008
@@ -87,7 +90,7 @@ def test_fk_dh_is_pinocchio_fk_of_the_urdf(kin: Ur5Kinematics) -> None:
     q = _random_q(np.random.default_rng(1), 100)
     np.testing.assert_allclose(ana.fk_dh(q), _fk(kin, q), rtol=0, atol=1e-10)  # the URDF's rounded pi/2
     # and the vectorised FK that checks the closed-form residuals is Pinocchio's, to rounding
-    R, p = _chain_fk(kin._chain, q)
+    R, p = chain_fk(kin._chain, q)
     T = _fk(kin, q)
     np.testing.assert_allclose(R, T[:, :3, :3], rtol=0, atol=1e-14)
     np.testing.assert_allclose(p, T[:, :3, 3], rtol=0, atol=1e-14)

@@ -29,6 +29,7 @@ from placectl.robot_program import MOVEL_SPACING_RAD, blend_radii, pose_rotvec
 from placectl.schemas.convert_dmp import sequence_to_model
 from placectl.schemas.jobs import JobOptions
 from placectl.search.job import run_job, spec_from_options
+from placectl.sim.ik_types import Q_SEED_RAD, IkOptions
 from placectl.sim.joint_trajectory import (
     UR_SERVO_DT_S,
     IkFailedError,
@@ -36,7 +37,8 @@ from placectl.sim.joint_trajectory import (
     check_joint_speeds,
     joint_trajectory,
 )
-from placectl.sim.kinematics import Q_SEED_RAD, IkOptions, T_from_xyzrpy, Ur5Kinematics
+from placectl.sim.kinematics import Ur5Kinematics
+from placectl.sim.poses import T_from_xyzrpy
 from placectl.sim.ur5_description import JOINT_NAMES
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "placectl" / "examples"

@@ -9,7 +9,9 @@ import pinocchio as pin
 import pytest
 
 from placectl.errors import OptionError
-from placectl.sim.kinematics import IkOptions, T_from_xyzrpy, Ur5Kinematics
+from placectl.sim.ik_types import IkOptions
+from placectl.sim.kinematics import Ur5Kinematics
+from placectl.sim.poses import T_from_xyzrpy
 from placectl.sim.ur5_description import UR5_MAX_JOINT_SPEED_RAD_S
 
 DT_S = 0.008

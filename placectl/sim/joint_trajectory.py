@@ -40,7 +40,8 @@ from placectl.dmp.dmp import DmpSequence
 from placectl.dmp.plan import Planner
 from placectl.dmp.pose import POSE_DOFS, POSE_FRAME
 from placectl.errors import OptionError, TrajectoryRefusedError
-from placectl.sim.kinematics import Q_SEED_RAD, IkOptions, Ur5Kinematics
+from placectl.sim.ik_types import Q_SEED_RAD, IkOptions
+from placectl.sim.kinematics import Ur5Kinematics
 from placectl.sim.ur5_description import JOINT_NAMES
 
 UR_SERVO_DT_S = 0.008  # the UR5 (CB3) controller's period: 125 Hz, servoj's t

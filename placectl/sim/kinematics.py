@@ -28,115 +28,36 @@ give (a warm-started waypoint needs 1-3 of 100 iterations); with a small ``max_i
 ``damping``, or a URDF that is not UR's UR5 geometry (the checks then send every waypoint to the DLS),
 use ``method = "dls"``, which solves every waypoint by DLS.
 
-A :class:`Ur5Kinematics` holds one ``pinocchio.Data``: use one instance per thread.
+A :class:`Ur5Kinematics` holds one ``pinocchio.Data``: use one instance per thread. Its options and
+results are in :mod:`.ik_types`, pose conversion and input checks in :mod:`.poses`, the vectorised FK of
+the checks in :mod:`.chain_fk`.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 import pinocchio as pin
 
-from placectl.dmp.rotations import rpy_to_matrix
 from placectl.errors import OptionError
 from placectl.sim import ur5_analytic_ik
+from placectl.sim.chain_fk import chain_fk, serial_chain
+from placectl.sim.ik_types import IkOptions, IkResult, IkTrajectoryResult
+from placectl.sim.poses import NOT_A_POSE, T_from_xyzrpy, check_poses, check_q
 from placectl.sim.ur5_description import (
     BASE_FRAME,
     JOINT_NAMES,
     N_JOINTS,
     TOOL_FRAME,
-    UR5_MAX_JOINT_SPEED_RAD_S,
     WRIST_2_INDEX,
     ur5_urdf_path,
 )
 
-NOT_A_POSE = "pose is not a finite 4x4 rigid transform"
-IK_METHODS = ("auto", "dls")
 # The closed-form solution of waypoint 0 must be the DLS's (same branch, same turn of each joint).
 ANCHOR_TOL_RAD = 1e-6
-# An elbow-up configuration over the jig (IK of the placed pose from the home pose gives an elbow-down
-# branch that lays the upper arm on the table): the seed of every trajectory's first waypoint, in the
-# simulator (rollout.py) and in the export to the robot (joint_trajectory.py).
-Q_SEED_RAD = np.array([2.59, -1.48, 2.06, -2.16, -1.57, -2.13])
-
-
-@dataclass(frozen=True)
-class IkOptions:
-    """Convergence, acceptance and safety thresholds of the IK."""
-
-    max_iters: int = 100  # per pose; a warm-started waypoint typically needs 1-3
-    converge_pos_m: float = 1e-10  # stop iterating below both of these
-    converge_rot_rad: float = 1e-10
-    accept_pos_m: float = 1e-5  # a waypoint whose residual exceeds either of these fails
-    accept_rot_rad: float = 1e-4
-    damping: float = 1e-8  # lambda^2 floor [rad^2 scale]
-    max_step_rad: float = 0.5  # per iteration, largest joint change
-    max_speed_rad_s: float = UR5_MAX_JOINT_SPEED_RAD_S
-    method: Literal["auto", "dls"] = "auto"  # trajectories: closed form checked, DLS from a failure on
-
-    def __post_init__(self) -> None:
-        if self.method not in IK_METHODS:
-            raise OptionError(f"IkOptions: method must be one of {IK_METHODS}, got {self.method!r}")
-        positive = ("converge_pos_m", "converge_rot_rad", "accept_pos_m", "accept_rot_rad")
-        if self.max_iters < 1 or min(getattr(self, n) for n in positive) <= 0.0:
-            raise OptionError("IkOptions: max_iters must be >= 1 and tolerances > 0")
-        if self.damping < 0.0 or self.max_step_rad <= 0.0 or self.max_speed_rad_s <= 0.0:
-            raise OptionError("IkOptions: damping must be >= 0, max_step_rad and max_speed_rad_s > 0")
-
-
-@dataclass(frozen=True)
-class IkResult:
-    """One pose: joint solution (6,) [rad], residuals, iterations, ok, reason ('' when ok)."""
-
-    q_rad: np.ndarray
-    pos_error_m: float
-    rot_error_rad: float
-    iterations: int
-    ok: bool
-    reason: str
-
-
-@dataclass(frozen=True)
-class IkTrajectoryResult:
-    """A trajectory of N poses. Arrays are read-only.
-
-    q_rad (N, 6) [rad], NaN after the first failure if solving stopped there; ok (N,); pos_error_m,
-    rot_error_rad (N,) residuals (NaN where not solved); speed_rad_s (N,) largest |dq| / dt (0 at
-    waypoint 0); first_failure: index or None; reason: one line ('' when all passed); ik_fraction:
-    share of waypoints before the first failure (MoveIt computeCartesianPath's fraction);
-    us_per_waypoint: wall time [us] per solved waypoint.
-    """
-
-    q_rad: np.ndarray
-    ok: np.ndarray
-    pos_error_m: np.ndarray
-    rot_error_rad: np.ndarray
-    speed_rad_s: np.ndarray
-    first_failure: int | None
-    reason: str
-    ik_fraction: float
-    us_per_waypoint: float
-
-    @property
-    def success(self) -> bool:
-        return self.first_failure is None
-
-
-def T_from_xyzrpy(pose_xyzrpy: np.ndarray) -> np.ndarray:
-    """(..., 6) x, y, z [m], roll, pitch, yaw [rad] -> (..., 4, 4), R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    pose = np.asarray(pose_xyzrpy, dtype=np.float64)
-    if pose.shape[-1:] != (6,):
-        raise OptionError(f"poses need 6 values (x, y, z, roll, pitch, yaw), got shape {pose.shape}")
-    T = np.zeros(pose.shape[:-1] + (4, 4))
-    T[..., :3, :3] = rpy_to_matrix(pose[..., 3:])
-    T[..., :3, 3] = pose[..., :3]
-    T[..., 3, 3] = 1.0
-    return T
 
 
 class Ur5Kinematics:
@@ -156,7 +77,7 @@ class Ur5Kinematics:
         self.q_lower_rad = self.model.lowerPositionLimit.copy()
         self.q_upper_rad = self.model.upperPositionLimit.copy()
         self._eye = np.eye(N_JOINTS)
-        self._chain = _serial_chain(self.model, self.tool_frame_id, self._oMbase)
+        self._chain = serial_chain(self.model, self.tool_frame_id, self._oMbase)
 
     def T_base_tool0(self, q_rad: np.ndarray) -> np.ndarray:
         """(6,) joint angles [rad] -> (4, 4) pose of tool0 in UR's base frame [m]."""
@@ -173,8 +94,8 @@ class Ur5Kinematics:
         pose = np.asarray(T_base_tool0_target, dtype=np.float64)
         if pose.shape != (4, 4):
             raise OptionError(f"a pose must be a 4x4 transform, got shape {pose.shape}")
-        valid, poses = _check_poses(pose[None])
-        q_seed = _check_q(q_seed_rad)
+        valid, poses = check_poses(pose[None])
+        q_seed = check_q(q_seed_rad)
         if not valid[0]:
             return IkResult(q_seed.copy(), np.nan, np.nan, 0, False, NOT_A_POSE)
         q, pos_err, rot_err, iters = self._iterate(self._oMbase * pin.SE3(poses[0]), q_seed, opts)
@@ -220,8 +141,8 @@ class Ur5Kinematics:
         ok, speed = np.zeros(n, dtype=bool), np.zeros(n)
         first_failure: int | None = None
         reason = ""
-        valid, targets = _check_poses(targets)
-        q_seed = _check_q(q_seed_rad)
+        valid, targets = check_poses(targets)
+        q_seed = check_q(q_seed_rad)
         t0 = time.perf_counter()
         start = 0
         if opts.method == "auto":
@@ -306,8 +227,8 @@ class Ur5Kinematics:
     def _residuals(self, q_rad: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, 6) joints, (N, 4, 4) targets in base -> position [m] and rotation angle [rad] residuals (N,)
         of tool0, as :meth:`_iterate` measures them, by the Pinocchio model's FK vectorised over the
-        waypoints (:func:`_chain_fk`, equal to pinocchio.forwardKinematics to rounding)."""
-        R, p = _chain_fk(self._chain, q_rad)
+        waypoints (:func:`chain_fk`, equal to pinocchio.forwardKinematics to rounding)."""
+        R, p = chain_fk(self._chain, q_rad)
         dp = targets[:, :3, 3] - p
         Rd = np.swapaxes(R, 1, 2) @ targets[:, :3, :3]
         vee = np.stack([Rd[:, 2, 1] - Rd[:, 1, 2], Rd[:, 0, 2] - Rd[:, 2, 0], Rd[:, 1, 0] - Rd[:, 0, 1]], axis=1)
@@ -361,49 +282,6 @@ class Ur5Kinematics:
         return ""
 
 
-def _serial_chain(model: pin.Model, frame_id: int, oMbase: pin.SE3) -> tuple:
-    """The model's kinematic chain base -> frame as constants for :func:`_chain_fk`.
-
-    Per joint (a serial chain of revolute joints, as in ur5_robot.urdf): the joint placement's rotation
-    P and the Rodrigues terms P K, P K^2 of its axis (P Rot(a, q) = P + sin q P K + (1 - cos q) P K^2),
-    and its translation; then base's inverse placement first and the frame's placement last.
-    """
-    frame = model.frames[frame_id]
-    axes = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
-    joints = []
-    for j in range(1, model.njoints):
-        kind = model.joints[j].shortname()
-        if model.parents[j] != j - 1 or kind not in axes:
-            raise OptionError(f"not a serial chain of revolute joints: joint {model.names[j]} ({kind})")
-        a = np.array(axes[kind])
-        K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-        P = model.jointPlacements[j]
-        joints.append((P.rotation.copy(), P.rotation @ K, P.rotation @ K @ K, P.translation.copy()))
-    if frame.parentJoint != model.njoints - 1:
-        raise OptionError(f"frame {frame.name} is not on the chain's last joint")
-    base_inv = oMbase.inverse()
-    return (
-        base_inv.rotation.copy(),
-        base_inv.translation.copy(),
-        joints,
-        frame.placement.rotation.copy(),
-        frame.placement.translation.copy(),
-    )
-
-
-def _chain_fk(chain: tuple, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 6) joints [rad] -> rotations (N, 3, 3) and positions (N, 3) [m] of the chain's frame in base:
-    the products pinocchio.forwardKinematics forms, for all waypoints at once."""
-    R0, p0, joints, Rf, pf = chain
-    n = q_rad.shape[0]
-    R, p = np.broadcast_to(R0, (n, 3, 3)), np.broadcast_to(p0, (n, 3))
-    c, s = np.cos(q_rad), np.sin(q_rad)
-    for j, (P, PK, PK2, t) in enumerate(joints):
-        p = p + R @ t
-        R = R @ (P + s[:, j, None, None] * PK + (1.0 - c[:, j, None, None]) * PK2)
-    return R @ Rf, p + R @ pf
-
-
 def _near_wrist_singularity(q: np.ndarray) -> bool:
     """wrist_2 within 0.2 rad of 0 or pi: wrist_1 and wrist_3 axes (nearly) parallel."""
     return abs(math.sin(q[WRIST_2_INDEX])) < math.sin(0.2)
@@ -414,29 +292,3 @@ def _speed_reason(q: np.ndarray, dq_rad_s: np.ndarray, limit_rad_s: float) -> st
     hint = "wrist singularity?" if _near_wrist_singularity(q) else "singularity, or the motion is too fast?"
     speed = f"speed {dq_rad_s[j]:.3g} rad/s > {limit_rad_s:.3g} rad/s"
     return f"joint {j + 1} ({JOINT_NAMES[j]}) {speed} ({hint})"
-
-
-def _check_q(q_rad: np.ndarray) -> np.ndarray:
-    q = np.asarray(q_rad, dtype=np.float64)
-    if q.shape != (N_JOINTS,) or not np.all(np.isfinite(q)):
-        raise OptionError(f"joint vector must be {N_JOINTS} finite angles [rad], got {q_rad!r}")
-    return q
-
-
-def _check_poses(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 4, 4) -> (valid (N,) bool, poses with rotations made exactly orthonormal where needed).
-
-    A pose is valid when finite, its last row is (0, 0, 0, 1) and its rotation is within 1e-6 of a
-    rotation matrix; rounding noise above 1e-12 is projected away (nearest rotation, by SVD) so that
-    the IK can converge to 1e-10.
-    """
-    poses = np.array(T, dtype=np.float64)
-    finite = np.all(np.isfinite(poses), axis=(1, 2)) & np.all(poses[:, 3] == (0.0, 0.0, 0.0, 1.0), axis=1)
-    rot = np.where(finite[:, None, None], poses[:, :3, :3], np.eye(3))
-    gram_err = np.abs(np.swapaxes(rot, 1, 2) @ rot - np.eye(3)).max(axis=(1, 2))
-    valid = finite & (np.linalg.det(rot) > 0.0) & (gram_err <= 1e-6)
-    fix = valid & (gram_err > 1e-12)
-    if np.any(fix):
-        u, _, vt = np.linalg.svd(rot[fix])
-        poses[fix, :3, :3] = u @ vt
-    return valid, poses

@@ -23,7 +23,8 @@ import mujoco.rollout
 import numpy as np
 
 from placectl.sim.evaluate import Evaluation, evaluate_final_state
-from placectl.sim.kinematics import Q_SEED_RAD, IkOptions, Ur5Kinematics  # noqa: F401 (Q_SEED_RAD re-exported)
+from placectl.sim.ik_types import Q_SEED_RAD, IkOptions  # noqa: F401 (Q_SEED_RAD re-exported)
+from placectl.sim.kinematics import Ur5Kinematics
 from placectl.sim.robot_model import TOOL_POS_SENSOR, TOOL_QUAT_SENSOR, arm_qpos_ids, servo_actuator_ids
 from placectl.sim.scene import (
     PART,
