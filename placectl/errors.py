@@ -79,6 +79,12 @@ class InputError(PlaceError):
     wire_code = WireCode.BAD_INPUT
 
 
+class ShapeError(InputError, ValueError):
+    """A core value built with an array of the wrong shape or dtype: names the field, the shape got and
+    the shape expected. Also a ValueError, so that a pydantic validator raising it reports a validation
+    error (a bad message) rather than an internal one."""
+
+
 class DemoError(InputError):
     """A demonstration file was refused. The message starts with ``file:line:`` where one applies."""
 

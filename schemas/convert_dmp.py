@@ -1,11 +1,51 @@
-"""Conversions between the core dataclasses and the wire/JSON schema models."""
+"""The one place that maps the DMP family's core values (placectl.dmp.dmp) to their wire models
+(schemas/dmp.py) and back.
+
+Arrays cross without a copy where they can (the core's read-only float64 arrays are taken as they are
+by the wire's NDArray, and a decoded wire array by the core), so ``sequence_from_model(
+sequence_to_model(seq))`` equals ``seq`` bit for bit. The wire does not carry ``start_pos``: it is the
+first segment's x0, as the fit makes it.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from placectl.dmp.dmp import DmpSegment, DmpSequence
-from placectl.schemas.dmp import DmpSegmentModel, DmpSequenceModel
+from placectl.dmp.pose import POSE_DOFS
+from placectl.schemas.dmp import DmpSegmentModel, DmpSequenceModel, TrajectoryModel
+
+
+def segment_to_model(seg: DmpSegment) -> DmpSegmentModel:
+    return DmpSegmentModel(
+        start_s=seg.start_s,
+        end_s=seg.end_s,
+        tau_s=seg.tau_s,
+        x0=seg.x0,
+        goal=seg.goal,
+        weights=seg.weights,
+        centers=seg.centers,
+        widths=seg.widths,
+        K=seg.K,
+        D=seg.D,
+        alpha=seg.alpha,
+    )
+
+
+def segment_from_model(model: DmpSegmentModel) -> DmpSegment:
+    return DmpSegment(
+        start_s=model.start_s,
+        end_s=model.end_s,
+        tau_s=model.tau_s,
+        x0=model.x0,
+        goal=model.goal,
+        weights=model.weights,
+        centers=model.centers,
+        widths=model.widths,
+        K=model.K,
+        D=model.D,
+        alpha=model.alpha,
+    )
 
 
 def sequence_to_model(seq: DmpSequence) -> DmpSequenceModel:
@@ -15,48 +55,18 @@ def sequence_to_model(seq: DmpSequence) -> DmpSequenceModel:
         frame=seq.frame,
         dt_s=seq.dt_s,
         start_velocity=seq.start_vel,
-        segments=[
-            DmpSegmentModel(
-                start_s=s.start_s,
-                end_s=s.end_s,
-                tau_s=s.tau_s,
-                x0=s.x0,
-                goal=s.goal,
-                weights=s.weights,
-                centers=s.centers,
-                widths=s.widths,
-                K=s.K,
-                D=s.D,
-                alpha=s.alpha,
-            )
-            for s in seq.segments
-        ],
+        segments=[segment_to_model(s) for s in seq.segments],
         fit_method=seq.fit_method,
         source_sha256=seq.source_sha256,
     )
 
 
 def sequence_from_model(model: DmpSequenceModel) -> DmpSequence:
-    segments = tuple(
-        DmpSegment(
-            m.start_s,
-            m.end_s,
-            m.tau_s,
-            np.asarray(m.x0),
-            np.asarray(m.goal),
-            np.asarray(m.weights),
-            np.asarray(m.centers),
-            np.asarray(m.widths),
-            m.K,
-            m.D,
-            m.alpha,
-        )
-        for m in model.segments
-    )
+    segments = tuple(segment_from_model(m) for m in model.segments)
     return DmpSequence(
         segments=segments,
-        start_pos=segments[0].x0.copy(),
-        start_vel=np.asarray(model.start_velocity),
+        start_pos=segments[0].x0,
+        start_vel=model.start_velocity,
         dt_s=model.dt_s,
         dofs=tuple(model.dofs),
         units=tuple(model.units),
@@ -64,3 +74,8 @@ def sequence_from_model(model: DmpSequenceModel) -> DmpSequence:
         fit_method=model.fit_method,
         source_sha256=model.source_sha256,
     )
+
+
+def pose_trajectory_to_model(pose: np.ndarray, dt_s: float, t0_s: float = 0.0) -> TrajectoryModel:
+    """(T, 6) tool poses x, y, z [m], roll, pitch, yaw [rad] sampled every dt_s [s] from t0_s, on the wire."""
+    return TrajectoryModel(t0_s=t0_s, dt_s=dt_s, dofs=list(POSE_DOFS), positions=np.asarray(pose, dtype=np.float64))

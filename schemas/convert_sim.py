@@ -1,7 +1,9 @@
-"""Conversions between the sim worker's core dataclasses and the wire models (schemas/scene.py, rollout.py).
+"""The one place that maps the sim family's core values (placectl.sim: SceneConfig, JigPose,
+SampleResult) to their wire models (schemas/scene.py, schemas/rollout.py) and back.
 
-Kept out of ``schemas`` so that the schemas never import MuJoCo. Values are copied bit for bit: a
-result that crossed the wire compares equal to the one the evaluator returned.
+Kept out of the schemas so that they never import MuJoCo (scene.py does). Values are copied bit for bit
+and arrays cross without a copy where they can: a result that crossed the wire compares equal to the
+one the evaluator returned.
 """
 
 from __future__ import annotations
@@ -9,29 +11,43 @@ from __future__ import annotations
 import numpy as np
 
 from placectl.schemas.rollout import MAX_REASON_CHARS, SampleResultModel
-from placectl.schemas.scene import SceneModel
-from placectl.sim.samples import SampleResult
+from placectl.schemas.scene import JigPoseModel, SceneModel
+from placectl.sim.sample_result import SampleResult
 from placectl.sim.scene import JigPose, SceneConfig
+
+
+def jig_pose_to_model(pose: JigPose) -> JigPoseModel:
+    return JigPoseModel(pos_m=pose.pos_m, yaw_rad=pose.yaw_rad)
+
+
+def jig_pose_from_model(model: JigPoseModel) -> JigPose:
+    return JigPose(model.pos_m, model.yaw_rad)
 
 
 def scene_config_from_model(scene: SceneModel) -> SceneConfig:
     """The SceneConfig of a wire scene: the jig at ``jig_pose.pos_m + jig_offset_m``, default geometry and robot."""
-    pose = JigPose(tuple(float(v) for v in scene.jig_pose.pos_m), float(scene.jig_pose.yaw_rad))
-    return SceneConfig(jig_pose=pose.moved(scene.jig_offset_m))
+    return SceneConfig(jig_pose=jig_pose_from_model(scene.jig_pose).moved(scene.jig_offset_m))
+
+
+def scene_to_model(config: SceneConfig) -> SceneModel:
+    """The wire scene of a SceneConfig: its jig pose, offset 0. The wire carries nothing else, so the
+    scene a worker simulates is the same only when ``scene_config_from_model(scene_to_model(config)) ==
+    config`` (default geometry and robot): callers that may have others check that."""
+    return SceneModel(jig_pose=jig_pose_to_model(config.jig_pose))
 
 
 def result_to_model(result: SampleResult, include_trajectory: bool = False) -> SampleResultModel:
     """A SampleResult as it goes on the wire; ``tool_pose`` only when asked for (it is (T, 6) per sample)."""
     return SampleResultModel(
-        placed=bool(result.placed),
-        executed=bool(result.executed),
-        ik_fraction=float(result.ik_fraction),
-        reason=_clip(str(result.reason)),
-        pose_error=np.asarray(result.pose_error, dtype=np.float64),
-        peak_force_n=float(result.peak_force_n),
-        cost=float(result.cost),
-        segment_costs=np.asarray(result.segment_costs, dtype=np.float64),
-        tool_pose=np.asarray(result.tool_pose, dtype=np.float64) if include_trajectory else None,
+        placed=result.placed,
+        executed=result.executed,
+        ik_fraction=result.ik_fraction,
+        reason=_clip(result.reason),
+        pose_error=result.pose_error,
+        peak_force_n=result.peak_force_n,
+        cost=result.cost,
+        segment_costs=result.segment_costs,
+        tool_pose=result.tool_pose if include_trajectory else None,
     )
 
 
@@ -40,15 +56,15 @@ def _clip(text: str) -> str:
 
 
 def result_from_model(model: SampleResultModel) -> SampleResult:
-    """Back to the core dataclass (tool_pose is an empty (0, 6) array when it was not sent)."""
+    """Back to the core value (tool_pose is an empty (0, 6) array when it was not sent)."""
     return SampleResult(
         placed=model.placed,
         executed=model.executed,
         ik_fraction=model.ik_fraction,
         reason=model.reason,
-        pose_error=np.array(model.pose_error),
+        pose_error=model.pose_error,
         peak_force_n=model.peak_force_n,
         cost=model.cost,
-        segment_costs=np.array(model.segment_costs),
-        tool_pose=np.zeros((0, 6)) if model.tool_pose is None else np.array(model.tool_pose),
+        segment_costs=model.segment_costs,
+        tool_pose=np.zeros((0, 6)) if model.tool_pose is None else model.tool_pose,
     )

@@ -1,9 +1,17 @@
-"""The encoded demonstration: a sequence of DMPs (thesis 3.1, 5.2) and the trajectory it came from."""
+"""The encoded demonstration: a sequence of DMPs (thesis 3.1, 5.2) and the trajectory it came from.
+
+The wire form of ``placectl.dmp.dmp``'s DmpSegment and DmpSequence (``schemas/convert_dmp.py`` maps
+one to the other). Their shape laws are the core's (``segment_arrays``, ``check_sequence_dofs``),
+applied here too so that a message with bad shapes is refused when it is decoded; the wire adds its
+own rules: finite values, a segment that ends after it starts.
+"""
 
 from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from placectl.dmp.dmp import check_sequence_dofs, segment_arrays
+from placectl.frozen import frozen_array
 from placectl.schemas.arrays import NDArray, finite
 
 
@@ -28,17 +36,9 @@ class DmpSegmentModel(_Frozen):
 
     @model_validator(mode="after")
     def _shapes(self) -> DmpSegmentModel:
-        n_dof, n_basis = self.weights.shape if self.weights.ndim == 2 else (-1, -1)
-        if n_dof < 1 or n_basis < 1:
-            raise ValueError("weights must be a (n_dof, n_basis) array")
-        for name in ("x0", "goal"):
-            if getattr(self, name).shape != (n_dof,):
-                raise ValueError(f"{name} must have shape ({n_dof},)")
-        for name in ("centers", "widths"):
-            if getattr(self, name).shape != (n_basis,):
-                raise ValueError(f"{name} must have shape ({n_basis},)")
-        for name in ("x0", "goal", "weights", "centers", "widths"):
-            finite(getattr(self, name), name)
+        arrays = segment_arrays(self.x0, self.goal, self.weights, self.centers, self.widths, "DmpSegmentModel")
+        for name, arr in zip(("x0", "goal", "weights", "centers", "widths"), arrays):
+            finite(arr, name)
         if self.end_s <= self.start_s:
             raise ValueError("end_s must be after start_s")
         return self
@@ -58,14 +58,8 @@ class DmpSequenceModel(_Frozen):
 
     @model_validator(mode="after")
     def _consistent(self) -> DmpSequenceModel:
-        n_dof = len(self.dofs)
-        if len(self.units) != n_dof:
-            raise ValueError("units must name one unit per DoF")
-        if self.start_velocity.shape != (n_dof,):
-            raise ValueError(f"start_velocity must have shape ({n_dof},)")
-        for seg in self.segments:
-            if seg.weights.shape[0] != n_dof:
-                raise ValueError("every segment must have one weight row per DoF")
+        n_dof = check_sequence_dofs(self.dofs, self.units, [s.weights for s in self.segments], "DmpSequenceModel")
+        frozen_array(self.start_velocity, "DmpSequenceModel.start_velocity", (n_dof,))
         return self
 
 

@@ -22,10 +22,12 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validat
 
 from placectl.dmp.pose import POSE_DOFS
 from placectl.errors import InputError
+from placectl.frozen import shape_text
 from placectl.schemas.arrays import NDArray, finite
 from placectl.schemas.dmp import DmpSequenceModel, TrajectoryModel
 from placectl.schemas.keys import validate_id, worker_info_key, workers_info_selector  # noqa: F401 - key functions re-exported
 from placectl.schemas.scene import SceneModel
+from placectl.sim.sample_result import result_arrays
 
 MAX_SAMPLES = 256
 PARAM_DTYPE = "float64"
@@ -44,10 +46,6 @@ def _id_checker(what: str):
 
 JobId = Annotated[str, AfterValidator(_id_checker("job id"))]
 WorkerId = Annotated[str, AfterValidator(_id_checker("worker id"))]
-
-
-def _shape(arr: np.ndarray) -> str:
-    return "(" + ", ".join(str(n) for n in arr.shape) + ("," if arr.ndim == 1 else "") + ")"
 
 
 def _plan_points(sequence: DmpSequenceModel) -> int:
@@ -95,10 +93,12 @@ class RolloutRequest(BaseModel):
         B = self.weights.shape[0] if self.weights.ndim == 4 else 0
         wanted = f"(B, {n_seg}, {n_dof}, {n_basis[0]}) with 1 <= B <= {MAX_SAMPLES}"
         if self.weights.ndim != 4 or self.weights.shape[1:] != (n_seg, n_dof, n_basis[0]) or not 1 <= B <= MAX_SAMPLES:
-            raise ValueError(f"weights must have shape {wanted} for this sequence, got {_shape(self.weights)}")
+            raise ValueError(
+                f"weights must have shape {wanted} for this sequence, got {shape_text(self.weights.shape)}"
+            )
         if self.goals.shape != (B, n_seg, n_dof):
             raise ValueError(
-                f"goals must have shape ({B}, {n_seg}, {n_dof}) to match weights, got {_shape(self.goals)}"
+                f"goals must have shape ({B}, {n_seg}, {n_dof}) to match weights, got {shape_text(self.goals.shape)}"
             )
         for name in ("weights", "goals"):
             if getattr(self, name).dtype.name != PARAM_DTYPE:
@@ -106,7 +106,8 @@ class RolloutRequest(BaseModel):
         if self.target_end_pose is not None:
             if self.target_end_pose.shape != (n_dof,) or self.target_end_pose.dtype.kind != "f":
                 raise ValueError(
-                    f"target_end_pose must be a float array of shape ({n_dof},), got {_shape(self.target_end_pose)}"
+                    f"target_end_pose must be a float array of shape ({n_dof},), "
+                    f"got {shape_text(self.target_end_pose.shape)}"
                 )
             finite(self.target_end_pose, "target_end_pose")
         if tuple(self.demo.dofs) != POSE_DOFS:
@@ -124,6 +125,8 @@ class RolloutRequest(BaseModel):
         return int(self.weights.shape[0])
 
 
+# The wire form of placectl.sim.sample_result.SampleResult, whose shape law it applies when decoded;
+# schemas/convert_sim.py maps one to the other. (The docstring is in the checked-in JSON Schema.)
 class SampleResultModel(BaseModel):
     """One sample's rollout (mirrors ``sim_worker.samples.SampleResult``)."""
 
@@ -143,12 +146,7 @@ class SampleResultModel(BaseModel):
 
     @model_validator(mode="after")
     def _shapes(self) -> SampleResultModel:
-        if self.pose_error.shape != (6,):
-            raise ValueError(f"pose_error must have shape (6,), got {_shape(self.pose_error)}")
-        if self.segment_costs.ndim != 1:
-            raise ValueError(f"segment_costs must have shape (n_seg,), got {_shape(self.segment_costs)}")
-        if self.tool_pose is not None and (self.tool_pose.ndim != 2 or self.tool_pose.shape[1] != 6):
-            raise ValueError(f"tool_pose must have shape (T, 6), got {_shape(self.tool_pose)}")
+        result_arrays(self.pose_error, self.segment_costs, self.tool_pose, "SampleResultModel")
         return self
 
 

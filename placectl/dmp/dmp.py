@@ -18,9 +18,13 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import numpy as np
+
+from placectl.errors import ShapeError
+from placectl.frozen import frozen_array
 
 K_DEFAULT = 100.0  # appendix E's D (swapped, see module docstring)
 D_DEFAULT = 20.0  # appendix E's K
@@ -47,7 +51,11 @@ class DmpConstants:
 
 @dataclass(frozen=True)
 class DmpSegment:
-    """One DMP: start/goal (n_dof,), weights (n_dof, n_basis), bases in phase, tau [s]."""
+    """One DMP: start/goal (n_dof,), weights (n_dof, n_basis), bases in phase, tau [s].
+
+    Built, it checks its shapes (:func:`segment_arrays`) and holds read-only float64 arrays; a changed
+    segment is a new one (``dataclasses.replace``), which checks again.
+    """
 
     start_s: float
     end_s: float
@@ -60,6 +68,18 @@ class DmpSegment:
     K: float
     D: float
     alpha: float
+
+    def __post_init__(self) -> None:
+        arrays = segment_arrays(self.x0, self.goal, self.weights, self.centers, self.widths)
+        for name, value in zip(SEGMENT_ARRAYS, arrays):
+            object.__setattr__(self, name, value)
+        for name in ("start_s", "end_s", "tau_s", "K", "D", "alpha"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickled (a checkpoint): checked and frozen again, as pickle does not keep arrays read-only."""
+        self.__dict__.update(state)
+        self.__post_init__()
 
     @property
     def n_dof(self) -> int:
@@ -76,6 +96,8 @@ class DmpSequence:
 
     start_pos: (n_dof,) where the first segment starts; start_vel: (n_dof,) [unit/s].
     dt_s: plan grid step; every segment spans a whole number of steps.
+    Built, it checks that every segment, ``units``, ``start_pos`` and ``start_vel`` have one entry per
+    DoF of ``dofs`` (:func:`check_sequence_dofs`); its arrays are read-only float64.
     """
 
     segments: tuple[DmpSegment, ...]
@@ -87,6 +109,25 @@ class DmpSequence:
     frame: str
     fit_method: str
     source_sha256: str
+
+    def __post_init__(self) -> None:
+        segments = tuple(self.segments)
+        object.__setattr__(self, "segments", segments)
+        object.__setattr__(self, "dofs", tuple(self.dofs))
+        object.__setattr__(self, "units", tuple(self.units))
+        if not all(isinstance(seg, DmpSegment) for seg in segments):
+            raise ShapeError(
+                f"DmpSequence.segments must be DmpSegments, got {[type(seg).__name__ for seg in segments]}"
+            )
+        n_dof = check_sequence_dofs(self.dofs, self.units, [seg.weights for seg in segments])
+        object.__setattr__(self, "start_pos", frozen_array(self.start_pos, "DmpSequence.start_pos", (n_dof,)))
+        object.__setattr__(self, "start_vel", frozen_array(self.start_vel, "DmpSequence.start_vel", (n_dof,)))
+        object.__setattr__(self, "dt_s", float(self.dt_s))
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickled (a checkpoint): checked and frozen again, as pickle does not keep arrays read-only."""
+        self.__dict__.update(state)
+        self.__post_init__()
 
     @property
     def n_dof(self) -> int:
@@ -108,6 +149,48 @@ class DmpSequence:
     def goals(self) -> np.ndarray:
         """(n_segments, n_dof) goals of all segments."""
         return np.stack([seg.goal for seg in self.segments])
+
+
+SEGMENT_ARRAYS = ("x0", "goal", "weights", "centers", "widths")
+
+
+def segment_arrays(
+    x0: object, goal: object, weights: object, centers: object, widths: object, owner: str = "DmpSegment"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The shape law of one DMP (Eq. 3-1, 3-2, 7-6): weights (n_dof, n_basis) with n_dof, n_basis >= 1,
+    x0 and goal (n_dof,), centers and widths (n_basis,). Returns the five as read-only float64 arrays;
+    :class:`ShapeError` names the first field that is wrong (``owner.field``), what it got and what it needs.
+    """
+    w = frozen_array(weights, f"{owner}.weights", ("n_dof", "n_basis"))
+    n_dof, n_basis = w.shape
+    if n_dof < 1 or n_basis < 1:
+        raise ShapeError(f"{owner}.weights must have shape (n_dof, n_basis) with n_dof, n_basis >= 1, got {w.shape}")
+    return (
+        frozen_array(x0, f"{owner}.x0", (n_dof,)),
+        frozen_array(goal, f"{owner}.goal", (n_dof,)),
+        w,
+        frozen_array(centers, f"{owner}.centers", (n_basis,)),
+        frozen_array(widths, f"{owner}.widths", (n_basis,)),
+    )
+
+
+def check_sequence_dofs(
+    dofs: Sequence[str], units: Sequence[str], segment_weights: Sequence[np.ndarray], owner: str = "DmpSequence"
+) -> int:
+    """The shape law of a sequence: at least one segment, one unit per DoF and every segment's weights
+    (n_dof, n_basis) with n_dof = len(dofs). Returns n_dof; :class:`ShapeError` names the field."""
+    n_dof = len(dofs)
+    if not segment_weights:
+        raise ShapeError(f"{owner}.segments must hold at least one segment, got none")
+    if len(units) != n_dof:
+        raise ShapeError(f"{owner}.units must name one unit per DoF ({n_dof}), got {len(units)}")
+    for k, weights in enumerate(segment_weights):
+        if weights.shape[0] != n_dof:
+            raise ShapeError(
+                f"{owner}.segments[{k}].weights must have shape ({n_dof}, n_basis) (one row per DoF), "
+                f"got {weights.shape}"
+            )
+    return n_dof
 
 
 def sequence_digest(seq: DmpSequence) -> bytes:
@@ -182,10 +265,21 @@ def forcing_features(s: np.ndarray, centers: np.ndarray, widths: np.ndarray) -> 
     return a
 
 
-def acceleration(x: np.ndarray, v: np.ndarray, s: np.ndarray, f: np.ndarray, seg: DmpSegment) -> np.ndarray:
+def acceleration(
+    x: np.ndarray,
+    v: np.ndarray,
+    s: np.ndarray,
+    f: np.ndarray,
+    seg: DmpSegment,
+    x0: np.ndarray | None = None,
+    goal: np.ndarray | None = None,
+) -> np.ndarray:
     """d2x/dt2 from Eq. 3-1: (K(g-x) - D v - K(g-x0)s + K f) / tau^2, broadcasting over samples.
 
     x, f: (..., n_dof) [unit]; v: (..., n_dof) DMP velocity (tau dx/dt); s: broadcastable phase.
+    x0, goal: broadcastable to x, in place of seg.x0 / seg.goal (a batch of samples' parameters).
     """
-    tau_vdot = seg.K * (seg.goal - x) - seg.D * v - seg.K * (seg.goal - seg.x0) * s + seg.K * f
+    x0 = seg.x0 if x0 is None else x0
+    goal = seg.goal if goal is None else goal
+    tau_vdot = seg.K * (goal - x) - seg.D * v - seg.K * (goal - x0) * s + seg.K * f
     return tau_vdot / seg.tau_s**2

@@ -12,8 +12,7 @@ from placectl.dmp.pose import POSE_DOFS, POSE_FRAME, POSE_UNITS
 from placectl.dmp.reading import load_demo
 from placectl.dmp.segment import auto_split, manual_split
 from placectl.dmp.smoothing import smooth_pose
-from placectl.schemas.convert_dmp import sequence_to_model
-from placectl.schemas.dmp import TrajectoryModel
+from placectl.schemas.convert_dmp import pose_trajectory_to_model, sequence_to_model
 from placectl.schemas.encode import EncodeOptions, EncodeResult
 
 DEFAULT_MAX_BYTES = 64 * 1024 * 1024
@@ -65,7 +64,7 @@ def encode_demo(
     rms = reproduction_rms(seq, pose)
     return EncodeResult(
         sequence=sequence_to_model(seq),
-        demo=TrajectoryModel(t0_s=0.0, dt_s=demo.dt_s, dofs=list(POSE_DOFS), positions=pose),
+        demo=pose_trajectory_to_model(pose, demo.dt_s),
         rms={name: float(v) for name, v in zip(POSE_DOFS, rms)},
         read=demo.report,
     )

@@ -196,8 +196,8 @@ class Planner:
             vel_parts.append(V[:, first:] / resp.tau_s)
             if with_acc:
                 f = (W[:, k] @ resp.phi.T).transpose(0, 2, 1)
-                seg_k = _with_params(seg, x0[:, None, :], G[:, k, None, :])
-                acc_parts.append(acceleration(X, V, resp.s[None, :, None], f, seg_k)[:, first:])
+                s_k = resp.s[None, :, None]
+                acc_parts.append(acceleration(X, V, s_k, f, seg, x0[:, None, :], G[:, k, None, :])[:, first:])
             x_start, xd_start = X[:, -1], V[:, -1] / resp.tau_s
         bounds = np.concatenate([[0], np.cumsum(seq.steps)])
         return Plan(
@@ -207,10 +207,3 @@ class Planner:
             acc=np.concatenate(acc_parts, axis=1) if with_acc else None,
             bounds=bounds,
         )
-
-
-def _with_params(seg: DmpSegment, x0: np.ndarray, goal: np.ndarray) -> DmpSegment:
-    """A view of seg with broadcastable x0 / goal arrays (for batched accelerations)."""
-    return DmpSegment(
-        seg.start_s, seg.end_s, seg.tau_s, x0, goal, seg.weights, seg.centers, seg.widths, seg.K, seg.D, seg.alpha
-    )

@@ -23,24 +23,8 @@ from placectl.dmp.plan import Planner
 from placectl.sim.cost import CostWeights, cost_7_10, placement_shaping
 from placectl.sim.precheck import Margins, end_within_margins, explain_margin_failure, pose_diff
 from placectl.sim.rollout import SimOptions, Simulator
+from placectl.sim.sample_result import SampleResult
 from placectl.sim.scene import SceneConfig
-
-
-@dataclass(frozen=True)
-class SampleResult:
-    """One sample's rollout. pose_error (6,): part in the jig frame minus placed [m, rad] (NaN if not
-    simulated); segment_costs (n_seg,) sum to cost; tool_pose (T, 6) executed tool0 trajectory (the plan
-    where not simulated), x, y, z [m], roll, pitch, yaw [rad]."""
-
-    placed: bool
-    executed: bool
-    ik_fraction: float
-    reason: str
-    pose_error: np.ndarray
-    peak_force_n: float
-    cost: float
-    segment_costs: np.ndarray
-    tool_pose: np.ndarray
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from placectl.errors import ShapeError
+from placectl.frozen import frozen_array
 from placectl.sim.jig import ARM_BITS, FLOOR_BITS, JigGeometry, add_jig, add_part
 from placectl.sim.robot_model import TOOL_BODY, Ur5SimOptions, ur5_spec
 
@@ -33,13 +35,23 @@ LATCH_SENSOR = "latch_pos"
 
 @dataclass(frozen=True)
 class JigPose:
-    """Where the jig stands in UR's base frame: pos_m (3,) of its top face centre, yaw_rad about z."""
+    """Where the jig stands in UR's base frame: pos_m (3,) of its top face centre, yaw_rad about z.
+
+    Built, it checks that pos_m is 3 real numbers and holds them as a tuple of floats (hashable,
+    comparable: a SceneConfig is a cache key).
+    """
 
     pos_m: tuple[float, float, float] = (0.45, -0.15, 0.15)
     yaw_rad: float = 0.0
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "pos_m", tuple(float(v) for v in frozen_array(self.pos_m, "JigPose.pos_m", (3,))))
+        object.__setattr__(self, "yaw_rad", float(self.yaw_rad))
+
     def moved(self, offset_m) -> JigPose:
-        x, y, z = (a + float(b) for a, b in zip(self.pos_m, offset_m))
+        """The jig shifted by offset_m (3,) [m], same yaw."""
+        offset = frozen_array(offset_m, "JigPose.moved offset_m", (3,))
+        x, y, z = (a + float(b) for a, b in zip(self.pos_m, offset))
         return JigPose((x, y, z), self.yaw_rad)
 
     def T_base_jig(self) -> np.ndarray:
@@ -67,6 +79,13 @@ class SceneConfig:
     jig_pose: JigPose = field(default_factory=JigPose)
     geometry: JigGeometry = field(default_factory=JigGeometry)
     robot: Ur5SimOptions = field(default_factory=Ur5SimOptions)
+
+    def __post_init__(self) -> None:
+        for name, kind in (("jig_pose", JigPose), ("geometry", JigGeometry), ("robot", Ur5SimOptions)):
+            if not isinstance(getattr(self, name), kind):
+                raise ShapeError(
+                    f"SceneConfig.{name} must be a {kind.__name__}, got {type(getattr(self, name)).__name__}"
+                )
 
 
 def scene_spec(config: SceneConfig) -> mujoco.MjSpec:

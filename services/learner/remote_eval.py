@@ -20,13 +20,13 @@ import numpy as np
 
 from placectl.errors import OptionError
 from placectl.learner.dispatch import Dispatcher
-from placectl.schemas.convert_dmp import sequence_to_model
-from placectl.schemas.convert_sim import result_from_model, scene_config_from_model
+from placectl.schemas.convert_dmp import pose_trajectory_to_model, sequence_to_model
+from placectl.schemas.convert_sim import result_from_model, scene_config_from_model, scene_to_model
 from placectl.schemas.dmp import DmpSequenceModel, TrajectoryModel
-from placectl.schemas.rollout import POSE_DOFS, RolloutRequest
-from placectl.schemas.scene import JigPoseModel, SceneModel
+from placectl.schemas.rollout import RolloutRequest
+from placectl.schemas.scene import SceneModel
 from placectl.search.problem import Problem
-from placectl.sim.samples import SampleResult
+from placectl.sim.sample_result import SampleResult
 
 COST_FIELDS = ("shaping", "jerk_weight")  # Problem attributes the worker's cost depends on
 
@@ -74,17 +74,14 @@ def problem_models(problem: Problem) -> ProblemModels:
                 f"the job's {name} is {value:g}, but a rollout request cannot carry it (RolloutRequest has no "
                 f"{name!r} field) and sim workers cost with {name} 0; run it with {name} 0, or locally"
             )
-    jig = problem.scene.jig_pose
-    scene = SceneModel(jig_pose=JigPoseModel(pos_m=tuple(float(v) for v in jig.pos_m), yaw_rad=float(jig.yaw_rad)))
+    scene = scene_to_model(problem.scene)
     if scene_config_from_model(scene) != problem.scene:
         raise UnsupportedByWorkersError(
             "the job's scene differs from the default one in more than the jig's pose: "
             "a rollout request carries only the jig's pose"
         )
     seq = sequence_to_model(problem.sequence)
-    demo = TrajectoryModel(
-        t0_s=0.0, dt_s=seq.dt_s, dofs=list(POSE_DOFS), positions=np.asarray(problem.demo_pose, dtype=np.float64)
-    )
+    demo = pose_trajectory_to_model(problem.demo_pose, seq.dt_s)
     return ProblemModels(seq, demo, scene, np.asarray(problem.target_end_pose, dtype=np.float64), extra)
 
 

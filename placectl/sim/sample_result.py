@@ -1,0 +1,62 @@
+"""One sample's rollout result (pure numpy, no MuJoCo: the wire schemas check their results with it).
+
+The sim worker's evaluator (samples.py) makes one per sample and rollout; ``schemas/convert_sim.py``
+carries it over the wire and back bit for bit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from placectl.dmp.pose import N_POSE_DOF
+from placectl.frozen import frozen_array
+
+RESULT_ARRAYS = ("pose_error", "segment_costs", "tool_pose")
+
+
+@dataclass(frozen=True)
+class SampleResult:
+    """One sample's rollout. pose_error (6,): part in the jig frame minus placed [m, rad] (NaN if not
+    simulated); segment_costs (n_seg,) sum to cost; tool_pose (T, 6) executed tool0 trajectory (the plan
+    where not simulated; (0, 6) when it did not cross the wire), x, y, z [m], roll, pitch, yaw [rad].
+
+    Built, it checks these shapes (:func:`result_arrays`) and holds them as read-only float64 arrays.
+    """
+
+    placed: bool
+    executed: bool
+    ik_fraction: float
+    reason: str
+    pose_error: np.ndarray
+    peak_force_n: float
+    cost: float
+    segment_costs: np.ndarray
+    tool_pose: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name, value in zip(RESULT_ARRAYS, result_arrays(self.pose_error, self.segment_costs, self.tool_pose)):
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "reason", str(self.reason))
+        for name in ("placed", "executed"):
+            object.__setattr__(self, name, bool(getattr(self, name)))
+        for name in ("ik_fraction", "peak_force_n", "cost"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickled: checked and frozen again, as pickle does not keep arrays read-only."""
+        self.__dict__.update(state)
+        self.__post_init__()
+
+
+def result_arrays(
+    pose_error: object, segment_costs: object, tool_pose: object | None, owner: str = "SampleResult"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The shape law of a result: pose_error (6,), segment_costs (n_seg,), tool_pose (T, 6) or None.
+    Returns them as read-only float64 arrays; :class:`~placectl.errors.ShapeError` names the field."""
+    return (
+        frozen_array(pose_error, f"{owner}.pose_error", (N_POSE_DOF,)),
+        frozen_array(segment_costs, f"{owner}.segment_costs", ("n_seg",)),
+        None if tool_pose is None else frozen_array(tool_pose, f"{owner}.tool_pose", ("T", N_POSE_DOF)),
+    )
