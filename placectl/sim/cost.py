@@ -62,7 +62,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from placectl.dmp.pose import ANGLE_DOFS, N_POSE_DOF
+from placectl.dmp.pose import ANGLE_DOFS, N_POSE_DOF, POSE_DESCRIPTION
 from placectl.errors import OptionError
 from placectl.sim.precheck import pose_diff
 
@@ -101,8 +101,7 @@ class CostWeights:
         floor = np.asarray(self.scale_floor, dtype=float)
         if floor.shape != (N_POSE_DOF,) or not (np.all(np.isfinite(floor)) and np.all(floor > 0)):
             raise OptionError(
-                f"CostWeights.scale_floor must be 6 finite values > 0 (x, y, z [m], roll, pitch, yaw [rad]), "
-                f"got {self.scale_floor!r}"
+                f"CostWeights.scale_floor must be 6 finite values > 0 ({POSE_DESCRIPTION}), got {self.scale_floor!r}"
             )
         object.__setattr__(self, "scale_floor", tuple(float(v) for v in floor))
 

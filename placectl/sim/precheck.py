@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from placectl.dmp.pose import ANGLE_DOFS, N_POSE_DOF, POSE_DOFS
+from placectl.dmp.pose import ANGLE_DOFS, N_POSE_DOF, POSE_DESCRIPTION, POSE_DOFS
 from placectl.errors import OptionError
 
 # Table 7-1: x, y, z [m]; roll, pitch, yaw [rad]. Determined empirically in the thesis.
@@ -49,9 +49,7 @@ class Margins:
     def __post_init__(self) -> None:
         values = self.as_array()
         if not (np.all(np.isfinite(values)) and np.all(values > 0)):
-            raise OptionError(
-                f"Margins must be 6 finite values > 0 (x, y, z [m], roll, pitch, yaw [rad]), got {tuple(values)}"
-            )
+            raise OptionError(f"Margins must be 6 finite values > 0 ({POSE_DESCRIPTION}), got {tuple(values)}")
         if np.any(values[ANGLE_DOFS] >= np.pi):
             raise OptionError(
                 f"angle margins must be < pi rad (differences are wrapped), got {tuple(values[ANGLE_DOFS])}"
@@ -69,11 +67,9 @@ def _poses(end_pose: np.ndarray, target_pose: np.ndarray) -> tuple[np.ndarray, n
     if end.ndim == 1:
         end = end[None]
     if end.ndim != 2 or end.shape[1] != N_POSE_DOF:
-        raise OptionError(
-            f"end_pose must have shape (B, 6) or (6,) (x, y, z, roll, pitch, yaw), got {np.shape(end_pose)}"
-        )
+        raise OptionError(f"end_pose must have shape (B, 6) or (6,) ({', '.join(POSE_DOFS)}), got {np.shape(end_pose)}")
     if target.shape != (N_POSE_DOF,):
-        raise OptionError(f"target_pose must have shape (6,) (x, y, z, roll, pitch, yaw), got {target.shape}")
+        raise OptionError(f"target_pose must have shape (6,) ({', '.join(POSE_DOFS)}), got {target.shape}")
     if not (np.all(np.isfinite(end)) and np.all(np.isfinite(target))):
         raise OptionError("end_pose and target_pose must be finite; got NaN or inf values")
     return end, target
