@@ -17,6 +17,7 @@ import numpy as np
 from placectl.errors import ShapeError
 
 Dim = int | str
+FLOAT64 = np.dtype(np.float64)
 REAL_KINDS = "fiu"  # float, signed and unsigned int; bool, complex, object and strings are refused
 
 
@@ -28,15 +29,19 @@ def shape_text(shape: tuple[Dim, ...]) -> str:
 def frozen_array(value: object, where: str, shape: tuple[Dim, ...]) -> np.ndarray:
     """``value`` as a read-only float64 array of ``shape``; ``where`` names the field ("Type.field")."""
     arr = value if isinstance(value, np.ndarray) else _as_array(value, where)
+    if not _fits(arr.shape, shape):
+        raise ShapeError(f"{where} must have shape {shape_text(shape)}, got {shape_text(arr.shape)}")
+    if arr.dtype == FLOAT64 and not arr.flags.writeable and is_frozen(arr):
+        return arr
     if arr.dtype.kind not in REAL_KINDS:
         raise ShapeError(f"{where} must be an array of real numbers (float64), got dtype {arr.dtype.name}")
-    if arr.ndim != len(shape) or any(isinstance(want, int) and want != got for want, got in zip(shape, arr.shape)):
-        raise ShapeError(f"{where} must have shape {shape_text(shape)}, got {shape_text(arr.shape)}")
-    if arr.dtype == np.float64 and is_frozen(arr):
-        return arr
     out = np.array(arr, dtype=np.float64)
     out.setflags(write=False)
     return out
+
+
+def _fits(got: tuple[int, ...], want: tuple[Dim, ...]) -> bool:
+    return len(got) == len(want) and all(n == w or w.__class__ is str for n, w in zip(got, want))
 
 
 def is_frozen(arr: np.ndarray) -> bool:
