@@ -11,7 +11,7 @@ from placectl.cli.app import app
 from placectl.cli.common import build_options, note, parse_floats, print_json, read_demo_file
 from placectl.cli.encode_cmd import max_demo_bytes, read_options
 from placectl.dmp.pipeline import encode_demo
-from placectl.dmp.pose import POSE_DOFS
+from placectl.dmp.pose import POSE_DOFS, is_angle
 from placectl.errors import OptionError
 from placectl.schemas.encode import EncodeOptions
 
@@ -86,7 +86,7 @@ def simulate(
             print(
                 "pose error in the jig frame: "
                 + "  ".join(
-                    f"{k} {v * (1e3 if i < 3 else 1):+.2f} {'mm' if i < 3 else 'rad'}"
+                    f"{k} {v * (1 if is_angle(i) else 1e3):+.2f} {'rad' if is_angle(i) else 'mm'}"
                     for i, (k, v) in enumerate(zip(POSE_DOFS, err))
                 )
             )

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from placectl.dmp.pose import POSE_DOFS
+from placectl.dmp.pose import POSE_DOFS, is_angle
 from placectl.dmp.rotations import matrix_to_rpy
 from placectl.sim.precheck import MARGINS
 from placectl.sim.scene import JIG, PART, SceneConfig
@@ -69,7 +69,7 @@ def evaluate_final_state(
     reasons = []
     if over.any():
         i = int(np.flatnonzero(over)[0])
-        unit, scale = ("mm", 1e3) if i < 3 else ("rad", 1.0)
+        unit, scale = ("rad", 1.0) if is_angle(i) else ("mm", 1e3)
         reasons.append(f"part {POSE_DOFS[i]} off by {err[i] * scale:.3g} {unit} (margin {MARGINS[i] * scale:g} {unit})")
     if not latch_at_rest:
         reasons.append(f"latch held open by {latch_m * 1e3:.2f} mm")

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from placectl.dmp.pose import ANGLE_DOFS, N_POSE_DOF, POSE_DESCRIPTION, POSE_DOFS
+from placectl.dmp.pose import ANGLE_DOFS, N_POSE_DOF, POSE_DESCRIPTION, POSE_DOFS, is_angle
 from placectl.errors import OptionError
 
 # Table 7-1: x, y, z [m]; roll, pitch, yaw [rad]. Determined empirically in the thesis.
@@ -87,7 +87,7 @@ def end_within_margins(end_pose: np.ndarray, target_pose: np.ndarray, margins: M
 
 
 def _format_dof(j: int, error: float, margin: float) -> str:
-    if j < 3:
+    if not is_angle(j):
         return f"{POSE_DOFS[j]} off by {error * 1e3:.1f} mm > {margin * 1e3:g} mm margin"
     return f"{POSE_DOFS[j]} off by {error:.3f} rad > {margin:g} rad margin"
 
