@@ -38,7 +38,7 @@ from placectl.dmp.formats import (
     is_header,
     plan_columns,
 )
-from placectl.dmp.pose import POSE_DOFS
+from placectl.dmp.pose import ANGLE_DOFS, POSE_DOFS
 from placectl.dmp.resample import (
     combined_speed,
     first_of_each_time,
@@ -265,5 +265,7 @@ def _wrap_notes(rpy_wrapped: np.ndarray) -> list[str]:
     """Notes on angles that crossed +-pi and were unwrapped (e.g. roll with the tool pointing down)."""
     jumps = (np.abs(np.diff(rpy_wrapped, axis=0)) > np.pi).sum(axis=0)
     return [
-        f"unwrapped {POSE_DOFS[3 + j]} at {int(n)} place(s) where it crossed +-pi" for j, n in enumerate(jumps) if n
+        f"unwrapped {name} at {int(n)} place(s) where it crossed +-pi"
+        for name, n in zip(POSE_DOFS[ANGLE_DOFS], jumps)
+        if n
     ]
