@@ -226,7 +226,7 @@ def _to_demonstration(parsed: ParsedFile, options: ReadOptions, *, source: str, 
             )
         notes.append(f"trimmed {trimmed_start_s:.3g} s still start and {trimmed_end_s:.3g} s still tail")
     pose = np.concatenate([pos_g[start:stop], rpy[start:stop]], axis=1)
-    pose[:, 3:] -= 2.0 * np.pi * np.round(pose[0, 3:] / (2.0 * np.pi))  # start each angle in [-pi, pi]
+    pose[:, ANGLE_DOFS] -= 2.0 * np.pi * np.round(pose[0, ANGLE_DOFS] / (2.0 * np.pi))  # start each angle in [-pi, pi]
     t_out = np.arange(pose.shape[0]) * dt_s
     for arr in (t_out, pose):
         arr.flags.writeable = False

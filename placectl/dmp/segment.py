@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import find_peaks, savgol_filter
 
+from placectl.dmp.pose import ANGLE_DOFS, POSITION_DOFS
 from placectl.errors import OptionError
 
 ANGULAR_LENGTH_M = 0.1  # metres per radian when adding angular to linear speed
@@ -35,7 +36,7 @@ def combined_speed(pose: np.ndarray, dt_s: float) -> np.ndarray:
         vel = np.gradient(pose, dt_s, axis=0)
     else:
         vel = savgol_filter(pose, window, 2, deriv=1, delta=dt_s, axis=0)
-    return np.linalg.norm(vel[:, :3], axis=1) + ANGULAR_LENGTH_M * np.linalg.norm(vel[:, 3:], axis=1)
+    return np.linalg.norm(vel[:, POSITION_DOFS], axis=1) + ANGULAR_LENGTH_M * np.linalg.norm(vel[:, ANGLE_DOFS], axis=1)
 
 
 def auto_split(pose: np.ndarray, dt_s: float, *, min_segment_s: float, max_segments: int) -> list[int]:

@@ -156,8 +156,8 @@ def write_demo(
         t, pose = _jitter(t, pose, rng)
     if "gap" in quirks:
         t, pose = _gap(t, pose, rng)
-    names, orient = _orientation_columns(fmt, pose[:, 3:], quirks, rng)
-    pos = pose[:, :3] * (1000.0 if "mm_deg" in quirks else 1.0)
+    names, orient = _orientation_columns(fmt, pose[:, ANGLE_DOFS], quirks, rng)
+    pos = pose[:, POSITION_DOFS] * (1000.0 if "mm_deg" in quirks else 1.0)
     body = np.concatenate([pos, orient], axis=1)
     names = list(POSE_DOFS[POSITION_DOFS]) + names
     if fmt == "rtde":

@@ -24,6 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from placectl.dmp.dmp import DmpSequence
+from placectl.dmp.pose import ANGLE_DOFS, POSITION_DOFS
 from placectl.sim.placement_path import placed_tool_pose
 from placectl.sim.scene import JigPose, SceneConfig
 
@@ -69,12 +70,13 @@ def prepare(
         seq = _shift_goals(seq, offset)
         first_end = int(round((seq.segments[0].end_s - seq.segments[0].start_s) / seq.dt_s))
         blend = np.clip(np.arange(demo_pose.shape[0]) / max(first_end, 1), 0.0, 1.0)
-        demo_pose[:, :3] += blend[:, None] * offset[None]
-        target[:3] += offset
+        demo_pose[:, POSITION_DOFS] += blend[:, None] * offset[None]
+        target[POSITION_DOFS] += offset
     if switches.known_target:
         target = placed_tool_pose(scene.geometry, scene.jig_pose)
         target[2] -= PRESS_M  # the jig's z is the base frame's z (the jig only turns about z)
-        target[3:] = demo_pose[-1, 3:] + _wrap(target[3:] - demo_pose[-1, 3:])  # same branch as the demo
+        a = ANGLE_DOFS  # the angles on the same branch as the demo's
+        target[a] = demo_pose[-1, a] + _wrap(target[a] - demo_pose[-1, a])
         last = seq.segments[-1]
         seq = replace(seq, segments=seq.segments[:-1] + (replace(last, goal=target.copy()),))
     return Problem(seq, demo_pose, target, scene, switches.shaping, switches.jerk_weight)
