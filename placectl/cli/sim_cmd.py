@@ -40,6 +40,7 @@ def simulate(
     import numpy as np
 
     from placectl.dmp.pipeline import encode_demo
+    from placectl.dmp.pose import POSE_DOFS, is_angle
     from placectl.schemas.convert_dmp import sequence_from_model
     from placectl.schemas.encode import EncodeOptions
     from placectl.sim.samples import SampleEvaluator
@@ -68,9 +69,7 @@ def simulate(
         "ik_fraction": result.ik_fraction,
         "cost": result.cost,
         "segment_costs": result.segment_costs.tolist(),
-        "pose_error": dict(
-            zip(("x", "y", "z", "roll", "pitch", "yaw"), [None if np.isnan(v) else float(v) for v in result.pose_error])
-        ),
+        "pose_error": dict(zip(POSE_DOFS, [None if np.isnan(v) else float(v) for v in result.pose_error])),
         "peak_force_n": result.peak_force_n,
         "reason": result.reason,
         "jig_offset_m": list(offset),
@@ -88,8 +87,8 @@ def simulate(
             print(
                 "pose error in the jig frame: "
                 + "  ".join(
-                    f"{k} {v * (1e3 if i < 3 else 1):+.2f} {'mm' if i < 3 else 'rad'}"
-                    for i, (k, v) in enumerate(zip(("x", "y", "z", "roll", "pitch", "yaw"), err))
+                    f"{k} {v * (1 if is_angle(i) else 1e3):+.2f} {'rad' if is_angle(i) else 'mm'}"
+                    for i, (k, v) in enumerate(zip(POSE_DOFS, err))
                 )
             )
         if result.reason:

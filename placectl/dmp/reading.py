@@ -29,7 +29,7 @@ from placectl.dmp.csv_table import (
     read_numeric,
     split_fields,
 )
-from placectl.dmp.demonstration import POSE_DOFS, Demonstration
+from placectl.dmp.demonstration import Demonstration
 from placectl.dmp.formats import (
     TIME_NAMES,
     ColumnPlan,
@@ -38,6 +38,7 @@ from placectl.dmp.formats import (
     is_header,
     plan_columns,
 )
+from placectl.dmp.pose import ANGLE_DOFS, POSE_DOFS
 from placectl.dmp.resample import (
     combined_speed,
     first_of_each_time,
@@ -225,7 +226,7 @@ def _to_demonstration(parsed: ParsedFile, options: ReadOptions, *, source: str, 
             )
         notes.append(f"trimmed {trimmed_start_s:.3g} s still start and {trimmed_end_s:.3g} s still tail")
     pose = np.concatenate([pos_g[start:stop], rpy[start:stop]], axis=1)
-    pose[:, 3:] -= 2.0 * np.pi * np.round(pose[0, 3:] / (2.0 * np.pi))  # start each angle in [-pi, pi]
+    pose[:, ANGLE_DOFS] -= 2.0 * np.pi * np.round(pose[0, ANGLE_DOFS] / (2.0 * np.pi))  # start each angle in [-pi, pi]
     t_out = np.arange(pose.shape[0]) * dt_s
     for arr in (t_out, pose):
         arr.flags.writeable = False
@@ -264,5 +265,7 @@ def _wrap_notes(rpy_wrapped: np.ndarray) -> list[str]:
     """Notes on angles that crossed +-pi and were unwrapped (e.g. roll with the tool pointing down)."""
     jumps = (np.abs(np.diff(rpy_wrapped, axis=0)) > np.pi).sum(axis=0)
     return [
-        f"unwrapped {POSE_DOFS[3 + j]} at {int(n)} place(s) where it crossed +-pi" for j, n in enumerate(jumps) if n
+        f"unwrapped {name} at {int(n)} place(s) where it crossed +-pi"
+        for name, n in zip(POSE_DOFS[ANGLE_DOFS], jumps)
+        if n
     ]

@@ -16,11 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from placectl.dmp.pose import ANGLE_DOFS, N_POSE_DOF, POSE_DESCRIPTION, POSE_DOFS, is_angle
 from placectl.errors import OptionError
 
-DOF_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
-N_POSE_DOF = 6
-ANGLE_DOFS = slice(3, 6)  # roll, pitch, yaw [rad]; x, y, z [m] are 0:3
 # Table 7-1: x, y, z [m]; roll, pitch, yaw [rad]. Determined empirically in the thesis.
 MARGINS = (0.013, 0.013, 0.013, 0.05, 0.05, 0.07)
 
@@ -51,11 +49,11 @@ class Margins:
     def __post_init__(self) -> None:
         values = self.as_array()
         if not (np.all(np.isfinite(values)) and np.all(values > 0)):
-            raise OptionError(
-                f"Margins must be 6 finite values > 0 (x, y, z [m], roll, pitch, yaw [rad]), got {tuple(values)}"
-            )
+            raise OptionError(f"Margins must be 6 finite values > 0 ({POSE_DESCRIPTION}), got {tuple(values)}")
         if np.any(values[ANGLE_DOFS] >= np.pi):
-            raise OptionError(f"angle margins must be < pi rad (differences are wrapped), got {tuple(values[3:])}")
+            raise OptionError(
+                f"angle margins must be < pi rad (differences are wrapped), got {tuple(values[ANGLE_DOFS])}"
+            )
 
     def as_array(self) -> np.ndarray:
         """(6,) margins x, y, z [m], roll, pitch, yaw [rad]."""
@@ -69,11 +67,9 @@ def _poses(end_pose: np.ndarray, target_pose: np.ndarray) -> tuple[np.ndarray, n
     if end.ndim == 1:
         end = end[None]
     if end.ndim != 2 or end.shape[1] != N_POSE_DOF:
-        raise OptionError(
-            f"end_pose must have shape (B, 6) or (6,) (x, y, z, roll, pitch, yaw), got {np.shape(end_pose)}"
-        )
+        raise OptionError(f"end_pose must have shape (B, 6) or (6,) ({', '.join(POSE_DOFS)}), got {np.shape(end_pose)}")
     if target.shape != (N_POSE_DOF,):
-        raise OptionError(f"target_pose must have shape (6,) (x, y, z, roll, pitch, yaw), got {target.shape}")
+        raise OptionError(f"target_pose must have shape (6,) ({', '.join(POSE_DOFS)}), got {target.shape}")
     if not (np.all(np.isfinite(end)) and np.all(np.isfinite(target))):
         raise OptionError("end_pose and target_pose must be finite; got NaN or inf values")
     return end, target
@@ -91,9 +87,9 @@ def end_within_margins(end_pose: np.ndarray, target_pose: np.ndarray, margins: M
 
 
 def _format_dof(j: int, error: float, margin: float) -> str:
-    if j < 3:
-        return f"{DOF_NAMES[j]} off by {error * 1e3:.1f} mm > {margin * 1e3:g} mm margin"
-    return f"{DOF_NAMES[j]} off by {error:.3f} rad > {margin:g} rad margin"
+    if not is_angle(j):
+        return f"{POSE_DOFS[j]} off by {error * 1e3:.1f} mm > {margin * 1e3:g} mm margin"
+    return f"{POSE_DOFS[j]} off by {error:.3f} rad > {margin:g} rad margin"
 
 
 def explain_margin_failure(end_pose: np.ndarray, target_pose: np.ndarray, margins: Margins = Margins()) -> str | None:
