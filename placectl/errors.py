@@ -116,7 +116,7 @@ class UnavailableError(PlaceError):
     wire_code = WireCode.UNAVAILABLE
 
 
-class TimeoutError_(PlaceError):  # noqa: N801 (the builtin name is taken)
+class TimeoutError_(PlaceError):  # noqa: N818 - the builtin name TimeoutError is taken; the trailing _ keeps it apart
     wire_code = WireCode.TIMEOUT
 
 

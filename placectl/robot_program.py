@@ -106,7 +106,8 @@ def _header(traj, info: ProgramInfo, motion: str) -> list[str]:
     seed = "unknown" if info.seed is None else str(info.seed)
     fastest = int(np.argmax(traj.max_speed_rad_s / traj.speed_limit_rad_s))
     return [
-        f"# placectl export of job {info.job_id}: seed {seed}, best cost {cost}, placed in simulation {_yes_no(info.placed)}",
+        f"# placectl export of job {info.job_id}: seed {seed}, best cost {cost},"
+        f" placed in simulation {_yes_no(info.placed)}",
         f"# motion: {motion}; {traj.n_samples} samples every {traj.dt_s:g} s ({traj.duration_s:.3f} s, "
         f"time scale {traj.time_scale:g} of the plan sampled every {traj.plan_dt_s:g} s)",
         "# units: joints rad, positions m, rotations as UR rotation vectors rad, times s",
@@ -119,7 +120,8 @@ def _header(traj, info: ProgramInfo, motion: str) -> list[str]:
 
 def _approach(traj) -> list[str]:
     return [
-        f"# approach: joint move to the first waypoint at {APPROACH_SPEED_RAD_S:g} rad/s, {APPROACH_ACCEL_RAD_S2:g} rad/s^2",
+        f"# approach: joint move to the first waypoint at {APPROACH_SPEED_RAD_S:g} rad/s,"
+        f" {APPROACH_ACCEL_RAD_S2:g} rad/s^2",
         f"movej([{_vector(traj.q_rad[0])}], a={APPROACH_ACCEL_RAD_S2:g}, v={APPROACH_SPEED_RAD_S:g})",
     ]
 

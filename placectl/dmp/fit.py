@@ -93,12 +93,12 @@ def fit_sequence(
             state = np.stack([x_state, xd_state * tau])  # (2, dof)
             known = resp.x_free @ state + np.outer(resp.x_in[:, 0], goal) + np.outer(resp.x_in[:, 1], x0)
             W = _ridge_solve(resp.x_in[1:, 2:], (x_seg - known)[1:]).T
+        elif method == "lsq":
+            f_target = _forcing_target(x_seg, dt_s, tau, resp.s, constants.K, constants.D)
+            W = _ridge_solve(resp.phi, f_target).T
         else:
             f_target = _forcing_target(x_seg, dt_s, tau, resp.s, constants.K, constants.D)
-            if method == "lsq":
-                W = _ridge_solve(resp.phi, f_target).T
-            else:
-                W = _lwr(resp.s, centers, widths, f_target)
+            W = _lwr(resp.s, centers, widths, f_target)
         seg = DmpSegment(
             i0 * dt_s, i1 * dt_s, tau, x0, goal, W, centers, widths, constants.K, constants.D, constants.alpha
         )

@@ -116,7 +116,7 @@ def add_part(spec: mujoco.MjSpec, geo: JigGeometry, name: str = "part") -> mujoc
 
 def add_jig(spec: mujoco.MjSpec, geo: JigGeometry, pos_m, quat_wxyz, name: str = "jig") -> mujoco.MjsBody:
     """The jig (static) with its spring latch at pose (pos_m, quat_wxyz) in the world (UR base) frame."""
-    L, W, T = geo.part_length_m, geo.part_width_m, geo.part_thickness_m
+    L, W = geo.part_length_m, geo.part_width_m
     jig = spec.worldbody.add_body(name=name, pos=list(pos_m), quat=list(quat_wxyz))
     grey, blue = (0.55, 0.55, 0.6, 1), (0.35, 0.4, 0.75, 1)
     _box(jig, f"{name}_base", (0.032, 0.07, 0.006), (0, 0, -0.006), JIG_BITS, grey)

@@ -47,7 +47,8 @@ WHERE queue_pos = (SELECT queue_pos FROM jobs WHERE {_CLAIMABLE} ORDER BY queue_
 RETURNING job_id, previous_holder, claims, filename, options, checkpoint_iteration
 """
 REQUEUE_SQL = """
-UPDATE jobs SET state = 'queued', previous_holder = claimed_by, claimed_by = NULL, lease_expires_at = NULL, updated_at = :now
+UPDATE jobs SET state = 'queued', previous_holder = claimed_by, claimed_by = NULL, lease_expires_at = NULL,
+    updated_at = :now
 WHERE state = 'running' AND lease_expires_at < :now
 RETURNING job_id, previous_holder
 """
@@ -162,7 +163,10 @@ class LeaseOps:
         if state is not JobState.RUNNING and state is not JobState.QUEUED:
             return f"job {job_id} already finished ({state.value}); stop working on it"
         if state is JobState.QUEUED:
-            return f"job {job_id} is queued, not held by learner {learner_id} (a lease expired, or it was never claimed); claim a job again"
+            return (
+                f"job {job_id} is queued, not held by learner {learner_id} (a lease expired, or it was never"
+                " claimed); claim a job again"
+            )
         return f"job {job_id} is held by learner {holder}, not {learner_id} (your lease expired); claim a job again"
 
     def _holder_row(self, job_id: str, learner_id: str) -> sqlite3.Row:
