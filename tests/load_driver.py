@@ -350,9 +350,9 @@ def run_clients(
     duration_s: float = 3600.0,
     poll_s: float = 0.5,
 ) -> ClientRun:
-    """Each client (a thread with its own session) submits ``quota`` jobs (or its own of a list): all at once (``window`` None) or
-    keeping at most ``window`` queued or running; they start together. Returns when every thread is done
-    submitting (not when the jobs are done) or ``duration_s`` passed."""
+    """Each client (a thread with its own session) submits ``quota`` jobs (or its own of a list): all at once
+    (``window`` None) or keeping at most ``window`` queued or running; they start together. Returns when every
+    thread is done submitting (not when the jobs are done) or ``duration_s`` passed."""
     quotas = quota if isinstance(quota, list) else [quota] * len(clients)
     run = ClientRun()
     barrier = threading.Barrier(len(clients))
@@ -714,7 +714,8 @@ def differs_from_local(doc: dict, outcome) -> list[str]:
     out = []
     if (summary["best_cost"], summary["rollouts"], summary["iterations"]) != (r.best_cost, r.rollouts, r.iterations):
         out.append(
-            f"summary {summary['best_cost'], summary['rollouts'], summary['iterations']} != {r.best_cost, r.rollouts, r.iterations}"
+            f"summary {summary['best_cost'], summary['rollouts'], summary['iterations']} != "
+            f"{r.best_cost, r.rollouts, r.iterations}"
         )
     if summary["placed"] != outcome.learned_rollout.placed:
         out.append("placed")

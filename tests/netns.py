@@ -73,7 +73,8 @@ def netns_unavailable() -> str | None:
     name = f"plc-{os.getpid()}-probe"
     done = run_cmd(["ip", "netns", "add", name])
     if done.returncode != 0:
-        return f"`ip netns add` failed: {done.stderr.strip() or done.returncode} (needs root or CAP_NET_ADMIN and CAP_SYS_ADMIN)"
+        why = done.stderr.strip() or done.returncode
+        return f"`ip netns add` failed: {why} (needs root or CAP_NET_ADMIN and CAP_SYS_ADMIN)"
     try:
         done = run_cmd(["ip", "netns", "exec", name, "unshare", "--uts", "true"])
         if done.returncode != 0:

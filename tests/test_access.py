@@ -15,8 +15,9 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import test_deploy_zenoh
 import zenoh
-from test_deploy_zenoh import DEMO, GATEWAY_READY, Deployment, deployment, tls  # noqa: F401 - fixtures used by name
+from test_deploy_zenoh import DEMO, GATEWAY_READY, Deployment
 from zenoh_helpers import running, service_env
 
 from placectl.clients import gateway as gw
@@ -27,6 +28,10 @@ from placectl.schemas.wire import encode_message
 from placectl.transport.config import connect_session
 
 DENIED_WAIT_S = 1.0
+
+# test_deploy_zenoh's module fixtures, used here by name (pytest finds fixtures in the module's namespace).
+deployment = test_deploy_zenoh.deployment
+tls = test_deploy_zenoh.tls
 
 
 def cli(deployment: Deployment, config: Path, password_file: Path | None, *args: str) -> subprocess.CompletedProcess:
@@ -77,7 +82,8 @@ def operator(deployment: Deployment, gateway: None) -> Iterator[zenoh.Session]:
 def test_a_client_without_credentials_cannot_even_connect(
     deployment: Deployment, gateway: None, tmp_path: Path
 ) -> None:
-    """The operator's file (TLS, the CA) without its user: the router refuses the session; the CLI says so in one line, exit 4."""
+    """The operator's file (TLS, the CA) without its user: the router refuses the session; the CLI says so in
+    one line, exit 4."""
     lines = deployment.config("client-operator").read_text().splitlines(keepends=True)
     start = lines.index("    auth: {\n")
     end = lines.index("    },\n", start)

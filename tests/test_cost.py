@@ -44,7 +44,10 @@ def _with(i: int, d: int, delta: float, base: np.ndarray = DEMO) -> np.ndarray:
     return pos[None]
 
 
-def _total(pos: np.ndarray, placed: bool = True, weights: CostWeights = CostWeights()) -> float:
+DEFAULT_WEIGHTS = CostWeights()
+
+
+def _total(pos: np.ndarray, placed: bool = True, weights: CostWeights = DEFAULT_WEIGHTS) -> float:
     return float(cost_7_10(pos, DEMO, BOUNDS, np.array([placed]), weights).total[0])
 
 

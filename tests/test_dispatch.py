@@ -282,7 +282,10 @@ def test_a_worker_answering_errors_is_rested_and_an_item_failing_everywhere_rais
         ) as dispatcher:
             wait_until(lambda: dispatcher.live_workers() == ["w-bad", "w-odd"], "both stand-ins are followed")
             evaluator = RemoteEvaluator(dispatcher, problem_models(problem), "job-d5")
-            last = r"samples \d+-\d+ failed on 6 attempts; the last: worker w-(bad: internal: .*boom|odd: answered another batch)"
+            last = (
+                r"samples \d+-\d+ failed on 6 attempts; "
+                r"the last: worker w-(bad: internal: .*boom|odd: answered another batch)"
+            )
             with pytest.raises(UnavailableError, match=last):
                 evaluator(*samples)
             stats = dispatcher.stats

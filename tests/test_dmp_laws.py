@@ -80,7 +80,10 @@ def test_phase_spaced_bases_intersect_at_the_intersection_height():
     c = DmpConstants(basis_spacing="phase", intersection_height=0.5)
     centers, widths = basis_centers_widths(c)
     mid = 0.5 * (centers[3] + centers[4])
-    psi = lambda i: math.exp(-0.5 * (mid - centers[i]) ** 2 / widths[i] ** 2)  # noqa: E731
+
+    def psi(i):
+        return math.exp(-0.5 * (mid - centers[i]) ** 2 / widths[i] ** 2)
+
     assert psi(3) == pytest.approx(0.5) and psi(4) == pytest.approx(0.5)
 
 

@@ -284,7 +284,8 @@ def test_a_learner_sigkilled_mid_job_its_job_is_resumed_from_the_checkpoint_by_t
         next(e.at for e in events if e.kind == "progress" and e.data["iteration"] == killed_at)
     )
     print(
-        f"{dead} SIGKILLed at its progress of iteration {killed_at}; {survivor} claimed the job {second_claim_s:.2f} s later "
+        f"{dead} SIGKILLed at its progress of iteration {killed_at}; {survivor} claimed the job {second_claim_s:.2f} "
+        "s later "
         f"(lease {LEASE_S:g} s); job done {t_end - t_kill:.2f} s after the kill"
     )
     doc = assert_same_as_local(session, job_id, local)
@@ -410,7 +411,8 @@ def router_outage(stack: RouterStack, observer: tuple[zenoh.Session, Tokens], le
 
 def print_outage(o: RouterOutage, walls: dict[str, float], tokens: Tokens) -> None:
     print(
-        f"router SIGKILLed; its successor's ready line on the same port {o.listening_s:.2f} s later ({o.failed_binds} failed binds); "
+        f"router SIGKILLed; its successor's ready line on the same port {o.listening_s:.2f} s later ({o.failed_binds} "
+        "failed binds); "
         f"tokens seen again after (s): { ({k.split('/', 2)[-1]: round(v, 3) for k, v in o.back_s.items()}) }"
     )
     print(

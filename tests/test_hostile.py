@@ -94,9 +94,11 @@ def gateway(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -
     """A router and a place-gateway with small limits (demo 256 KiB, 4 jobs per client)."""
     db = tmp_path_factory.mktemp("hostile") / "jobs.sqlite3"
     env = {"PLACE_MAX_DEMO_BYTES": str(MAX_DEMO_BYTES), "PLACE_MAX_JOBS_PER_CLIENT": str(MAX_JOBS_PER_CLIENT)}
-    with running_router(zenoh_config_file) as endpoint:
-        with running(gateway_args(endpoint, zenoh_config_file, db), GATEWAY_READY, env=env) as proc:
-            yield endpoint, proc
+    with (
+        running_router(zenoh_config_file) as endpoint,
+        running(gateway_args(endpoint, zenoh_config_file, db), GATEWAY_READY, env=env) as proc,
+    ):
+        yield endpoint, proc
 
 
 @pytest.fixture(scope="module")
@@ -458,33 +460,35 @@ def big_slow_demo(n_bytes: int) -> bytes:
 def test_reading_large_demonstrations_does_not_hold_up_other_requests(zenoh_config_file: Path, tmp_path: Path) -> None:
     """Found here: with one intake thread, every request (a learner's lease renewal too) waited behind the
     demonstrations being read, seconds each at the 64 MiB limit; submissions now have their own."""
-    with running_router(zenoh_config_file) as endpoint:
-        with running(gateway_args(endpoint, zenoh_config_file, tmp_path / "jobs.sqlite3"), GATEWAY_READY):
-            s = connect_session([endpoint], config_path=zenoh_config_file)
-            try:
-                wait_for_gateway(s)
-                job_id = gw.submit_job(s, DEMO, client="steady").job_id
-                payload = submission(big_slow_demo(24 * 1024 * 1024), client="big")
-                answers: list[tuple[str, object]] = []
-                t0 = time.monotonic()
+    with (
+        running_router(zenoh_config_file) as endpoint,
+        running(gateway_args(endpoint, zenoh_config_file, tmp_path / "jobs.sqlite3"), GATEWAY_READY),
+    ):
+        s = connect_session([endpoint], config_path=zenoh_config_file)
+        try:
+            wait_for_gateway(s)
+            job_id = gw.submit_job(s, DEMO, client="steady").job_id
+            payload = submission(big_slow_demo(24 * 1024 * 1024), client="big")
+            answers: list[tuple[str, object]] = []
+            t0 = time.monotonic()
 
-                def send() -> None:
-                    answers.extend(ask(s, "submit", payload))
+            def send() -> None:
+                answers.extend(ask(s, "submit", payload))
 
-                senders = [threading.Thread(target=send) for _ in range(4)]
-                for thread in senders:
-                    thread.start()
-                latencies = []
-                while any(thread.is_alive() for thread in senders):
-                    t = time.monotonic()
-                    assert gw.show_job(s, job_id, timeout_s=30).job.state is JobState.QUEUED
-                    latencies.append(time.monotonic() - t)
-                    time.sleep(0.05)
-                reading_s = time.monotonic() - t0
-                for thread in senders:
-                    thread.join()
-            finally:
-                s.close()
+            senders = [threading.Thread(target=send) for _ in range(4)]
+            for thread in senders:
+                thread.start()
+            latencies = []
+            while any(thread.is_alive() for thread in senders):
+                t = time.monotonic()
+                assert gw.show_job(s, job_id, timeout_s=30).job.state is JobState.QUEUED
+                latencies.append(time.monotonic() - t)
+                time.sleep(0.05)
+            reading_s = time.monotonic() - t0
+            for thread in senders:
+                thread.join()
+        finally:
+            s.close()
     assert [code for code, _ in answers] == ["bad_input"] * 4 and "over the limit of 3600 s" in str(answers[0][1]), (
         answers
     )

@@ -363,8 +363,8 @@ def test_a_sim_worker_sigstopped_mid_job_times_out_and_its_late_answer_is_droppe
 ) -> None:
     """The worker that gets iteration 3's first request (the dispatcher's tie order among idle workers:
     dispatch_state.preference salted with learner, job and iteration) is stopped at the checkpoint of
-    iteration 2, before iteration 3 is sent: after the 1 s request timeout that sample goes to another worker and iteration 3
-    completes. Then it is continued; it simulates the sample and answers while its query is still
+    iteration 2, before iteration 3 is sent: after the 1 s request timeout that sample goes to another
+    worker and iteration 3 completes. Then it is continued; it simulates the sample and answers while its query is still
     open: the answer is dropped (the sample was taken), so nothing is counted twice and the result is
     unchanged. The learner does not expose its dispatcher's counters: the late answer is seen in the
     workers' served counts (one more than the job took), the drop in the rollouts."""
@@ -395,7 +395,8 @@ def test_a_sim_worker_sigstopped_mid_job_times_out_and_its_late_answer_is_droppe
         )  # one request per sample, and the final one
         log = stderr_text(learner)
     print(
-        f"{first} SIGSTOPped at the checkpoint of iteration 2, SIGCONTed {waited_s:.2f} s later; {extra} answer(s) more than taken"
+        f"{first} SIGSTOPped at the checkpoint of iteration 2, SIGCONTed {waited_s:.2f} s later; {extra} answer(s) "
+        "more than taken"
     )
     assert REQUEST_TIMEOUT_S <= waited_s < REQUEST_TIMEOUT_S * 3, (
         "timed out, then continued within the query's late window"
@@ -479,7 +480,8 @@ def gateway_outage(
         state = wait_finished(session, job_id, timeout_s=60)
         log = stderr_text(learner)
     print(
-        f"gateway SIGKILLed at the progress of iteration {killed_at}, serving again {down_s:.2f} s later; job {state.value}"
+        f"gateway SIGKILLed at the progress of iteration {killed_at}, serving again {down_s:.2f} s later; job "
+        f"{state.value}"
     )
     print(f"--- learner {learner_id}:\n{log}")
     return Outage(job_id, local, killed_at)

@@ -25,7 +25,7 @@ def kin() -> Ur5Kinematics:
     return Ur5Kinematics()
 
 
-def _dh_T_base_tool(q: np.ndarray) -> np.ndarray:  # noqa: N802
+def _dh_T_base_tool(q: np.ndarray) -> np.ndarray:
     T = np.eye(4)
     for theta, d, a, alpha in zip(q, UR5_DH_D_M, UR5_DH_A_M, UR5_DH_ALPHA_RAD, strict=True):
         ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
@@ -42,7 +42,7 @@ def _random_q(rng: np.random.Generator, n: int) -> np.ndarray:
     return q
 
 
-def test_T_base_tool0_is_ur_controller_frame(kin: Ur5Kinematics) -> None:  # noqa: N802
+def test_T_base_tool0_is_ur_controller_frame(kin: Ur5Kinematics) -> None:
     # The URDF's base -> tool0 equals UR's own DH kinematics: UR's base frame, UR's joint zeros.
     for q in _random_q(np.random.default_rng(3), 50):
         np.testing.assert_allclose(kin.T_base_tool0(q), _dh_T_base_tool(q), rtol=0, atol=1e-10)
@@ -51,7 +51,7 @@ def test_T_base_tool0_is_ur_controller_frame(kin: Ur5Kinematics) -> None:  # noq
     np.testing.assert_allclose(T_home[:3, 3], [-0.4869, -0.10915, 0.431859], atol=1e-6)
 
 
-def test_T_from_xyzrpy_convention() -> None:  # noqa: N802
+def test_T_from_xyzrpy_convention() -> None:
     pose = np.array([[0.1, -0.2, 0.3, 0.4, -0.5, 2.9], [0.0, 0.0, 0.0, np.pi, 0.0, 0.0]])
     T = T_from_xyzrpy(pose)
     assert T.shape == (2, 4, 4)

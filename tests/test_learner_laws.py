@@ -142,7 +142,6 @@ class _Result:
 
 def test_the_loop_stops_at_the_first_placement_and_at_the_budget():
     def evaluate(weights, goals):
-        theta = LAYOUT.flatten(weights[0], goals[0])[None] if weights.shape[0] == 1 else None
         flat = np.stack([LAYOUT.flatten(w, g) for w, g in zip(weights, goals)])
         cost, _ = bowl(flat)
         return [_Result(float(c), bool(c < 0.004)) for c in cost]

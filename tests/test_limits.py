@@ -273,8 +273,8 @@ def test_the_learner_keeps_the_rollout_budget(session: zenoh.Session) -> None:
 
 @pytest.mark.zenoh
 def test_the_learner_stops_a_job_at_its_wall_time_limit(session: zenoh.Session) -> None:
-    """A job that would run 24 iterations (49 rollouts, several seconds) with a limit of 1 s: stopped after the iteration that
-    reached it, finished with the best result so far and the reason."""
+    """A job that would run 24 iterations (49 rollouts, several seconds) with a limit of 1 s: stopped after the
+    iteration that reached it, finished with the best result so far and the reason."""
     options = JobOptions(
         optimizer="thesis", budget=MAX_BUDGET, iterations=MAX_ITERATIONS, seed=18, max_wall_s=1.0, **SWITCHES_OFF
     )

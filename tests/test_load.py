@@ -128,27 +128,32 @@ def print_figures(load: Load, sampler: Sampler) -> None:
     f = load.analysis.figures
     print(
         f"\n{f['jobs']} jobs from {len(CLIENTS)} clients, {LEARNERS} learners, {WORKERS} workers: all ended in "
-        f"{load.elapsed_s:.1f} s (first submission -> last finish {f['span_s']:.1f} s): {f['jobs_per_min']:.1f} jobs/min; {f['states']}"
+        f"{load.elapsed_s:.1f} s (first submission -> last finish {f['span_s']:.1f} s): {f['jobs_per_min']:.1f} "
+        f"jobs/min; {f['states']}"
     )
     print(f"submission -> claim:          {fmt_stats(f['submit_to_claim_s'])}")
     print(f"submission -> first progress: {fmt_stats(f['submit_to_first_progress_s'])}")
     print(f"submission -> finish:         {fmt_stats(f['submit_to_finish_s'])}")
     print(f"claim -> finish (a job's run): {fmt_stats(f['run_s'])}")
     print(
-        f"learners' idle gaps while jobs waited: {fmt_stats(f['learner_idle_gap_s'])}; jobs per learner {f['jobs_per_learner']}"
+        f"learners' idle gaps while jobs waited: {fmt_stats(f['learner_idle_gap_s'])}; jobs per learner "
+        f"{f['jobs_per_learner']}"
     )
     print(
-        f"queue order: {f['client_switches_in_queue']} switches of client in {f['jobs']} jobs (the submissions interleaved)"
+        f"queue order: {f['client_switches_in_queue']} switches of client in {f['jobs']} jobs (the submissions "
+        "interleaved)"
     )
     print(f"mean wait per client: { {c: round(v['mean'], 2) for c, v in f['per_client_wait_s'].items()} }")
     total = sum(load.served.values())
     print(
-        f"rollout requests served: {load.served} ({', '.join(f'{w} {n / max(total, 1):.0%}' for w, n in load.served.items())})"
+        f"rollout requests served: {load.served} "
+        f"({', '.join(f'{w} {n / max(total, 1):.0%}' for w, n in load.served.items())})"
     )
     r = load.rss_mb
     print(
         f"gateway VmRSS: before {r['before']:.1f} MB, peak {r['peak']:.1f} MB, after {r['after']:.1f} MB "
-        f"(growth {r['after'] - r['before']:+.1f} MB, {len(sampler.series('gateway'))} samples); gateway fds {max(sampler.fds())} at most"
+        f"(growth {r['after'] - r['before']:+.1f} MB, {len(sampler.series('gateway'))} samples); gateway fds "
+        f"{max(sampler.fds())} at most"
     )
     for name, v in sampler.figures().items():
         print(f"  {name:8s} RSS start {v['start_mb']:7.1f} MB  peak {v['peak_mb']:7.1f} MB  end {v['end_mb']:7.1f} MB")

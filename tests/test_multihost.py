@@ -98,8 +98,22 @@ MULTIHOST_CONFIG = f"""{{
 # 1 + 30 x 2: on one worker about 6 s; a worker started at iteration 1 served after about 2.5 s (iteration 12)
 JOIN_OPTIONS = JobOptions(optimizer="thesis", budget=61, seed=18, **SWITCHES_OFF)
 REJOIN_TIMEOUT_S = 20.0
-SUBMIT_FLAGS = ["--optimizer", "thesis", "--budget", "11", "--seed", "18", "--smooth", "0", "--no-jig-frame",
-                "--no-known-target", "--shaping", "0", "--keep-going"]  # fmt: skip  # = OPTIONS (smooth 0 = off)
+# = OPTIONS (smooth 0 = off)
+SUBMIT_FLAGS = [
+    "--optimizer",
+    "thesis",
+    "--budget",
+    "11",
+    "--seed",
+    "18",
+    "--smooth",
+    "0",
+    "--no-jig-frame",
+    "--no-known-target",
+    "--shaping",
+    "0",
+    "--keep-going",
+]
 
 
 @pytest.fixture(scope="module")
@@ -345,7 +359,8 @@ def test_a_job_submitted_on_the_hub_runs_on_the_workers_of_both_machines(
     per_worker = {w: after[w] - before[w] for w in after}
     stats = job_stats(hub, job_id)
     print(
-        f"hub submit --wait: {outcome['state']} in {wall_s:.2f} s (CLI start to exit); requests served per worker {per_worker}; "
+        f"hub submit --wait: {outcome['state']} in {wall_s:.2f} s (CLI start to exit); "
+        f"requests served per worker {per_worker}; "
         f"hosts {[i.host for i in infos.values()]}; dispatcher {stats}"
     )
     assert outcome["state"] == show.job.state.value and show.job.state in (JobState.PLACED, JobState.NOT_PLACED)
@@ -425,12 +440,14 @@ def test_a_machine_cut_off_mid_job_its_rollout_goes_to_the_other_and_it_rejoins(
     detect_s = gone[0] - t_cut if gone else None
     rejoin_s = back[0] - t_up
     print(
-        f"host A cut while a-cut simulated iteration {cut_iteration} (job {at_cut.state.value} at iteration {at_cut.iterations}); "
+        f"host A cut while a-cut simulated iteration {cut_iteration} "
+        f"(job {at_cut.state.value} at iteration {at_cut.iterations}); "
         f"token gone {detect_s:.2f} s after the cut; iteration {cut_iteration} done {recovered_s:.2f} s after the cut; "
-        f"job {state.value}, wall {t_end - t_submit:.2f} s; redispatched {stats['redispatched']}, timeouts {stats['timeouts']}, "
-        f"no_reply {stats['no_reply']}, items per worker {stats['by_worker']}, {lost} rollout(s) simulated on host A whose answer "
-        f"never arrived; a-cut back {rejoin_s:.2f} s after the link came up (pid {info.pid}); the next job's items per worker "
-        f"{stats_again['by_worker']}"
+        f"job {state.value}, wall {t_end - t_submit:.2f} s; "
+        f"redispatched {stats['redispatched']}, timeouts {stats['timeouts']}, no_reply {stats['no_reply']}, "
+        f"items per worker {stats['by_worker']}, {lost} rollout(s) simulated on host A whose answer never arrived; "
+        f"a-cut back {rejoin_s:.2f} s after the link came up (pid {info.pid}); "
+        f"the next job's items per worker {stats_again['by_worker']}"
     )
     assert at_cut.state is JobState.RUNNING and at_cut.iterations < local.result.iterations
     assert gone, "a-cut's token never went away after its link was cut"
@@ -481,10 +498,12 @@ def test_a_worker_started_on_another_machine_mid_job_takes_part_in_the_job(hosts
     print(
         f"b-newcomer started at iteration >= 1, its token up {t_joined - t_start:.2f} s later (job at iteration "
         f"{at_join.iterations}, {at_join.state.value}); job {state.value}, wall {t_end - t_submit:.2f} s; "
-        f"items per worker {stats['by_worker']}, redispatched {stats['redispatched']}; live workers per iteration {live}"
+        f"items per worker {stats['by_worker']}, redispatched {stats['redispatched']}; live workers per iteration "
+        f"{live}"
     )
     assert at_join.state is JobState.RUNNING and at_join.iterations < reference.result.iterations, (
-        f"the job was at iteration {at_join.iterations} ({at_join.state.value}) when b-newcomer joined: make JOIN_OPTIONS longer"
+        f"the job was at iteration {at_join.iterations} ({at_join.state.value}) when b-newcomer joined: make "
+        "JOIN_OPTIONS longer"
     )
     assert stats["by_worker"].get("b-newcomer", 0) > 0 and newcomer_served > 0, f"b-newcomer took no part: {stats}"
     assert live[0] == 1 and live[-1] == 2, f"live workers per iteration: {live}"

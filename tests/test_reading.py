@@ -193,10 +193,7 @@ def test_resample_hz_option(demo):
 )
 def test_delimiters(demo, delimiter, decimal, name):
     data = write(demo).decode()
-    if decimal == ",":
-        data = data.replace(",", ";").replace(".", ",")
-    else:
-        data = data.replace(",", delimiter)
+    data = data.replace(",", ";").replace(".", ",") if decimal == "," else data.replace(",", delimiter)
     d = load(data.encode(), trim=False)
     assert_pose_close(d.pose, demo[1], 1e-9, 1e-9)
     assert d.report.notes[0].startswith(f"format ur ({name}-separated")

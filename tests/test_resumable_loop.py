@@ -184,7 +184,10 @@ def test_cma_states_of_every_shape_pass_the_checkpoint_reader(subspace: str, pop
         np.random.default_rng(0),
     )
     rng = np.random.default_rng(1)
-    evaluate = lambda W, G: [Result(float(c), np.full(4, c / 4), False, True) for c in rng.random(W.shape[0])]  # noqa: E731
+
+    def evaluate(W, G):
+        return [Result(float(c), np.full(4, c / 4), False, True) for c in rng.random(W.shape[0])]
+
     run.start(evaluate)
     for _ in range(3):
         run.step(evaluate)

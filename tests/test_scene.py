@@ -75,7 +75,10 @@ def test_mujoco_and_pinocchio_agree_on_the_tool_pose_in_the_scene():
         np.testing.assert_allclose(data.site_xmat[model.site(TOOL_SITE).id].reshape(3, 3), T[:3, :3], atol=1e-12)
 
 
-def _commanded(keys, geo, jig=JigPose()):
+DEFAULT_JIG = JigPose()
+
+
+def _commanded(keys, geo, jig=DEFAULT_JIG):
     t = np.arange(0.0, keys[-1].t_s + 1.0 + 1e-9, DT)
     return tool_poses(jig, part_poses_in_jig(geo, sample_keyframes(keys, t)))
 

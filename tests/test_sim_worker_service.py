@@ -450,7 +450,10 @@ def test_blas_threads_are_limited_unless_set() -> None:
 
 
 def test_worker_module_limits_blas_threads_before_numpy_loads() -> None:
-    code = "import os, placectl.sim_worker.service; print(os.environ['OPENBLAS_NUM_THREADS'], os.environ['OMP_NUM_THREADS'])"
+    code = (
+        "import os, placectl.sim_worker.service; "
+        "print(os.environ['OPENBLAS_NUM_THREADS'], os.environ['OMP_NUM_THREADS'])"
+    )
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60, check=True)
     assert out.stdout.split() == ["1", "1"]

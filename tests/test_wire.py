@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 
 import msgpack
@@ -266,10 +267,8 @@ def test_random_corruption_only_ever_raises_bad_message() -> None:
         corrupt = bytearray(data)
         for pos in rng.integers(0, len(corrupt), size=rng.integers(1, 4)):
             corrupt[pos] = int(rng.integers(0, 256))
-        try:
+        with contextlib.suppress(BadMessageError, RemoteError):
             decode_message(bytes(corrupt), EncodeResult, max_bytes=MAX)
-        except (BadMessageError, RemoteError):
-            pass
 
 
 def test_an_error_envelope_sent_as_a_request_is_answered_as_a_bad_message_by_every_service() -> None:
