@@ -83,25 +83,26 @@ import time
 import traceback
 from pathlib import Path
 
-from bench_util import Stopping, gc_off, on_sigterm, proc_cpu_s  # noqa: E402
-from blas_threads import BLAS_THREAD_VARS, pin  # noqa: E402 - must precede numpy (benchmarks/ is on sys.path)
+# ruff: noqa: E402 - the imports below follow pin(), which sets the BLAS thread variables before numpy loads
+from bench_util import TerminatedError, gc_off, on_sigterm, proc_cpu_s
+from blas_threads import BLAS_THREAD_VARS, pin
 
 BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__")
 
-import msgpack  # noqa: E402 - after the BLAS thread pinning above
-import numpy as np  # noqa: E402
+import msgpack
+import numpy as np
 
-import placectl.learner.dispatch as dispatch_mod  # noqa: E402
-from placectl.learner.dispatch import Dispatcher  # noqa: E402
-from placectl.learner.remote_eval import RemoteEvaluator, problem_models  # noqa: E402
-from placectl.schemas.convert_sim import result_to_model  # noqa: E402
-from placectl.schemas.rollout import RolloutReply  # noqa: E402
-from placectl.search.local_eval import LocalEvaluator, PoolEvaluator  # noqa: E402
-from placectl.transport.config import connect_session  # noqa: E402
+import placectl.learner.dispatch as dispatch_mod
+from placectl.learner.dispatch import Dispatcher
+from placectl.learner.remote_eval import RemoteEvaluator, problem_models
+from placectl.schemas.convert_sim import result_to_model
+from placectl.schemas.rollout import RolloutReply
+from placectl.search.local_eval import LocalEvaluator, PoolEvaluator
+from placectl.transport.config import connect_session
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
-from zenoh_helpers import start_router, start_service, stop_process, wait_for_line, write_zenoh_config  # noqa: E402
+from zenoh_helpers import start_router, start_service, stop_process, wait_for_line, write_zenoh_config
 
 WORKER_READY = "place-sim-worker serving"
 DEMO_NAME = "examples/demo_partial.csv"
@@ -496,9 +497,9 @@ def main(argv: list[str] | None = None) -> int:
                     stats[cfg.name] = {k: v for k, v in vars(s).items()}
                 if isinstance(cfg, PoolConfig):
                     cfg.mark_ok()
-        except (Exception, KeyboardInterrupt, Stopping) as exc:
+        except (Exception, KeyboardInterrupt, TerminatedError) as exc:  # noqa: BLE001 - reported; finally stops every process
             error = f"{type(exc).__name__}: {exc}"
-            if isinstance(exc, Exception) and not isinstance(exc, Stopping):
+            if isinstance(exc, Exception) and not isinstance(exc, TerminatedError):
                 traceback.print_exc(file=out)
             say(f"ERROR: {error}")
         finally:
@@ -723,7 +724,8 @@ def main(argv: list[str] | None = None) -> int:
             parts += [f"p{i} {100 * cpu[f'proc{i}_share']:.0f} %" for i in range(e["workers"])]
         parts.append(f"total {cpu['total_cores']:.2f} cores")
         say(
-            f"{name:9} {ms(e['batch'], 9)}  {ms(e['rollout'])}  {1e3 / e['rollout']['median_ms']:10.2f}  {', '.join(parts)}"
+            f"{name:9} {ms(e['batch'], 9)}  {ms(e['rollout'])}  {1e3 / e['rollout']['median_ms']:10.2f}  "
+            f"{', '.join(parts)}"
         )
     say(
         f"contention check: the zenoh workers ran {100 * min(busy):.0f}-{100 * max(busy):.0f} % of the time they were "
@@ -743,7 +745,8 @@ def main(argv: list[str] | None = None) -> int:
     say("== 2. Zenoh / pool (same batch, same round) ==")
     for n, v in ratios.items():
         say(
-            f"N = {n}: paired median {v['paired_median']:.3f} (range {v['paired_range'][0]:.3f}-{v['paired_range'][1]:.3f}), "
+            f"N = {n}: paired median {v['paired_median']:.3f} (range "
+            f"{v['paired_range'][0]:.3f}-{v['paired_range'][1]:.3f}), "
             f"ratio of medians {v['of_medians']:.3f}, of mins {v['of_mins']:.3f}"
         )
     say()
@@ -763,10 +766,13 @@ def main(argv: list[str] | None = None) -> int:
         imb = e["imbalance"]["median"]
         over = e["overhead_per_rollout"]["median_ms"] * B / e["batch"]["median_ms"]
         say(
-            f"zenoh {n0}->{n}, where the speed-up goes (medians): x{n / n0:g} ideal / {slower:.3f} (a sample's elapsed_s "
-            f"{e['elapsed_per_sample']['median_ms']:.1f} ms with {n} workers against {e0['elapsed_per_sample']['median_ms']:.1f} "
+            f"zenoh {n0}->{n}, where the speed-up goes (medians): x{n / n0:g} ideal / {slower:.3f} (a sample's "
+            "elapsed_s "
+            f"{e['elapsed_per_sample']['median_ms']:.1f} ms with {n} workers against "
+            f"{e0['elapsed_per_sample']['median_ms']:.1f} "
             f"with {n0}) / {imb:.3f} (the busiest worker's elapsed_s over the mean worker's) / {1 / (1 - over):.3f} "
-            f"(the overhead, {100 * over:.1f} % of the batch) = x{n / n0 / slower / imb * (1 - over):.2f} (approximately: "
+            f"(the overhead, {100 * over:.1f} % of the batch) = x{n / n0 / slower / imb * (1 - over):.2f} "
+            "(approximately: "
             f"a product of medians)"
         )
     say()

@@ -48,17 +48,18 @@ import types
 from collections.abc import Callable
 from pathlib import Path
 
-from blas_threads import BLAS_THREAD_VARS, pin  # noqa: E402 - must precede numpy (benchmarks/ is on sys.path)
+# ruff: noqa: E402 - the imports below follow pin(), which sets the BLAS thread variables before numpy loads
+from blas_threads import BLAS_THREAD_VARS, pin
 
 BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__")
 
-import numpy as np  # noqa: E402 - after the BLAS thread pinning above
-import scipy  # noqa: E402
+import numpy as np
+import scipy
 
-from placectl.dmp.dmp import DmpConstants, DmpSequence  # noqa: E402
-from placectl.dmp.fit import fit_sequence  # noqa: E402
-from placectl.dmp.plan import Planner, segment_response  # noqa: E402
-from placectl.dmp.segment import auto_split  # noqa: E402
+from placectl.dmp.dmp import DmpConstants, DmpSequence
+from placectl.dmp.fit import fit_sequence
+from placectl.dmp.plan import Planner, segment_response
+from placectl.dmp.segment import auto_split
 
 DURATION_S = 10.0
 RATE_HZ = 125.0
@@ -236,7 +237,7 @@ def mp_version() -> str:
         from importlib.metadata import version
 
         return version("movement_primitives")
-    except Exception:  # noqa: BLE001
+    except Exception:  # noqa: BLE001 - a version string only: any failure to read it prints "?"
         return "?"
 
 
@@ -278,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
 
         opts = EncodeOptions()
         min_segment_s, max_segments = float(opts.min_segment_s), int(opts.max_segments)
-    except Exception:  # noqa: BLE001
+    except Exception:  # noqa: BLE001 - without placectl's EncodeOptions the script's own defaults above are used
         pass
     auto_bounds = auto_split(pose, DT_S, min_segment_s=min_segment_s, max_segments=max_segments)
     bounds_of = {"single": [0, n_points - 1], "auto": auto_bounds}
@@ -411,7 +412,7 @@ def main(argv: list[str] | None = None) -> int:
         for (file, line, fn), (cc, nc, tt, ct, callers) in top
     ]
     cum_of: dict[str, float] = {}
-    for (file, line, fn), (cc, nc, tt, ct, callers) in stats.stats.items():
+    for (_file, _line, fn), (_cc, _nc, _tt, ct, _callers) in stats.stats.items():
         cum_of[fn] = max(cum_of.get(fn, 0.0), ct / total_prof)
 
     # ---- assemble figures
@@ -459,8 +460,8 @@ def main(argv: list[str] | None = None) -> int:
         ok = r["vs_mp"]["plan_speedup_cold"] >= PLAN_SPEEDUP_TARGET and r["rms"] <= baseline["rms"]
         targets.append(
             {
-                "name": f"plan >= {PLAN_SPEEDUP_TARGET:g}x faster than mp {baseline['integrator']} at equal or lower RMS "
-                f"({DEFAULT[0]}/{DEFAULT[1]}, {split}, {r['n_segments']} seg)",
+                "name": f"plan >= {PLAN_SPEEDUP_TARGET:g}x faster than mp {baseline['integrator']} "
+                f"at equal or lower RMS ({DEFAULT[0]}/{DEFAULT[1]}, {split}, {r['n_segments']} seg)",
                 "status": "PASS" if ok else "MISS",
                 "speedup_cold": r["vs_mp"]["plan_speedup_cold"],
                 "speedup_warm": r["vs_mp"]["plan_speedup_warm"],

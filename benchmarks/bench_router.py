@@ -88,17 +88,18 @@ import time
 import traceback
 from pathlib import Path
 
-from bench_util import CLK_TCK, Stopping, gc_off, on_sigterm, proc_cpu_s  # noqa: E402
-from blas_threads import BLAS_THREAD_VARS, pin  # noqa: E402 - must precede numpy (benchmarks/ is on sys.path)
+# ruff: noqa: E402 - the imports below follow pin(), which sets the BLAS thread variables before numpy loads
+from bench_util import CLK_TCK, TerminatedError, gc_off, on_sigterm, proc_cpu_s
+from blas_threads import BLAS_THREAD_VARS, pin
 
 SERVE = len(sys.argv) > 1 and sys.argv[1] == "--serve"
 BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__" and not SERVE)
 
-import msgpack  # noqa: E402
-import zenoh  # noqa: E402
+import msgpack
+import zenoh
 
-from placectl.schemas.keys import worker_rollout_key, worker_token_key, worker_tokens_selector  # noqa: E402
-from placectl.transport.config import build_config, open_session  # noqa: E402
+from placectl.schemas.keys import worker_rollout_key, worker_token_key, worker_tokens_selector
+from placectl.transport.config import build_config, open_session
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = Path(__file__).resolve()
@@ -510,7 +511,7 @@ def learner_section(spec, problem, reply_models) -> dict:
         W0, G0 = run.layout.unflatten(run.theta0[None])
         spent = [0.0]
 
-        def evaluate(W, G):
+        def evaluate(W, G, W0=W0, G0=G0, spent=spent):  # this case's centre and clock, bound now
             t = time.perf_counter()
             c = 1.0 + ((W - W0) ** 2).sum(axis=(1, 2, 3)) + 100.0 * ((G - G0) ** 2).sum(axis=(1, 2))
             res = [
@@ -823,7 +824,7 @@ def main(argv: list[str] | None = None) -> int:
                                 peer_config(connect=[], listen=[direct_ep], config_path=str(config_path))
                             )
                             break
-                        except Exception:  # noqa: BLE001 - the port was taken meanwhile: another one
+                        except Exception:  # the port was taken meanwhile: try another one
                             if attempt == 4:
                                 raise
                     stack.callback(peer.close)
@@ -895,7 +896,8 @@ def main(argv: list[str] | None = None) -> int:
                             got = [r for r in path.session.get(key, payload=payload, timeout=REPLY_WAIT_S)]
                             if len(got) != 1 or got[0].ok is None:
                                 raise RuntimeError(
-                                    f"{path.name} N={n}: {key} answered {len(got)} replies, ok={[r.ok is not None for r in got]}"
+                                    f"{path.name} N={n}: {key} answered {len(got)} replies, "
+                                    f"ok={[r.ok is not None for r in got]}"
                                 )
                             rep = decode_message(got[0].ok.payload.to_bytes(), RolloutReply, max_bytes=MAX_REPLY_BYTES)
                             if len(rep.results) != args.samples:
@@ -907,7 +909,8 @@ def main(argv: list[str] | None = None) -> int:
                             while path.dispatcher.live_workers() != sorted(path.worker_ids):
                                 if time.monotonic() > deadline:
                                     raise TimeoutError(
-                                        f"{path.name} N={n}: the dispatcher sees {len(path.dispatcher.live_workers())} workers"
+                                        f"{path.name} N={n}: the dispatcher sees "
+                                        f"{len(path.dispatcher.live_workers())} workers"
                                     )
                                 time.sleep(0.02)
                             path.remote = RemoteEvaluator(path.dispatcher, models, f"bench-{path.name}-{n}")
@@ -920,7 +923,8 @@ def main(argv: list[str] | None = None) -> int:
                     plan += [("raw", kmax, p, small_payload) for p in paths[:2]]
                     plan += [("dispatch", b, p, None) for b in gens for p in paths[:2]]
                     say(
-                        f"N = {n}: {procs} queryable processes ({2 * n} client sessions: router and 2-router paths, {n} peer sessions: direct), router pid {router.pid}; "
+                        f"N = {n}: {procs} queryable processes ({2 * n} client sessions: router and 2-router paths, "
+                        f"{n} peer sessions: direct), router pid {router.pid}; "
                         f"{args.rounds} rounds x {len(plan)} cells of {args.seconds:g} s ..."
                     )
                     for rnd in range(args.rounds):
@@ -983,9 +987,9 @@ def main(argv: list[str] | None = None) -> int:
                         args.store_iterations,
                     )
                     gateway_fig["gateway_rss_mb"] = proc_rss_mb(gateway.pid)
-        except (Exception, KeyboardInterrupt, Stopping) as exc:
+        except (Exception, KeyboardInterrupt, TerminatedError) as exc:  # noqa: BLE001 - reported; finally stops every process
             error = f"{type(exc).__name__}: {exc}"
-            if isinstance(exc, Exception) and not isinstance(exc, Stopping):
+            if isinstance(exc, Exception) and not isinstance(exc, TerminatedError):
                 traceback.print_exc(file=out)
             say(f"ERROR: {error}")
     signal.signal(signal.SIGTERM, previous_sigterm)
@@ -1185,7 +1189,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     say("== 1. message sizes (msgpack envelope, bytes) ==")
     say(
-        f"{'demo':28} {'options':13} {'points':>6} {'seg':>3} {'params':>6} {'request 1':>10} {'request 2':>10} {'per sample':>10}"
+        f"{'demo':28} {'options':13} {'points':>6} {'seg':>3} {'params':>6} {'request 1':>10} {'request 2':>10} "
+        f"{'per sample':>10}"
     )
     for r in sizes["rows"]:
         say(
@@ -1197,36 +1202,45 @@ def main(argv: list[str] | None = None) -> int:
         f"{1e3 * min(rollout_s):.0f}-{1e3 * max(rollout_s):.0f} ms"
     )
     say(
-        f"RolloutReply of this job's real results: 1 sample {sizes['reply_1']} bytes, 2 samples {sizes['reply_2']} bytes"
+        f"RolloutReply of this job's real results: 1 sample {sizes['reply_1']} bytes, 2 samples {sizes['reply_2']} "
+        "bytes"
     )
     c = sizes["learner_cpu"]
     say(
-        f"learner side without zenoh (median of 200): build + encode a request {c['encode_request_1_us']:.0f} us (1 sample), "
-        f"{c['encode_request_2_us']:.0f} us (2); decode a reply + result_from_model {c['decode_reply_1_us']:.0f} us (1), "
+        f"learner side without zenoh (median of 200): build + encode a request {c['encode_request_1_us']:.0f} us (1 "
+        "sample), "
+        f"{c['encode_request_2_us']:.0f} us (2); decode a reply + result_from_model {c['decode_reply_1_us']:.0f} us "
+        "(1), "
         f"{c['decode_reply_2_us']:.0f} us (2)"
     )
     say()
     say(
-        f"== 2. raw traffic: {args.samples}-sample requests of {len(payload)} B (small: {len(small_payload)} B, the request without "
-        f"its sequence and demo), replies of {sizes[f'reply_{args.samples}']} B; {args.rounds} rounds x {args.seconds:g} s per cell; "
+        f"== 2. raw traffic: {args.samples}-sample requests of {len(payload)} B (small: {len(small_payload)} B, the "
+        "request without "
+        f"its sequence and demo), replies of {sizes[f'reply_{args.samples}']} B; {args.rounds} rounds x "
+        f"{args.seconds:g} s per cell; "
         f"latency = send -> reply callback =="
     )
     say(
-        f"{'N':>3} {'K':>2} {'path':14} {'queries/s':>9} {'lat med ms':>10} {'p99 ms':>7}  {'CPU ms/query: client':>20} "
+        f"{'N':>3} {'K':>2} {'path':14} {'queries/s':>9} {'lat med ms':>10} {'p99 ms':>7}  "
+        f"{'CPU ms/query: client':>20} "
         f"{'router(s)':>11} {'queryables':>10}  {'router cores':>12} {'wire MB/s in / out':>19}  {'others cores':>12}"
     )
-    for name, e in raw.items():
+    for e in raw.values():
         label = e["path"] + (" small" if e["small"] else "")
         wire = f"{e['socket_in_mb_s']:7.1f} / {e['socket_out_mb_s']:7.1f}" if "socket_in_mb_s" in e else "n/a"
         routers = "+".join(f"{x:.3f}" for x in e["each_router_cpu_ms_per_query"]) or "-"
         say(
-            f"{e['n']:>3} {e['k']:>2} {label:14} {e['qps']:9.0f} {e['latency']['median_ms']:10.2f} {e['latency']['p99_ms']:7.2f}  "
-            f"{e['client_cpu_ms_per_query']:20.3f} {routers:>11} {e['servers_cpu_ms_per_query']:10.3f}  {e['router_cores']:12.2f} "
+            f"{e['n']:>3} {e['k']:>2} {label:14} {e['qps']:9.0f} {e['latency']['median_ms']:10.2f} "
+            f"{e['latency']['p99_ms']:7.2f}  "
+            f"{e['client_cpu_ms_per_query']:20.3f} {routers:>11} {e['servers_cpu_ms_per_query']:10.3f}  "
+            f"{e['router_cores']:12.2f} "
             f"{wire:>19}  {np.median(e['others_cores']):5.2f}-{max(e['others_cores']):4.2f}"
-            + ("  errors %d" % e["errors"] if e["errors"] else "")
+            + (f"  errors {e['errors']}" if e["errors"] else "")
         )
     say(
-        "(wire MB/s: the TCP bytes of the sockets on the router's listening port, zenoh's framing included; for direct, of the "
+        "(wire MB/s: the TCP bytes of the sockets on the router's listening port, zenoh's framing included; for "
+        "direct, of the "
         "client's listening port, i.e. the client's own traffic; for 2-router, of router B, the queryables' router)"
     )
     say("ratios (paired per round, median over the rounds; CPU: sums over the rounds):")
@@ -1234,27 +1248,32 @@ def main(argv: list[str] | None = None) -> int:
         if "dispatch" in key:
             continue
         say(
-            f"  {key:28} q/s x{v['qps']:.2f}, latency x{v['latency_median']:.2f}, client CPU per query x{v['client_cpu_per_query']:.2f}, "
+            f"  {key:28} q/s x{v['qps']:.2f}, latency x{v['latency_median']:.2f}, client CPU per query "
+            f"x{v['client_cpu_per_query']:.2f}, "
             f"all processes' CPU per query x{v['total_cpu_per_query']:.2f}"
         )
     e0 = raw[f"raw N={counts[0]} K={inflight[0]} router"]
     if "socket_in_bytes_per_query" in e0:
         say(
-            f"wire bytes per query at the router (N={counts[0]} K={inflight[0]}): in {e0['socket_in_bytes_per_query']:.0f}, "
+            f"wire bytes per query at the router (N={counts[0]} K={inflight[0]}): in "
+            f"{e0['socket_in_bytes_per_query']:.0f}, "
             f"out {e0['socket_out_bytes_per_query']:.0f} (payloads {len(payload)} + {sizes[f'reply_{args.samples}']})"
         )
     if disp:
         say()
         say("== 3. the learner's Dispatcher + RemoteEvaluator on instant queryables (generations of B samples) ==")
         say(
-            f"{'N':>3} {'B':>3} {'path':6} {'gen/s':>7} {'samples/s':>9} {'requests/s':>10} {'gen med ms':>10} {'p99':>7}  "
+            f"{'N':>3} {'B':>3} {'path':6} {'gen/s':>7} {'samples/s':>9} {'requests/s':>10} {'gen med ms':>10} "
+            f"{'p99':>7}  "
             f"{'learner CPU ms/request':>22} {'/sample':>7} {'cores':>5}  {'router ms/req':>13}  {'others cores':>12}"
         )
-        for name, e in disp.items():
+        for e in disp.values():
             p = e["path"]
             say(
-                f"{e['n']:>3} {e['b']:>3} {p:6} {e['generations_per_s']:7.1f} {e['samples_per_s']:9.0f} {e['requests_per_s']:10.0f} "
-                f"{e['generation']['median_ms']:10.2f} {e['generation']['p99_ms']:7.2f}  {e['client_cpu_ms_per_request']:22.3f} "
+                f"{e['n']:>3} {e['b']:>3} {p:6} {e['generations_per_s']:7.1f} {e['samples_per_s']:9.0f} "
+                f"{e['requests_per_s']:10.0f} "
+                f"{e['generation']['median_ms']:10.2f} {e['generation']['p99_ms']:7.2f}  "
+                f"{e['client_cpu_ms_per_request']:22.3f} "
                 f"{e['client_cpu_ms_per_sample']:7.3f} {e['client_cores']:5.2f}  "
                 f"{e['router_cpu_ms_per_request'] if p == 'router' else float('nan'):13.3f}  "
                 f"{np.median(e['others_cores']):5.2f}-{max(e['others_cores']):4.2f}"
@@ -1268,8 +1287,10 @@ def main(argv: list[str] | None = None) -> int:
     say("== 4. the learner's optimiser per generation (instant fake evaluation) and its checkpoint ==")
     for name, e in learner.items():
         say(
-            f"{name:28} {e['iterations']} iterations of {e['popsize']} ({e['rollouts']} rollouts, budget {e['budget']}): "
-            f"ask + tell {e['step_ms']['median']:.2f} ms median ({e['step_ms']['max']:.2f} max); checkpoint {e['checkpoint_bytes']} bytes"
+            f"{name:28} {e['iterations']} iterations of {e['popsize']} ({e['rollouts']} rollouts, budget "
+            f"{e['budget']}): "
+            f"ask + tell {e['step_ms']['median']:.2f} ms median ({e['step_ms']['max']:.2f} max); checkpoint "
+            f"{e['checkpoint_bytes']} bytes"
         )
     if store is not None:
         say()
@@ -1279,14 +1300,17 @@ def main(argv: list[str] | None = None) -> int:
         )
         say(
             f"checkpoint {store['checkpoint']['median_ms']:.2f} ms (p99 {store['checkpoint']['p99_ms']:.2f}), progress "
-            f"{store['progress']['median_ms']:.2f} ms (p99 {store['progress']['p99_ms']:.2f}); the pair {store['pair']['median_ms']:.2f} ms "
+            f"{store['progress']['median_ms']:.2f} ms (p99 {store['progress']['p99_ms']:.2f}); the pair "
+            f"{store['pair']['median_ms']:.2f} ms "
             f"median: {store['pairs_per_s']:.0f} learner iterations per second on one store"
         )
     if gateway_fig is not None:
         g = gateway_fig
         say(
-            f"the same through place-gateway over zenoh (one learner, back to back, {g['iterations']} iterations): checkpoint "
-            f"{g['checkpoint']['median_ms']:.2f} ms (p99 {g['checkpoint']['p99_ms']:.2f}), the pair {g['pair']['median_ms']:.2f} ms "
+            f"the same through place-gateway over zenoh (one learner, back to back, {g['iterations']} iterations): "
+            "checkpoint "
+            f"{g['checkpoint']['median_ms']:.2f} ms (p99 {g['checkpoint']['p99_ms']:.2f}), the pair "
+            f"{g['pair']['median_ms']:.2f} ms "
             f"(p99 {g['pair']['p99_ms']:.2f}): {g['pairs_per_s']:.0f} iterations per second; the gateway's CPU "
             f"{g['gateway_cpu_ms_per_iteration']:.2f} ms per iteration ({g['gateway_cores']:.2f} cores), the learner's "
             f"{g['learner_cpu_ms_per_iteration']:.2f} ms; gateway RSS {g['gateway_rss_mb']:.0f} MB"
@@ -1295,7 +1319,8 @@ def main(argv: list[str] | None = None) -> int:
     say("== 6. memory (VmRSS) ==")
     for n, m in memory.items():
         say(
-            f"N = {n}: router {m['router_rss_mb']:.1f} MB (routers A / B {m['router_a_rss_mb']:.1f} / {m['router_b_rss_mb']:.1f}); "
+            f"N = {n}: router {m['router_rss_mb']:.1f} MB (routers A / B {m['router_a_rss_mb']:.1f} / "
+            f"{m['router_b_rss_mb']:.1f}); "
             f"queryable processes "
             + ", ".join(f"{x:.1f}" for x in m["server_rss_mb"])
             + f" MB ({m['sessions_per_server']:.0f} sessions each)"
@@ -1303,12 +1328,15 @@ def main(argv: list[str] | None = None) -> int:
     say()
     say("== capacity inputs ==")
     say(
-        f"router CPU per query: {capacity['router_cpu_ms_per_query']['min']:.3f}-{capacity['router_cpu_ms_per_query']['max']:.3f} ms "
-        f"(median {capacity['router_cpu_ms_per_query']['median']:.3f}) -> about {capacity['router_queries_per_core_s_estimate']:.0f} "
+        "router CPU per query: "
+        f"{capacity['router_cpu_ms_per_query']['min']:.3f}-{capacity['router_cpu_ms_per_query']['max']:.3f} ms "
+        f"(median {capacity['router_cpu_ms_per_query']['median']:.3f}) -> about "
+        f"{capacity['router_queries_per_core_s_estimate']:.0f} "
         f"queries/s per router core (estimate: 1 / CPU per query)"
     )
     say(
-        f"router CPU per query with the small request ({len(small_payload)} B): {min(small_ms):.3f}-{max(small_ms):.3f} ms; "
+        f"router CPU per query with the small request ({len(small_payload)} B): "
+        f"{min(small_ms):.3f}-{max(small_ms):.3f} ms; "
         f"two routers in a chain: {min(hop_ms):.3f}-{max(hop_ms):.3f} ms per query in each"
     )
     say(
@@ -1317,17 +1345,21 @@ def main(argv: list[str] | None = None) -> int:
     )
     if dispatch_ms:
         say(
-            f"learner CPU per request (Dispatcher + RemoteEvaluator + zenoh, this process): {min(dispatch_ms):.3f}-{max(dispatch_ms):.3f} ms "
+            "learner CPU per request (Dispatcher + RemoteEvaluator + zenoh, this process): "
+            f"{min(dispatch_ms):.3f}-{max(dispatch_ms):.3f} ms "
             f"-> about {capacity['learner_requests_per_core_s_estimate']:.0f} requests/s per learner core (estimate)"
         )
     if gateway_fig is not None:
         say(
-            f"gateway: {gateway_fig['gateway_cpu_ms_per_iteration']:.2f} ms of its CPU per learner iteration (checkpoint + progress) -> "
-            f"about {1e3 / gateway_fig['gateway_cpu_ms_per_iteration']:.0f} iterations/s for one gateway process (estimate; its "
+            f"gateway: {gateway_fig['gateway_cpu_ms_per_iteration']:.2f} ms of its CPU per learner iteration "
+            "(checkpoint + progress) -> "
+            f"about {1e3 / gateway_fig['gateway_cpu_ms_per_iteration']:.0f} iterations/s for one gateway process "
+            "(estimate; its "
             f"intake and store threads share one GIL); the store alone {store['pairs_per_s']:.0f}/s"
         )
     say(
-        f"contention check: other processes took {np.median(others):.2f} cores (median over cells, max {np.max(others):.2f}); "
+        f"contention check: other processes took {np.median(others):.2f} cores (median over cells, max "
+        f"{np.max(others):.2f}); "
         f"steal up to {np.max(steal):.2f} cores; "
         + (
             f"{len(flagged)} of {len(raw) + len(disp)} cells had a round above "
@@ -1339,7 +1371,8 @@ def main(argv: list[str] | None = None) -> int:
         )
     )
     say(
-        f"load average at the end {load_end[0]:.2f} {load_end[1]:.2f} {load_end[2]:.2f} (1, 5, 15 min); total wall time {wall_s:.1f} s"
+        f"load average at the end {load_end[0]:.2f} {load_end[1]:.2f} {load_end[2]:.2f} (1, 5, 15 min); total wall "
+        f"time {wall_s:.1f} s"
     )
 
     if args.json:

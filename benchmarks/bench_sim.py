@@ -59,20 +59,21 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from bench_util import gc_off  # noqa: E402
-from blas_threads import BLAS_THREAD_VARS, pin  # noqa: E402 - must precede numpy (benchmarks/ is on sys.path)
+# ruff: noqa: E402 - the imports below follow pin(), which sets the BLAS thread variables before numpy loads
+from bench_util import gc_off
+from blas_threads import BLAS_THREAD_VARS, pin
 
 BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__")
 
-import mujoco  # noqa: E402 - after the BLAS thread pinning above
-import mujoco.rollout  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import mujoco.rollout
+import numpy as np
 
-import placectl.dmp.plan as plan_mod  # noqa: E402
-import placectl.sim.rollout as rollout_mod  # noqa: E402
-import placectl.sim.samples as samples_mod  # noqa: E402
-from placectl.sim.rollout import CONTROL_SPEC, STATE_SPEC  # noqa: E402
-from placectl.sim.samples import SampleEvaluator  # noqa: E402
+import placectl.dmp.plan as plan_mod
+import placectl.sim.rollout as rollout_mod
+import placectl.sim.samples as samples_mod
+from placectl.sim.rollout import CONTROL_SPEC, STATE_SPEC
+from placectl.sim.samples import SampleEvaluator
 
 DEMO_VARIANT = "clean"
 DEMO_SEED = 0
@@ -541,7 +542,7 @@ def profile_rollouts(ev: SampleEvaluator, call: Callable[[], object], n: int) ->
     ]
     cum: dict[str, float] = {}
     calls: dict[str, float] = {}
-    for (file, line, fn), (cc, nc, tt, ct, callers) in stats.stats.items():
+    for (_file, _line, fn), (_cc, nc, _tt, ct, _callers) in stats.stats.items():
         key = fn.split(" of ")[0].replace("<method '", "").replace("<built-in method ", "").rstrip(">'")
         cum[key] = max(cum.get(key, 0.0), ct / total)
         calls[key] = max(calls.get(key, 0.0), nc / n)
@@ -582,13 +583,13 @@ def versions() -> dict[str, str]:
         import pinocchio
 
         out["pinocchio"] = pinocchio.__version__
-    except Exception:  # noqa: BLE001
+    except Exception:  # noqa: BLE001 - a version string only: any failure to read it prints "?"
         out["pinocchio"] = "?"
     try:
         import scipy
 
         out["scipy"] = scipy.__version__
-    except Exception:  # noqa: BLE001
+    except Exception:  # noqa: BLE001 - a version string only: any failure to read it prints "?"
         out["scipy"] = "?"
     return out
 
@@ -782,12 +783,12 @@ def main(argv: list[str] | None = None) -> int:
                     "value": memory["worker_VmHWM_mb"],
                 }
             )
-        except Exception as exc:  # noqa: BLE001 - report, go on
+        except Exception as exc:  # noqa: BLE001 - a failed section is reported in the table, the others still run
             memory_error = f"{type(exc).__name__}: {exc}"
         try:
             counts = sorted({1, args.processes})
             parallel = {n: measure_parallel(path, n, args.parallel_rollouts, args.warmup) for n in counts}
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:  # noqa: BLE001 - a failed section is reported in the table, the others still run
             parallel_error = f"{type(exc).__name__}: {exc}"
 
     wall_s = time.perf_counter() - t_start
@@ -885,15 +886,19 @@ def main(argv: list[str] | None = None) -> int:
         f"and up to {args.processes} during section 6)"
     )
     say(
-        f"demo: {report['demo']['generator']}: {inp['recorded_points']} recorded points -> encode_demo (EncodeOptions()): "
-        f"{n_points} plan points at {seq.dt_s * 1e3:g} ms, {len(seq.segments)} segments; inputs built in {inputs_s:.2f} s"
+        f"demo: {report['demo']['generator']}: {inp['recorded_points']} recorded points -> encode_demo "
+        "(EncodeOptions()): "
+        f"{n_points} plan points at {seq.dt_s * 1e3:g} ms, {len(seq.segments)} segments; inputs built in "
+        f"{inputs_s:.2f} s"
     )
     say(
         f"rollout of the fitted parameters: {ik_info['waypoints']} IK waypoints, {nstep} physics steps "
-        f"({nstep - settle_steps} moving + {settle_steps} settling) of {m.opt.timestep * 1e3:g} ms = {sim_s:.2f} s simulated"
+        f"({nstep - settle_steps} moving + {settle_steps} settling) of {m.opt.timestep * 1e3:g} ms = {sim_s:.2f} s "
+        "simulated"
     )
     say(
-        f"batch: row 0 fitted, rows 1..{args.batch - 1} weights + N(0, {args.w_sigma:g}^2), goals + N(0, {args.g_sigma:g}^2) "
+        f"batch: row 0 fitted, rows 1..{args.batch - 1} weights + N(0, {args.w_sigma:g}^2), goals + N(0, "
+        f"{args.g_sigma:g}^2) "
         f"(seed {args.seed}): {n_exec} executed, {sum(s['placed'] for s in samples)} placed"
     )
     for s in samples:
@@ -915,10 +920,12 @@ def main(argv: list[str] | None = None) -> int:
     say("== 2. whole rollouts through SampleEvaluator.evaluate (plan, pre-check, IK, physics, evaluation, cost) ==")
     say(f"{'case':52} {'ms':>18}  {'per rollout ms':>14}  {'rollouts/s':>10}")
     say(
-        f"{'1 sample (fitted parameters)':52} {ms(whole1)}  {whole1['median_ms']:14.2f}  {rates['whole_rollouts_per_s']:10.2f}"
+        f"{'1 sample (fitted parameters)':52} {ms(whole1)}  {whole1['median_ms']:14.2f}  "
+        f"{rates['whole_rollouts_per_s']:10.2f}"
     )
     say(
-        f"{f'batch of {args.batch} ({n_exec} executed)':52} {ms(wholeB)}  {wholeB['median_ms'] / max(n_exec, 1):14.2f}  "
+        f"{f'batch of {args.batch} ({n_exec} executed)':52} {ms(wholeB)}  "
+        f"{wholeB['median_ms'] / max(n_exec, 1):14.2f}  "
         f"{rates['batch_executed_rollouts_per_s']:10.2f}"
     )
     say(
@@ -928,13 +935,17 @@ def main(argv: list[str] | None = None) -> int:
     say(f"(DESIGN.md section 4: a 10 s rollout 0.18-0.20 s on one core; this one simulates {sim_s:.2f} s)")
     say()
     say(
-        f"== 3. where one whole rollout goes (1 sample; wrappers around the real calls; median (min) of {args.repeats}) =="
+        "== 3. where one whole rollout goes (1 sample; wrappers around the real calls; median (min) of "
+        f"{args.repeats}) =="
     )
     total_med = instrumented_ms["median_ms"]
     for k, t in breakdown.items():
         extra = ""
         if k == "IK":
-            extra = f"  {ik_us_per_wp:.1f} us per waypoint ({ik_info['waypoints']}; own clock {ik_info['us_per_waypoint_own']:.1f})"
+            extra = (
+                f"  {ik_us_per_wp:.1f} us per waypoint "
+                f"({ik_info['waypoints']}; own clock {ik_info['us_per_waypoint_own']:.1f})"
+            )
         elif k.startswith("physics"):
             extra = f"  {phys_us_per_step:.1f} us per step ({nstep})"
         share = "" if k.startswith("  ") else f"{100 * t['median_ms'] / total_med:5.1f} %"
@@ -944,9 +955,11 @@ def main(argv: list[str] | None = None) -> int:
     say("== 4. rollouts per second per core (one process) and the ratio to the raw bound ==")
     say(
         f"raw bound ({bound_name}): {rates['bound_rollouts_per_s']:.2f} rollouts/s; whole rollout: "
-        f"{rates['whole_rollouts_per_s']:.2f} rollouts/s; ratio {rates['ratio']:.3f} (of mins {rates['ratio_of_mins']:.3f}"
+        f"{rates['whole_rollouts_per_s']:.2f} rollouts/s; ratio {rates['ratio']:.3f} (of mins "
+        f"{rates['ratio_of_mins']:.3f}"
         + (
-            f"; paired per round: median {rates['paired_ratio_median']:.3f}, range {rates['paired_ratio_range'][0]:.3f}-"
+            f"; paired per round: median {rates['paired_ratio_median']:.3f}, range "
+            f"{rates['paired_ratio_range'][0]:.3f}-"
             f"{rates['paired_ratio_range'][1]:.3f})"
             if interleave
             else ")"
@@ -954,7 +967,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     say(
         f"batch of {args.batch}: {rates['batch_executed_rollouts_per_s']:.2f} executed rollouts/s "
-        f"({rates['batch_samples_per_s']:.2f} samples/s) against {rates['batch_bound_rollouts_per_s']:.2f} for their physics alone; "
+        f"({rates['batch_samples_per_s']:.2f} samples/s) against {rates['batch_bound_rollouts_per_s']:.2f} for their "
+        "physics alone; "
         f"ratio {rates['batch_ratio']:.3f} (of mins {rates['batch_ratio_of_mins']:.3f}"
         + (f"; paired median {rates['batch_paired_ratio_median']:.3f})" if interleave else ")")
     )
@@ -972,7 +986,8 @@ def main(argv: list[str] | None = None) -> int:
             say(f"  worker {name:40} VmRSS {s['VmRSS']:7.1f} MB  VmHWM {s['VmHWM']:7.1f} MB")
         say(
             f"worker peak {memory['worker_VmHWM_mb']:.1f} MB (ru_maxrss {memory['worker_ru_maxrss_mb']:.1f} MB), "
-            f"{memory['worker_over_baseline_mb']:.1f} MB over the baseline; {memory['executed']} of {memory['rollouts']} "
+            f"{memory['worker_over_baseline_mb']:.1f} MB over the baseline; {memory['executed']} of "
+            f"{memory['rollouts']} "
             f"rollouts executed, {memory['placed']} placed"
         )
     say()
@@ -992,7 +1007,8 @@ def main(argv: list[str] | None = None) -> int:
             )
     say()
     say(
-        f"== 7. cProfile of {profile['rollouts']} single-sample rollouts ({1e3 * profile['profiled_s_per_rollout']:.1f} ms "
+        f"== 7. cProfile of {profile['rollouts']} single-sample rollouts "
+        f"({1e3 * profile['profiled_s_per_rollout']:.1f} ms "
         f"per rollout under the profiler) =="
     )
     say("cumulative share: " + ", ".join(f"{k} {100 * s:.0f} %" for k, s in profile["cum_share"].items()))
@@ -1000,7 +1016,8 @@ def main(argv: list[str] | None = None) -> int:
     say("top own time:")
     for p in profile["top_own_time"]:
         say(
-            f"  {100 * p['own_share']:5.1f} %  (cum {100 * p['cum_share']:5.1f} %)  {p['calls_per_rollout']:8.0f} calls  {p['function']}"
+            f"  {100 * p['own_share']:5.1f} %  (cum {100 * p['cum_share']:5.1f} %)  {p['calls_per_rollout']:8.0f} "
+            f"calls  {p['function']}"
         )
     say()
     say("== targets ==")

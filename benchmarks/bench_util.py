@@ -36,10 +36,10 @@ def proc_cpu_s(pid: int) -> float:
         return float("nan")
 
 
-class Stopping(Exception):
+class TerminatedError(Exception):
     """SIGTERM: unwind so that the finally blocks stop every process."""
 
 
 def on_sigterm(signum, frame) -> None:
-    """A SIGTERM handler: raise :class:`Stopping`."""
-    raise Stopping(f"signal {signum}")
+    """A SIGTERM handler: raise :class:`TerminatedError`."""
+    raise TerminatedError(f"signal {signum}")

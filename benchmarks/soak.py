@@ -46,30 +46,31 @@ from __future__ import annotations
 
 import sys
 
-from blas_threads import BLAS_THREAD_VARS, pin  # noqa: E402 - must precede numpy (benchmarks/ is on sys.path)
+# ruff: noqa: E402 - the imports below follow pin(), which sets the BLAS thread variables before numpy loads
+from blas_threads import BLAS_THREAD_VARS, pin
 
 BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__")
 
-import argparse  # noqa: E402
-import contextlib  # noqa: E402
-import io  # noqa: E402
-import json  # noqa: E402
-import math  # noqa: E402
-import os  # noqa: E402
-import signal  # noqa: E402
-import tempfile  # noqa: E402
-import threading  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import contextlib
+import io
+import json
+import math
+import os
+import signal
+import tempfile
+import threading
+import time
+from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
-import load_driver as ld  # noqa: E402
-from zenoh_helpers import write_zenoh_config  # noqa: E402
+import load_driver as ld
+from zenoh_helpers import write_zenoh_config
 
-from placectl.clients import gateway as gw  # noqa: E402
-from placectl.schemas.jobs import JobState  # noqa: E402
-from placectl.transport.config import connect_session  # noqa: E402
+from placectl.clients import gateway as gw
+from placectl.schemas.jobs import JobState
+from placectl.transport.config import connect_session
 
 MAX_JOBS_PER_CLIENT_LISTED = 1000  # the gateway lists at most 1000 jobs a query
 RESUBMIT_AT_MOST = 50
@@ -77,12 +78,12 @@ REPORT_EVERY_S = 30.0
 LOG_TAIL_LINES = 200
 
 
-class Stopping(Exception):
+class TerminatedError(Exception):
     """SIGTERM: unwind so that the finally blocks stop every process."""
 
 
 def on_sigterm(signum, frame) -> None:
-    raise Stopping(f"signal {signum}")
+    raise TerminatedError(f"signal {signum}")
 
 
 def plan_of(budget: int) -> ld.Plan:
@@ -321,8 +322,10 @@ def main(argv: list[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, on_sigterm)
     load0 = os.getloadavg()
     say(
-        f"soak: {args.jobs} jobs, {args.clients} clients (window {args.window}), {args.learners} learners, {args.workers} workers, "
-        f"budget {args.budget}, at most {args.duration_s:g} s; load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}, "
+        f"soak: {args.jobs} jobs, {args.clients} clients (window {args.window}), {args.learners} learners, "
+        f"{args.workers} workers, "
+        f"budget {args.budget}, at most {args.duration_s:g} s; load average {load0[0]:.2f} {load0[1]:.2f} "
+        f"{load0[2]:.2f}, "
         f"{os.cpu_count()} CPUs; BLAS " + ", ".join(f"{v}={os.environ.get(v, 'unset')}" for v in BLAS_THREAD_VARS)
     )
     report: dict = {"args": vars(args), "cpus": os.cpu_count(), "load_start": load0}
@@ -343,7 +346,8 @@ def main(argv: list[str] | None = None) -> int:
             }
             say(
                 f"local run_job, sequential in this process: {report['local']['jobs_per_min']:.1f} jobs/min "
-                f"(mean {report['local']['mean_s']:.2f} s, min {report['local']['min_s']:.2f} s a job, {len(times)} runs)"
+                f"(mean {report['local']['mean_s']:.2f} s, min {report['local']['min_s']:.2f} s a job, {len(times)} "
+                "runs)"
             )
         with tempfile.TemporaryDirectory(prefix="soak_") as tmp_name:
             tmp = Path(tmp_name)
@@ -356,15 +360,18 @@ def main(argv: list[str] | None = None) -> int:
             records = phase.pop("_records")
             mism = []
             for r in records:
-                if r.doc is not None and r.options_json in local:
-                    if diff := ld.differs_from_local(r.doc, local[r.options_json]):
-                        mism.append((r.job_id, diff))
+                if (
+                    r.doc is not None
+                    and r.options_json in local
+                    and (diff := ld.differs_from_local(r.doc, local[r.options_json]))
+                ):
+                    mism.append((r.job_id, diff))
             phase["local_mismatches"] = len(mism) if local else None
             if mism:
                 phase["problems"].append(f"{len(mism)} results differ from run_job's: {mism[:3]}")
         report["phases"] = phases
         show(report, say)
-    except (KeyboardInterrupt, Stopping) as why:
+    except (KeyboardInterrupt, TerminatedError) as why:
         say(f"soak: interrupted ({type(why).__name__}); every process was stopped")
         return 130
     finally:
@@ -379,13 +386,15 @@ def show(report: dict, say) -> None:
     for p in report["phases"]:
         say()
         say(
-            f"== {p['name']}: {p['jobs']} jobs ({p['states']}), {p['learners']} learners, {p['workers']} workers, {p['clients']} clients; "
+            f"== {p['name']}: {p['jobs']} jobs ({p['states']}), {p['learners']} learners, {p['workers']} workers, "
+            f"{p['clients']} clients; "
             f"submitting {p['submitting_s']:.0f} s, all ended after {p['wall_s']:.0f} s"
         )
         say(
             f"throughput: {p['jobs_per_min']:.1f} jobs/min (first submission -> last finish {p['span_s']:.0f} s)"
             + (
-                f"; local sequential run_job {local['jobs_per_min']:.1f} jobs/min: ratio {p['jobs_per_min'] / local['jobs_per_min']:.2f}"
+                f"; local sequential run_job {local['jobs_per_min']:.1f} jobs/min: ratio "
+                f"{p['jobs_per_min'] / local['jobs_per_min']:.2f}"
                 if local
                 else ""
             )
@@ -415,7 +424,8 @@ def show(report: dict, say) -> None:
         ]
         say("checks (must be 0): " + "; ".join(f"{k} {v} {'PASS' if v == 0 else 'MISS'}" for k, v in checks))
         say(
-            f"unfinished (cancelled after the grace): {p['unfinished']}; keyed resubmissions {p['resubmitted']} (all re-attached: "
+            f"unfinished (cancelled after the grace): {p['unfinished']}; keyed resubmissions {p['resubmitted']} (all "
+            "re-attached: "
             f"{p['resubmit_created'] == 0 and p['resubmit_other_id'] == 0}), listed after {p['listed_after_resubmit']}"
         )
         total = sum(p["served"].values()) or 1
@@ -426,16 +436,19 @@ def show(report: dict, say) -> None:
             + ", ".join(f"{k} {v}" for k, v in p["jobs_per_learner"].items())
         )
         say(
-            f"{'process':10s} {'RSS start':>9s} {'peak':>7s} {'end':>7s} {'MB/100 jobs':>11s} {'warm MB/100':>11s} {'CPU s/job':>9s}  (CPU: the process's, over all jobs)"
+            f"{'process':10s} {'RSS start':>9s} {'peak':>7s} {'end':>7s} {'MB/100 jobs':>11s} {'warm MB/100':>11s} "
+            f"{'CPU s/job':>9s}  (CPU: the process's, over all jobs)"
         )
         for name, r in p["rss"].items():
             say(
-                f"{name:10s} {r['start_mb']:9.1f} {r['peak_mb']:7.1f} {r['end_mb']:7.1f} {r['growth_per_100_jobs_mb']:11.2f} "
+                f"{name:10s} {r['start_mb']:9.1f} {r['peak_mb']:7.1f} {r['end_mb']:7.1f} "
+                f"{r['growth_per_100_jobs_mb']:11.2f} "
                 f"{r['warm_growth_per_100_jobs_mb']:11.2f} {p['cpu_s_per_job'].get(name, math.nan):9.3f}"
             )
         f = p["gateway_fds"]
         say(
-            f"gateway fds: start {f.get('start')}, peak {f.get('peak')}, end {f.get('end')}; database {p['db_bytes'] / 1e6:.1f} MB "
+            f"gateway fds: start {f.get('start')}, peak {f.get('peak')}, end {f.get('end')}; database "
+            f"{p['db_bytes'] / 1e6:.1f} MB "
             f"({p['db_bytes_per_job'] / 1e3:.0f} kB a job)"
         )
         if p["problems"]:
@@ -444,7 +457,8 @@ def show(report: dict, say) -> None:
     if "one" in phases:
         one, soak = phases["one"], phases["soak"]
         say(
-            f"\n{soak['learners']} learners / 1 learner: {soak['jobs_per_min']:.1f} / {one['jobs_per_min']:.1f} jobs/min = "
+            f"\n{soak['learners']} learners / 1 learner: {soak['jobs_per_min']:.1f} / {one['jobs_per_min']:.1f} "
+            "jobs/min = "
             f"{soak['jobs_per_min'] / one['jobs_per_min']:.2f}x"
         )
 

@@ -279,7 +279,7 @@ def learner_with_stats_main() -> int:
     from placectl.learner import service  # first: it sets the BLAS thread limits before numpy is imported
 
     class CountingDispatcher(service.Dispatcher):
-        def evaluate(self, job_id, iteration, *args, **kwargs):  # noqa: ANN001, ANN202 - same signature
+        def evaluate(self, job_id, iteration, *args, **kwargs):
             try:
                 return super().evaluate(job_id, iteration, *args, **kwargs)
             finally:

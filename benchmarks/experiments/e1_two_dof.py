@@ -24,14 +24,14 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from placectl.dmp.dmp import DmpConstants  # noqa: E402
-from placectl.dmp.fit import fit_sequence  # noqa: E402
-from placectl.dmp.plan import Planner  # noqa: E402
-from placectl.search.optimizers import make_optimizer  # noqa: E402
-from placectl.search.params import ParamLayout  # noqa: E402
-from placectl.sim.cost import tracking_cost_5_1  # noqa: E402
+from placectl.dmp.dmp import DmpConstants
+from placectl.dmp.fit import fit_sequence
+from placectl.dmp.plan import Planner
+from placectl.search.optimizers import make_optimizer
+from placectl.search.params import ParamLayout
+from placectl.sim.cost import tracking_cost_5_1
 
 DT = 0.008
 KAPPA = 1000.0
@@ -149,7 +149,8 @@ def report(results: dict, iterations: int) -> str:
     lines = [
         f"### E1: 2-DoF example (Eq. 5-1, kappa 1000), {iterations} thesis iterations",
         "",
-        "| encoding | method | initial cost | final cost (median over seeds) | rollouts | rollouts to reach the thesis's best final cost |",
+        "| encoding | method | initial cost | final cost (median over seeds) | rollouts | rollouts to reach the "
+        "thesis's best final cost |",
         "|---|---|---|---|---|---|",
     ]
     thesis_best = min(np.median([c[-1][1] for c in results[k][m]]) for k in results for m in ("thesis", "thesis-basic"))
@@ -160,12 +161,14 @@ def report(results: dict, iterations: int) -> str:
             reach_txt = "-" if any(r is None for r in reach) else f"{np.median(reach):g}"
             name = {"thesis-basic": "thesis basic PGPE", "thesis": "thesis symmetric PGPE", "cma": "CMA-ES (ours)"}[m]
             lines.append(
-                f"| {key} | {name} | {res['initial']:.4g} | {np.median(finals):.4g} | {res[m][0][-1][0]} | {reach_txt} |"
+                f"| {key} | {name} | {res['initial']:.4g} | {np.median(finals):.4g} | {res[m][0][-1][0]} | "
+                f"{reach_txt} |"
             )
         n = res["exact_rollouts"]
         reach = n if res["exact_optimum"] <= thesis_best else "-"
         lines.append(
-            f"| {key} | exact least squares (ours) | {res['initial']:.4g} | {res['exact_optimum']:.4g} | {n} | {reach} |"
+            f"| {key} | exact least squares (ours) | {res['initial']:.4g} | {res['exact_optimum']:.4g} | {n} | "
+            f"{reach} |"
         )
     lines.append("")
     lines.append(f"The thesis's best final cost: {thesis_best:.4g}.")

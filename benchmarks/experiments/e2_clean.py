@@ -18,9 +18,9 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import multiprocessing as mp  # noqa: E402
+import multiprocessing as mp
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 
 def one(args):
@@ -74,13 +74,15 @@ def main(argv=None) -> int:
     lines = [
         f"### E2: clean demonstration, jerk weight {args.jerk_weight:g}, {args.budget} rollouts, {args.seeds} seeds",
         "",
-        "| optimizer | initial DMPs placed | median initial cost | median best cost | median jerk initial -> learned | learned still placed |",
+        "| optimizer | initial DMPs placed | median initial cost | median best cost | median jerk initial -> learned "
+        "| learned still placed |",
         "|---|---|---|---|---|---|",
     ]
     for o in ("thesis", "cma"):
         rs = [r for r in runs if r["optimizer"] == o]
         lines.append(
-            f"| {o} | {sum(r['initial_placed'] for r in rs)}/{len(rs)} | {np.median([r['initial_cost'] for r in rs]):.4g} | "
+            f"| {o} | {sum(r['initial_placed'] for r in rs)}/{len(rs)} | "
+            f"{np.median([r['initial_cost'] for r in rs]):.4g} | "
             f"{np.median([r['best_cost'] for r in rs]):.4g} | {np.median([r['jerk_initial'] for r in rs]):.4g} -> "
             f"{np.median([r['jerk_learned'] for r in rs]):.4g} | {sum(r['learned_placed'] for r in rs)}/{len(rs)} |"
         )

@@ -23,9 +23,9 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import multiprocessing as mp  # noqa: E402
+import multiprocessing as mp
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 ALL = {"smooth_s": 0.6, "jig_frame": True, "known_target": True, "shaping": 1.0}
 CONFIGS = {
@@ -82,9 +82,11 @@ def one_run(args: tuple) -> dict:
 
 def table(runs: list[dict], experiment: str, budget: int) -> str:
     lines = [
-        f"### {EXPERIMENTS[experiment]}: {experiment} demonstration, budget {budget} rollouts, {len({r['seed'] for r in runs})} seeds",
+        f"### {EXPERIMENTS[experiment]}: {experiment} demonstration, budget {budget} rollouts, "
+        f"{len({r['seed'] for r in runs})} seeds",
         "",
-        "| configuration | placed (share of seeds) | median rollouts to first placement | initial DMPs placed | median best cost |",
+        "| configuration | placed (share of seeds) | median rollouts to first placement | initial DMPs placed | "
+        "median best cost |",
         "|---|---|---|---|---|",
     ]
     for name in CONFIGS:
