@@ -915,7 +915,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{n:52} {ms(t)}  {1e3 * t['median_ms'] / nstep:8.1f}  {1e3 / t['median_ms']:10.2f}  {equal[n]:18.1e}"
             + ("  <- bound" if n == bound_name else "")
         )
-    say("(DESIGN.md section 4: 22-25 us per step in free space, 32-41 us with contacts)")
+    say("(docs/design.md, MuJoCo: 22-25 us per step in free space, 32-41 us with contacts)")
     say()
     say("== 2. whole rollouts through SampleEvaluator.evaluate (plan, pre-check, IK, physics, evaluation, cost) ==")
     say(f"{'case':52} {'ms':>18}  {'per rollout ms':>14}  {'rollouts/s':>10}")
@@ -932,7 +932,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{'  bound of the batch (sum over its executed rows)':52} {batch_bound_ms:8.2f} ({batch_bound_min_ms:7.2f})  "
         f"{batch_bound_ms / max(n_exec, 1):14.2f}  {rates['batch_bound_rollouts_per_s']:10.2f}"
     )
-    say(f"(DESIGN.md section 4: a 10 s rollout 0.18-0.20 s on one core; this one simulates {sim_s:.2f} s)")
+    say(f"(docs/design.md, MuJoCo: a 10 s rollout 0.18-0.20 s on one core; this one simulates {sim_s:.2f} s)")
     say()
     say(
         "== 3. where one whole rollout goes (1 sample; wrappers around the real calls; median (min) of "

@@ -4,7 +4,7 @@ Queryables (request -> one reply):
 
     place/encoder/encode                  encoder: EncodeRequest -> EncodeResult
     place/worker/<worker_id>/rollout      one sim worker's rollouts (each worker its own key: zenoh
-                                          does not load-balance queries, DESIGN.md section 5)
+                                          does not load-balance queries, docs/design.md, Zenoh)
     place/worker/<worker_id>/info         one sim worker's self-report: (any payload) -> WorkerInfo;
                                           ``place/worker/*/info`` gets one reply per worker
     place/gateway/<op>                    gateway operations (submit, status, cancel, ...)

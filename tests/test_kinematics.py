@@ -148,7 +148,7 @@ def test_trajectory_timing_and_result_shape(kin: Ur5Kinematics) -> None:
     assert result.q_rad.shape == (1251, 6) and result.ok.all()
     assert np.nanmax(result.pos_error_m) < 1e-9
     print(f"IK: {result.us_per_waypoint:.1f} us per waypoint")
-    assert result.us_per_waypoint < 2000.0  # generous: shared CI machines; DESIGN.md measured 45-72 us
+    assert result.us_per_waypoint < 2000.0  # generous: shared CI machines; docs/design.md, MuJoCo: 45-72 us
     with pytest.raises(dataclasses.FrozenInstanceError):
         result.reason = "changed"  # type: ignore[misc]
     with pytest.raises(ValueError):
@@ -165,7 +165,7 @@ def test_bad_trajectory_arguments_raise(kin: Ur5Kinematics) -> None:
 
 
 def test_xyzrpy_line_with_roll_flipping_between_plus_and_minus_pi(kin: Ur5Kinematics) -> None:
-    # DESIGN.md: with the tool pointing down, base-frame roll jumps between -pi and +pi. Both are the
+    # docs/design.md, MuJoCo: with the tool pointing down, base-frame roll jumps between -pi and +pi. Both are the
     # same rotation; as matrices the IK never sees the jump.
     n = 126  # 1 s at 125 Hz, 10 cm along y
     pose = np.zeros((n, 6))

@@ -166,7 +166,7 @@ def test_feedforward_and_gravity_compensation_are_what_make_it_track(model: mujo
     plan = _tool_down_plan()
     data = mujoco.MjData(model)
     lagging = track_joint_trajectory(model, data, plan, DT_PLAN_S, velocity_feedforward=False)
-    assert lagging.max_pos_error_m > 10e-3  # DESIGN.md: servos without feed-forward lag > 1 cm
+    assert lagging.max_pos_error_m > 10e-3  # docs/design.md, MuJoCo: servos without feed-forward lag > 1 cm
     sagging_model = rm.compile_ur5(rm.Ur5SimOptions(gravity_compensation=False))
     sagging = track_joint_trajectory(sagging_model, mujoco.MjData(sagging_model), plan, DT_PLAN_S)
     assert sagging.max_pos_error_m > 5e-3

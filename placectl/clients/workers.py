@@ -1,6 +1,6 @@
 """Client side of the sim workers: a rollout on one worker's key, the live workers, their self-reports.
 
-There is no shared worker key to query (zenoh does not load-balance, DESIGN.md section 5): the caller
+There is no shared worker key to query (zenoh does not load-balance, docs/design.md, Zenoh): the caller
 picks a worker id from :func:`live_workers` (liveliness tokens) and sends it a batch with
 :func:`rollout_remote`; on UnavailableError (gone, hung, too slow) or a ``refused`` RemoteError it
 sends the batch to another worker.

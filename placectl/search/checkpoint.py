@@ -17,7 +17,7 @@ the learner that holds the job, but learner ids are not authenticated, so:
   crafted CMA state can still run code.
 - with a ``key`` (``PLACE_LEARNER_CHECKPOINT_KEY``, the same on every learner) checkpoints are signed
   and a checkpoint without a valid signature is refused before anything is unpickled. That is the real
-  guard; otherwise keep Zenoh closed to strangers (TLS / ACL, DESIGN.md section 5).
+  guard; otherwise keep Zenoh closed to strangers (TLS / ACL, docs/design.md, Zenoh).
 
 A refused or unreadable checkpoint raises :class:`CheckpointError` (one line); the learner then starts
 the job again from the beginning (same seed: same result, only later).

@@ -12,7 +12,7 @@ Rewards are r = -cost. Shared parts:
 - the reset of 4.4: a sigma_delta = ((r+ + r-) / 2 - b) / (m - b) larger than 20 in magnitude is set to
   0 (the thesis writes "higher than 20.0" but its own example is -332: we take the magnitude).
   ``sigma_guard="positive_only"`` is the original PGPE code's guard instead (sigma updated only when
-  sigma_delta > 0, DESIGN.md section 2); ``"none"`` leaves the update unguarded (the 4.4 failure).
+  sigma_delta > 0, docs/design.md, Thesis); ``"none"`` leaves the update unguarded (the 4.4 failure).
 
 Learning rates: the thesis gives none; PyBrain's PGPE (the thesis's [11]) uses 0.2 for mu and 0.1 for
 sigma. sigma is kept at least ``SIGMA_FLOOR_FRACTION`` of its initial value so it stays positive.

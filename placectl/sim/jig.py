@@ -16,7 +16,7 @@ part (front, -y: a pocket under a lip; back, +y: a spring latch), x across it.
   hinge, presses the slope, pushes the latch back and passes under the tooth; the latch snaps back over
   it: the click.
 
-Contact settings from DESIGN.md section 4: constraints are mass-normalised, so a 50 g part needs
+Contact settings from docs/design.md, MuJoCo: constraints are mass-normalised, so a 50 g part needs
 solref (2 timesteps, 1) and solimp (0.95, 0.99, 0.001) on both geoms of a contact to penetrate only a
 fraction of a millimetre; friction 0.3 on both sides (MuJoCo takes the larger coefficient; mu = 1 made
 the snap ramp jam).

@@ -9,7 +9,7 @@ IK is damped least squares (Levenberg-Marquardt) on the SE(3) error e = log6(T_c
 its exact Jacobian -Jlog6 J, damping lambda^2 = ``damping`` + |e|^2 (large far away, vanishing at
 convergence, so the last steps are Gauss-Newton and converge quadratically) and steps capped at
 ``max_step_rad``. A trajectory is solved waypoint after waypoint, each warm-started from the previous
-solution; every waypoint is checked (DESIGN.md section 4: small damping wanders off on unreachable
+solution; every waypoint is checked (docs/design.md, MuJoCo: small damping wanders off on unreachable
 poses, so the residual is always checked; crossing a wrist singularity asks for joint speeds far above
 3.15 rad/s, so the speed is checked too): residual, joint limits, joint speed |dq| / dt.
 

@@ -1,6 +1,6 @@
 """MuJoCo model of the UR5 arm from example-robot-data's URDF, expressed in UR's ``base`` frame.
 
-What is built, and why (facts from DESIGN.md section 4, each re-checked with mujoco 4.0.1):
+What is built, and why (facts from docs/design.md, MuJoCo, each re-checked with mujoco 4.0.1):
 
 - URDF: located through importlib.metadata (:mod:`.ur5_description`). ``MjSpec.from_file`` on it
   parses but compiling fails on the ``package://`` mesh URIs, so the text is loaded with
@@ -25,8 +25,8 @@ What is built, and why (facts from DESIGN.md section 4, each re-checked with muj
   first (MuJoCo: "fullinertia and diagonal inertia cannot both be specified").
 - Joints: URDF limits (``range``) and effort limits are imported by MuJoCo's URDF parser (measured:
   ``<limit effort>`` becomes the joint's ``actuatorfrcrange``, +-150 N m and +-28 N m); the latter
-  clamps the *sum* of all actuator forces on the joint. Armature 0.1 kg m^2 on every joint (DESIGN.md,
-  as Menagerie's UR5e): the reflected rotor inertia, of the order of a harmonic drive's (rotor about
+  clamps the *sum* of all actuator forces on the joint. Armature 0.1 kg m^2 on every joint (docs/design.md,
+  MuJoCo; as Menagerie's UR5e): the reflected rotor inertia, of the order of a harmonic drive's (rotor about
   1e-5 kg m^2 times a gear ratio of about 100, squared). Measured: removing it changes the tracking
   error little (0.18 -> 0.17 mm) and raises no warning; it is kept for physical plausibility of the
   light wrist (wrist_3 alone is 1.3e-4 kg m^2 about its axis). No passive joint damping: the velocity
@@ -35,12 +35,12 @@ What is built, and why (facts from DESIGN.md section 4, each re-checked with muj
 - Actuators, per joint: a position servo (``<joint>_position``, gain kp, ctrl = q_des [rad], ctrlrange
   = the joint range) and a velocity servo (``<joint>_velocity``, gain kv, ctrl = dq_des [rad/s]: the
   velocity feed-forward). Together tau = kp (q_des - q) + kv (dq_des - dq). kp 2000/500 N m/rad and
-  kv 400/100 N m s/rad (big joints / wrists), as measured in DESIGN.md; each actuator's forcerange is the
+  kv 400/100 N m s/rad (big joints / wrists), as measured in docs/design.md, MuJoCo; each actuator's forcerange is the
   joint's URDF effort limit too. Control vector layout: ``ctrl[0:6]`` positions, ``ctrl[6:12]``
   velocities (use :func:`servo_actuator_ids` once a scene adds actuators).
 - Gravity compensation: ``gravcomp = 1`` on the six moving arm bodies with ``actuatorgravcomp`` on the
   joints, so the compensating torque is accounted as actuator torque and counts against the effort
-  limits (a real UR's motors produce it). DESIGN.md: without it the tool sagged 7-8 mm; measured here
+  limits (a real UR's motors produce it). docs/design.md, MuJoCo: without it the tool sagged 7-8 mm; measured here
   13.7 mm on the tests' 3 s motion.
 - ``implicitfast`` integrator (the velocity servo's -kv dq is integrated implicitly), timestep 2 ms.
 
@@ -88,7 +88,7 @@ HOME_Q_RAD: tuple[float, ...] = (0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi 
 # The URDF's wrist inertias are those of a solid cylinder of radius 0.6 m instead of 0.06 m (a known
 # upstream bug of the old ur_description xacro): wrist_1/2 (1.219 kg) izz = m r^2 / 2 = 0.21942 and
 # ixx = m (3 r^2 + h^2) / 12 = 0.11117 with r = 0.6, h = 0.12; wrist_3 (0.1879 kg) izz = 0.033822,
-# 0.11-0.22 kg m^2 on a 1.2 kg link (DESIGN.md). With r = 0.06 the same formulas give exactly the values
+# 0.11-0.22 kg m^2 on a 1.2 kg link (docs/design.md, MuJoCo). With r = 0.06 the same formulas give exactly the values
 # MuJoCo Menagerie uses for the UR5e (universal_robots_ur5e/ur5e.xml: 0.0025599, 0.0025599, 0.0021942);
 # for wrist_3 Menagerie's UR5e values (9.90863e-05 transverse, 1.32134e-04 axial) are used. Masses and
 # centres of mass stay the URDF's (UR5 and UR5e links weigh the same). Order (ixx, iyy, izz) in the

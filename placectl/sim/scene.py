@@ -5,7 +5,7 @@ World frame = UR's base frame (robot_model.py). The gripper is a suction cup on 
 until the rollout releases it. At the placed pose the tool points down: R_jig_tool0 = Rx(pi), so with
 the jig turned by yaw about z the tool's roll, pitch, yaw there are (pi, 0, jig yaw).
 
-Sensors (all read after the rollout, DESIGN.md section 4): tool0 pose (robot_model), a touch sensor
+Sensors (all read after the rollout, docs/design.md, MuJoCo): tool0 pose (robot_model), a touch sensor
 on a box site around the part (sum of contact normal forces on the part [N]), the part's pose and the
 latch's slide position.
 """

@@ -8,7 +8,7 @@ tool pointing down (tests/test_robot_model.py): 0.18 mm largest tool error with 
 41 mm without it (the servos alone lag), 13.7 mm without gravity compensation.
 
 The physics runs in C through ``mujoco.rollout`` (no Python per step); everything else is computed
-afterwards on the recorded arrays (DESIGN.md section 4: per-step Python metrics cost as much as the
+afterwards on the recorded arrays (docs/design.md, MuJoCo: per-step Python metrics cost as much as the
 physics). ``sensordata`` row k of a rollout is evaluated in ``mj_forward`` at the start of step k, so
 it describes t_k: with one step more than the plan spans, rows 0, r, 2r, ... (r = dt_plan / timestep)
 are the executed tool poses at the plan's sample times, row 0 being the initial state.
@@ -120,7 +120,7 @@ def track_joint_trajectory(
     ctrl[:, pos_ids] = q_cmd
     ctrl[:, vel_ids] = dq_cmd
 
-    mujoco.mj_resetData(model, data)  # also clears the solver warm start (DESIGN.md: determinism)
+    mujoco.mj_resetData(model, data)  # also clears the solver warm start (docs/design.md, MuJoCo: determinism)
     data.qpos[qpos_ids] = q_cmd[0]
     data.qvel[qpos_ids] = dq_cmd[0]
     state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS

@@ -1,6 +1,6 @@
 """Where the UR5 description lives and the facts both simulators share (no MuJoCo, no Pinocchio).
 
-example-robot-data 6.0.0 ships data only, no Python module (DESIGN.md section 4): the URDF is found
+example-robot-data 6.0.0 ships data only, no Python module (docs/design.md, MuJoCo): the URDF is found
 through the distribution's file list, under the cmeel prefix. Its meshes are referenced as
 ``package://example-robot-data/...``, which resolves against ``cmeel.prefix/share``.
 

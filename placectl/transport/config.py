@@ -1,7 +1,7 @@
 """Build a ``zenoh.Config`` for a placectl service or client, and open a session without hanging.
 
 Order of precedence: zenoh's defaults < the json5 file given with ``--config`` < the explicit
-arguments of :func:`build_config`. On top of that, always (DESIGN.md section 5):
+arguments of :func:`build_config`. On top of that, always (docs/design.md, Zenoh):
 
 - multicast scouting is OFF unless the config file turns it on (tests, containers, CI);
 - shared memory is OFF (automatic SHM dropped queries under load; our traffic crosses machines);

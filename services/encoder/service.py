@@ -2,7 +2,7 @@
 
 A thin shell: decode an EncodeRequest, call ``pipeline.encode_demo``, encode the EncodeResult (or
 the error) as the reply. The zenoh callback only hands the query to a queue (a blocking callback
-stalls the whole session, DESIGN.md section 5); worker threads encode, reply and drop the query.
+stalls the whole session, docs/design.md, Zenoh); worker threads encode, reply and drop the query.
 A full queue is answered at once with ``refused``. Every failure becomes an error reply; unexpected
 exceptions are also logged to stderr with their traceback, and the service keeps serving.
 A liveliness token ``place/alive/encoder/<zid>`` says an encoder is up. SIGINT/SIGTERM: stop taking

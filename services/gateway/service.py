@@ -7,8 +7,8 @@ renew, progress, checkpoint, finish for learners. Every event the store appends 
 ``place/job/<job_id>/progress`` after it is committed; watchers that missed some read them again with
 ``events`` from any number. Liveliness token ``place/alive/gateway/<zid>``.
 
-Threads: zenoh callbacks only queue the query (a blocking callback stalls the whole session, DESIGN.md
-section 5). Two intake threads decode and check the requests, one for submissions (each demonstration
+Threads: zenoh callbacks only queue the query (a blocking callback stalls the whole session, docs/design.md,
+Zenoh). Two intake threads decode and check the requests, one for submissions (each demonstration
 is read with the encoder's reader, up to seconds for a large file: a malformed file is refused at
 once) and one for every other operation, so that reading demonstrations never delays the learners'
 renewals and progress or the users' small requests; both hand the valid requests to the store thread,

@@ -1,4 +1,4 @@
-"""Spreading a generation's rollouts over the live sim workers, each on its own key (DESIGN.md section 5).
+"""Spreading a generation's rollouts over the live sim workers, each on its own key (docs/design.md, Zenoh).
 
 Zenoh does not load-balance queries, so the learner does: :class:`Dispatcher` follows the workers'
 liveliness tokens (``place/alive/worker/*``: a subscriber with history, plus one liveliness get at
@@ -24,7 +24,7 @@ Failures and how each is handled:
   goes back to the queue for another worker, and the worker gets no new item until its open requests
   close. The query itself stays open ``late_window_s`` longer: an answer arriving meanwhile still counts
   if it is the first for its samples (a slow worker is not wasted), otherwise it is dropped;
-- **zero replies** (the worker died: its query closes with no reply, DESIGN.md: SIGKILL seen in ~3 ms)
+- **zero replies** (the worker died: its query closes with no reply, docs/design.md, Zenoh: SIGKILL seen in ~3 ms)
   and **token gone**: its items are re-queued at once;
 - **error reply** (``refused``: its queue is full; ``unavailable``: shutting down; anything else) and a
   reply that is not this request's results: re-queued;

@@ -2,7 +2,7 @@
 
 A thin shell: decode a RolloutRequest, evaluate its samples with the core
 (``samples.SampleEvaluator``, one per scene, cached), encode the RolloutReply (or the error) as the
-reply. Zenoh does not load-balance queries (DESIGN.md section 5), so each worker serves its own key and
+reply. Zenoh does not load-balance queries (docs/design.md, Zenoh), so each worker serves its own key and
 declares the liveliness token ``place/alive/worker/<worker_id>``; the learner dispatches to live workers.
 
 One worker thread (one MuJoCo model per process, two cores per machine): the zenoh callback only hands
