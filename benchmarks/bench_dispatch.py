@@ -114,8 +114,6 @@ SPEEDUP_TARGET = 1.8  # zenoh 1 -> 2 workers, at least
 OVERHEAD_TARGET_MS = 1.0  # per rollout, under
 
 
-# ---------------------------------------------------------------------------------- instrumentation
-
 REPLIES: list[tuple[str, int, str, int, int, float]] = []  # job, iteration, worker, first sample, samples, elapsed_s
 _DECODE = dispatch_mod.decode_message
 
@@ -126,9 +124,6 @@ def _recording_decode(payload, model, **kwargs):
     if isinstance(msg, RolloutReply):
         REPLIES.append((msg.job_id, msg.iteration, msg.worker_id, msg.first_sample, len(msg.results), msg.elapsed_s))
     return msg
-
-
-# ------------------------------------------------------------------------------------ configurations
 
 
 class Config:
@@ -280,9 +275,6 @@ class ZenohConfig(Config):
         return results
 
 
-# ------------------------------------------------------------------------------------------- inputs
-
-
 def make_job(batches: int, batch: int, seed: int, w_sigma: float, g_sigma: float):
     from importlib.resources import files
 
@@ -307,9 +299,6 @@ def packed(results: list) -> list[bytes]:
 
 def summary(results: list) -> list[tuple[float, bool, bool]]:
     return [(float(r.cost), bool(r.placed), bool(r.executed)) for r in results]
-
-
-# ---------------------------------------------------------------------------------------------- run
 
 
 def timed_call(cfg: Config, W, G) -> tuple[list, dict]:
@@ -514,7 +503,7 @@ def main(argv: list[str] | None = None) -> int:
     if error is not None:
         return 1
 
-    # ---- equality: every configuration, every round, against the first configuration's first round
+    # equality: every configuration, every round, against the first configuration's first round
     ref_name = configs[0].name
     mismatches = []
     ref = {k: results_of[ref_name][k] for k in range(K)}  # round 0
@@ -531,7 +520,7 @@ def main(argv: list[str] | None = None) -> int:
     n_exec = sum(sum(x.executed for x in ref[k]) for k in range(K))
     n_placed = sum(sum(x.placed for x in ref[k]) for k in range(K))
 
-    # ---- figures
+    # figures
     def walls(name: str) -> list[float]:
         return [row["wall_s"] for row in rows[name]]
 
@@ -697,7 +686,7 @@ def main(argv: list[str] | None = None) -> int:
         "targets": targets,
     }
 
-    # ---- table
+    # table
     def ms(t: dict, width: int = 8) -> str:
         return f"{t['median_ms']:{width}.2f} ({t['min_ms']:{width - 1}.2f})"
 

@@ -77,9 +77,6 @@ FIT_TARGET_MS = 2.0
 DEFAULT_SEED = 20240611
 
 
-# ---------------------------------------------------------------------------------------------- demo
-
-
 def _min_jerk(u: np.ndarray) -> np.ndarray:
     u = np.clip(u, 0.0, 1.0)
     return u**3 * (10.0 - 15.0 * u + 6.0 * u**2)
@@ -131,9 +128,6 @@ def make_demo(seed: int) -> tuple[np.ndarray, str]:
         return pose, f"built-in generator, default_rng({seed}) (synthetic.human_like_pose unavailable: {exc!r})"
 
 
-# -------------------------------------------------------------------------------------------- timing
-
-
 class Cases:
     """Named zero-argument callables, timed in blocks (default) or round-robin."""
 
@@ -180,9 +174,6 @@ class Cases:
         }
 
 
-# ---------------------------------------------------------------------------------------- our encoder
-
-
 def fit(pose: np.ndarray, bounds: list[int], method: str, spacing: str) -> DmpSequence:
     constants = DmpConstants(n_basis=N_BASIS, basis_spacing=spacing)
     return fit_sequence(
@@ -201,9 +192,6 @@ def rms_all(y: np.ndarray, demo: np.ndarray) -> float:
 
 def rms_per_dof(y: np.ndarray, demo: np.ndarray) -> dict[str, float]:
     return {name: float(v) for name, v in zip(DOFS, np.sqrt(np.mean((y - demo) ** 2, axis=0)))}
-
-
-# ------------------------------------------------------------------------------ movement_primitives
 
 
 def import_mp_dmp() -> tuple[type, types.ModuleType, str]:
@@ -239,9 +227,6 @@ def mp_version() -> str:
         return version("movement_primitives")
     except Exception:  # noqa: BLE001 - a version string only: any failure to read it prints "?"
         return "?"
-
-
-# ---------------------------------------------------------------------------------------------- main
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -284,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
     auto_bounds = auto_split(pose, DT_S, min_segment_s=min_segment_s, max_segments=max_segments)
     bounds_of = {"single": [0, n_points - 1], "auto": auto_bounds}
 
-    # ---- fitted sequences and their accuracy (computed once, outside the timing)
+    # fitted sequences and their accuracy (computed once, outside the timing)
     seqs: dict[tuple[str, str, str], DmpSequence] = {}
     results: list[dict] = []
     for method in METHODS:
@@ -305,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
                     }
                 )
 
-    # ---- movement_primitives baseline
+    # movement_primitives baseline
     baseline: dict | None = None
     mp_error = None
     try:
@@ -349,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # noqa: BLE001 - report, and still run our part
         mp_error = f"{type(exc).__name__}: {exc}"
 
-    # ---- timed cases (blocks, or round-robin with --interleave)
+    # timed cases (blocks, or round-robin with --interleave)
     bench = Cases()
     bench.add("auto_split", lambda: auto_split(pose, DT_S, min_segment_s=min_segment_s, max_segments=max_segments))
     planners: dict[tuple[str, str, str], Planner] = {}
@@ -392,7 +377,7 @@ def main(argv: list[str] | None = None) -> int:
     timing = bench.run(args.repeats, interleave=args.interleave)
     wall_s = time.perf_counter() - t_start
 
-    # ---- cProfile of the default fit (quick: where inside fit_sequence the time goes)
+    # cProfile of the default fit (quick: where inside fit_sequence the time goes)
     prof = cProfile.Profile()
     n_prof = max(50, args.repeats)
     prof.enable()
@@ -415,7 +400,7 @@ def main(argv: list[str] | None = None) -> int:
     for (_file, _line, fn), (_cc, _nc, _tt, ct, _callers) in stats.stats.items():
         cum_of[fn] = max(cum_of.get(fn, 0.0), ct / total_prof)
 
-    # ---- assemble figures
+    # assemble figures
     for r in results:
         key = f"{r['method']}/{r['spacing']}/{r['split']}"
         r["fit_ms"], r["plan_cold_ms"], r["plan_warm_ms"] = (
@@ -537,7 +522,7 @@ def main(argv: list[str] | None = None) -> int:
         "fit_breakdown": fit_breakdown,
     }
 
-    # ---- table
+    # table
     def ms(t):
         return f"{t['median_ms']:7.3f} ({t['min_ms']:6.3f})"
 

@@ -111,9 +111,6 @@ REPLY_WAIT_S = 10.0  # longest wait for any event while queries are open
 CONTENTION_CORES = 0.25  # other processes' CPU above this (in cores) during a cell: flagged
 
 
-# ------------------------------------------------------------------------------ the queryable processes
-
-
 def peer_config(*, connect: list[str], listen: list[str], config_path: str | None) -> zenoh.Config:
     """A peer session on 127.0.0.1 without gossip (so peers connect only where told)."""
     cfg = build_config(connect=connect, listen=listen, mode="peer", config_path=config_path)
@@ -194,9 +191,6 @@ def serve(spec_path: str) -> int:
     return 0
 
 
-# ---------------------------------------------------------------------------------------- measurements
-
-
 def proc_rss_mb(pid: int) -> float:
     try:
         with open(f"/proc/{pid}/status") as f:
@@ -245,9 +239,6 @@ def quantiles_ms(values: list[float]) -> dict:
         "min_ms": float(a.min()),
         "n": int(a.size),
     }
-
-
-# ---------------------------------------------------------------------------------------------- paths
 
 
 class Path_:
@@ -384,9 +375,6 @@ def measured(path: Path_, server_pids: list[int], fn, *args) -> dict:
         }
     )
     return rec
-
-
-# ---------------------------------------------------------------------------------------------- inputs
 
 
 def job_of(demo: str, options=None):
@@ -667,9 +655,6 @@ def gateway_section(
     }
 
 
-# ------------------------------------------------------------------------------------------------ main
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--queryables", default="1,4,16,64", help="queryable counts N, comma separated (default 1,4,16,64)")
@@ -757,7 +742,7 @@ def main(argv: list[str] | None = None) -> int:
         f"(1, 5, 15 min), {os.cpu_count()} CPUs; BLAS threads: " + ", ".join(f"{k}={v}" for k, v in blas_desc.items())
     )
 
-    # ---- the example job, real replies (two rollouts simulated here once)
+    # the example job, real replies (two rollouts simulated here once)
     spec, problem, models, demo_bytes = job_of(args.demo, JobOptions())
     layout, theta0, (W2, G2) = samples_of(problem, 2)
     local = LocalEvaluator(problem)
@@ -1001,7 +986,7 @@ def main(argv: list[str] | None = None) -> int:
     if error is not None:
         return 1
 
-    # ---- figures
+    # figures
     def agg_raw(recs: list[dict]) -> dict:
         lat = [x for r in recs for x in r["latency_s"]]
         q = sum(r["queries"] for r in recs)
@@ -1181,7 +1166,7 @@ def main(argv: list[str] | None = None) -> int:
         "stopped": stopped,
     }
 
-    # ---- table
+    # table
     say()
     say(
         f"job: {args.demo} with JobOptions() (the gateway's defaults): {report['job']['plan_points']} plan points, "

@@ -86,9 +86,6 @@ MEMORY_ROLLOUTS = 20
 MJ_ROLLOUT = mujoco.rollout.rollout  # the original, before any instrumentation
 
 
-# -------------------------------------------------------------------------------------------- timing
-
-
 class Cases:
     """Named zero-argument callables, timed in blocks (default) or round-robin."""
 
@@ -133,9 +130,6 @@ def stat(seconds: list[float]) -> dict[str, float]:
     }
 
 
-# ------------------------------------------------------------------------------------------- inputs
-
-
 def make_inputs(batch: int, seed: int, w_sigma: float, g_sigma: float) -> dict:
     """The demonstration, its encoding, and a batch: row 0 = the fitted parameters, rows 1.. perturbed."""
     from placectl.dmp.pipeline import encode_demo
@@ -161,9 +155,6 @@ def make_inputs(batch: int, seed: int, w_sigma: float, g_sigma: float) -> dict:
         "notes": list(demo.notes),
         "rms": dict(result.rms),
     }
-
-
-# ---------------------------------------------------------------------------------- instrumentation
 
 
 class Stages:
@@ -294,9 +285,6 @@ def instrumented_calls(
     return rows, totals, last
 
 
-# ------------------------------------------------------------------------------------------ bounds
-
-
 class Bound:
     """The physics of one captured rollout alone, three ways; each returns the final state."""
 
@@ -362,9 +350,6 @@ BOUND_VARIANTS = {
     "Rollout, preallocated, skip_checks (C loop)": "rollout_prealloc",
     "mj_step in a Python loop": "python_loop",
 }
-
-
-# ----------------------------------------------------------------------------------- subprocesses
 
 
 def _status_mb() -> dict[str, float]:
@@ -520,9 +505,6 @@ def measure_parallel(inputs_path: str, n_proc: int, n_rollouts: int, warmup: int
     }
 
 
-# ----------------------------------------------------------------------------------------- profile
-
-
 def profile_rollouts(ev: SampleEvaluator, call: Callable[[], object], n: int) -> dict:
     prof = cProfile.Profile()
     prof.enable()
@@ -572,9 +554,6 @@ def profile_rollouts(ev: SampleEvaluator, call: Callable[[], object], n: int) ->
         "cum_share": {k: cum[k] for k in wanted if k in cum},
         "calls_per_rollout": {k: calls[k] for k in wanted if k in calls},
     }
-
-
-# ---------------------------------------------------------------------------------------------- main
 
 
 def versions() -> dict[str, str]:
@@ -644,7 +623,7 @@ def main(argv: list[str] | None = None) -> int:
     interleave = not args.blocks
     order = "round-robin" if interleave else "blocks"
 
-    # ---- inputs (outside the timing)
+    # inputs (outside the timing)
     t0 = time.perf_counter()
     inp = make_inputs(args.batch, args.seed, args.w_sigma, args.g_sigma)
     inputs_s = time.perf_counter() - t0
@@ -686,7 +665,7 @@ def main(argv: list[str] | None = None) -> int:
     sim_s = nstep * m.opt.timestep
     settle_steps = int(round(ev.simulator.options.settle_s / m.opt.timestep))
 
-    # ---- 1 + 2: raw bound variants and whole rollouts of the fitted sample, side by side
+    # 1 + 2: raw bound variants and whole rollouts of the fitted sample, side by side
     bounds = {b: Bound(m, captured[b]) for b in executed_rows}
     bound0 = bounds[0]
     equal = {name: bound0.max_diff(getattr(bound0, meth)) for name, meth in BOUND_VARIANTS.items()}
@@ -710,7 +689,7 @@ def main(argv: list[str] | None = None) -> int:
     for bd in bounds.values():
         bd.close()
 
-    # ---- 3: breakdown of one whole rollout (fitted sample)
+    # 3: breakdown of one whole rollout (fitted sample)
     for _ in range(args.warmup):
         one()
     rows, totals, st_last = instrumented_calls(ev, one, args.repeats)
@@ -726,7 +705,7 @@ def main(argv: list[str] | None = None) -> int:
     ik_us_per_wp = 1e3 * breakdown["IK"]["median_ms"] / ik_info["waypoints"]
     phys_us_per_step = 1e3 * breakdown["physics (mujoco.rollout)"]["median_ms"] / nstep
 
-    # ---- 4: rates and ratios
+    # 4: rates and ratios
     whole1 = timing["whole: evaluate, 1 sample"]
     bound1 = timing[f"bound: {bound_name}"]
     wholeB = timing_b[f"whole: evaluate, batch of {args.batch}"]
@@ -764,10 +743,10 @@ def main(argv: list[str] | None = None) -> int:
         },
     ]
 
-    # ---- 7: cProfile of single-sample rollouts (before the subprocesses, while caches are ours)
+    # 7: cProfile of single-sample rollouts (before the subprocesses, while caches are ours)
     profile = profile_rollouts(ev, one, max(1, args.profile_rollouts))
 
-    # ---- 5 + 6: memory and parallel processes (fresh interpreters, the inputs pickled to a file)
+    # 5 + 6: memory and parallel processes (fresh interpreters, the inputs pickled to a file)
     memory = parallel = None
     memory_error = parallel_error = None
     with tempfile.TemporaryDirectory(prefix="bench_sim_") as tmp:
@@ -867,7 +846,7 @@ def main(argv: list[str] | None = None) -> int:
         "targets": targets,
     }
 
-    # ---- table
+    # table
     def ms(t):
         return f"{t['median_ms']:8.2f} ({t['min_ms']:7.2f})"
 
