@@ -46,7 +46,7 @@ WRIST_2_INDEX = 4  # q[4] = 0 or pi: wrist_1 and wrist_3 axes parallel (wrist si
 
 # UR5 (CB3) joint speed limit used by the IK's speed check. UR's datasheet gives 180 deg/s for all
 # joints; the URDF's <limit velocity> says 3.15 rad/s for the three big joints and 3.2 for the wrists.
-# One value for all joints, the smaller, as the brief asks.
+# One value for all joints: the smaller, so no joint is allowed more than its URDF limit.
 UR5_MAX_JOINT_SPEED_RAD_S = 3.15
 
 
