@@ -48,17 +48,18 @@ import types
 from collections.abc import Callable
 from pathlib import Path
 
-from blas_threads import BLAS_THREAD_VARS, pin  # noqa: E402 - must precede numpy (benchmarks/ is on sys.path)
+# ruff: noqa: E402 - the imports below follow pin(), which sets the BLAS thread variables before numpy loads
+from blas_threads import BLAS_THREAD_VARS, pin
 
 BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__")
 
-import numpy as np  # noqa: E402 - after the BLAS thread pinning above
-import scipy  # noqa: E402
+import numpy as np
+import scipy
 
-from placectl.dmp.dmp import DmpConstants, DmpSequence  # noqa: E402
-from placectl.dmp.fit import fit_sequence  # noqa: E402
-from placectl.dmp.plan import Planner, segment_response  # noqa: E402
-from placectl.dmp.segment import auto_split  # noqa: E402
+from placectl.dmp.dmp import DmpConstants, DmpSequence
+from placectl.dmp.fit import fit_sequence
+from placectl.dmp.plan import Planner, segment_response
+from placectl.dmp.segment import auto_split
 
 DURATION_S = 10.0
 RATE_HZ = 125.0
@@ -74,9 +75,6 @@ DEFAULT = ("traj", "time")  # the encoder's default fit method and basis spacing
 PLAN_SPEEDUP_TARGET = 10.0
 FIT_TARGET_MS = 2.0
 DEFAULT_SEED = 20240611
-
-
-# ---------------------------------------------------------------------------------------------- demo
 
 
 def _min_jerk(u: np.ndarray) -> np.ndarray:
@@ -130,9 +128,6 @@ def make_demo(seed: int) -> tuple[np.ndarray, str]:
         return pose, f"built-in generator, default_rng({seed}) (synthetic.human_like_pose unavailable: {exc!r})"
 
 
-# -------------------------------------------------------------------------------------------- timing
-
-
 class Cases:
     """Named zero-argument callables, timed in blocks (default) or round-robin."""
 
@@ -179,9 +174,6 @@ class Cases:
         }
 
 
-# ---------------------------------------------------------------------------------------- our encoder
-
-
 def fit(pose: np.ndarray, bounds: list[int], method: str, spacing: str) -> DmpSequence:
     constants = DmpConstants(n_basis=N_BASIS, basis_spacing=spacing)
     return fit_sequence(
@@ -200,9 +192,6 @@ def rms_all(y: np.ndarray, demo: np.ndarray) -> float:
 
 def rms_per_dof(y: np.ndarray, demo: np.ndarray) -> dict[str, float]:
     return {name: float(v) for name, v in zip(DOFS, np.sqrt(np.mean((y - demo) ** 2, axis=0)))}
-
-
-# ------------------------------------------------------------------------------ movement_primitives
 
 
 def import_mp_dmp() -> tuple[type, types.ModuleType, str]:
@@ -236,11 +225,8 @@ def mp_version() -> str:
         from importlib.metadata import version
 
         return version("movement_primitives")
-    except Exception:  # noqa: BLE001
+    except Exception:  # noqa: BLE001 - a version string only: any failure to read it prints "?"
         return "?"
-
-
-# ---------------------------------------------------------------------------------------------- main
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -278,12 +264,12 @@ def main(argv: list[str] | None = None) -> int:
 
         opts = EncodeOptions()
         min_segment_s, max_segments = float(opts.min_segment_s), int(opts.max_segments)
-    except Exception:  # noqa: BLE001
+    except Exception:  # noqa: BLE001 - without placectl's EncodeOptions the script's own defaults above are used
         pass
     auto_bounds = auto_split(pose, DT_S, min_segment_s=min_segment_s, max_segments=max_segments)
     bounds_of = {"single": [0, n_points - 1], "auto": auto_bounds}
 
-    # ---- fitted sequences and their accuracy (computed once, outside the timing)
+    # fitted sequences and their accuracy (computed once, outside the timing)
     seqs: dict[tuple[str, str, str], DmpSequence] = {}
     results: list[dict] = []
     for method in METHODS:
@@ -304,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
                     }
                 )
 
-    # ---- movement_primitives baseline
+    # movement_primitives baseline
     baseline: dict | None = None
     mp_error = None
     try:
@@ -348,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # noqa: BLE001 - report, and still run our part
         mp_error = f"{type(exc).__name__}: {exc}"
 
-    # ---- timed cases (blocks, or round-robin with --interleave)
+    # timed cases (blocks, or round-robin with --interleave)
     bench = Cases()
     bench.add("auto_split", lambda: auto_split(pose, DT_S, min_segment_s=min_segment_s, max_segments=max_segments))
     planners: dict[tuple[str, str, str], Planner] = {}
@@ -391,7 +377,7 @@ def main(argv: list[str] | None = None) -> int:
     timing = bench.run(args.repeats, interleave=args.interleave)
     wall_s = time.perf_counter() - t_start
 
-    # ---- cProfile of the default fit (quick: where inside fit_sequence the time goes)
+    # cProfile of the default fit (quick: where inside fit_sequence the time goes)
     prof = cProfile.Profile()
     n_prof = max(50, args.repeats)
     prof.enable()
@@ -411,10 +397,10 @@ def main(argv: list[str] | None = None) -> int:
         for (file, line, fn), (cc, nc, tt, ct, callers) in top
     ]
     cum_of: dict[str, float] = {}
-    for (file, line, fn), (cc, nc, tt, ct, callers) in stats.stats.items():
+    for (_file, _line, fn), (_cc, _nc, _tt, ct, _callers) in stats.stats.items():
         cum_of[fn] = max(cum_of.get(fn, 0.0), ct / total_prof)
 
-    # ---- assemble figures
+    # assemble figures
     for r in results:
         key = f"{r['method']}/{r['spacing']}/{r['split']}"
         r["fit_ms"], r["plan_cold_ms"], r["plan_warm_ms"] = (
@@ -459,8 +445,8 @@ def main(argv: list[str] | None = None) -> int:
         ok = r["vs_mp"]["plan_speedup_cold"] >= PLAN_SPEEDUP_TARGET and r["rms"] <= baseline["rms"]
         targets.append(
             {
-                "name": f"plan >= {PLAN_SPEEDUP_TARGET:g}x faster than mp {baseline['integrator']} at equal or lower RMS "
-                f"({DEFAULT[0]}/{DEFAULT[1]}, {split}, {r['n_segments']} seg)",
+                "name": f"plan >= {PLAN_SPEEDUP_TARGET:g}x faster than mp {baseline['integrator']} "
+                f"at equal or lower RMS ({DEFAULT[0]}/{DEFAULT[1]}, {split}, {r['n_segments']} seg)",
                 "status": "PASS" if ok else "MISS",
                 "speedup_cold": r["vs_mp"]["plan_speedup_cold"],
                 "speedup_warm": r["vs_mp"]["plan_speedup_warm"],
@@ -536,7 +522,7 @@ def main(argv: list[str] | None = None) -> int:
         "fit_breakdown": fit_breakdown,
     }
 
-    # ---- table
+    # table
     def ms(t):
         return f"{t['median_ms']:7.3f} ({t['min_ms']:6.3f})"
 

@@ -59,20 +59,21 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from bench_util import gc_off  # noqa: E402
-from blas_threads import BLAS_THREAD_VARS, pin  # noqa: E402 - must precede numpy (benchmarks/ is on sys.path)
+# ruff: noqa: E402 - the imports below follow pin(), which sets the BLAS thread variables before numpy loads
+from bench_util import gc_off
+from blas_threads import BLAS_THREAD_VARS, pin
 
 BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__")
 
-import mujoco  # noqa: E402 - after the BLAS thread pinning above
-import mujoco.rollout  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import mujoco.rollout
+import numpy as np
 
-import placectl.dmp.plan as plan_mod  # noqa: E402
-import placectl.sim.rollout as rollout_mod  # noqa: E402
-import placectl.sim.samples as samples_mod  # noqa: E402
-from placectl.sim.rollout import CONTROL_SPEC, STATE_SPEC  # noqa: E402
-from placectl.sim.samples import SampleEvaluator  # noqa: E402
+import placectl.dmp.plan as plan_mod
+import placectl.sim.rollout as rollout_mod
+import placectl.sim.samples as samples_mod
+from placectl.sim.rollout import CONTROL_SPEC, STATE_SPEC
+from placectl.sim.samples import SampleEvaluator
 
 DEMO_VARIANT = "clean"
 DEMO_SEED = 0
@@ -83,9 +84,6 @@ RATIO_TARGET = 0.8
 RSS_TARGET_MB = 400.0
 MEMORY_ROLLOUTS = 20
 MJ_ROLLOUT = mujoco.rollout.rollout  # the original, before any instrumentation
-
-
-# -------------------------------------------------------------------------------------------- timing
 
 
 class Cases:
@@ -132,9 +130,6 @@ def stat(seconds: list[float]) -> dict[str, float]:
     }
 
 
-# ------------------------------------------------------------------------------------------- inputs
-
-
 def make_inputs(batch: int, seed: int, w_sigma: float, g_sigma: float) -> dict:
     """The demonstration, its encoding, and a batch: row 0 = the fitted parameters, rows 1.. perturbed."""
     from placectl.dmp.pipeline import encode_demo
@@ -160,9 +155,6 @@ def make_inputs(batch: int, seed: int, w_sigma: float, g_sigma: float) -> dict:
         "notes": list(demo.notes),
         "rms": dict(result.rms),
     }
-
-
-# ---------------------------------------------------------------------------------- instrumentation
 
 
 class Stages:
@@ -293,9 +285,6 @@ def instrumented_calls(
     return rows, totals, last
 
 
-# ------------------------------------------------------------------------------------------ bounds
-
-
 class Bound:
     """The physics of one captured rollout alone, three ways; each returns the final state."""
 
@@ -361,9 +350,6 @@ BOUND_VARIANTS = {
     "Rollout, preallocated, skip_checks (C loop)": "rollout_prealloc",
     "mj_step in a Python loop": "python_loop",
 }
-
-
-# ----------------------------------------------------------------------------------- subprocesses
 
 
 def _status_mb() -> dict[str, float]:
@@ -519,9 +505,6 @@ def measure_parallel(inputs_path: str, n_proc: int, n_rollouts: int, warmup: int
     }
 
 
-# ----------------------------------------------------------------------------------------- profile
-
-
 def profile_rollouts(ev: SampleEvaluator, call: Callable[[], object], n: int) -> dict:
     prof = cProfile.Profile()
     prof.enable()
@@ -541,7 +524,7 @@ def profile_rollouts(ev: SampleEvaluator, call: Callable[[], object], n: int) ->
     ]
     cum: dict[str, float] = {}
     calls: dict[str, float] = {}
-    for (file, line, fn), (cc, nc, tt, ct, callers) in stats.stats.items():
+    for (_file, _line, fn), (_cc, nc, _tt, ct, _callers) in stats.stats.items():
         key = fn.split(" of ")[0].replace("<method '", "").replace("<built-in method ", "").rstrip(">'")
         cum[key] = max(cum.get(key, 0.0), ct / total)
         calls[key] = max(calls.get(key, 0.0), nc / n)
@@ -573,22 +556,19 @@ def profile_rollouts(ev: SampleEvaluator, call: Callable[[], object], n: int) ->
     }
 
 
-# ---------------------------------------------------------------------------------------------- main
-
-
 def versions() -> dict[str, str]:
     out = {"python": platform.python_version(), "numpy": np.__version__, "mujoco": mujoco.__version__}
     try:
         import pinocchio
 
         out["pinocchio"] = pinocchio.__version__
-    except Exception:  # noqa: BLE001
+    except Exception:  # noqa: BLE001 - a version string only: any failure to read it prints "?"
         out["pinocchio"] = "?"
     try:
         import scipy
 
         out["scipy"] = scipy.__version__
-    except Exception:  # noqa: BLE001
+    except Exception:  # noqa: BLE001 - a version string only: any failure to read it prints "?"
         out["scipy"] = "?"
     return out
 
@@ -643,7 +623,7 @@ def main(argv: list[str] | None = None) -> int:
     interleave = not args.blocks
     order = "round-robin" if interleave else "blocks"
 
-    # ---- inputs (outside the timing)
+    # inputs (outside the timing)
     t0 = time.perf_counter()
     inp = make_inputs(args.batch, args.seed, args.w_sigma, args.g_sigma)
     inputs_s = time.perf_counter() - t0
@@ -685,7 +665,7 @@ def main(argv: list[str] | None = None) -> int:
     sim_s = nstep * m.opt.timestep
     settle_steps = int(round(ev.simulator.options.settle_s / m.opt.timestep))
 
-    # ---- 1 + 2: raw bound variants and whole rollouts of the fitted sample, side by side
+    # 1 + 2: raw bound variants and whole rollouts of the fitted sample, side by side
     bounds = {b: Bound(m, captured[b]) for b in executed_rows}
     bound0 = bounds[0]
     equal = {name: bound0.max_diff(getattr(bound0, meth)) for name, meth in BOUND_VARIANTS.items()}
@@ -709,7 +689,7 @@ def main(argv: list[str] | None = None) -> int:
     for bd in bounds.values():
         bd.close()
 
-    # ---- 3: breakdown of one whole rollout (fitted sample)
+    # 3: breakdown of one whole rollout (fitted sample)
     for _ in range(args.warmup):
         one()
     rows, totals, st_last = instrumented_calls(ev, one, args.repeats)
@@ -725,7 +705,7 @@ def main(argv: list[str] | None = None) -> int:
     ik_us_per_wp = 1e3 * breakdown["IK"]["median_ms"] / ik_info["waypoints"]
     phys_us_per_step = 1e3 * breakdown["physics (mujoco.rollout)"]["median_ms"] / nstep
 
-    # ---- 4: rates and ratios
+    # 4: rates and ratios
     whole1 = timing["whole: evaluate, 1 sample"]
     bound1 = timing[f"bound: {bound_name}"]
     wholeB = timing_b[f"whole: evaluate, batch of {args.batch}"]
@@ -763,10 +743,10 @@ def main(argv: list[str] | None = None) -> int:
         },
     ]
 
-    # ---- 7: cProfile of single-sample rollouts (before the subprocesses, while caches are ours)
+    # 7: cProfile of single-sample rollouts (before the subprocesses, while caches are ours)
     profile = profile_rollouts(ev, one, max(1, args.profile_rollouts))
 
-    # ---- 5 + 6: memory and parallel processes (fresh interpreters, the inputs pickled to a file)
+    # 5 + 6: memory and parallel processes (fresh interpreters, the inputs pickled to a file)
     memory = parallel = None
     memory_error = parallel_error = None
     with tempfile.TemporaryDirectory(prefix="bench_sim_") as tmp:
@@ -782,12 +762,12 @@ def main(argv: list[str] | None = None) -> int:
                     "value": memory["worker_VmHWM_mb"],
                 }
             )
-        except Exception as exc:  # noqa: BLE001 - report, go on
+        except Exception as exc:  # noqa: BLE001 - a failed section is reported in the table, the others still run
             memory_error = f"{type(exc).__name__}: {exc}"
         try:
             counts = sorted({1, args.processes})
             parallel = {n: measure_parallel(path, n, args.parallel_rollouts, args.warmup) for n in counts}
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:  # noqa: BLE001 - a failed section is reported in the table, the others still run
             parallel_error = f"{type(exc).__name__}: {exc}"
 
     wall_s = time.perf_counter() - t_start
@@ -866,7 +846,7 @@ def main(argv: list[str] | None = None) -> int:
         "targets": targets,
     }
 
-    # ---- table
+    # table
     def ms(t):
         return f"{t['median_ms']:8.2f} ({t['min_ms']:7.2f})"
 
@@ -885,15 +865,19 @@ def main(argv: list[str] | None = None) -> int:
         f"and up to {args.processes} during section 6)"
     )
     say(
-        f"demo: {report['demo']['generator']}: {inp['recorded_points']} recorded points -> encode_demo (EncodeOptions()): "
-        f"{n_points} plan points at {seq.dt_s * 1e3:g} ms, {len(seq.segments)} segments; inputs built in {inputs_s:.2f} s"
+        f"demo: {report['demo']['generator']}: {inp['recorded_points']} recorded points -> encode_demo "
+        "(EncodeOptions()): "
+        f"{n_points} plan points at {seq.dt_s * 1e3:g} ms, {len(seq.segments)} segments; inputs built in "
+        f"{inputs_s:.2f} s"
     )
     say(
         f"rollout of the fitted parameters: {ik_info['waypoints']} IK waypoints, {nstep} physics steps "
-        f"({nstep - settle_steps} moving + {settle_steps} settling) of {m.opt.timestep * 1e3:g} ms = {sim_s:.2f} s simulated"
+        f"({nstep - settle_steps} moving + {settle_steps} settling) of {m.opt.timestep * 1e3:g} ms = {sim_s:.2f} s "
+        "simulated"
     )
     say(
-        f"batch: row 0 fitted, rows 1..{args.batch - 1} weights + N(0, {args.w_sigma:g}^2), goals + N(0, {args.g_sigma:g}^2) "
+        f"batch: row 0 fitted, rows 1..{args.batch - 1} weights + N(0, {args.w_sigma:g}^2), goals + N(0, "
+        f"{args.g_sigma:g}^2) "
         f"(seed {args.seed}): {n_exec} executed, {sum(s['placed'] for s in samples)} placed"
     )
     for s in samples:
@@ -910,31 +894,37 @@ def main(argv: list[str] | None = None) -> int:
             f"{n:52} {ms(t)}  {1e3 * t['median_ms'] / nstep:8.1f}  {1e3 / t['median_ms']:10.2f}  {equal[n]:18.1e}"
             + ("  <- bound" if n == bound_name else "")
         )
-    say("(DESIGN.md section 4: 22-25 us per step in free space, 32-41 us with contacts)")
+    say("(docs/design.md, MuJoCo: 22-25 us per step in free space, 32-41 us with contacts)")
     say()
     say("== 2. whole rollouts through SampleEvaluator.evaluate (plan, pre-check, IK, physics, evaluation, cost) ==")
     say(f"{'case':52} {'ms':>18}  {'per rollout ms':>14}  {'rollouts/s':>10}")
     say(
-        f"{'1 sample (fitted parameters)':52} {ms(whole1)}  {whole1['median_ms']:14.2f}  {rates['whole_rollouts_per_s']:10.2f}"
+        f"{'1 sample (fitted parameters)':52} {ms(whole1)}  {whole1['median_ms']:14.2f}  "
+        f"{rates['whole_rollouts_per_s']:10.2f}"
     )
     say(
-        f"{f'batch of {args.batch} ({n_exec} executed)':52} {ms(wholeB)}  {wholeB['median_ms'] / max(n_exec, 1):14.2f}  "
+        f"{f'batch of {args.batch} ({n_exec} executed)':52} {ms(wholeB)}  "
+        f"{wholeB['median_ms'] / max(n_exec, 1):14.2f}  "
         f"{rates['batch_executed_rollouts_per_s']:10.2f}"
     )
     say(
         f"{'  bound of the batch (sum over its executed rows)':52} {batch_bound_ms:8.2f} ({batch_bound_min_ms:7.2f})  "
         f"{batch_bound_ms / max(n_exec, 1):14.2f}  {rates['batch_bound_rollouts_per_s']:10.2f}"
     )
-    say(f"(DESIGN.md section 4: a 10 s rollout 0.18-0.20 s on one core; this one simulates {sim_s:.2f} s)")
+    say(f"(docs/design.md, MuJoCo: a 10 s rollout 0.18-0.20 s on one core; this one simulates {sim_s:.2f} s)")
     say()
     say(
-        f"== 3. where one whole rollout goes (1 sample; wrappers around the real calls; median (min) of {args.repeats}) =="
+        "== 3. where one whole rollout goes (1 sample; wrappers around the real calls; median (min) of "
+        f"{args.repeats}) =="
     )
     total_med = instrumented_ms["median_ms"]
     for k, t in breakdown.items():
         extra = ""
         if k == "IK":
-            extra = f"  {ik_us_per_wp:.1f} us per waypoint ({ik_info['waypoints']}; own clock {ik_info['us_per_waypoint_own']:.1f})"
+            extra = (
+                f"  {ik_us_per_wp:.1f} us per waypoint "
+                f"({ik_info['waypoints']}; own clock {ik_info['us_per_waypoint_own']:.1f})"
+            )
         elif k.startswith("physics"):
             extra = f"  {phys_us_per_step:.1f} us per step ({nstep})"
         share = "" if k.startswith("  ") else f"{100 * t['median_ms'] / total_med:5.1f} %"
@@ -944,9 +934,11 @@ def main(argv: list[str] | None = None) -> int:
     say("== 4. rollouts per second per core (one process) and the ratio to the raw bound ==")
     say(
         f"raw bound ({bound_name}): {rates['bound_rollouts_per_s']:.2f} rollouts/s; whole rollout: "
-        f"{rates['whole_rollouts_per_s']:.2f} rollouts/s; ratio {rates['ratio']:.3f} (of mins {rates['ratio_of_mins']:.3f}"
+        f"{rates['whole_rollouts_per_s']:.2f} rollouts/s; ratio {rates['ratio']:.3f} (of mins "
+        f"{rates['ratio_of_mins']:.3f}"
         + (
-            f"; paired per round: median {rates['paired_ratio_median']:.3f}, range {rates['paired_ratio_range'][0]:.3f}-"
+            f"; paired per round: median {rates['paired_ratio_median']:.3f}, range "
+            f"{rates['paired_ratio_range'][0]:.3f}-"
             f"{rates['paired_ratio_range'][1]:.3f})"
             if interleave
             else ")"
@@ -954,7 +946,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     say(
         f"batch of {args.batch}: {rates['batch_executed_rollouts_per_s']:.2f} executed rollouts/s "
-        f"({rates['batch_samples_per_s']:.2f} samples/s) against {rates['batch_bound_rollouts_per_s']:.2f} for their physics alone; "
+        f"({rates['batch_samples_per_s']:.2f} samples/s) against {rates['batch_bound_rollouts_per_s']:.2f} for their "
+        "physics alone; "
         f"ratio {rates['batch_ratio']:.3f} (of mins {rates['batch_ratio_of_mins']:.3f}"
         + (f"; paired median {rates['batch_paired_ratio_median']:.3f})" if interleave else ")")
     )
@@ -972,7 +965,8 @@ def main(argv: list[str] | None = None) -> int:
             say(f"  worker {name:40} VmRSS {s['VmRSS']:7.1f} MB  VmHWM {s['VmHWM']:7.1f} MB")
         say(
             f"worker peak {memory['worker_VmHWM_mb']:.1f} MB (ru_maxrss {memory['worker_ru_maxrss_mb']:.1f} MB), "
-            f"{memory['worker_over_baseline_mb']:.1f} MB over the baseline; {memory['executed']} of {memory['rollouts']} "
+            f"{memory['worker_over_baseline_mb']:.1f} MB over the baseline; {memory['executed']} of "
+            f"{memory['rollouts']} "
             f"rollouts executed, {memory['placed']} placed"
         )
     say()
@@ -992,7 +986,8 @@ def main(argv: list[str] | None = None) -> int:
             )
     say()
     say(
-        f"== 7. cProfile of {profile['rollouts']} single-sample rollouts ({1e3 * profile['profiled_s_per_rollout']:.1f} ms "
+        f"== 7. cProfile of {profile['rollouts']} single-sample rollouts "
+        f"({1e3 * profile['profiled_s_per_rollout']:.1f} ms "
         f"per rollout under the profiler) =="
     )
     say("cumulative share: " + ", ".join(f"{k} {100 * s:.0f} %" for k, s in profile["cum_share"].items()))
@@ -1000,7 +995,8 @@ def main(argv: list[str] | None = None) -> int:
     say("top own time:")
     for p in profile["top_own_time"]:
         say(
-            f"  {100 * p['own_share']:5.1f} %  (cum {100 * p['cum_share']:5.1f} %)  {p['calls_per_rollout']:8.0f} calls  {p['function']}"
+            f"  {100 * p['own_share']:5.1f} %  (cum {100 * p['cum_share']:5.1f} %)  {p['calls_per_rollout']:8.0f} "
+            f"calls  {p['function']}"
         )
     say()
     say("== targets ==")

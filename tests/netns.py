@@ -73,7 +73,8 @@ def netns_unavailable() -> str | None:
     name = f"plc-{os.getpid()}-probe"
     done = run_cmd(["ip", "netns", "add", name])
     if done.returncode != 0:
-        return f"`ip netns add` failed: {done.stderr.strip() or done.returncode} (needs root or CAP_NET_ADMIN and CAP_SYS_ADMIN)"
+        why = done.stderr.strip() or done.returncode
+        return f"`ip netns add` failed: {why} (needs root or CAP_NET_ADMIN and CAP_SYS_ADMIN)"
     try:
         done = run_cmd(["ip", "netns", "exec", name, "unshare", "--uts", "true"])
         if done.returncode != 0:
@@ -278,7 +279,7 @@ def learner_with_stats_main() -> int:
     from placectl.learner import service  # first: it sets the BLAS thread limits before numpy is imported
 
     class CountingDispatcher(service.Dispatcher):
-        def evaluate(self, job_id, iteration, *args, **kwargs):  # noqa: ANN001, ANN202 - same signature
+        def evaluate(self, job_id, iteration, *args, **kwargs):
             try:
                 return super().evaluate(job_id, iteration, *args, **kwargs)
             finally:

@@ -27,7 +27,7 @@ def kin() -> Ur5Kinematics:
     return Ur5Kinematics()
 
 
-def _dh_T_base_tool(q: np.ndarray) -> np.ndarray:  # noqa: N802
+def _dh_T_base_tool(q: np.ndarray) -> np.ndarray:
     T = np.eye(4)
     for theta, d, a, alpha in zip(q, UR5_DH_D_M, UR5_DH_A_M, UR5_DH_ALPHA_RAD, strict=True):
         ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
@@ -44,7 +44,7 @@ def _random_q(rng: np.random.Generator, n: int) -> np.ndarray:
     return q
 
 
-def test_T_base_tool0_is_ur_controller_frame(kin: Ur5Kinematics) -> None:  # noqa: N802
+def test_T_base_tool0_is_ur_controller_frame(kin: Ur5Kinematics) -> None:
     # The URDF's base -> tool0 equals UR's own DH kinematics: UR's base frame, UR's joint zeros.
     for q in _random_q(np.random.default_rng(3), 50):
         np.testing.assert_allclose(kin.T_base_tool0(q), _dh_T_base_tool(q), rtol=0, atol=1e-10)
@@ -53,7 +53,7 @@ def test_T_base_tool0_is_ur_controller_frame(kin: Ur5Kinematics) -> None:  # noq
     np.testing.assert_allclose(T_home[:3, 3], [-0.4869, -0.10915, 0.431859], atol=1e-6)
 
 
-def test_T_from_xyzrpy_convention() -> None:  # noqa: N802
+def test_T_from_xyzrpy_convention() -> None:
     pose = np.array([[0.1, -0.2, 0.3, 0.4, -0.5, 2.9], [0.0, 0.0, 0.0, np.pi, 0.0, 0.0]])
     T = T_from_xyzrpy(pose)
     assert T.shape == (2, 4, 4)
@@ -150,7 +150,7 @@ def test_trajectory_timing_and_result_shape(kin: Ur5Kinematics) -> None:
     assert result.q_rad.shape == (1251, 6) and result.ok.all()
     assert np.nanmax(result.pos_error_m) < 1e-9
     print(f"IK: {result.us_per_waypoint:.1f} us per waypoint")
-    assert result.us_per_waypoint < 2000.0  # generous: shared CI machines; DESIGN.md measured 45-72 us
+    assert result.us_per_waypoint < 2000.0  # generous: shared CI machines; docs/design.md, MuJoCo: 45-72 us
     with pytest.raises(dataclasses.FrozenInstanceError):
         result.reason = "changed"  # type: ignore[misc]
     with pytest.raises(ValueError):
@@ -167,7 +167,7 @@ def test_bad_trajectory_arguments_raise(kin: Ur5Kinematics) -> None:
 
 
 def test_xyzrpy_line_with_roll_flipping_between_plus_and_minus_pi(kin: Ur5Kinematics) -> None:
-    # DESIGN.md: with the tool pointing down, base-frame roll jumps between -pi and +pi. Both are the
+    # docs/design.md, MuJoCo: with the tool pointing down, base-frame roll jumps between -pi and +pi. Both are the
     # same rotation; as matrices the IK never sees the jump.
     n = 126  # 1 s at 125 Hz, 10 cm along y
     pose = np.zeros((n, 6))

@@ -1,7 +1,7 @@
 """One queued-queryable server for every service: bounded queue, N worker threads, one reply per query.
 
 The zenoh callback (:meth:`QueuedServer.offer`) never blocks, because a blocking callback stalls the
-whole session (DESIGN.md section 5): it takes a slot and queues the query, or answers at once with
+whole session (docs/design.md, Zenoh): it takes a slot and queues the query, or answers at once with
 ``refused`` when all ``capacity`` slots (in progress + waiting) are taken, or ``unavailable`` once
 :meth:`QueuedServer.stop` was called. Worker threads take the queries in order, call the handler of
 the queryable the query came in on (``payload bytes -> (ok, reply bytes)``), send the reply (or the

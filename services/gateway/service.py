@@ -8,7 +8,7 @@ renew, progress, checkpoint, finish for learners. Every event the store appends 
 ``events`` from any number. Liveliness token ``place/alive/gateway/<zid>``.
 
 Threads: zenoh callbacks only queue the query (placectl.transport.server: a blocking callback stalls the
-whole session, DESIGN.md section 5). Two queued servers decode and check the requests, one (one thread)
+whole session, docs/design.md, Zenoh). Two queued servers decode and check the requests, one (one thread)
 for submissions (each demonstration is read with the encoder's reader, up to seconds for a large file: a
 malformed file is refused at once) and one (two threads) for every other operation, so that reading
 demonstrations never delays the learners' renewals and progress or the users' small requests; both hand

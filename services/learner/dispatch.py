@@ -1,4 +1,4 @@
-"""Spreading a generation's rollouts over the live sim workers, each on its own key (DESIGN.md section 5).
+"""Spreading a generation's rollouts over the live sim workers, each on its own key (docs/design.md, Zenoh).
 
 Zenoh does not load-balance queries, so the learner does. :class:`Dispatcher` is the Zenoh shell of
 the state machine in dispatch_core.py (which holds every rule: item sizes, who gets what, timeouts,

@@ -1,4 +1,4 @@
-"""The dispatcher's rules as a state machine without I/O: events and the time in, actions out (DESIGN.md 5).
+"""The dispatcher's rules as a state machine without I/O: events and the time in, actions out (docs/design.md, Zenoh).
 
 :class:`DispatchCore` follows the workers' tokens, splits a generation into items of B consecutive
 samples (dispatch_state.balanced_batch), gives each to a free worker (fewer than
