@@ -48,7 +48,7 @@ from placectl.schemas.jobs import JobOptions, JobState, ProgressEvent
 DEMO_NAME = "demo_partial.csv"
 DEMO = files("placectl").joinpath("examples", DEMO_NAME).read_bytes()
 SWITCHES_OFF = {"smooth_s": None, "jig_frame": False, "known_target": False, "shaping": 0.0, "keep_going": True}
-# A small job: the thesis optimiser, 1 + 3 iterations x 2 rollouts, then the learned parameters once more.
+# A small job: the thesis optimiser, 1 + 3 iterations x 2 rollouts (the search keeps its best sample's result).
 # Seed 7 places, the others do not: both outcomes are in every load.
 SEEDS = (18, 40, 7, 3, 2)
 BUDGET = 7

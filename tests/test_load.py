@@ -236,8 +236,8 @@ def test_the_learners_take_jobs_in_submission_order_and_never_idle_while_jobs_wa
 @pytest.mark.zenoh
 def test_both_workers_served_a_fair_share_of_the_rollouts(load: Load) -> None:
     total = sum(load.served.values())
-    rollouts = sum(r.doc["summary"]["rollouts"] + 1 for r in load.records)  # every sample and the final rollout
-    assert total >= len(load.records) * 4  # at least the requests of iteration 0, 3 pairs and the final rollout
+    rollouts = sum(r.doc["summary"]["rollouts"] for r in load.records)  # every sample (no rollout after the search)
+    assert total >= len(load.records) * 4  # at least the requests of iteration 0 and the 3 pairs
     assert total <= rollouts  # one request holds one or two samples
     assert min(load.served.values()) >= MIN_WORKER_SHARE * total, load.served
 
