@@ -1,8 +1,8 @@
-"""Constrained field types of the gateway's messages (schemas/jobs.py): identifiers that can reach a key,
-names shown on terminals, and flat event data that fits the store.
+"""Constrained field types of the gateway's messages (schemas/jobs.py): names shown on terminals, and
+flat event data that fits the store (its identifiers are schemas/ids.py's).
 
-Every identifier passes ``keys.validate_id`` (no wildcard can reach a key); names and event field names
-have no control characters; integers fit SQLite's 64 bits, numbers are finite (JSON).
+Names and event field names have no control characters; integers fit SQLite's 64 bits, numbers are
+finite (JSON).
 """
 
 from __future__ import annotations
@@ -12,9 +12,6 @@ from typing import Annotated
 
 from pydantic import AfterValidator
 
-from placectl.errors import InputError
-from placectl.schemas.keys import validate_id
-
 MAX_EVENT_FIELDS = 64
 MAX_REPORT_FIELDS = 56  # a learner's report; the gateway adds a few fields to the event it makes of it
 MAX_EVENT_TEXT_CHARS = 2000
@@ -22,20 +19,6 @@ MAX_INT = 2**63 - 1  # SQLite's INTEGER: larger numbers would not reach the stor
 MIN_INT = -(2**63)
 
 
-def _id_checker(what: str):
-    def check(value: str) -> str:
-        try:
-            return validate_id(value, what=what)
-        except InputError as err:  # pydantic reports ValueErrors as validation errors, not other exceptions
-            raise ValueError(str(err)) from None
-
-    return check
-
-
-JobId = Annotated[str, AfterValidator(_id_checker("job id"))]
-JobKey = Annotated[str, AfterValidator(_id_checker("job key"))]
-ClientId = Annotated[str, AfterValidator(_id_checker("client id"))]
-LearnerId = Annotated[str, AfterValidator(_id_checker("learner id"))]
 Scalar = str | bool | int | float | None
 
 

@@ -19,13 +19,15 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from placectl.schemas.ids import ClientId, JobId, JobKey, LearnerId
+
 # The field types and their limits (job_fields.py) and the option limits (options.py) are re-exported:
 # the gateway and the learner check against them as schemas.jobs's.
 from placectl.schemas.job_fields import MAX_EVENT_FIELDS as MAX_EVENT_FIELDS
 from placectl.schemas.job_fields import MAX_EVENT_TEXT_CHARS as MAX_EVENT_TEXT_CHARS
 from placectl.schemas.job_fields import MAX_INT as MAX_INT
 from placectl.schemas.job_fields import MAX_REPORT_FIELDS as MAX_REPORT_FIELDS
-from placectl.schemas.job_fields import ClientId, EventData, JobId, JobKey, LearnerId, Printable, ReportData
+from placectl.schemas.job_fields import EventData, Printable, ReportData
 from placectl.schemas.options import MAX_BUDGET as MAX_BUDGET
 from placectl.schemas.options import MAX_ITERATIONS as MAX_ITERATIONS
 from placectl.schemas.options import MAX_WALL_S as MAX_WALL_S

@@ -15,37 +15,21 @@ Registration: these message types are listed in ``schemas/messages.py:MESSAGE_TY
 
 from __future__ import annotations
 
-from typing import Annotated
-
 import numpy as np
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from placectl.dmp.pose import POSE_DOFS
-from placectl.errors import InputError
 from placectl.frozen import shape_text
 from placectl.schemas.arrays import NDArray, finite
 from placectl.schemas.dmp import DmpSequenceModel, TrajectoryModel
-from placectl.schemas.keys import validate_id, worker_info_key, workers_info_selector  # noqa: F401 - key functions re-exported
+from placectl.schemas.ids import JobId, WorkerId
+from placectl.schemas.keys import worker_info_key, workers_info_selector  # noqa: F401 - key functions re-exported
 from placectl.schemas.scene import SceneModel
 from placectl.sim.sample_result import result_arrays
 
 MAX_SAMPLES = 256
 PARAM_DTYPE = "float64"
 MAX_REASON_CHARS = 4000
-
-
-def _id_checker(what: str):
-    def check(value: str) -> str:
-        try:
-            return validate_id(value, what=what)
-        except InputError as err:  # pydantic reports ValueErrors as validation errors, not other exceptions
-            raise ValueError(str(err)) from None
-
-    return check
-
-
-JobId = Annotated[str, AfterValidator(_id_checker("job id"))]
-WorkerId = Annotated[str, AfterValidator(_id_checker("worker id"))]
 
 
 def _plan_points(sequence: DmpSequenceModel) -> int:
