@@ -9,43 +9,24 @@ first segment's x0, as the fit makes it.
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numpy as np
 
 from placectl.dmp.dmp import DmpSegment, DmpSequence
 from placectl.dmp.pose import POSE_DOFS
 from placectl.schemas.dmp import DmpSegmentModel, DmpSequenceModel, TrajectoryModel
 
+_SEGMENT_FIELDS = tuple(field.name for field in fields(DmpSegment))
+"""Every field of a DmpSegment, which its wire model has under the same name, unit and shape."""
+
 
 def segment_to_model(seg: DmpSegment) -> DmpSegmentModel:
-    return DmpSegmentModel(
-        start_s=seg.start_s,
-        end_s=seg.end_s,
-        tau_s=seg.tau_s,
-        x0=seg.x0,
-        goal=seg.goal,
-        weights=seg.weights,
-        centers=seg.centers,
-        widths=seg.widths,
-        K=seg.K,
-        D=seg.D,
-        alpha=seg.alpha,
-    )
+    return DmpSegmentModel(**{name: getattr(seg, name) for name in _SEGMENT_FIELDS})
 
 
 def segment_from_model(model: DmpSegmentModel) -> DmpSegment:
-    return DmpSegment(
-        start_s=model.start_s,
-        end_s=model.end_s,
-        tau_s=model.tau_s,
-        x0=model.x0,
-        goal=model.goal,
-        weights=model.weights,
-        centers=model.centers,
-        widths=model.widths,
-        K=model.K,
-        D=model.D,
-        alpha=model.alpha,
-    )
+    return DmpSegment(**{name: getattr(model, name) for name in _SEGMENT_FIELDS})
 
 
 def sequence_to_model(seq: DmpSequence) -> DmpSequenceModel:

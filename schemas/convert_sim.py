@@ -8,12 +8,18 @@ one the evaluator returned.
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numpy as np
 
 from placectl.schemas.rollout import MAX_REASON_CHARS, SampleResultModel
 from placectl.schemas.scene import JigPoseModel, SceneModel
 from placectl.sim.sample_result import SampleResult
 from placectl.sim.scene import JigPose, SceneConfig
+
+_COPIED_RESULT_FIELDS = tuple(f.name for f in fields(SampleResult) if f.name not in ("reason", "tool_pose"))
+"""The fields of a SampleResult that its wire model carries as they are, under the same names (not the
+reason, which the wire clips, nor the tool pose, which it carries only when asked for)."""
 
 
 def jig_pose_to_model(pose: JigPose) -> JigPoseModel:
@@ -39,14 +45,8 @@ def scene_to_model(config: SceneConfig) -> SceneModel:
 def result_to_model(result: SampleResult, include_trajectory: bool = False) -> SampleResultModel:
     """A SampleResult as it goes on the wire; ``tool_pose`` only when asked for (it is (T, 6) per sample)."""
     return SampleResultModel(
-        placed=result.placed,
-        executed=result.executed,
-        ik_fraction=result.ik_fraction,
+        **{name: getattr(result, name) for name in _COPIED_RESULT_FIELDS},
         reason=_clip(result.reason),
-        pose_error=result.pose_error,
-        peak_force_n=result.peak_force_n,
-        cost=result.cost,
-        segment_costs=result.segment_costs,
         tool_pose=result.tool_pose if include_trajectory else None,
     )
 
@@ -58,13 +58,7 @@ def _clip(text: str) -> str:
 def result_from_model(model: SampleResultModel) -> SampleResult:
     """Back to the core value (tool_pose is an empty (0, 6) array when it was not sent)."""
     return SampleResult(
-        placed=model.placed,
-        executed=model.executed,
-        ik_fraction=model.ik_fraction,
+        **{name: getattr(model, name) for name in _COPIED_RESULT_FIELDS},
         reason=model.reason,
-        pose_error=model.pose_error,
-        peak_force_n=model.peak_force_n,
-        cost=model.cost,
-        segment_costs=model.segment_costs,
         tool_pose=np.zeros((0, 6)) if model.tool_pose is None else model.tool_pose,
     )
