@@ -13,8 +13,8 @@ checkpoints and the finish are accepted only from the holder; the next learner g
 checkpoint with the job and resumes from it. A cancelled job answers its learner's next renew with
 ``cancelled`` and refuses its progress.
 
-Mixed into :class:`placectl.gateway.store.JobStore`, which provides the connection, ``transaction``,
-``row``, ``append_event`` and ``now``.
+Built on :class:`placectl.gateway.store_connection.StoreConnection` (the connection, ``transaction``,
+``row``, ``append_event`` and ``now``); :class:`placectl.gateway.store.JobStore` adds the users' side.
 """
 
 from __future__ import annotations
@@ -22,10 +22,9 @@ from __future__ import annotations
 import json
 import math
 import sqlite3
-from contextlib import AbstractContextManager
-from typing import TYPE_CHECKING
 
 from placectl.errors import InputError, RefusedError
+from placectl.gateway.store_connection import StoreConnection
 from placectl.schemas.jobs import (
     MAX_LEASE_S,
     MAX_STATE_BYTES,
@@ -33,7 +32,6 @@ from placectl.schemas.jobs import (
     JobAck,
     JobOptions,
     JobState,
-    ProgressEvent,
     RenewReply,
 )
 from placectl.schemas.keys import validate_id
@@ -85,16 +83,8 @@ def summary_updates(data: dict) -> dict[str, object]:
     return updates
 
 
-class LeaseOps:
+class LeaseOps(StoreConnection):
     """Claim, renew, progress, checkpoint, finish, requeue_expired (see the module docstring)."""
-
-    _conn: sqlite3.Connection
-    if TYPE_CHECKING:  # provided by JobStore
-
-        def transaction(self) -> AbstractContextManager[sqlite3.Connection]: ...
-        def row(self, job_id: str) -> sqlite3.Row: ...
-        def append_event(self, job_id: str, kind: str, data: dict | None = None) -> ProgressEvent: ...
-        def now(self) -> float: ...
 
     def claim(self, learner_id: str, lease_s: float) -> ClaimedJob | None:
         """Hand the oldest claimable job to ``learner_id`` for ``lease_s``; None when there is none."""

@@ -1,34 +1,27 @@
 """The job store: jobs, their numbered events, checkpoints and results in one SQLite file (stdlib sqlite3).
 
-Every operation is one ``BEGIN IMMEDIATE`` transaction, so it happens entirely or not at all and two
-connections (two threads, or two processes on one file) are serialised by SQLite's write lock. The
-store answers with the gateway's reply models (schemas/jobs.py); refusals are PlaceErrors with one-line
-messages. Every identifier passes ``validate_id`` before it reaches a query.
+Every operation is one transaction (:mod:`placectl.gateway.store_connection`: the connection, its
+transactions, the committed events, the clock). The store answers with the gateway's reply models
+(schemas/jobs.py); refusals are PlaceErrors with one-line messages. Every identifier passes
+``validate_id`` before it reaches a query.
 
 The learners' side (claim, renew, progress, checkpoint, finish, lease expiry) is in
-:mod:`placectl.gateway.leases`; this module is submission, listing and reading. ``clock`` gives the
-time [Unix s] so that tests can expire leases without sleeping. A JobStore is used from one thread
-(its connection belongs to that thread); events committed by its operations are kept for
-:meth:`JobStore.drain_events`, so the gateway can publish exactly what was stored.
+:mod:`placectl.gateway.leases`; this module is submission, listing and reading.
 """
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import secrets
 import sqlite3
 import time
-from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from pydantic import ValidationError
-
-from placectl.errors import DemoTooLargeError, InputError, NotFoundError, OptionError, RefusedError
+from placectl.errors import DemoTooLargeError, OptionError, RefusedError
 from placectl.gateway.leases import LeaseOps
-from placectl.gateway.store_schema import open_database
+from placectl.gateway.store_connection import Clock
 from placectl.schemas.jobs import (
     ACTIVE_STATES,
     MAX_EVENTS_PER_REPLY,
@@ -44,13 +37,10 @@ from placectl.schemas.jobs import (
     SubmitReply,
 )
 from placectl.schemas.keys import validate_id
-from placectl.settings_util import first_error_line
 
 DEFAULT_MAX_DEMO_BYTES = 64 * 1024 * 1024
 DEFAULT_MAX_JOBS_PER_CLIENT = 20
 JOB_ID_PREFIX = "job-"
-
-Clock = Callable[[], float]
 
 
 @dataclass(frozen=True)
@@ -96,83 +86,8 @@ class JobStore(LeaseOps):
     """
 
     def __init__(self, path: str | Path, *, limits: StoreLimits = StoreLimits(), clock: Clock = time.time) -> None:
-        self.path, self.limits, self._clock = Path(path), limits, clock
-        self._conn = open_database(self.path)
-        self._txn_events: list[ProgressEvent] = []
-        self._committed_events: list[ProgressEvent] = []
-
-    # ------------------------------------------------------------ plumbing
-
-    def close(self) -> None:
-        self._conn.close()
-
-    def __enter__(self) -> JobStore:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def now(self) -> float:
-        return float(self._clock())
-
-    @contextlib.contextmanager
-    def transaction(self) -> Iterator[sqlite3.Connection]:
-        """One write transaction: committed on leaving the block, rolled back on an exception."""
-        self._conn.execute("BEGIN IMMEDIATE")
-        try:
-            yield self._conn
-            self._conn.execute("COMMIT")
-        except BaseException:
-            self._txn_events.clear()
-            if self._conn.in_transaction:
-                self._conn.execute("ROLLBACK")
-            raise
-        self._committed_events.extend(self._txn_events)
-        self._txn_events.clear()
-
-    def drain_events(self) -> list[ProgressEvent]:
-        """The events committed since the last call, in order (the gateway publishes them)."""
-        events, self._committed_events = self._committed_events, []
-        return events
-
-    def row(self, job_id: str) -> sqlite3.Row:
-        """The jobs row of ``job_id``; NotFoundError if there is none."""
-        row = self._conn.execute(
-            "SELECT * FROM jobs WHERE job_id = ?", (validate_id(job_id, what="job id"),)
-        ).fetchone()
-        if row is None:
-            raise NotFoundError(
-                f"no job {job_id!r} in this gateway's store: give a job id as submit or list returned it"
-            )
-        return row
-
-    def append_event(self, job_id: str, kind: str, data: dict | None = None) -> ProgressEvent:
-        """Append the job's next event (number = the job's next_seq); inside a transaction of the caller's
-        or in its own one."""
-        validate_id(job_id, what="job id")
-        if not self._conn.in_transaction:
-            with self.transaction():
-                return self.append_event(job_id, kind, data)
-        try:
-            event = ProgressEvent(job_id=job_id, seq=0, kind=kind, at=self.now(), data=data or {})
-        except ValidationError as exc:
-            raise InputError(f"event of job {job_id}: {first_error_line(exc)}") from None
-        got = self._conn.execute(
-            "UPDATE jobs SET next_seq = next_seq + 1 WHERE job_id = ? RETURNING next_seq - 1", (job_id,)
-        ).fetchone()
-        if got is None:
-            raise NotFoundError(
-                f"no job {job_id!r} in this gateway's store: give a job id as submit or list returned it"
-            )
-        event = event.model_copy(update={"seq": int(got[0])})
-        self._conn.execute(
-            "INSERT INTO events (job_id, seq, kind, at, data) VALUES (?, ?, ?, ?, ?)",
-            (job_id, event.seq, event.kind, event.at, json.dumps(event.data, allow_nan=False)),
-        )
-        self._txn_events.append(event)
-        return event
-
-    # ------------------------------------------------------------ users' operations
+        super().__init__(path, clock=clock)
+        self.limits = limits
 
     def submit(
         self, *, client: str, demo: bytes, filename: str, options: JobOptions, key: str | None = None
