@@ -22,13 +22,14 @@ import types
 import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, ClassVar, Literal, Self
+from typing import Annotated, Any, ClassVar, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field, SecretBytes, SecretStr, ValidationError
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
-from placectl.errors import OptionError
+from placectl.errors import InputError, OptionError
+from placectl.schemas.keys import validate_id
 from placectl.settings_util import CommaList
 
 # transport.config.DEFAULT_CONNECT, written out: this module imports no zenoh (a test checks they agree).
@@ -38,6 +39,26 @@ DEFAULT_CONNECT_TEXT = "tcp/127.0.0.1:7447"
 def env(name: str, *, flag: bool = True) -> dict[str, Any]:
     """A field's own environment name (``json_schema_extra=env("PLACE_ZENOH_CONNECT")``); ``flag=False``: no flag."""
     return {"env": name, "flag": flag}
+
+
+MaxDemoBytes = Annotated[
+    int,
+    Field(
+        ge=1,
+        le=1024**3,
+        description="largest demo file accepted [bytes]",
+        json_schema_extra=env("PLACE_MAX_DEMO_BYTES"),
+    ),
+]
+"""PLACE_MAX_DEMO_BYTES, a setting of the gateway and the encoder: ``max_demo_bytes: MaxDemoBytes = <default>``."""
+
+
+def checked_id(value: str, what: str) -> str:
+    """``validate_id`` for a field validator: ``value`` if a safe key chunk, else the ValueError pydantic reports."""
+    try:
+        return validate_id(value, what=what)
+    except InputError as err:
+        raise ValueError(str(err)) from None
 
 
 def _extra(info: FieldInfo) -> dict[str, Any]:

@@ -11,7 +11,7 @@ from typing import ClassVar
 
 from pydantic import Field
 
-from placectl.settings import ZenohClientSettings, env
+from placectl.settings import MaxDemoBytes, ZenohClientSettings
 from placectl.settings_util import DEFAULT_MAX_DEMO_BYTES
 
 PROG = "place-encoder"
@@ -23,13 +23,7 @@ class EncoderSettings(ZenohClientSettings):
 
     env_prefix: ClassVar[str] = "PLACE_ENCODER_"
 
-    max_demo_bytes: int = Field(
-        default=DEFAULT_MAX_DEMO_BYTES,
-        ge=1,
-        le=1024**3,
-        description="largest demo file accepted [bytes]",
-        json_schema_extra=env("PLACE_MAX_DEMO_BYTES"),
-    )
+    max_demo_bytes: MaxDemoBytes = DEFAULT_MAX_DEMO_BYTES
     workers: int = Field(default=1, ge=1, le=64, description="encoding threads")
     max_queued: int = Field(default=4, ge=0, le=1000, description="requests waiting beyond the busy workers")
 

@@ -12,9 +12,10 @@ from typing import ClassVar
 
 from pydantic import Field
 
-from placectl.gateway.store import DEFAULT_MAX_DEMO_BYTES, DEFAULT_MAX_JOBS_PER_CLIENT, StoreLimits
+from placectl.gateway.store import DEFAULT_MAX_JOBS_PER_CLIENT, StoreLimits
 from placectl.schemas.jobs import MAX_BUDGET, MAX_ITERATIONS, MAX_LEASE_S, MAX_WALL_S
-from placectl.settings import ZenohClientSettings, env
+from placectl.settings import MaxDemoBytes, ZenohClientSettings, env
+from placectl.settings_util import DEFAULT_MAX_DEMO_BYTES
 
 PROG = "place-gateway"
 DESCRIPTION = "Job gateway: submission, job store, progress (queryables place/gateway/<op>)."
@@ -32,13 +33,7 @@ class GatewaySettings(ZenohClientSettings):
     env_prefix: ClassVar[str] = "PLACE_GATEWAY_"
 
     db: Path = Field(default=DEFAULT_DB, description="the SQLite job database (created if missing)")
-    max_demo_bytes: int = Field(
-        default=DEFAULT_MAX_DEMO_BYTES,
-        ge=1,
-        le=1024**3,
-        description="largest demo file accepted [bytes]",
-        json_schema_extra=env("PLACE_MAX_DEMO_BYTES"),
-    )
+    max_demo_bytes: MaxDemoBytes = DEFAULT_MAX_DEMO_BYTES
     max_jobs_per_client: int = Field(
         default=DEFAULT_MAX_JOBS_PER_CLIENT,
         ge=1,

@@ -37,8 +37,8 @@ from placectl.schemas.jobs import (
     SubmitReply,
 )
 from placectl.schemas.keys import validate_id
+from placectl.settings_util import DEFAULT_MAX_DEMO_BYTES
 
-DEFAULT_MAX_DEMO_BYTES = 64 * 1024 * 1024
 DEFAULT_MAX_JOBS_PER_CLIENT = 20
 JOB_ID_PREFIX = "job-"
 

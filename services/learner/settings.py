@@ -12,10 +12,8 @@ from typing import ClassVar, Literal
 
 from pydantic import Field, SecretStr, field_validator
 
-from placectl.errors import InputError
 from placectl.schemas.jobs import MAX_LEASE_S
-from placectl.schemas.keys import validate_id
-from placectl.settings import ZenohClientSettings, env
+from placectl.settings import ZenohClientSettings, checked_id, env
 from placectl.settings_util import default_worker_id
 
 PROG = "place-learner"
@@ -67,10 +65,7 @@ class LearnerSettings(ZenohClientSettings):
     @field_validator("learner_id")
     @classmethod
     def _safe_id(cls, value: str) -> str:
-        try:
-            return validate_id(value, what="learner id")
-        except InputError as err:
-            raise ValueError(str(err)) from None
+        return checked_id(value, "learner id")
 
     def key_bytes(self) -> bytes | None:
         return None if self.checkpoint_key is None else self.checkpoint_key.get_secret_value().encode("utf-8")

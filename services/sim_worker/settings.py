@@ -10,9 +10,7 @@ from collections.abc import Mapping, Sequence
 
 from pydantic import Field, field_validator
 
-from placectl.errors import InputError
-from placectl.schemas.keys import validate_id
-from placectl.settings import ZenohClientSettings, env
+from placectl.settings import ZenohClientSettings, checked_id, env
 from placectl.settings_util import default_worker_id
 
 PROG = "place-sim-worker"
@@ -41,10 +39,7 @@ class SimWorkerSettings(ZenohClientSettings):
     @field_validator("worker_id")
     @classmethod
     def _safe_id(cls, value: str) -> str:
-        try:
-            return validate_id(value, what="worker id")
-        except InputError as err:
-            raise ValueError(str(err)) from None
+        return checked_id(value, "worker id")
 
 
 ENV_NAMES = SimWorkerSettings.env_names()
