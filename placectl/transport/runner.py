@@ -55,3 +55,10 @@ def serve(
         session.close()
     print(stopped_line or f"{prog} stopped", file=sys.stderr, flush=True)
     return 0
+
+
+def undeclare_all(entities: list) -> None:
+    """Undeclare a service's zenoh entities, newest first (its token, declared last, goes first); forget them."""
+    for entity in reversed(entities):
+        entity.undeclare()
+    entities.clear()

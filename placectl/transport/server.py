@@ -76,6 +76,16 @@ def send_reply(query: QueryLike, key: str, ok: bool, payload: bytes) -> None:
         query.drop()
 
 
+def error_reply(err: BaseException, unexpected: str) -> bytes:
+    """The error reply for ``err``; one that is not a PlaceError is a bug: ``unexpected`` (a line saying
+    where) and its traceback go to stderr first."""
+    if not isinstance(err, PlaceError):
+        print(unexpected, file=sys.stderr)
+        traceback.print_exception(err, file=sys.stderr)
+        sys.stderr.flush()
+    return encode_error(err)
+
+
 def _payload_bytes(query: QueryLike) -> bytes:
     return b"" if query.payload is None else query.payload.to_bytes()
 

@@ -12,20 +12,18 @@ queries, finish the queued ones, close the session, exit 0.
 from __future__ import annotations
 
 import sys
-import traceback
 from collections.abc import Callable, Sequence
 
 import zenoh
 
 from placectl.dmp import pipeline
 from placectl.encoder.settings import PROG, EncoderSettings, parse_settings
-from placectl.errors import PlaceError
 from placectl.schemas.keys import encoder_key, encoder_token_key
 from placectl.schemas.messages import EncodeRequest
-from placectl.schemas.wire import MessageTooLargeError, decode_request, encode_error, encode_message
+from placectl.schemas.wire import MessageTooLargeError, decode_request, encode_message
 from placectl.settings_util import run_main
-from placectl.transport.runner import serve
-from placectl.transport.server import QueuedServer, busy_error, unavailable_error
+from placectl.transport.runner import serve, undeclare_all
+from placectl.transport.server import QueuedServer, busy_error, error_reply, unavailable_error
 
 ENVELOPE_OVERHEAD_BYTES = 1024 * 1024  # options, filename and framing around the demo bytes
 SHUTDOWN_GRACE_S = 30.0
@@ -46,11 +44,7 @@ def handle_request(payload: bytes, settings: EncoderSettings, encode: EncodeFn) 
         result = encode(req.demo, req.options, source=req.filename, max_bytes=settings.max_demo_bytes)
         return True, encode_message(result)
     except Exception as err:  # noqa: BLE001 - every failure is answered, never raised into zenoh
-        if not isinstance(err, PlaceError):
-            print(f"{PROG}: unexpected error while encoding:", file=sys.stderr)
-            traceback.print_exc(file=sys.stderr)
-            sys.stderr.flush()
-        return False, encode_error(err)
+        return False, error_reply(err, f"{PROG}: unexpected error while encoding:")
 
 
 class EncoderService:
@@ -83,9 +77,7 @@ class EncoderService:
 
     def stop(self, grace_s: float = SHUTDOWN_GRACE_S) -> None:
         """Stop taking queries (token first), let the workers finish what is queued (bounded)."""
-        for entity in reversed(self._entities):
-            entity.undeclare()
-        self._entities.clear()
+        undeclare_all(self._entities)
         self._server.stop(grace_s)
 
 

@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import sqlite3
 import sys
-import traceback
 from collections.abc import Callable
 
 from pydantic import BaseModel
 
 from placectl.dmp.reading import load_demo
-from placectl.errors import BadMessageError, DemoTooLargeError, PlaceError, RefusedError, RemoteError, UnavailableError
+from placectl.errors import BadMessageError, DemoTooLargeError, RefusedError, RemoteError, UnavailableError
 from placectl.gateway.settings import PROG, GatewaySettings
 from placectl.gateway.store import JobStore
 from placectl.schemas.jobs import (
@@ -29,7 +28,8 @@ from placectl.schemas.jobs import (
     Message,
     SubmitRequest,
 )
-from placectl.schemas.wire import MessageTooLargeError, decode_message, encode_error, encode_message, message_type_of
+from placectl.schemas.wire import MessageTooLargeError, decode_message, encode_message, message_type_of
+from placectl.transport.server import error_reply
 
 ENVELOPE_OVERHEAD_BYTES = 1024 * 1024  # options, ids, progress fields and framing around the bytes fields
 SMALL_REQUEST_BYTES = 1024 * 1024
@@ -135,11 +135,7 @@ def failure_reply(op: str, err: BaseException) -> bytes:
     if isinstance(err, sqlite3.OperationalError):  # locked, disk full, I/O: the store, not the request
         print(f"{PROG}: job database error during {op}: {err}", file=sys.stderr, flush=True)
         err = UnavailableError(f"the gateway's job database failed during {op} ({err}); retry later")
-    elif not isinstance(err, PlaceError):
-        print(f"{PROG}: unexpected error during {op}:", file=sys.stderr)
-        traceback.print_exception(err, file=sys.stderr)
-        sys.stderr.flush()
-    return encode_error(err)
+    return error_reply(err, f"{PROG}: unexpected error during {op}:")
 
 
 def answer(op: str, work: Callable[[], BaseModel]) -> tuple[bool, bytes]:

@@ -45,7 +45,7 @@ from placectl.schemas.jobs import GATEWAY_OPS, JobState, Message
 from placectl.schemas.keys import gateway_key, gateway_selector, gateway_token_key, job_progress_key
 from placectl.schemas.wire import encode_message
 from placectl.settings_util import run_main
-from placectl.transport.runner import serve
+from placectl.transport.runner import serve, undeclare_all
 from placectl.transport.server import Handler, QueuedServer, busy_error, unavailable_error
 
 SWEEP_INTERVAL_S = 1.0
@@ -166,9 +166,7 @@ class GatewayService:
 
     def stop(self, grace_s: float = SHUTDOWN_GRACE_S) -> None:
         """Stop taking queries (token first), answer the queued ones, close the store (bounded)."""
-        for entity in reversed(self._entities):
-            entity.undeclare()
-        self._entities.clear()
+        undeclare_all(self._entities)
         self._ops.close()
         self._submits.close()
         self._ops.stop(grace_s)

@@ -29,7 +29,6 @@ from collections.abc import Callable, Sequence
 
 import zenoh
 
-from placectl.errors import PlaceError
 from placectl.schemas.convert_dmp import sequence_from_model
 from placectl.schemas.convert_sim import result_to_model, scene_config_from_model
 from placectl.schemas.keys import worker_info_key, worker_rollout_key, worker_token_key
@@ -40,8 +39,8 @@ from placectl.sim.cost import CostWeights
 from placectl.sim.samples import EvaluatorOptions, SampleEvaluator
 from placectl.sim.scene import SceneConfig
 from placectl.sim_worker.settings import PROG, SimWorkerSettings, parse_settings
-from placectl.transport.runner import serve
-from placectl.transport.server import QueuedServer, busy_error, send_reply, unavailable_error
+from placectl.transport.runner import serve, undeclare_all
+from placectl.transport.server import QueuedServer, busy_error, error_reply, send_reply, unavailable_error
 
 SHUTDOWN_GRACE_S = 5.0
 MAX_CACHED_SCENES = 4
@@ -99,11 +98,7 @@ def handle_request(payload: bytes, settings: SimWorkerSettings, evaluate: Evalua
         )
         return True, encode_message(reply)
     except Exception as err:  # noqa: BLE001 - every failure is answered, never raised into zenoh
-        if not isinstance(err, PlaceError):
-            print(f"{PROG}: unexpected error while simulating:", file=sys.stderr)
-            traceback.print_exc(file=sys.stderr)
-            sys.stderr.flush()
-        return False, encode_error(err)
+        return False, error_reply(err, f"{PROG}: unexpected error while simulating:")
 
 
 class SimWorkerService:
@@ -180,9 +175,7 @@ class SimWorkerService:
 
     def stop(self, grace_s: float = SHUTDOWN_GRACE_S) -> None:
         """Stop taking queries (token first), answer the waiting ones, let the current one finish (bounded)."""
-        for entity in reversed(self._entities):
-            entity.undeclare()
-        self._entities.clear()
+        undeclare_all(self._entities)
         self._server.stop(grace_s)
 
 
