@@ -33,6 +33,7 @@ Clock = Callable[[], float]
 
 
 def no_such_job(job_id: str) -> NotFoundError:
+    """The refusal of an operation on a job id this store does not hold."""
     return NotFoundError(f"no job {job_id!r} in this gateway's store: give a job id as submit or list returned it")
 
 
@@ -55,6 +56,7 @@ class StoreConnection:
         self.close()
 
     def now(self) -> float:
+        """The store's clock [Unix s]."""
         return float(self._clock())
 
     @contextlib.contextmanager
