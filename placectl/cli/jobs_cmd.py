@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeVar
 
 import typer
 
@@ -29,6 +31,8 @@ from placectl.schemas.jobs import JobState
 from placectl.schemas.keys import validate_id
 from placectl.schemas.options import JobOptions
 
+T = TypeVar("T")
+
 
 def _check_timeout(timeout: float | None) -> None:
     if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
@@ -37,6 +41,13 @@ def _check_timeout(timeout: float | None) -> None:
 
 def _check_job_id(job_id: str) -> str:
     return validate_id(job_id, what="job id")
+
+
+def _ask_about_job(ask: Callable[[Any, str], T], job_id: str, connect: str | None, config: Path | None) -> T:
+    """``ask(session, job_id)`` on a session connected to the gateway, the job id checked first."""
+    _check_job_id(job_id)
+    with connected(connect, config) as session:
+        return ask(session, job_id)
 
 
 @app.command()
@@ -159,9 +170,7 @@ def status(
     """Everything the gateway knows about one job."""
     from placectl.clients.gateway import show_job
 
-    _check_job_id(job_id)
-    with connected(connect, config) as session:
-        shown = show_job(session, job_id)
+    shown = _ask_about_job(show_job, job_id, connect, config)
     if as_json:
         print_json(shown.model_dump(mode="json"))
         return
@@ -197,9 +206,7 @@ def cancel(
     """Cancel a queued or running job (a finished job stays as it is)."""
     from placectl.clients.gateway import cancel_job
 
-    _check_job_id(job_id)
-    with connected(connect, config) as session:
-        reply = cancel_job(session, job_id)
+    reply = _ask_about_job(cancel_job, job_id, connect, config)
     if as_json:
         print_json(reply.model_dump(mode="json"))
     else:
