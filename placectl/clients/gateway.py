@@ -111,6 +111,14 @@ def _job_call(session: zenoh.Session, op: str, job_id: str, timeout_s: float, **
     return call(session, op, _request(op, job_id=job_id, **fields), timeout_s)
 
 
+def _learner_call(
+    session: zenoh.Session, op: str, job_id: str, learner_id: str, timeout_s: float, **fields: object
+) -> Message:
+    """:func:`_job_call` of a learner's operation on its job (the learner id checked first)."""
+    validate_id(learner_id, what="learner id")
+    return _job_call(session, op, job_id, timeout_s, learner_id=learner_id, **fields)
+
+
 def show_job(session: zenoh.Session, job_id: str, timeout_s: float = DEFAULT_TIMEOUT_S) -> ShowReply:
     return _job_call(session, "show", job_id, timeout_s)  # type: ignore[return-value]
 
@@ -172,15 +180,13 @@ def renew_lease(
     timeout_s: float = DEFAULT_TIMEOUT_S,
 ) -> RenewReply:
     """Keep the job; ``ok`` False means stop working on it (``cancelled``, or the lease was lost)."""
-    validate_id(learner_id, what="learner id")
-    return _job_call(session, "renew", job_id, timeout_s, learner_id=learner_id, lease_s=lease_s)  # type: ignore[return-value]
+    return _learner_call(session, "renew", job_id, learner_id, timeout_s, lease_s=lease_s)  # type: ignore[return-value]
 
 
 def report_progress(
     session: zenoh.Session, job_id: str, learner_id: str, data: dict, timeout_s: float = DEFAULT_TIMEOUT_S
 ) -> JobAck:
-    validate_id(learner_id, what="learner id")
-    return _job_call(session, "progress", job_id, timeout_s, learner_id=learner_id, data=data)  # type: ignore[return-value]
+    return _learner_call(session, "progress", job_id, learner_id, timeout_s, data=data)  # type: ignore[return-value]
 
 
 def save_checkpoint(
@@ -192,16 +198,8 @@ def save_checkpoint(
     progress: dict | None = None,
     timeout_s: float = 60.0,
 ) -> JobAck:
-    validate_id(learner_id, what="learner id")
-    return _job_call(
-        session,
-        "checkpoint",
-        job_id,
-        timeout_s,
-        learner_id=learner_id,
-        iteration=iteration,
-        state=state,
-        progress=progress or {},
+    return _learner_call(
+        session, "checkpoint", job_id, learner_id, timeout_s, iteration=iteration, state=state, progress=progress or {}
     )  # type: ignore[return-value]
 
 
@@ -215,15 +213,6 @@ def finish_job(
     error: str | None = None,
     timeout_s: float = 60.0,
 ) -> JobAck:
-    validate_id(learner_id, what="learner id")
-    return _job_call(
-        session,
-        "finish",
-        job_id,
-        timeout_s,
-        learner_id=learner_id,
-        state=state,
-        result=result,
-        summary=summary or {},
-        error=error,
+    return _learner_call(
+        session, "finish", job_id, learner_id, timeout_s, state=state, result=result, summary=summary or {}, error=error
     )  # type: ignore[return-value]
