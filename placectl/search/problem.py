@@ -14,7 +14,7 @@ Switches beyond the thesis (each measured against it in benchmarks/experiments/)
   pressed ``PRESS_M`` further along the jig's -z: a snap fit clicks only when pressed past the pose
   it rests in, as the operator's own demonstration does (measured: at the rest pose 2 of 6 partial
   demonstrations placed, pressed 0.5-2 mm 6 of 6);
-- ``shaping``: a dense "how far from placed" added to the binary final cost (cost.placement_shaping).
+- ``shaping``: a dense "how far from placed" added to the binary final cost (shaping.placement_shaping).
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ class Switches:
     smooth_s: float | None = DEFAULTS.smooth_s or None  # Savitzky-Golay window [s]; None = off
     jig_frame: bool = DEFAULTS.jig_frame
     known_target: bool = DEFAULTS.known_target
-    shaping: float = DEFAULTS.shaping  # weight of the dense placement cost (cost.placement_shaping); 0 = binary
+    shaping: float = DEFAULTS.shaping  # weight of the dense placement cost (shaping.placement_shaping); 0 = binary
     jerk_weight: float = 0.0  # the jerk term of 8.2.2 (cost.CostWeights.jerk_weight)
 
 

@@ -20,16 +20,17 @@ import numpy as np
 
 from placectl.dmp.dmp import DmpSequence, sequence_digest
 from placectl.dmp.plan import Planner
-from placectl.sim.cost import CostWeights, cost_7_10, placement_shaping
+from placectl.sim.cost import CostWeights, cost_7_10
 from placectl.sim.precheck import Margins, end_within_margins, explain_margin_failure, pose_diff
 from placectl.sim.rollout import SimOptions, Simulator
 from placectl.sim.sample_result import SampleResult
 from placectl.sim.scene import SceneConfig
+from placectl.sim.shaping import placement_shaping
 
 
 @dataclass(frozen=True)
 class EvaluatorOptions:
-    """shaping: weight of cost.placement_shaping added to a not-placed sample's last segment (0 = the
+    """shaping: weight of shaping.placement_shaping added to a not-placed sample's last segment (0 = the
     thesis's binary final cost)."""
 
     sim: SimOptions = field(default_factory=SimOptions)
