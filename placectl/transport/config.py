@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import zenoh
 
@@ -207,22 +207,10 @@ def open_session(config: zenoh.Config) -> zenoh.Session:
     )
 
 
-def connect_session(
-    connect: Sequence[str] | None = None,
-    *,
-    config_path: str | Path | None = None,
-    mode: Mode = "client",
-    connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
-    user: str | None = None,
-    password_file: str | Path | None = None,
-) -> zenoh.Session:
-    """Build the config and open a session in one call (the common case for clients and services)."""
-    config = build_config(
-        connect=connect,
-        mode=mode,
-        config_path=config_path,
-        connect_timeout_s=connect_timeout_s,
-        user=user,
-        password_file=password_file,
-    )
-    return open_session(config)
+def connect_session(connect: Sequence[str] | None = None, **options: Any) -> zenoh.Session:
+    """Build the config and open a session in one call (the common case for clients and services).
+
+    ``connect`` and the keyword ``options`` (mode, config_path, connect_timeout_s, user, password_file)
+    are :func:`build_config`'s, with its defaults (a client).
+    """
+    return open_session(build_config(connect=connect, **options))
