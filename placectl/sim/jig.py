@@ -86,6 +86,11 @@ def _box(body, name, half, pos, bits, rgba, **attrs):
     return _geom(body, name, mujoco.mjtGeom.mjGEOM_BOX, bits=bits, rgba=rgba, size=list(half), pos=list(pos), **attrs)
 
 
+def _rod(body, name, gtype, radius_m, end_a_m, end_b_m, bits, rgba, **attrs) -> mujoco.MjsGeom:
+    """A capsule or cylinder (``gtype``) of radius ``radius_m`` along end_a_m -> end_b_m (3,) [m], body frame."""
+    return _geom(body, name, gtype, bits=bits, rgba=rgba, fromto=[*end_a_m, *end_b_m], size=[radius_m, 0, 0], **attrs)
+
+
 def add_part(spec: mujoco.MjSpec, geo: JigGeometry, name: str = "part") -> mujoco.MjsBody:
     """The part as a free body (frame at its centre); place it with qpos / the gripper weld."""
     L, W, T, r = geo.part_length_m, geo.part_width_m, geo.part_thickness_m, geo.hinge_radius_m
@@ -101,14 +106,16 @@ def add_part(spec: mujoco.MjSpec, geo: JigGeometry, name: str = "part") -> mujoc
         (0.9, 0.8, 0.2, 1),
         mass=plate_mass,
     )
-    _geom(
+    hinge_y_m = -L / 2 + r
+    _rod(
         body,
         f"{name}_hinge",
         mujoco.mjtGeom.mjGEOM_CAPSULE,
-        bits=PART_BITS,
-        rgba=(0.9, 0.65, 0.1, 1),
-        fromto=[-W / 2, -L / 2 + r, 0, W / 2, -L / 2 + r, 0],
-        size=[r, 0, 0],
+        r,
+        (-W / 2, hinge_y_m, 0),
+        (W / 2, hinge_y_m, 0),
+        PART_BITS,
+        (0.9, 0.65, 0.1, 1),
         mass=geo.part_mass_kg - plate_mass,
     )
     return body
@@ -175,14 +182,15 @@ def add_jig(spec: mujoco.MjSpec, geo: JigGeometry, pos_m, quat_wxyz, name: str =
         mass=geo.latch_mass_kg * 0.2,
     )
     post = spec.worldbody.add_body(name=f"{name}_post", pos=list(pos_m))
-    _geom(
+    _rod(
         post,
         f"{name}_post",
         mujoco.mjtGeom.mjGEOM_CYLINDER,
-        bits=JIG_BITS,
-        rgba=grey,
-        fromto=[0, 0, -float(pos_m[2]), 0, 0, -0.012],
-        size=[0.015, 0, 0],
+        0.015,
+        (0, 0, -float(pos_m[2])),
+        (0, 0, -0.012),
+        JIG_BITS,
+        grey,
     )
     return jig
 
