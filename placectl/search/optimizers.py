@@ -107,7 +107,23 @@ class ClipUpState:
     velocity: np.ndarray
 
 
-class ModernPgpe:
+class _WholeVectorSearch:
+    """What the modern optimisers share: theta_0 (d,), the parameters they learn (``active``, (d,) bool)
+    and the scale sigma_0 (d,) of appendix E that makes the normalised coordinates z."""
+
+    def __init__(self, layout: ParamLayout, theta0: np.ndarray, active: np.ndarray | None) -> None:
+        self.layout, self.theta0 = layout, theta0.copy()
+        self.active = np.ones(layout.size, dtype=bool) if active is None else np.asarray(active, dtype=bool)
+        self.scale = layout.sigma(SIGMA_WEIGHTS, SIGMA_GOALS)
+
+    def _norms(self, sigma: np.ndarray) -> dict[str, float]:
+        """Norms of a whole vector's (d,) exploration over the weights and over the goals."""
+        w = np.concatenate([sigma[self.layout.weights_slice(k)] for k in range(self.layout.n_segments)])
+        g = np.concatenate([sigma[self.layout.goals_slice(k)] for k in range(self.layout.n_segments)])
+        return {"weights": float(np.linalg.norm(w)), "goals": float(np.linalg.norm(g))}
+
+
+class ModernPgpe(_WholeVectorSearch):
     """PGPE with centred ranks and ClipUp (Toklu et al. 2020), in normalised coordinates."""
 
     def __init__(
@@ -122,9 +138,8 @@ class ModernPgpe:
         sigma_max_change: float = 0.2,
         active: np.ndarray | None = None,
     ) -> None:
-        self.layout, self.theta0 = layout, theta0.copy()
-        self.active = np.ones(layout.size, dtype=bool) if active is None else np.asarray(active, dtype=bool)
-        self.scale = layout.sigma(SIGMA_WEIGHTS, SIGMA_GOALS) * self.active
+        super().__init__(layout, theta0, active)
+        self.scale = self.scale * self.active
         d = layout.size
         self.z = np.zeros(d)
         self.sigma = np.ones(d)
@@ -146,10 +161,7 @@ class ModernPgpe:
         return self.theta0 + self.scale * self.z
 
     def sigma_norms(self) -> dict[str, float]:
-        s = self.scale * self.sigma
-        w = np.concatenate([s[self.layout.weights_slice(k)] for k in range(self.layout.n_segments)])
-        g = np.concatenate([s[self.layout.goals_slice(k)] for k in range(self.layout.n_segments)])
-        return {"weights": float(np.linalg.norm(w)), "goals": float(np.linalg.norm(g))}
+        return self._norms(self.scale * self.sigma)
 
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         self._eps = rng.standard_normal((self.pairs, self.z.size)) * self.sigma
@@ -174,7 +186,7 @@ class ModernPgpe:
         self.sigma = self.sigma + change
 
 
-class CmaEs:
+class CmaEs(_WholeVectorSearch):
     """CMA-ES on the whole vector in normalised coordinates, drawing from the caller's generator."""
 
     def __init__(
@@ -189,9 +201,7 @@ class CmaEs:
     ) -> None:
         import cma
 
-        self.layout, self.theta0 = layout, theta0.copy()
-        self.scale = layout.sigma(SIGMA_WEIGHTS, SIGMA_GOALS)
-        self.active = np.ones(layout.size, dtype=bool) if active is None else np.asarray(active, dtype=bool)
+        super().__init__(layout, theta0, active)
         self._rng: np.random.Generator | None = None
         opts = {"popsize": popsize, "seed": seed, "verbose": -9, "randn": self._randn, "CMA_diagonal": False}
         self.es = cma.CMAEvolutionStrategy(np.zeros(int(self.active.sum())), sigma0, opts)
@@ -216,9 +226,7 @@ class CmaEs:
     def sigma_norms(self) -> dict[str, float]:
         s = np.zeros(self.layout.size)
         s[self.active] = self.scale[self.active] * self.es.sigma * np.sqrt(np.diag(self.es.C))
-        w = np.concatenate([s[self.layout.weights_slice(k)] for k in range(self.layout.n_segments)])
-        g = np.concatenate([s[self.layout.goals_slice(k)] for k in range(self.layout.n_segments)])
-        return {"weights": float(np.linalg.norm(w)), "goals": float(np.linalg.norm(g))}
+        return self._norms(s)
 
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         self._rng = rng
