@@ -12,7 +12,8 @@ latencies mean something), until N were submitted or --duration-s S passed; the 
 then get --grace-s to end (the rest are cancelled and counted as unfinished). The jobs are small:
 the thesis optimiser with the switches off on the partial demonstration, --budget rollouts (1 + 3
 iterations x 2 with the default 7; before issue 11 the learned parameters were simulated once more),
-5 seeds in turn, every other job with a client key. At the end up to 50 keyed jobs are submitted again: each must re-attach.
+5 seeds in turn, every other job with a client key. At the end up to 50 keyed jobs are submitted
+again: each must re-attach.
 
 Measured (every latency from the gateway's events, one clock):
 - jobs per minute (first submission -> last finish), p50 / p95 / max of submission -> claim, -> first
