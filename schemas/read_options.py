@@ -23,12 +23,12 @@ class ReadOptions(BaseModel):
     angle_unit: Literal["rad", "deg"] = "rad"
     time_unit: Literal["s", "ms"] = "s"
     rate_hz: float | None = Field(
-        default=None, gt=0, le=10_000, description="sample rate of a file without a time column"
+        default=None, gt=0, le=10_000, description="sample rate [Hz] of a file without a time column"
     )
     columns: list[str] | None = Field(
         default=None, max_length=1000, description="column names of a file without a header"
     )
     resample_hz: float = Field(
-        default=125.0, ge=1, le=2000, description="uniform grid the demonstration is resampled to"
+        default=125.0, ge=1, le=2000, description="uniform grid [Hz] the demonstration is resampled to"
     )
     trim: bool = Field(default=True, description="trim the still start and the still tail")

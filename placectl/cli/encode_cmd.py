@@ -10,53 +10,32 @@ import typer
 
 from placectl.cli.app import app
 from placectl.cli.common import build_options, note, parse_floats, print_json, read_demo_file
+from placectl.cli.option_flags import option_flags
+from placectl.schemas.read_options import ReadOptions
 from placectl.settings_util import DEFAULT_MAX_DEMO_BYTES
 
 if TYPE_CHECKING:  # numpy, through the array fields; imported where a command uses them
-    from placectl.schemas.encode import EncodeResult, ReadOptions
+    from placectl.schemas.encode import EncodeResult
 
 
 def max_demo_bytes() -> int:
     return int(os.environ.get("PLACE_MAX_DEMO_BYTES", DEFAULT_MAX_DEMO_BYTES))
 
 
-def read_options(fmt, length_unit, angle_unit, time_unit, rate, columns, resample_hz, no_trim) -> ReadOptions:
-    from placectl.schemas.encode import ReadOptions
-
-    cols = None if columns is None else [c.strip() for c in columns.split(",")]
-    return build_options(
-        ReadOptions,
-        format=fmt,
-        length_unit=length_unit,
-        angle_unit=angle_unit,
-        time_unit=time_unit,
-        rate_hz=rate,
-        columns=cols,
-        resample_hz=resample_hz,
-        trim=not no_trim,
-    )
-
-
 @app.command()
+@option_flags(ReadOptions, param="read")
 def encode(
     demo: Path = typer.Argument(..., help="demonstration CSV (UR pose, RTDE, rpy or quaternion columns)"),
     split: str | None = typer.Option(
         None, "--split", help="manual split times [s], e.g. 2.1,4.5,7.0 (default: automatic)"
     ),
-    fmt: str = typer.Option("auto", "--format", help="auto | ur | rtde | rpy | quat"),
-    length_unit: str = typer.Option("m", "--length-unit", help="m | mm"),
-    angle_unit: str = typer.Option("rad", "--angle-unit", help="rad | deg"),
-    time_unit: str = typer.Option("s", "--time-unit", help="s | ms"),
-    rate: float | None = typer.Option(None, "--rate", help="sample rate [Hz] of a file without a time column"),
-    columns: str | None = typer.Option(None, "--columns", help="column names of a file without a header"),
-    resample_hz: float | None = typer.Option(None, "--resample-hz", help="uniform grid rate [Hz] (default 125)"),
-    no_trim: bool = typer.Option(False, "--no-trim", help="keep the still start and tail"),
     fit: str | None = typer.Option(None, "--fit", help="traj (default) | lsq | lwr (the thesis's)"),
     n_basis: int | None = typer.Option(None, "--n-basis", help="Gaussian bases per DoF (default 15)"),
     max_segments: int | None = typer.Option(None, "--max-segments", help="most segments of the automatic split"),
     as_json: bool = typer.Option(False, "--json", help="print JSON on stdout"),
     plot: Path | None = typer.Option(None, "--plot", help="write a PNG of demonstration vs DMP per DoF"),
     out: Path | None = typer.Option(None, "--out", help="write the full encoding (DMPs + demo) as JSON"),
+    read: ReadOptions | None = None,
 ) -> None:
     """Encode a demonstration into a sequence of DMPs (no services needed)."""
     from placectl.dmp.pipeline import encode_demo
@@ -64,7 +43,7 @@ def encode(
 
     options = build_options(
         EncodeOptions,
-        read=read_options(fmt, length_unit, angle_unit, time_unit, rate, columns, resample_hz, no_trim),
+        read=read,
         split_s=parse_floats(split, "--split"),
         fit=fit,
         n_basis=n_basis,

@@ -8,8 +8,10 @@ import typer
 
 from placectl.cli.app import app
 from placectl.cli.common import build_options, note, parse_floats, print_json, read_demo_file
-from placectl.cli.encode_cmd import max_demo_bytes, read_options
+from placectl.cli.encode_cmd import max_demo_bytes
+from placectl.cli.option_flags import option_flags
 from placectl.errors import OptionError
+from placectl.schemas.read_options import ReadOptions
 
 demo_app = typer.Typer(help="Demonstrations to learn from.", no_args_is_help=True)
 app.add_typer(demo_app, name="demo")
@@ -25,16 +27,14 @@ def jig_offset(text: str | None) -> tuple[float, float, float]:
 
 
 @app.command()
+@option_flags(ReadOptions, param="read")
 def simulate(
     demo: Path = typer.Argument(..., help="demonstration CSV"),
     jig_offset_m: str | None = typer.Option(None, "--jig-offset", help="DX,DY,DZ [m]: the jig moved from where it was"),
     split: str | None = typer.Option(None, "--split", help="manual split times [s]"),
-    fmt: str = typer.Option("auto", "--format", help="auto | ur | rtde | rpy | quat"),
-    length_unit: str = typer.Option("m", "--length-unit"),
-    angle_unit: str = typer.Option("rad", "--angle-unit"),
-    rate: float | None = typer.Option(None, "--rate"),
     as_json: bool = typer.Option(False, "--json", help="print JSON on stdout"),
     render: Path | None = typer.Option(None, "--render", help="write a PNG of the final state"),
+    read: ReadOptions | None = None,
 ) -> None:
     """Encode DEMO and run its initial DMP sequence in the MuJoCo simulation of the UR5 and the jig."""
     import numpy as np
@@ -49,7 +49,7 @@ def simulate(
     offset = jig_offset(jig_offset_m)
     options = build_options(
         EncodeOptions,
-        read=read_options(fmt, length_unit, angle_unit, "s", rate, None, None, False),
+        read=read,
         split_s=parse_floats(split, "--split"),
     )
     limit = max_demo_bytes()
