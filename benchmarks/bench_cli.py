@@ -41,7 +41,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench_util import Stopping, on_sigterm
+from bench_util import TerminatedError, on_sigterm
 
 HELP_RATIO_TARGET = 3.0
 CONNECT_TIMEOUT_S = 2.0  # the CLI's (transport.config.DEFAULT_CONNECT_TIMEOUT_S)
@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.no_stack:
             with tempfile.TemporaryDirectory(prefix="bench-cli-") as tmp:
                 report["stack"] = bench_stack(args.repeats, Path(tmp))
-    except (Stopping, KeyboardInterrupt) as exc:
+    except (TerminatedError, KeyboardInterrupt) as exc:
         print(f"bench_cli: stopped ({exc})", file=sys.stderr)
         return 130
     finally:
