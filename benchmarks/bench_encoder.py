@@ -186,7 +186,7 @@ def plan_cold(seq: DmpSequence) -> np.ndarray:
 
 
 def rms_all(y: np.ndarray, demo: np.ndarray) -> float:
-    """RMS over all samples and all 6 dims (metres and radians mixed, as DESIGN section 3 reports it)."""
+    """RMS over all samples and all 6 dims (metres and radians mixed, as docs/design.md, Peers, reports it)."""
     return float(np.sqrt(np.mean((y - demo) ** 2)))
 
 
