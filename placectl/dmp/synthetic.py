@@ -3,8 +3,8 @@
 ``human_like_pose`` draws a placement made of minimum-jerk sub-movements (approach, yaw change, roll
 change, a final turning movement) with hesitations between them and a still start and tail, as an
 operator produces in freedrive (thesis 7.1.1). The tool points down (roll near pi) and the roll change
-crosses pi, so base-frame roll wraps from +pi to -pi as in real recordings (DESIGN section 4).
-``write_demo`` writes it in the file formats and with the quirks real recordings have (DESIGN section 6).
+crosses pi, so base-frame roll wraps from +pi to -pi as in real recordings (docs/design.md, MuJoCo).
+``write_demo`` writes it in the file formats and with the quirks real recordings have (docs/design.md, Users).
 Pure numpy; all randomness comes from the ``rng`` passed in.
 """
 
