@@ -110,14 +110,8 @@ class JobOptions(BaseModel):
 
     def read_options(self) -> ReadOptions:
         """How to read the demonstration (the encoder's defaults for the rest: 125 Hz grid, trimmed)."""
-        return ReadOptions(
-            format=self.format,
-            length_unit=self.length_unit,
-            angle_unit=self.angle_unit,
-            time_unit=self.time_unit,
-            rate_hz=self.rate_hz,
-            columns=self.columns,
-        )
+        shared = ReadOptions.model_fields.keys() & type(self).model_fields.keys()
+        return ReadOptions(**{name: getattr(self, name) for name in shared})
 
 
 DEFAULTS = JobOptions()

@@ -49,8 +49,8 @@ def default_client_id() -> str:
 @contextlib.contextmanager
 def connected(connect: str | None, config: Path | None, *, need_gateway: bool = True) -> Iterator:
     """An open client session (closed afterwards); UnavailableError if the router, or the gateway, is not there."""
-    from placectl.cli.reachable import check_listening
     from placectl.transport.config import build_config, connect_endpoints, login_from_env, open_session
+    from placectl.transport.probe import check_listening
 
     endpoints = list(split_list(connect)) if connect and connect.strip() else None
     login = login_from_env()  # PLACE_ZENOH_USER, PLACE_ZENOH_PASSWORD_FILE

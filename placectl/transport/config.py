@@ -47,7 +47,7 @@ from placectl.transport.login import (
     login_from_env,
     read_password_file,
 )
-from placectl.transport.probe import PROBE_MAX_ENDPOINTS, probe_endpoint
+from placectl.transport.probe import PROBE_MAX_ENDPOINTS, probe_endpoint, unreachable_error
 
 __all__ = [
     "DEFAULT_CONNECT",
@@ -199,12 +199,7 @@ def open_session(config: zenoh.Config) -> zenoh.Session:
             reason = probe_endpoint(config, endpoint)
             if reason is not None:
                 raise UnavailableError(reason)
-    where = ", ".join(endpoints) or "(no endpoint configured)"
-    detail = "" if text.startswith("Unable to connect") else f" ({text})"
-    raise UnavailableError(
-        f"cannot reach the Zenoh router at {where}: is `placectl up` or place-router running? "
-        f"set --connect or PLACE_ZENOH_CONNECT{detail}"
-    )
+    raise unreachable_error(endpoints, "" if text.startswith("Unable to connect") else f" ({text})")
 
 
 def connect_session(connect: Sequence[str] | None = None, **options: Any) -> zenoh.Session:

@@ -1,8 +1,14 @@
-"""Why opening a session failed, when zenoh says only "Unable to connect": a quick probe of one endpoint.
+"""Quick probes of the router's endpoints: before a client opens a session, and after it failed.
 
-A TCP connect and, for ``tls/``, a TLS handshake with the configured CA (at most ``PROBE_TIMEOUT_S`` each)
-tell "nothing listens there" from "TLS failed" from "the router refused the session" (which, once TLS is
-fine, means the login: a wrong user name or password, or none).
+- :func:`check_listening`, before: when every endpoint is ``tcp/<host>:<port>`` and every one refuses the
+  connection at once (nothing listens there), a command says so at once instead of waiting for zenoh,
+  which retries a refused connection until its connect timeout (right for a service started with its
+  router, a wait for nothing for a command typed while no router runs). Any other answer (a listener,
+  a timeout, a name that does not resolve, a tls/ or other endpoint) is left to zenoh.
+- :func:`probe_endpoint`, after zenoh said only "Unable to connect": a TCP connect and, for ``tls/``, a
+  TLS handshake with the configured CA (at most ``PROBE_TIMEOUT_S`` each) tell "nothing listens there"
+  from "TLS failed" from "the router refused the session" (which, once TLS is fine, means the login: a
+  wrong user name or password, or none).
 """
 
 from __future__ import annotations
@@ -13,13 +19,44 @@ import ssl
 
 import zenoh
 
+from placectl.errors import UnavailableError
 from placectl.transport.config_values import get_value
 
 PROBE_TIMEOUT_S = 1.0
+REFUSE_PROBE_TIMEOUT_S = 0.5
 PROBE_MAX_ENDPOINTS = 3
 _ENDPOINT = re.compile(
     r"^(?P<proto>[a-z0-9-]+)/(?:\[(?P<ip6>[^\]]+)\]|(?P<host>[^:/\[\]?#]+)):(?P<port>\d{1,5})(?:[?#].*)?$"
 )
+
+
+def unreachable_error(endpoints: list[str], detail: str = "") -> UnavailableError:
+    """The one-line error of a router that cannot be reached at ``endpoints`` (``detail``: zenoh's words)."""
+    where = ", ".join(endpoints) or "(no endpoint configured)"
+    return UnavailableError(
+        f"cannot reach the Zenoh router at {where}: is `placectl up` or place-router running? "
+        f"set --connect or PLACE_ZENOH_CONNECT{detail}"
+    )
+
+
+def refuses(endpoint: str, timeout_s: float = REFUSE_PROBE_TIMEOUT_S) -> bool:
+    """True if ``endpoint`` is plain TCP and its host refuses a connection to it (nothing listens there)."""
+    m = _ENDPOINT.match(endpoint.strip())
+    if m is None or m["proto"] != "tcp":
+        return False
+    try:
+        with socket.create_connection((m["ip6"] or m["host"], int(m["port"])), timeout=timeout_s):
+            return False
+    except ConnectionRefusedError:
+        return True
+    except OSError:  # a timeout, an unknown host, no route: zenoh's own attempt says what it is
+        return False
+
+
+def check_listening(endpoints: list[str]) -> None:
+    """:func:`unreachable_error` at once if every endpoint refuses (see the module docstring); else nothing."""
+    if endpoints and all(refuses(e) for e in endpoints):
+        raise unreachable_error(list(endpoints))
 
 
 def tls_context(config: zenoh.Config, *, verify: bool) -> ssl.SSLContext:

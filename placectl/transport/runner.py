@@ -27,6 +27,17 @@ class ConnectSettings(Protocol):
     zenoh_password_file: str | None
 
 
+def session_of(settings: ConnectSettings) -> zenoh.Session:
+    """The session a service's settings describe: its endpoints, config file, connect timeout and login."""
+    return connect_session(
+        None if settings.connect is None else list(settings.connect),
+        config_path=settings.config,
+        connect_timeout_s=settings.connect_timeout_s,
+        user=settings.zenoh_user,
+        password_file=settings.zenoh_password_file,
+    )
+
+
 def serve(
     prog: str,
     settings: ConnectSettings,
@@ -36,14 +47,7 @@ def serve(
 ) -> int:
     """Run ``make_service(session)`` until a stop signal; print ``ready_line(service)`` once serving."""
     stop = install_stop_handlers()
-    connect = None if settings.connect is None else list(settings.connect)
-    session = connect_session(
-        connect,
-        config_path=settings.config,
-        connect_timeout_s=settings.connect_timeout_s,
-        user=settings.zenoh_user,
-        password_file=settings.zenoh_password_file,
-    )
+    session = session_of(settings)
     service = make_service(session)
     try:
         service.start()

@@ -225,7 +225,11 @@ class Dispatcher:
         return MAX_WAKE_S if wake is None else max(0.0, min(MAX_WAKE_S, wake - now))
 
     def _drain(self, timeout_s: float) -> Done | None:
-        """Feed every queued event to the machine (waiting up to ``timeout_s`` for the first); Done if it said so."""
+        """Feed every queued event to the machine (waiting up to ``timeout_s`` for the first); Done if it said so.
+
+        The machine sends only from ``begin``, a ``Tick`` and a ``SendFailed`` (dispatch_core: replies,
+        closes and tokens only free slots and re-queue items); the Requeued / Rested it returns here are its
+        own bookkeeping, so nothing but Done needs acting on."""
         try:
             event = self._events.get(timeout=timeout_s) if timeout_s > 0 else self._events.get_nowait()
         except queue.Empty:

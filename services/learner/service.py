@@ -55,7 +55,7 @@ from placectl.learner.settings import PROG, LearnerSettings, parse_settings
 from placectl.schemas.jobs import ClaimedJob
 from placectl.schemas.keys import learner_token_key
 from placectl.settings_util import run_main
-from placectl.transport.config import connect_session
+from placectl.transport.runner import session_of
 
 
 class LearnerService:
@@ -147,14 +147,7 @@ class LearnerService:
 def run(settings: LearnerSettings) -> int:
     """Connect, claim and run jobs until SIGINT/SIGTERM, shut down cleanly."""
     signals = StopSignals().install()
-    connect_list = None if settings.connect is None else list(settings.connect)
-    session = connect_session(
-        connect_list,
-        config_path=settings.config,
-        connect_timeout_s=settings.connect_timeout_s,
-        user=settings.zenoh_user,
-        password_file=settings.zenoh_password_file,
-    )
+    session = session_of(settings)
     try:
         service = LearnerService(session, settings, signals)
         try:
