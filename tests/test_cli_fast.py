@@ -10,8 +10,8 @@ import time
 
 import pytest
 
-from placectl.cli.reachable import check_listening, refuses
 from placectl.errors import ExitCode, UnavailableError
+from placectl.transport.probe import check_listening, refuses
 
 HEAVY = ("numpy", "scipy", "zenoh", "mujoco", "matplotlib", "pinocchio", "rich", "msgpack", "cma")
 
@@ -36,7 +36,7 @@ def test_help_imports_no_heavy_library(argv: list[str]) -> None:
 
 def test_a_refusing_endpoint_is_told_apart_from_a_listening_one() -> None:
     port = closed_port()
-    assert refuses(f"tcp/127.0.0.1:{port}") and refuses(f"tcp/[::1]:{port}") in (True, False)
+    assert refuses(f"tcp/127.0.0.1:{port}")
     with socket.socket() as server:
         server.bind(("127.0.0.1", 0))
         server.listen()
@@ -50,10 +50,14 @@ def test_a_refusing_endpoint_is_told_apart_from_a_listening_one() -> None:
         check_listening([f"tcp/127.0.0.1:{port}"])
 
 
-def test_list_with_no_router_says_so_within_the_connect_timeout() -> None:
-    import placectl.transport.config  # noqa: F401 - imported before the clock starts: only the connect is timed
+def test_list_with_no_router_says_so_within_the_connect_timeout(monkeypatch: pytest.MonkeyPatch) -> None:
+    import placectl.transport.config as config
     from placectl.cli.connection import connected
 
+    def not_reached(*args, **kwargs):
+        raise AssertionError("zenoh's open was reached: the command waited for its connect retries")
+
+    monkeypatch.setattr(config, "open_session", not_reached)  # the probe must answer before any session
     t0 = time.monotonic()
     with (
         pytest.raises(UnavailableError, match="cannot reach the Zenoh router"),
@@ -61,7 +65,7 @@ def test_list_with_no_router_says_so_within_the_connect_timeout() -> None:
     ):
         pass
     took_s = time.monotonic() - t0
-    assert took_s < 1.0, f"took {took_s:.2f} s (zenoh alone retries for its 2 s connect timeout)"
+    assert took_s < config.DEFAULT_CONNECT_TIMEOUT_S, f"took {took_s:.2f} s, the CLI's connect timeout or more"
     proc = subprocess.run(
         [
             sys.executable,

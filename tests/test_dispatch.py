@@ -20,6 +20,7 @@ import msgpack
 import numpy as np
 import pytest
 import zenoh
+from stand_ins import sample_result
 from zenoh_helpers import running, start_service, stop_process, wait_for_line, wait_until
 
 from placectl.clients.workers import live_workers, worker_info
@@ -253,20 +254,7 @@ def test_a_worker_answering_errors_is_rested_and_an_item_failing_everywhere_rais
         raise ZeroDivisionError("boom")
 
     def odd(req):
-        from placectl.schemas.rollout import SampleResultModel
-
-        return [
-            SampleResultModel(
-                placed=False,
-                executed=False,
-                ik_fraction=0.0,
-                reason="x",
-                pose_error=np.zeros(6),
-                peak_force_n=0.0,
-                cost=1.0,
-                segment_costs=np.ones(1),
-            )
-        ] * (req.n_samples + 1)
+        return [sample_result(1.0, executed=False, ik_fraction=0.0, reason="x")] * (req.n_samples + 1)
 
     worker_session = connect_session([router], config_path=zenoh_config_file)
     s = connect_session([router], config_path=zenoh_config_file)

@@ -11,13 +11,13 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
-import numpy as np
 import pytest
+from stand_ins import sample_result
 
 import placectl.learner.dispatch as dispatch
 from placectl.errors import UnavailableError
 from placectl.learner.dispatch import AbortedError, Dispatcher
-from placectl.schemas.rollout import RolloutReply, SampleResultModel
+from placectl.schemas.rollout import RolloutReply
 from placectl.schemas.wire import encode_message
 
 
@@ -83,19 +83,7 @@ class FakeSession:
 
 def answer(worker: str, request: dict) -> bytes:
     first, count = request["first"], request["count"]
-    results = [
-        SampleResultModel(
-            placed=False,
-            executed=True,
-            ik_fraction=1.0,
-            reason="",
-            pose_error=np.zeros(6),
-            peak_force_n=0.0,
-            cost=float(i),
-            segment_costs=np.array([float(i)]),
-        )
-        for i in range(first, first + count)
-    ]
+    results = [sample_result(float(i)) for i in range(first, first + count)]
     reply = RolloutReply(
         job_id=request["job_id"],
         iteration=request["iteration"],

@@ -7,8 +7,8 @@ answers, a worker leaving mid-request, all workers gone, abort. Milliseconds eac
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
+from stand_ins import sample_result
 
 from placectl.errors import RefusedError, UnavailableError
 from placectl.learner.dispatch_core import DispatchCore
@@ -36,16 +36,7 @@ JOB = "job-1"
 
 def result(sample: int) -> SampleResultModel:
     """A stand-in result whose cost names its sample (so the order can be checked)."""
-    return SampleResultModel(
-        placed=False,
-        executed=True,
-        ik_fraction=1.0,
-        reason="",
-        pose_error=np.zeros(6),
-        peak_force_n=0.0,
-        cost=float(sample),
-        segment_costs=np.array([float(sample)]),
-    )
+    return sample_result(float(sample))
 
 
 def reply_to(send: Send, *, first: int | None = None) -> bytes:
@@ -75,6 +66,8 @@ class Bench:
 
     def feed(self, event) -> list:
         actions = self.core.handle(event, self.now_s)
+        if not isinstance(event, (Tick, SendFailed)):  # the adapter's _drain acts on nothing but Done
+            assert not [a for a in actions if isinstance(a, Send)], (event, actions)
         self.sends += [a for a in actions if isinstance(a, Send)]
         self.actions += actions
         return actions

@@ -20,6 +20,7 @@ import msgpack
 import numpy as np
 import pytest
 import zenoh
+from stand_ins import sample_result
 from zenoh_helpers import running, running_router, start_service, stop_process, wait_for_line, wait_until
 
 from placectl.clients.workers import live_workers, rollout_remote, worker_info, workers_info
@@ -275,16 +276,7 @@ def service_session(stack: tuple[str, subprocess.Popen], zenoh_config_file: Path
 
 
 def fake_result() -> SampleResultModel:
-    return SampleResultModel(
-        placed=True,
-        executed=True,
-        ik_fraction=1.0,
-        reason="",
-        pose_error=np.zeros(6),
-        peak_force_n=1.0,
-        cost=0.5,
-        segment_costs=np.array([0.5]),
-    )
+    return sample_result(0.5, placed=True, peak_force_n=1.0)
 
 
 def serve(session: zenoh.Session, client: zenoh.Session, worker_id: str, evaluate) -> SimWorkerService:
