@@ -98,7 +98,7 @@ BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__" and not SERVE)
 import msgpack
 import zenoh
 
-from placectl.schemas.keys import worker_rollout_key, worker_token_key, worker_tokens_selector
+from placectl.schemas.keys import token_key, tokens_selector, worker_rollout_key
 from placectl.transport.config import build_config, open_session
 
 REPO = Path(__file__).resolve().parents[1]
@@ -176,7 +176,7 @@ def serve(spec_path: str) -> int:
             sessions.append(session)
             key = worker_rollout_key(s["worker_id"])
             entities.append(session.declare_queryable(key, handler(key, s["worker_id"])))
-            entities.append(session.liveliness().declare_token(worker_token_key(s["worker_id"])))
+            entities.append(session.liveliness().declare_token(token_key("worker", s["worker_id"])))
         print(f"{SERVER_READY}: {len(sessions)} sessions", file=sys.stderr, flush=True)
         while not stop.wait(0.5):
             pass
@@ -867,7 +867,7 @@ def main(argv: list[str] | None = None) -> int:
                         while True:  # every queryable reachable: its token seen, then one query each answered
                             seen = {
                                 str(r.ok.key_expr).rsplit("/", 1)[-1]
-                                for r in path.session.liveliness().get(worker_tokens_selector(), timeout=2.0)
+                                for r in path.session.liveliness().get(tokens_selector("worker"), timeout=2.0)
                                 if r.ok is not None
                             }
                             if set(path.worker_ids) <= seen:

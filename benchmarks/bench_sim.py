@@ -219,7 +219,7 @@ class Stages:
                 )
 
         # instance attributes shadow the methods; restore whatever the instances had before
-        shadowed = [(sim, "run"), (sim, "_simulate"), (sim.kinematics, "solve_trajectory_xyzrpy")]
+        shadowed = [(sim, "run"), (sim, "_simulate"), (sim.kinematics, "solve_trajectory")]
         saved = [(obj, name, obj.__dict__.get(name)) for obj, name in shadowed]
         plan_mod.Planner.plan = self.wrap("plan", plan_mod.Planner.plan, name_of=plan_name)
         samples_mod.end_within_margins = self.wrap("pre-check", samples_mod.end_within_margins)
@@ -230,9 +230,7 @@ class Stages:
         mujoco.rollout.rollout = self.wrap("physics", mujoco.rollout.rollout, on_result=on_physics)
         sim.run = self.wrap("Simulator.run", sim.run)
         sim._simulate = self.wrap("Simulator._simulate", sim._simulate)
-        sim.kinematics.solve_trajectory_xyzrpy = self.wrap(
-            "IK", sim.kinematics.solve_trajectory_xyzrpy, on_result=on_ik
-        )
+        sim.kinematics.solve_trajectory = self.wrap("IK", sim.kinematics.solve_trajectory, on_result=on_ik)
         try:
             yield self
         finally:

@@ -25,10 +25,8 @@ from placectl.errors import InputError, PlaceError, UnavailableError
 from placectl.local_processes import Service, check_port_free, child_command, connect_endpoint
 from placectl.schemas.keys import (
     alive_selector,
-    encoder_tokens_selector,
-    gateway_tokens_selector,
-    learner_tokens_selector,
-    worker_token_key,
+    token_key,
+    tokens_selector,
 )
 from placectl.settings_util import default_worker_id
 from placectl.transport.liveliness import TokenWatch
@@ -37,11 +35,7 @@ from placectl.up_config import LEARNER_MODULE, UpConfig, child_env, learner_avai
 OPTIONAL_GRACE_S = 15.0  # the learner: alive this long without a token counts as started
 POLL_S = 0.05  # how often the children are checked for an early exit while waiting for tokens
 CONNECT_TRY_S = 1.0  # one attempt at up's session to the router while it starts
-READY_TOKENS: dict[str, Callable[[], str]] = {
-    "gateway": gateway_tokens_selector,
-    "encoder": encoder_tokens_selector,
-    "learner": learner_tokens_selector,
-}
+READY_ROLES = ("gateway", "encoder", "learner")  # services whose readiness is any token of their role
 
 
 class LocalStack:
@@ -74,9 +68,9 @@ class LocalStack:
             )
         svc.started_at = time.monotonic()
         if svc.kind == "worker":
-            svc.token = worker_token_key(default_worker_id(pid=svc.proc.pid))  # the child's default id
+            svc.token = token_key("worker", default_worker_id(pid=svc.proc.pid))  # the child's default id
         else:
-            svc.token = READY_TOKENS[svc.kind]() if svc.kind in READY_TOKENS else None
+            svc.token = tokens_selector(svc.kind) if svc.kind in READY_ROLES else None
         self.services.append(svc)
 
     def _failed(self, svc: Service) -> PlaceError:

@@ -28,6 +28,7 @@ not starting with ``.``, never containing ``..``; so no wildcard (``*``, ``**``,
 from __future__ import annotations
 
 import re
+from typing import Literal
 
 from placectl.errors import InputError
 
@@ -47,34 +48,45 @@ def validate_id(s: object, *, what: str = "identifier") -> str:
     return s
 
 
+Role = Literal["encoder", "worker", "gateway", "learner"]
+ROLES: tuple[Role, ...] = ("encoder", "worker", "gateway", "learner")
+_ROLE_ID = {  # how an error names the id of each role
+    "encoder": "encoder instance id",
+    "worker": "worker id",
+    "gateway": "gateway instance id",
+    "learner": "learner id",
+}
+
+
+def _role(role: str) -> str:
+    if role not in ROLES:
+        raise InputError(f"unknown process role {role!r}; expected one of {', '.join(ROLES)}")
+    return role
+
+
+def token_key(role: Role, instance_id: str) -> str:
+    """Liveliness token of one process of ``role`` (a sim worker's id is its worker id)."""
+    return f"{PREFIX}/alive/{_role(role)}/{validate_id(instance_id, what=_ROLE_ID[role])}"
+
+
+def tokens_selector(role: Role) -> str:
+    """Matches the liveliness tokens of every process of ``role``."""
+    return f"{PREFIX}/alive/{_role(role)}/*"
+
+
+def alive_selector() -> str:
+    """Matches the liveliness tokens of every placectl process."""
+    return f"{PREFIX}/alive/**"
+
+
 def encoder_key() -> str:
     """Queryable of the encoder service."""
     return f"{PREFIX}/encoder/encode"
 
 
-def encoder_token_key(instance_id: str) -> str:
-    """Liveliness token of one encoder process."""
-    return f"{PREFIX}/alive/encoder/{validate_id(instance_id, what='encoder instance id')}"
-
-
-def encoder_tokens_selector() -> str:
-    """Matches the liveliness tokens of every encoder."""
-    return f"{PREFIX}/alive/encoder/*"
-
-
 def worker_rollout_key(worker_id: str) -> str:
     """Queryable of one sim worker's rollouts."""
     return f"{PREFIX}/worker/{validate_id(worker_id, what='worker id')}/rollout"
-
-
-def worker_token_key(worker_id: str) -> str:
-    """Liveliness token of one sim worker."""
-    return f"{PREFIX}/alive/worker/{validate_id(worker_id, what='worker id')}"
-
-
-def worker_tokens_selector() -> str:
-    """Matches the liveliness tokens of every sim worker."""
-    return f"{PREFIX}/alive/worker/*"
 
 
 def worker_info_key(worker_id: str) -> str:
@@ -92,6 +104,11 @@ def job_progress_key(job_id: str) -> str:
     return f"{PREFIX}/job/{validate_id(job_id, what='job id')}/progress"
 
 
+def jobs_progress_selector() -> str:
+    """Matches the progress publications of every job."""
+    return f"{PREFIX}/job/*/progress"
+
+
 def gateway_key(op: str) -> str:
     """Queryable of one gateway operation."""
     return f"{PREFIX}/gateway/{validate_id(op, what='gateway operation')}"
@@ -100,33 +117,3 @@ def gateway_key(op: str) -> str:
 def gateway_selector() -> str:
     """Matches every gateway operation's queryable."""
     return f"{PREFIX}/gateway/*"
-
-
-def gateway_token_key(instance_id: str) -> str:
-    """Liveliness token of one gateway process."""
-    return f"{PREFIX}/alive/gateway/{validate_id(instance_id, what='gateway instance id')}"
-
-
-def gateway_tokens_selector() -> str:
-    """Matches the liveliness tokens of every gateway."""
-    return f"{PREFIX}/alive/gateway/*"
-
-
-def jobs_progress_selector() -> str:
-    """Matches the progress publications of every job."""
-    return f"{PREFIX}/job/*/progress"
-
-
-def learner_token_key(learner_id: str) -> str:
-    """Liveliness token of one learner process."""
-    return f"{PREFIX}/alive/learner/{validate_id(learner_id, what='learner id')}"
-
-
-def learner_tokens_selector() -> str:
-    """Matches the liveliness tokens of every learner."""
-    return f"{PREFIX}/alive/learner/*"
-
-
-def alive_selector() -> str:
-    """Matches the liveliness tokens of every placectl process."""
-    return f"{PREFIX}/alive/**"

@@ -148,10 +148,10 @@ def wait_ready(session, stack: Stack, timeout_s: float = 60.0) -> None:
     """The gateway, the encoder, every worker and every learner announced by their liveliness tokens."""
     from placectl.clients.encoder import encoders_alive
     from placectl.clients.workers import live_workers
-    from placectl.schemas.keys import learner_tokens_selector
+    from placectl.schemas.keys import tokens_selector
 
     def learners_up() -> int:
-        return len([r for r in session.liveliness().get(learner_tokens_selector(), timeout=1.0) if r.ok is not None])
+        return len([r for r in session.liveliness().get(tokens_selector("learner"), timeout=1.0) if r.ok is not None])
 
     wait_until(
         lambda: gw.gateways_alive(session, timeout_s=1.0) and encoders_alive(session, timeout_s=1.0),

@@ -213,8 +213,8 @@ def test_auto_equals_dls_over_the_jig_from_the_elbow_up_seed(kin: Ur5Kinematics)
     pose = np.zeros((n, 6))
     pose[:, 0], pose[:, 1], pose[:, 2] = 0.43 + 0.02 * s, -0.17 + 0.02 * s, 0.31 - 0.10 * s
     pose[:, 3], pose[:, 5] = np.pi, 0.3 * s
-    auto = kin.solve_trajectory_xyzrpy(pose, Q_SEED_RAD, DT_S)
-    dls = kin.solve_trajectory_xyzrpy(pose, Q_SEED_RAD, DT_S, DLS)
+    auto = kin.solve_trajectory(T_from_xyzrpy(pose), Q_SEED_RAD, DT_S)
+    dls = kin.solve_trajectory(T_from_xyzrpy(pose), Q_SEED_RAD, DT_S, DLS)
     assert auto.success, auto.reason
     _assert_same(auto, dls)
     assert auto.q_rad[:, 2].min() > 1.5  # the elbow-up branch of the seed, kept all the way
@@ -314,11 +314,11 @@ def test_auto_is_anchored_on_the_dls_solution_of_waypoint_0(kin: Ur5Kinematics) 
     pose[:, 2] += np.linspace(0.0, 0.01, 20)
     seeds = [Q_HOME, Q_SEED_RAD, np.zeros(6), *np.random.default_rng(0).uniform(-3.0, 3.0, (10, 6))]
     for seed in seeds:
-        auto = kin.solve_trajectory_xyzrpy(pose, seed, DT_S)
-        dls = kin.solve_trajectory_xyzrpy(pose, seed, DT_S, DLS)
+        auto = kin.solve_trajectory(T_from_xyzrpy(pose), seed, DT_S)
+        dls = kin.solve_trajectory(T_from_xyzrpy(pose), seed, DT_S, DLS)
         _assert_same(auto, dls)
     T0 = T_from_xyzrpy(pose[:1])
-    dls = kin.solve_trajectory_xyzrpy(pose, np.zeros(6), DT_S, DLS)
+    dls = kin.solve_trajectory(T_from_xyzrpy(pose), np.zeros(6), DT_S, DLS)
     assert ana.solve_trajectory(T0, np.zeros(6)).branch[0] != ana.solve_trajectory(T0, dls.q_rad[0]).branch[0]
     assert any(not kin.solve(T0[0], seed).ok for seed in seeds)  # and one where waypoint 0 fails
 

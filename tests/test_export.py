@@ -230,7 +230,7 @@ def test_an_unreachable_pose_is_refused_naming_the_waypoint(job, kin) -> None:
     w = e.waypoint
     assert plan.bounds[1] < w <= plan.bounds[2] and e.exit_code == 9  # in the segment that goes out of reach
     no_speed_check = IkOptions(max_speed_rad_s=np.inf)  # (going out that far, it is too fast as well)
-    before = kin.solve_trajectory_xyzrpy(plan.pos[0][:w], Q_SEED_RAD, seq.dt_s, no_speed_check)
+    before = kin.solve_trajectory(T_from_xyzrpy(plan.pos[0][:w]), Q_SEED_RAD, seq.dt_s, no_speed_check)
     assert before.success  # every waypoint before it converts
     assert (
         e.pos_error_m > IkOptions().accept_pos_m

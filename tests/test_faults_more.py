@@ -205,10 +205,10 @@ def local_longer():
 
 
 def wait_learners(session: zenoh.Session, learner_ids: list[str]) -> None:
-    from placectl.schemas.keys import learner_tokens_selector
+    from placectl.schemas.keys import tokens_selector
 
     def up() -> bool:
-        replies = session.liveliness().get(learner_tokens_selector(), timeout=1.0)
+        replies = session.liveliness().get(tokens_selector("learner"), timeout=1.0)
         return sorted(str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok is not None) == sorted(learner_ids)
 
     wait_until(up, f"the learners {learner_ids} up")

@@ -284,14 +284,14 @@ def test_settings_flags_over_environment_over_defaults() -> None:
 
 
 def test_gateway_keys() -> None:
-    assert keys.gateway_token_key("abc") == "place/alive/gateway/abc"
+    assert keys.token_key("gateway", "abc") == "place/alive/gateway/abc"
     assert keys.gateway_selector() == "place/gateway/*" and keys.jobs_progress_selector() == "place/job/*/progress"
     with pytest.raises(InputError):
-        keys.gateway_token_key("**")
+        keys.token_key("gateway", "**")
     for key in (
         keys.gateway_selector(),
-        keys.gateway_tokens_selector(),
+        keys.tokens_selector("gateway"),
         keys.jobs_progress_selector(),
-        keys.gateway_token_key("z.1"),
+        keys.token_key("gateway", "z.1"),
     ):
         assert str(zenoh.KeyExpr(key)) == key

@@ -414,13 +414,13 @@ def test_a_sim_worker_sigstopped_mid_job_times_out_and_its_late_answer_is_droppe
 
 @pytest.mark.zenoh
 def test_two_learners_run_two_jobs_at_once_on_the_same_workers(stack: Stack, session: zenoh.Session, local) -> None:
-    from placectl.schemas.keys import learner_tokens_selector
+    from placectl.schemas.keys import tokens_selector
 
     ids = ["fw-1", "fw-2"]
     with processes(*(stack.worker(w) for w in ids), stack.learner("fl-a"), stack.learner("fl-b")):
         wait_workers(session, ids)
         wait_until(
-            lambda: len([r for r in session.liveliness().get(learner_tokens_selector(), timeout=1.0) if r.ok]) == 2,
+            lambda: len([r for r in session.liveliness().get(tokens_selector("learner"), timeout=1.0) if r.ok]) == 2,
             "both learners' tokens",
         )
         first, second = submit(session, OPTIONS, "t-two"), submit(session, OTHER, "t-two")

@@ -53,22 +53,31 @@ def test_validate_id_refuses_non_strings() -> None:
 def test_layout() -> None:
     assert keys.encoder_key() == "place/encoder/encode"
     assert keys.worker_rollout_key("w1") == "place/worker/w1/rollout"
-    assert keys.worker_token_key("w1") == "place/alive/worker/w1"
+    assert keys.token_key("worker", "w1") == "place/alive/worker/w1"
     assert keys.job_progress_key("j-1") == "place/job/j-1/progress"
     assert keys.gateway_key("submit") == "place/gateway/submit"
-    assert keys.encoder_token_key("abc") == "place/alive/encoder/abc"
+    assert keys.token_key("encoder", "abc") == "place/alive/encoder/abc"
 
 
 def test_every_key_function_validates_its_identifier() -> None:
     for fn in (
         keys.worker_rollout_key,
-        keys.worker_token_key,
         keys.job_progress_key,
         keys.gateway_key,
-        keys.encoder_token_key,
     ):
         with pytest.raises(InputError):
             fn("**")
+    for role in keys.ROLES:
+        with pytest.raises(InputError, match="id"):
+            keys.token_key(role, "**")
+
+
+def test_token_keys_name_their_role() -> None:
+    for role in keys.ROLES:
+        assert keys.token_key(role, "x1") == f"place/alive/{role}/x1"
+        assert keys.tokens_selector(role) == f"place/alive/{role}/*"
+    with pytest.raises(InputError, match="expected one of encoder, worker, gateway, learner"):
+        keys.tokens_selector("robot")  # type: ignore[arg-type]
 
 
 def test_keys_are_valid_zenoh_key_expressions() -> None:
@@ -76,7 +85,7 @@ def test_keys_are_valid_zenoh_key_expressions() -> None:
     for key in (
         keys.encoder_key(),
         keys.worker_rollout_key("w.1"),
-        keys.encoder_tokens_selector(),
+        keys.tokens_selector("encoder"),
         keys.job_progress_key("j_1"),
         keys.gateway_key("status"),
     ):

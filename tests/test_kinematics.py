@@ -176,7 +176,7 @@ def test_xyzrpy_line_with_roll_flipping_between_plus_and_minus_pi(kin: Ur5Kinema
     pose[:, 5] = 0.3
     seed = kin.solve(T_from_xyzrpy(pose[0]), Q_HOME)
     assert seed.ok, seed.reason
-    result = kin.solve_trajectory_xyzrpy(pose, seed.q_rad, DT_S)
+    result = kin.solve_trajectory(T_from_xyzrpy(pose), seed.q_rad, DT_S)
     assert result.success, result.reason
     assert result.speed_rad_s.max() < 0.5
     reached = np.array([kin.T_base_tool0(q) for q in result.q_rad])

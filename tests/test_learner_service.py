@@ -25,7 +25,7 @@ from placectl.clients import gateway as gw
 from placectl.errors import OptionError
 from placectl.learner.settings import parse_settings
 from placectl.schemas.jobs import JobOptions, JobState, ProgressEvent
-from placectl.schemas.keys import learner_token_key
+from placectl.schemas.keys import token_key
 from placectl.transport.config import connect_session
 
 DEMO = files("placectl").joinpath("examples/demo_partial.csv").read_bytes()
@@ -139,7 +139,7 @@ def assert_same_as_local(session: zenoh.Session, job_id: str, local) -> dict:
 def test_a_submitted_job_finishes_with_the_result_of_run_job(
     stack: str, session: zenoh.Session, zenoh_config_file: Path
 ) -> None:
-    from placectl.schemas.keys import learner_tokens_selector
+    from placectl.schemas.keys import tokens_selector
 
     options = JobOptions(optimizer="thesis", budget=9, seed=4, **SWITCHES_OFF)
     with processes(learner(stack, zenoh_config_file, "learner-1")):
@@ -147,10 +147,10 @@ def test_a_submitted_job_finishes_with_the_result_of_run_job(
             lambda: (
                 [
                     str(r.ok.key_expr)
-                    for r in session.liveliness().get(learner_tokens_selector(), timeout=1.0)
+                    for r in session.liveliness().get(tokens_selector("learner"), timeout=1.0)
                     if r.ok is not None
                 ]
-                == [learner_token_key("learner-1")]
+                == [token_key("learner", "learner-1")]
             ),
             "the learner's token",
         )
@@ -272,7 +272,7 @@ def test_settings_flags_over_environment_over_defaults() -> None:
     )
     with pytest.raises(OptionError, match="PLACE_LEARNER_ID"):
         parse_settings([], {"PLACE_LEARNER_ID": "a/b"})
-    assert learner_token_key("l-1") == "place/alive/learner/l-1"
+    assert token_key("learner", "l-1") == "place/alive/learner/l-1"
 
 
 def test_learner_module_limits_blas_threads_before_numpy_loads() -> None:

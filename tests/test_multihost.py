@@ -173,7 +173,7 @@ def hub(hosts: Hosts, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Hub]
     import zenoh
 
     from placectl.clients.encoder import encoders_alive
-    from placectl.schemas.keys import worker_tokens_selector
+    from placectl.schemas.keys import tokens_selector
     from placectl.transport.config import connect_session
 
     home = tmp_path_factory.mktemp("multihost")
@@ -237,7 +237,7 @@ def hub(hosts: Hosts, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Hub]
             with hub.lock:
                 hub.tokens.append((time.time(), str(sample.key_expr).rsplit("/", 1)[-1], kind))
 
-        subscriber = session.liveliness().declare_subscriber(worker_tokens_selector(), on_token, history=True)
+        subscriber = session.liveliness().declare_subscriber(tokens_selector("worker"), on_token, history=True)
         wait_until(
             lambda: gw.gateways_alive(session, timeout_s=1.0) and encoders_alive(session, timeout_s=1.0),
             "gateway and encoder up",

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from placectl.schemas.keys import alive_selector, encoder_token_key, encoder_tokens_selector, worker_token_key
+from placectl.schemas.keys import alive_selector, token_key, tokens_selector
 from placectl.transport.config import connect_session
 from placectl.transport.liveliness import TokenWatch, matches
 
@@ -14,9 +14,9 @@ WAIT_S = 10.0
 
 
 def test_matches_follows_key_expressions() -> None:
-    assert matches(encoder_tokens_selector(), encoder_token_key("abc"))
-    assert matches(alive_selector(), worker_token_key("w-1"))
-    assert not matches(encoder_tokens_selector(), worker_token_key("w-1"))
+    assert matches(tokens_selector("encoder"), token_key("encoder", "abc"))
+    assert matches(alive_selector(), token_key("worker", "w-1"))
+    assert not matches(tokens_selector("encoder"), token_key("worker", "w-1"))
 
 
 @pytest.mark.zenoh
@@ -24,19 +24,19 @@ def test_token_watch_sees_tokens_come_and_go(router: str, zenoh_config_file: Pat
     service = connect_session([router], config_path=zenoh_config_file)
     watcher = connect_session([router], config_path=zenoh_config_file)
     try:
-        early = service.liveliness().declare_token(worker_token_key("w-early"))
+        early = service.liveliness().declare_token(token_key("worker", "w-early"))
         watch = TokenWatch(watcher, alive_selector())
         try:
-            assert watch.wait([worker_token_key("w-early")], WAIT_S)  # from the history
+            assert watch.wait([token_key("worker", "w-early")], WAIT_S)  # from the history
             version = watch.version()
-            late = service.liveliness().declare_token(encoder_token_key("e-1"))
+            late = service.liveliness().declare_token(token_key("encoder", "e-1"))
             watch.wait_change(version, WAIT_S)
-            assert watch.wait([encoder_tokens_selector(), worker_token_key("w-early")], WAIT_S)
+            assert watch.wait([tokens_selector("encoder"), token_key("worker", "w-early")], WAIT_S)
             version = watch.version()
             late.undeclare()
             watch.wait_change(version, WAIT_S)
-            assert not watch.any_alive(encoder_tokens_selector()) and watch.any_alive(worker_token_key("w-early"))
-            assert not watch.wait([encoder_tokens_selector()], 0.05)
+            assert not watch.any_alive(tokens_selector("encoder")) and watch.any_alive(token_key("worker", "w-early"))
+            assert not watch.wait([tokens_selector("encoder")], 0.05)
             early.undeclare()
         finally:
             watch.close()

@@ -9,6 +9,7 @@ import os
 import re
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
@@ -21,16 +22,11 @@ CONFIG_HELP = "json5 zenoh config file"
 _NOT_ID_CHAR = re.compile(r"[^A-Za-z0-9_.\-]+")
 
 
-def connect_opt():
-    return typer.Option(None, "--connect", envvar="PLACE_ZENOH_CONNECT", help=CONNECT_HELP)
-
-
-def config_opt():
-    return typer.Option(None, "--config", envvar="PLACE_ZENOH_CONFIG", help=CONFIG_HELP)
-
-
-def json_opt():
-    return typer.Option(False, "--json", help="print JSON on stdout")
+# The options every job command shares, as typer's Annotated parameter types (default in the signature).
+JobIdArg = Annotated[str, typer.Argument(help="job id (from submit or list)")]
+JsonFlag = Annotated[bool, typer.Option("--json", help="print JSON on stdout")]
+ConnectOpt = Annotated[str | None, typer.Option("--connect", envvar="PLACE_ZENOH_CONNECT", help=CONNECT_HELP)]
+ConfigOpt = Annotated[Path | None, typer.Option("--config", envvar="PLACE_ZENOH_CONFIG", help=CONFIG_HELP)]
 
 
 def default_client_id() -> str:

@@ -22,7 +22,7 @@ import typer
 
 from placectl.cli.app import app
 from placectl.cli.common import note, print_json, read_demo_file
-from placectl.cli.connection import config_opt, connect_opt, connected, default_client_id, json_opt
+from placectl.cli.connection import ConfigOpt, ConnectOpt, JobIdArg, JsonFlag, connected, default_client_id
 from placectl.cli.encode_cmd import max_demo_bytes
 from placectl.cli.option_flags import job_option_flags
 from placectl.cli.progress_view import fmt_cost, watch_and_report, yes_no
@@ -55,7 +55,7 @@ def _ask_about_job(ask: Callable[[Any, str], T], job_id: str, connect: str | Non
 def submit(
     demo: Path = typer.Argument(..., help="demonstration CSV"),
     wait: bool = typer.Option(False, "--wait", help="follow the job's progress and exit with its outcome"),
-    as_json: bool = json_opt(),
+    as_json: JsonFlag = False,
     key: str | None = typer.Option(None, "--key", help="your job key: submitting again with it re-attaches to the job"),
     client: str | None = typer.Option(
         None, "--client", envvar="PLACE_CLIENT_ID", help="client id (default: your user name)"
@@ -63,8 +63,8 @@ def submit(
     timeout: float | None = typer.Option(
         None, "--timeout", help="with --wait: stop waiting after this many seconds (exit 5)"
     ),
-    connect: str | None = connect_opt(),
-    config: Path | None = config_opt(),
+    connect: ConnectOpt = None,
+    config: ConfigOpt = None,
     options: JobOptions | None = None,
 ) -> int:
     """Submit a learning job to the gateway; prints its id (with --wait: follows it, exits with its outcome)."""
@@ -94,12 +94,12 @@ def submit(
 
 @app.command()
 def watch(
-    job_id: str = typer.Argument(..., help="job id (from submit or list)"),
+    job_id: JobIdArg,
     from_seq: int = typer.Option(0, "--from", help="replay the stored events from this number"),
     timeout: float | None = typer.Option(None, "--timeout", help="stop waiting after this many seconds (exit 5)"),
-    as_json: bool = json_opt(),
-    connect: str | None = connect_opt(),
-    config: Path | None = config_opt(),
+    as_json: JsonFlag = False,
+    connect: ConnectOpt = None,
+    config: ConfigOpt = None,
 ) -> int:
     """Replay a job's events, follow it live until it ends, exit with its outcome (0 placed, 10, 11, 12)."""
     _check_job_id(job_id)
@@ -117,9 +117,9 @@ def list_cmd(
     ),
     client: str | None = typer.Option(None, "--client", help="only this client's jobs"),
     limit: int = typer.Option(50, "--limit", help="at most this many jobs (newest first)"),
-    as_json: bool = json_opt(),
-    connect: str | None = connect_opt(),
-    config: Path | None = config_opt(),
+    as_json: JsonFlag = False,
+    connect: ConnectOpt = None,
+    config: ConfigOpt = None,
 ) -> None:
     """The gateway's jobs, newest first."""
     from placectl.clients.gateway import list_jobs
@@ -161,12 +161,7 @@ def _age(at: float) -> str:
 
 
 @app.command()
-def status(
-    job_id: str = typer.Argument(..., help="job id"),
-    as_json: bool = json_opt(),
-    connect: str | None = connect_opt(),
-    config: Path | None = config_opt(),
-) -> None:
+def status(job_id: JobIdArg, as_json: JsonFlag = False, connect: ConnectOpt = None, config: ConfigOpt = None) -> None:
     """Everything the gateway knows about one job."""
     from placectl.clients.gateway import show_job
 
@@ -197,12 +192,7 @@ def status(
 
 
 @app.command()
-def cancel(
-    job_id: str = typer.Argument(..., help="job id"),
-    as_json: bool = json_opt(),
-    connect: str | None = connect_opt(),
-    config: Path | None = config_opt(),
-) -> None:
+def cancel(job_id: JobIdArg, as_json: JsonFlag = False, connect: ConnectOpt = None, config: ConfigOpt = None) -> None:
     """Cancel a queued or running job (a finished job stays as it is)."""
     from placectl.clients.gateway import cancel_job
 
@@ -215,9 +205,9 @@ def cancel(
 
 @app.command()
 def workers(
-    as_json: bool = json_opt(),
-    connect: str | None = connect_opt(),
-    config: Path | None = config_opt(),
+    as_json: JsonFlag = False,
+    connect: ConnectOpt = None,
+    config: ConfigOpt = None,
 ) -> None:
     """The live sim workers, with their host and load."""
     from placectl.clients.workers import live_workers, workers_info

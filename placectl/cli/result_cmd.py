@@ -13,7 +13,7 @@ from pydantic import ValidationError
 
 from placectl.cli.app import app
 from placectl.cli.common import note, print_json
-from placectl.cli.connection import config_opt, connect_opt, connected, json_opt
+from placectl.cli.connection import ConfigOpt, ConnectOpt, JsonFlag, connected
 from placectl.cli.progress_view import TERMINAL, fmt_cost
 from placectl.errors import InputError, NotFoundError
 from placectl.schemas.jobs import ProgressEvent
@@ -26,9 +26,9 @@ def result(
     out: Path | None = typer.Option(
         None, "--out", help="directory for result.json, the learned DMPs, history and plots"
     ),
-    as_json: bool = json_opt(),
-    connect: str | None = connect_opt(),
-    config: Path | None = config_opt(),
+    as_json: JsonFlag = False,
+    connect: ConnectOpt = None,
+    config: ConfigOpt = None,
 ) -> None:
     """A finished job's result: its summary, and with --out its files."""
     from placectl.cli.result_files import write_result

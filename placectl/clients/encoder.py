@@ -6,7 +6,7 @@ import zenoh
 
 from placectl.schemas.arrays import MAX_ARRAY_BYTES
 from placectl.schemas.encode import EncodeOptions, EncodeResult
-from placectl.schemas.keys import encoder_key, encoder_tokens_selector
+from placectl.schemas.keys import encoder_key, tokens_selector
 from placectl.schemas.messages import EncodeRequest
 from placectl.schemas.wire import encode_message
 from placectl.transport.request import request
@@ -21,8 +21,6 @@ def encode_remote(
     options: EncodeOptions,
     filename: str = "<demo>",
     timeout_s: float = DEFAULT_TIMEOUT_S,
-    *,
-    max_reply_bytes: int = MAX_REPLY_BYTES,
 ) -> EncodeResult:
     """Encode ``data`` on an encoder service.
 
@@ -37,7 +35,7 @@ def encode_remote(
         encode_message(EncodeRequest(demo=data, filename=filename, options=options)),
         EncodeResult,
         timeout_s=timeout_s,
-        max_reply_bytes=max_reply_bytes,
+        max_reply_bytes=MAX_REPLY_BYTES,
         peer="the encoder",
         unanswered=f"no encoder service answered on {encoder_key()} within {timeout_s:g} s: is place-encoder running?",
     )
@@ -45,5 +43,5 @@ def encode_remote(
 
 def encoders_alive(session: zenoh.Session, timeout_s: float = 2.0) -> list[str]:
     """Liveliness-token keys of the encoders that are up (empty if none)."""
-    replies = session.liveliness().get(encoder_tokens_selector(), timeout=timeout_s)
+    replies = session.liveliness().get(tokens_selector("encoder"), timeout=timeout_s)
     return sorted(str(r.ok.key_expr) for r in replies if r.ok is not None)

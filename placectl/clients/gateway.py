@@ -34,7 +34,7 @@ from placectl.schemas.jobs import (
     ShowReply,
     SubmitReply,
 )
-from placectl.schemas.keys import gateway_key, gateway_tokens_selector, job_progress_key, validate_id
+from placectl.schemas.keys import gateway_key, job_progress_key, tokens_selector, validate_id
 from placectl.schemas.wire import decode_message, encode_message
 from placectl.settings_util import first_error_line
 from placectl.transport.request import request
@@ -56,8 +56,6 @@ def call(
     op: str,
     request_msg: Message,
     timeout_s: float = DEFAULT_TIMEOUT_S,
-    *,
-    max_reply_bytes: int = MAX_REPLY_BYTES,
 ) -> Message:
     """Send ``request_msg`` to the gateway's ``op`` queryable; its reply model, or the PlaceError it answered."""
     key = gateway_key(op)
@@ -67,7 +65,7 @@ def call(
         encode_message(request_msg),
         GATEWAY_OPS[op][1],
         timeout_s=timeout_s,
-        max_reply_bytes=max_reply_bytes,
+        max_reply_bytes=MAX_REPLY_BYTES,
         peer=f"the gateway ({op})",
         unanswered=f"no gateway answered on {key} within {timeout_s:g} s: is `placectl up` running?",
         local_errors=True,
@@ -160,7 +158,7 @@ def subscribe_progress(
 
 def gateways_alive(session: zenoh.Session, timeout_s: float = 2.0) -> list[str]:
     """Liveliness-token keys of the gateways that are up (empty if none)."""
-    replies = session.liveliness().get(gateway_tokens_selector(), timeout=timeout_s)
+    replies = session.liveliness().get(tokens_selector("gateway"), timeout=timeout_s)
     return sorted(str(r.ok.key_expr) for r in replies if r.ok is not None)
 
 

@@ -12,7 +12,7 @@ import zenoh
 
 from placectl.errors import BadMessageError, PlaceError, UnavailableError
 from placectl.schemas.arrays import MAX_ARRAY_BYTES
-from placectl.schemas.keys import worker_info_key, worker_rollout_key, worker_tokens_selector, workers_info_selector
+from placectl.schemas.keys import tokens_selector, worker_info_key, worker_rollout_key, workers_info_selector
 from placectl.schemas.rollout import RolloutReply, RolloutRequest, WorkerInfo
 from placectl.schemas.wire import decode_message, encode_message
 from placectl.transport.request import request as request_reply
@@ -39,8 +39,6 @@ def rollout_remote(
     worker_id: str,
     request: RolloutRequest,
     timeout_s: float = DEFAULT_TIMEOUT_S,
-    *,
-    max_reply_bytes: int = MAX_REPLY_BYTES,
 ) -> RolloutReply:
     """Simulate ``request`` on worker ``worker_id``.
 
@@ -55,7 +53,7 @@ def rollout_remote(
         encode_message(request),
         RolloutReply,
         timeout_s=timeout_s,
-        max_reply_bytes=max_reply_bytes,
+        max_reply_bytes=MAX_REPLY_BYTES,
         peer=f"worker {worker_id}",
         unanswered=f"worker {worker_id} did not answer on {key} within {timeout_s:g} s: it is gone, hung or too slow; "
         "send the batch to another live worker",
@@ -65,7 +63,7 @@ def rollout_remote(
 
 def live_workers(session: zenoh.Session, timeout_s: float = DEFAULT_INFO_TIMEOUT_S) -> list[str]:
     """The ids of the sim workers whose liveliness tokens are up (sorted; empty if none)."""
-    replies = session.liveliness().get(worker_tokens_selector(), timeout=timeout_s)
+    replies = session.liveliness().get(tokens_selector("worker"), timeout=timeout_s)
     return sorted(str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok is not None)
 
 

@@ -107,6 +107,17 @@ class ClipUpState:
     velocity: np.ndarray
 
 
+@dataclass(frozen=True)
+class ClipUp:
+    """ClipUp's settings (Toklu et al. 2020), in normalised coordinates. ``max_speed`` None: 0.1 sqrt(number
+    of learned parameters), measured on a bowl (0.5 oscillates); the step is half the largest speed."""
+
+    max_speed: float | None = None
+    momentum: float = 0.9
+    sigma_lr: float = 0.1  # learning rate of the exploration sigma
+    sigma_max_change: float = 0.2  # largest relative change of sigma in one update
+
+
 class _WholeVectorSearch:
     """What the modern optimisers share: theta_0 (d,), the parameters they learn (``active``, (d,) bool)
     and the scale sigma_0 (d,) of appendix E that makes the normalised coordinates z."""
@@ -132,10 +143,7 @@ class ModernPgpe(_WholeVectorSearch):
         theta0: np.ndarray,
         *,
         popsize: int = 10,
-        max_speed: float | None = None,
-        momentum: float = 0.9,
-        sigma_lr: float = 0.1,
-        sigma_max_change: float = 0.2,
+        clipup: ClipUp = ClipUp(),
         active: np.ndarray | None = None,
     ) -> None:
         super().__init__(layout, theta0, active)
@@ -144,11 +152,9 @@ class ModernPgpe(_WholeVectorSearch):
         self.z = np.zeros(d)
         self.sigma = np.ones(d)
         self.pairs = max(1, popsize // 2)
-        self.max_speed = (
-            0.1 * np.sqrt(self.active.sum()) if max_speed is None else max_speed
-        )  # measured on a bowl: 0.5 oscillates
+        self.max_speed = 0.1 * np.sqrt(self.active.sum()) if clipup.max_speed is None else clipup.max_speed
         self.step = 0.5 * self.max_speed
-        self.momentum, self.sigma_lr, self.sigma_max_change = momentum, sigma_lr, sigma_max_change
+        self.momentum, self.sigma_lr, self.sigma_max_change = clipup.momentum, clipup.sigma_lr, clipup.sigma_max_change
         self.clipup = ClipUpState(np.zeros(d))
         self._eps = np.zeros((self.pairs, d))
 

@@ -9,7 +9,7 @@ tracking.py), so the exported joints are the ones it executed:
    change is needed: the scene's world frame is UR's base frame, and the jig pose the job used is in the
    sequence already (problem.py: with ``jig_frame`` every goal moved with the jig, with ``known_target``
    the last goal is the placed pose of the jig where it stands; ``with_params`` keeps them).
-2. IK: :meth:`Ur5Kinematics.solve_trajectory_xyzrpy` from ``Q_SEED_RAD`` with the simulator's
+2. IK: :meth:`Ur5Kinematics.solve_trajectory` of the poses from ``Q_SEED_RAD`` with the simulator's
    ``IkOptions`` (rollout.py). The pose is tool0's, the flange (UR's all-zeros TCP): the simulator's
    gripper offset (``scene.GRIP_OFFSET_M`` from tool0 to the part) is carried by the gripper, not by the
    trajectory, so the robot program moves the flange along the same path. The IK's joint-speed check is
@@ -42,6 +42,7 @@ from placectl.dmp.pose import POSE_DOFS, POSE_FRAME
 from placectl.errors import OptionError, TrajectoryRefusedError
 from placectl.sim.ik_types import Q_SEED_RAD, IkOptions
 from placectl.sim.kinematics import Ur5Kinematics
+from placectl.sim.poses import T_from_xyzrpy
 from placectl.sim.ur5_description import JOINT_NAMES
 
 UR_SERVO_DT_S = 0.008  # the UR5 (CB3) controller's period: 125 Hz, servoj's t
@@ -167,7 +168,7 @@ def joint_trajectory(
     plan = Planner.for_sequence(seq).plan(with_acc=False)
     pose = plan.pos[0]
     no_speed_check = replace(opts, max_speed_rad_s=math.inf)  # checked at the robot's rate instead
-    ik = kinematics.solve_trajectory_xyzrpy(pose, q_seed_rad, seq.dt_s, no_speed_check)
+    ik = kinematics.solve_trajectory(T_from_xyzrpy(pose), q_seed_rad, seq.dt_s, no_speed_check)
     if ik.first_failure is not None:
         i = ik.first_failure
         why = ik.reason.split(": ", 1)[1] if ik.reason.startswith(f"waypoint {i}: ") else ik.reason

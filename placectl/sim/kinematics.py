@@ -46,7 +46,7 @@ from placectl.errors import OptionError
 from placectl.sim import ur5_analytic_ik
 from placectl.sim.chain_fk import chain_fk, serial_chain
 from placectl.sim.ik_types import IkOptions, IkResult, IkTrajectoryResult
-from placectl.sim.poses import NOT_A_POSE, T_from_xyzrpy, check_poses, check_q
+from placectl.sim.poses import NOT_A_POSE, check_poses, check_q
 from placectl.sim.ur5_description import (
     BASE_FRAME,
     JOINT_NAMES,
@@ -101,17 +101,6 @@ class Ur5Kinematics:
         q, pos_err, rot_err, iters = self._iterate(self._oMbase * pin.SE3(poses[0]), q_seed, opts)
         reason = self._check_pose_result(q, pos_err, rot_err, opts)
         return IkResult(q, pos_err, rot_err, iters, reason == "", reason)
-
-    def solve_trajectory_xyzrpy(
-        self,
-        pose_xyzrpy: np.ndarray,
-        q_seed_rad: np.ndarray,
-        dt_s: float,
-        options: IkOptions | None = None,
-        stop_at_failure: bool = True,
-    ) -> IkTrajectoryResult:
-        """:meth:`solve_trajectory` of (N, 6) x, y, z [m], roll, pitch, yaw [rad] in UR's base frame."""
-        return self.solve_trajectory(T_from_xyzrpy(pose_xyzrpy), q_seed_rad, dt_s, options, stop_at_failure)
 
     def solve_trajectory(
         self,

@@ -25,6 +25,7 @@ import numpy as np
 from placectl.sim.evaluate import Evaluation, evaluate_final_state
 from placectl.sim.ik_types import Q_SEED_RAD, IkOptions  # noqa: F401 (Q_SEED_RAD re-exported)
 from placectl.sim.kinematics import Ur5Kinematics
+from placectl.sim.poses import T_from_xyzrpy
 from placectl.sim.robot_model import TOOL_POS_SENSOR, TOOL_QUAT_SENSOR, arm_qpos_ids, servo_actuator_ids
 from placectl.sim.scene import (
     PART,
@@ -86,7 +87,7 @@ class Simulator:
 
     def run(self, tool_pose: np.ndarray, dt_s: float) -> Outcome:
         """Execute (N, 6) tool0 poses x, y, z [m], roll, pitch, yaw [rad] sampled every dt_s [s]."""
-        ik = self.kinematics.solve_trajectory_xyzrpy(tool_pose, Q_SEED_RAD, dt_s, self.options.ik)
+        ik = self.kinematics.solve_trajectory(T_from_xyzrpy(tool_pose), Q_SEED_RAD, dt_s, self.options.ik)
         n_ok = len(tool_pose) if ik.first_failure is None else ik.first_failure
         q_plan = np.asarray(ik.q_rad[: max(n_ok, 1)]) if n_ok else np.asarray(ik.q_rad[:1])
         if not np.all(np.isfinite(q_plan)):

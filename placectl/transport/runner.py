@@ -5,16 +5,21 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable
-from typing import Protocol
+from typing import ClassVar, Protocol, TypeVar
 
 import zenoh
 
 from placectl.settings_util import install_stop_handlers
 from placectl.transport.config import connect_session
+from placectl.transport.server import QueuedServer
 
 
 class Service(Protocol):
+    """What :func:`serve` runs: built from (session, settings), started, described once serving, stopped."""
+
     def start(self) -> None: ...
+
+    def serving_line(self) -> str: ...
 
     def stop(self) -> None: ...
 
@@ -25,6 +30,9 @@ class ConnectSettings(Protocol):
     connect_timeout_s: float
     zenoh_user: str | None
     zenoh_password_file: str | None
+
+
+S = TypeVar("S", bound=ConnectSettings)
 
 
 def session_of(settings: ConnectSettings) -> zenoh.Session:
@@ -38,26 +46,20 @@ def session_of(settings: ConnectSettings) -> zenoh.Session:
     )
 
 
-def serve(
-    prog: str,
-    settings: ConnectSettings,
-    make_service: Callable[[zenoh.Session], Service],
-    ready_line: Callable[[Service], str],
-    stopped_line: str | None = None,
-) -> int:
-    """Run ``make_service(session)`` until a stop signal; print ``ready_line(service)`` once serving."""
+def serve(prog: str, settings: S, make_service: Callable[[zenoh.Session, S], Service]) -> int:
+    """Run ``make_service(session, settings)`` until SIGINT/SIGTERM; say on stderr when it serves and stopped."""
     stop = install_stop_handlers()
     session = session_of(settings)
-    service = make_service(session)
+    service = make_service(session, settings)
     try:
         service.start()
-        print(f"{prog} {ready_line(service)}", file=sys.stderr, flush=True)
+        print(f"{prog} {service.serving_line()}", file=sys.stderr, flush=True)
         while not stop.wait(0.5):
             pass
         service.stop()
     finally:
         session.close()
-    print(stopped_line or f"{prog} stopped", file=sys.stderr, flush=True)
+    print(f"{prog} stopped", file=sys.stderr, flush=True)
     return 0
 
 
@@ -66,3 +68,17 @@ def undeclare_all(entities: list) -> None:
     for entity in reversed(entities):
         entity.undeclare()
     entities.clear()
+
+
+class QueuedService:
+    """Base of a service that is one :class:`QueuedServer` (``_server``) and the zenoh entities declared for
+    it (``_entities``, its liveliness token last). :meth:`stop`: token first, then the queue drains."""
+
+    grace_s: ClassVar[float] = 30.0  # how long stop() waits for the queued requests [s]
+    _server: QueuedServer
+    _entities: list
+
+    def stop(self) -> None:
+        """Stop taking queries (undeclare, token first), answer what is queued, join the threads (bounded)."""
+        undeclare_all(self._entities)
+        self._server.stop(self.grace_s)

@@ -18,15 +18,14 @@ import zenoh
 
 from placectl.dmp import pipeline
 from placectl.encoder.settings import PROG, EncoderSettings, parse_settings
-from placectl.schemas.keys import encoder_key, encoder_token_key
+from placectl.schemas.keys import encoder_key, token_key
 from placectl.schemas.messages import EncodeRequest
 from placectl.schemas.wire import MessageTooLargeError, decode_request, encode_message
 from placectl.settings_util import run_main
-from placectl.transport.runner import serve, undeclare_all
+from placectl.transport.runner import QueuedService, serve
 from placectl.transport.server import QueuedServer, busy_error, error_reply, unavailable_error
 
 ENVELOPE_OVERHEAD_BYTES = 1024 * 1024  # options, filename and framing around the demo bytes
-SHUTDOWN_GRACE_S = 30.0
 
 EncodeFn = Callable[..., object]
 
@@ -47,7 +46,7 @@ def handle_request(payload: bytes, settings: EncoderSettings, encode: EncodeFn) 
         return False, error_reply(err, f"{PROG}: unexpected error while encoding:")
 
 
-class EncoderService:
+class EncoderService(QueuedService):
     """The queryable, its worker threads (a QueuedServer) and the liveliness token on one open session."""
 
     def __init__(
@@ -70,30 +69,18 @@ class EncoderService:
         """Serve, then announce: once the token is visible, the queryable is known to the router."""
         self._server.start()
         self._entities.append(self._server.declare(self._session, encoder_key(), self._handle))
-        self._entities.append(self._session.liveliness().declare_token(encoder_token_key(str(self._session.zid()))))
+        self._entities.append(self._session.liveliness().declare_token(token_key("encoder", str(self._session.zid()))))
 
     def _handle(self, payload: bytes) -> tuple[bool, bytes]:
         return handle_request(payload, self._settings, self._encode)
 
-    def stop(self, grace_s: float = SHUTDOWN_GRACE_S) -> None:
-        """Stop taking queries (token first), let the workers finish what is queued (bounded)."""
-        undeclare_all(self._entities)
-        self._server.stop(grace_s)
-
-
-def run(settings: EncoderSettings) -> int:
-    """Connect, serve until SIGINT/SIGTERM, shut down cleanly."""
-    return serve(
-        PROG,
-        settings,
-        lambda session: EncoderService(session, settings),
-        lambda service: f"serving {encoder_key()} (max demo {settings.max_demo_bytes} bytes)",
-    )
+    def serving_line(self) -> str:
+        return f"serving {encoder_key()} (max demo {self._settings.max_demo_bytes} bytes)"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Console-script entry point."""
-    return run_main(PROG, parse_settings, run, argv)
+    """Console-script entry point: settings from flags and PLACE_* variables, then serve until SIGINT/SIGTERM."""
+    return run_main(PROG, parse_settings, lambda settings: serve(PROG, settings, EncoderService), argv)
 
 
 if __name__ == "__main__":

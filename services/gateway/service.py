@@ -42,7 +42,7 @@ from placectl.gateway.handlers import answer, decode_request, failure_reply, run
 from placectl.gateway.settings import PROG, GatewaySettings, parse_settings
 from placectl.gateway.store import Clock, JobStore
 from placectl.schemas.jobs import GATEWAY_OPS, JobState, Message
-from placectl.schemas.keys import gateway_key, gateway_selector, gateway_token_key, job_progress_key
+from placectl.schemas.keys import gateway_key, gateway_selector, job_progress_key, token_key
 from placectl.schemas.wire import encode_message
 from placectl.settings_util import run_main
 from placectl.transport.runner import serve, undeclare_all
@@ -102,7 +102,7 @@ class GatewayService:
         for op in GATEWAY_OPS:
             server = self._submits if op == "submit" else self._ops
             self._entities.append(server.declare(self._session, gateway_key(op), self._handler(op)))
-        self._entities.append(self._session.liveliness().declare_token(gateway_token_key(str(self._session.zid()))))
+        self._entities.append(self._session.liveliness().declare_token(token_key("gateway", str(self._session.zid()))))
 
     def _handler(self, op: str) -> Handler:
         def handle(payload: bytes) -> tuple[bool, bytes]:
@@ -164,6 +164,10 @@ class GatewayService:
             except Exception:  # noqa: BLE001 - the event is stored; watchers can replay it
                 traceback.print_exc(file=sys.stderr)
 
+    def serving_line(self) -> str:
+        counts = ", ".join(f"{self.job_counts[s.value]} {s.value}" for s in JobState if s.value in self.job_counts)
+        return f"serving {gateway_selector()} with {self._settings.db} ({counts or 'no jobs'})"
+
     def stop(self, grace_s: float = SHUTDOWN_GRACE_S) -> None:
         """Stop taking queries (token first), answer the queued ones, close the store (bounded)."""
         undeclare_all(self._entities)
@@ -176,21 +180,9 @@ class GatewayService:
             self._store_thread.join(timeout=grace_s)
 
 
-def run(settings: GatewaySettings) -> int:
-    """Connect, serve until SIGINT/SIGTERM, shut down cleanly."""
-
-    def ready(service: GatewayService) -> str:
-        counts = ", ".join(
-            f"{service.job_counts[s.value]} {s.value}" for s in JobState if s.value in service.job_counts
-        )
-        return f"serving {gateway_selector()} with {settings.db} ({counts or 'no jobs'})"
-
-    return serve(PROG, settings, lambda session: GatewayService(session, settings), ready)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
-    """Console-script entry point."""
-    return run_main(PROG, parse_settings, run, argv)
+    """Console-script entry point: settings from flags and PLACE_* variables, then serve until SIGINT/SIGTERM."""
+    return run_main(PROG, parse_settings, lambda settings: serve(PROG, settings, GatewayService), argv)
 
 
 if __name__ == "__main__":

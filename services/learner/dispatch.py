@@ -26,26 +26,17 @@ import zenoh
 
 from placectl.clients.workers import MAX_REPLY_BYTES
 from placectl.errors import UnavailableError
+from placectl.learner import dispatch_events as ev
 from placectl.learner.dispatch_core import DispatchCore
 from placectl.learner.dispatch_events import (
     DEFAULT_MAX_ATTEMPTS,
     DEFAULT_REQUEST_TIMEOUT_S,
     DEFAULT_WAIT_FOR_WORKERS_S,
-    Abort,
     AbortedError,
-    Action,
-    Closed,
     DispatchRules,
-    Done,
-    Event,
-    Replied,
-    Send,
-    SendFailed,
-    Tick,
-    TokenChanged,
 )
 from placectl.learner.dispatch_state import DispatchStats, balanced_batch
-from placectl.schemas.keys import worker_rollout_key, worker_tokens_selector
+from placectl.schemas.keys import tokens_selector, worker_rollout_key
 from placectl.schemas.rollout import RolloutRequest, SampleResultModel
 from placectl.schemas.wire import encode_message
 from placectl.transport.request import classify_reply
@@ -90,7 +81,7 @@ class Dispatcher:
         )
         self._session, self._clock, self.name = session, clock, name
         self._core = DispatchCore(self.rules, name)  # the learner's id salts the order of equally loaded workers
-        self._events: queue.Queue[Event] = queue.Queue()
+        self._events: queue.Queue[ev.Event] = queue.Queue()
         self._call_lock = threading.Lock()  # one evaluate / settle at a time
         self._alive_lock = threading.Lock()  # guards _alive (read by live_workers from any thread)
         self._alive: set[str] = set()
@@ -98,9 +89,9 @@ class Dispatcher:
         self._cancel = zenoh.CancellationToken()
         self._closed = False
         self._subscriber = session.liveliness().declare_subscriber(
-            worker_tokens_selector(), self._on_token, history=True
+            tokens_selector("worker"), self._on_token, history=True
         )
-        for reply in session.liveliness().get(worker_tokens_selector(), timeout=TOKEN_GET_TIMEOUT_S):
+        for reply in session.liveliness().get(tokens_selector("worker"), timeout=TOKEN_GET_TIMEOUT_S):
             if reply.ok is not None:
                 self._token_event(_worker_of(reply.ok.key_expr), True, from_get=True)
 
@@ -114,7 +105,7 @@ class Dispatcher:
             if not from_get:
                 self._heard.add(worker_id)
             (self._alive.add if alive else self._alive.discard)(worker_id)
-        self._events.put(TokenChanged(worker_id, alive))
+        self._events.put(ev.TokenChanged(worker_id, alive))
 
     def _handler(self, rid: int, timeout_s: float) -> zenoh.handlers.Callback:
         """The callbacks of one request sent now: each reply classified by :func:`classify_reply` (a timeout
@@ -123,10 +114,10 @@ class Dispatcher:
 
         def on_reply(reply: zenoh.Reply) -> None:
             kind, payload = classify_reply(reply, elapsed_s=clock() - sent_s, timeout_s=timeout_s)
-            events.put(Replied(rid, kind, payload))
+            events.put(ev.Replied(rid, kind, payload))
 
         def on_close() -> None:
-            events.put(Closed(rid))
+            events.put(ev.Closed(rid))
 
         return zenoh.handlers.Callback(on_reply, on_close)
 
@@ -167,11 +158,11 @@ class Dispatcher:
                     self._execute(actions, request_factory, payloads)
                     if should_abort is not None and should_abort():
                         why = f"stopped while iteration {iteration} was being simulated"
-                        self._core.handle(Abort(why), self._clock())
+                        self._core.handle(ev.Abort(why), self._clock())
                     done = self._drain(self._wait_s())
                     if done is not None:
                         return list(done.results)
-                    actions = self._core.handle(Tick(), self._clock())
+                    actions = self._core.handle(ev.Tick(), self._clock())
             finally:
                 self._core.abandon()  # after Done a no-op; else the generation's late answers are stale
 
@@ -198,12 +189,12 @@ class Dispatcher:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _execute(self, actions: list[Action], factory: RequestFactory, payloads: dict[int, bytes]) -> None:
+    def _execute(self, actions: list[ev.Action], factory: RequestFactory, payloads: dict[int, bytes]) -> None:
         """Send what the machine asks to send; a send zenoh refuses goes back to it (which may send elsewhere)."""
         todo = list(actions)
         while todo:
             action = todo.pop(0)
-            if not isinstance(action, Send):
+            if not isinstance(action, ev.Send):
                 continue  # Requeued / Rested: the machine's own bookkeeping
             if action.first not in payloads:
                 payloads[action.first] = encode_message(factory(action.first, action.count))
@@ -216,7 +207,7 @@ class Dispatcher:
                     cancellation_token=self._cancel,
                 )
             except Exception as err:  # noqa: BLE001 - zenoh refused to send: that worker's failure, not ours
-                todo.extend(self._core.handle(SendFailed(action.rid, str(err)), self._clock()))
+                todo.extend(self._core.handle(ev.SendFailed(action.rid, str(err)), self._clock()))
 
     def _wait_s(self) -> float:
         """How long to wait for the next event: until the machine's next deadline, at most MAX_WAKE_S."""
@@ -224,7 +215,7 @@ class Dispatcher:
         wake = self._core.next_wake_s(now)
         return MAX_WAKE_S if wake is None else max(0.0, min(MAX_WAKE_S, wake - now))
 
-    def _drain(self, timeout_s: float) -> Done | None:
+    def _drain(self, timeout_s: float) -> ev.Done | None:
         """Feed every queued event to the machine (waiting up to ``timeout_s`` for the first); Done if it said so.
 
         The machine sends only from ``begin``, a ``Tick`` and a ``SendFailed`` (dispatch_core: replies,
@@ -237,7 +228,7 @@ class Dispatcher:
         done = None
         while True:
             for action in self._core.handle(event, self._clock()):
-                done = action if isinstance(action, Done) else done
+                done = action if isinstance(action, ev.Done) else done
             try:
                 event = self._events.get_nowait()
             except queue.Empty:

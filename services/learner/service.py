@@ -29,7 +29,7 @@ The result equals ``job.run_job`` of the same demonstration and options: the sam
 switches, the same seeded search, rollouts that are bit-identical wherever they run, results in sample
 order; a resumed job continues exactly as if it had not stopped (loop.LearnRun).
 
-Liveliness token ``place/alive/learner/<learner_id>`` (keys.learner_token_key). SIGINT/SIGTERM: stop
+Liveliness token ``place/alive/learner/<learner_id>`` (keys.token_key). SIGINT/SIGTERM: stop
 after the current iteration; the job stays claimed until its lease expires, then another learner resumes
 it from the last checkpoint. A second signal abandons the iteration at once.
 
@@ -53,7 +53,7 @@ from placectl.learner.lease import Lease, StopSignals, log
 from placectl.learner.result_doc import one_line
 from placectl.learner.settings import PROG, LearnerSettings, parse_settings
 from placectl.schemas.jobs import ClaimedJob
-from placectl.schemas.keys import learner_token_key
+from placectl.schemas.keys import token_key
 from placectl.settings_util import run_main
 from placectl.transport.runner import session_of
 
@@ -80,7 +80,7 @@ class LearnerService:
         self.outcomes: dict[str, int] = {}  # placed / not_placed / failed / stopped -> jobs
 
     def start(self) -> None:
-        self._token = self._session.liveliness().declare_token(learner_token_key(self._settings.learner_id))
+        self._token = self._session.liveliness().declare_token(token_key("learner", self._settings.learner_id))
 
     def stop(self) -> None:
         if self._token is not None:

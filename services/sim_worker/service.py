@@ -12,7 +12,7 @@ re-dispatches it. Every failure becomes an error reply; NaN parameters are a fai
 queryable ``place/worker/<worker_id>/info`` answers at once with a WorkerInfo (host, pid, load).
 
 SIGINT/SIGTERM: undeclare the token and the queryables, answer waiting requests ``unavailable``, let the
-one in progress finish (at most SHUTDOWN_GRACE_S), close the session, exit 0.
+one in progress finish (at most SimWorkerService.grace_s, 5 s), close the session, exit 0.
 
 BLAS threads: the package's ``__init__`` pins them to one before numpy is imported (placectl.transport.blas).
 """
@@ -31,7 +31,7 @@ import zenoh
 
 from placectl.schemas.convert_dmp import sequence_from_model
 from placectl.schemas.convert_sim import result_to_model, scene_config_from_model
-from placectl.schemas.keys import worker_info_key, worker_rollout_key, worker_token_key
+from placectl.schemas.keys import token_key, worker_info_key, worker_rollout_key
 from placectl.schemas.rollout import RolloutReply, RolloutRequest, SampleResultModel, WorkerInfo
 from placectl.schemas.wire import MessageTooLargeError, decode_request, encode_error, encode_message
 from placectl.settings_util import run_main
@@ -39,10 +39,9 @@ from placectl.sim.cost import CostWeights
 from placectl.sim.samples import EvaluatorOptions, SampleEvaluator
 from placectl.sim.scene import SceneConfig
 from placectl.sim_worker.settings import PROG, SimWorkerSettings, parse_settings
-from placectl.transport.runner import serve, undeclare_all
+from placectl.transport.runner import QueuedService, serve
 from placectl.transport.server import QueuedServer, busy_error, error_reply, send_reply, unavailable_error
 
-SHUTDOWN_GRACE_S = 5.0
 MAX_CACHED_SCENES = 4
 
 EvaluateFn = Callable[[RolloutRequest], list[SampleResultModel]]
@@ -101,9 +100,11 @@ def handle_request(payload: bytes, settings: SimWorkerSettings, evaluate: Evalua
         return False, error_reply(err, f"{PROG}: unexpected error while simulating:")
 
 
-class SimWorkerService:
+class SimWorkerService(QueuedService):
     """The rollout queryable (a QueuedServer of one thread), the info queryable and the liveliness token
     on one open session."""
+
+    grace_s = 5.0  # a rollout takes well under this; stop() waits for the one in progress [s]
 
     def __init__(self, session: zenoh.Session, settings: SimWorkerSettings, evaluate: EvaluateFn | None = None) -> None:
         self._session, self._settings = session, settings
@@ -138,7 +139,7 @@ class SimWorkerService:
         self._entities.append(self._server.declare(self._session, self._rollout_key, self._handle))
         self._entities.append(self._session.declare_queryable(self._info_key, self._on_info))
         # The token last: once it is visible, both queryables are known to the router.
-        self._entities.append(self._session.liveliness().declare_token(worker_token_key(self._settings.worker_id)))
+        self._entities.append(self._session.liveliness().declare_token(token_key("worker", self._settings.worker_id)))
 
     def _handle(self, payload: bytes) -> tuple[bool, bytes]:
         return handle_request(payload, self._settings, self._evaluate)
@@ -173,29 +174,17 @@ class SimWorkerService:
             load_1m=load_1m,
         )
 
-    def stop(self, grace_s: float = SHUTDOWN_GRACE_S) -> None:
-        """Stop taking queries (token first), answer the waiting ones, let the current one finish (bounded)."""
-        undeclare_all(self._entities)
-        self._server.stop(grace_s)
-
-
-def run(settings: SimWorkerSettings) -> int:
-    """Connect, serve until SIGINT/SIGTERM, shut down cleanly."""
-    return serve(
-        PROG,
-        settings,
-        lambda session: SimWorkerService(session, settings),
-        lambda service: (
-            f"serving {worker_rollout_key(settings.worker_id)} and {worker_info_key(settings.worker_id)} "
-            f"(max request {settings.max_request_bytes} bytes, {settings.max_queued} queued)"
-        ),
-        stopped_line=f"{PROG} {settings.worker_id} stopped",
-    )
+    def serving_line(self) -> str:
+        s = self._settings
+        return (
+            f"serving {self._rollout_key} and {self._info_key} "
+            f"(max request {s.max_request_bytes} bytes, {s.max_queued} queued)"
+        )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Console-script entry point."""
-    return run_main(PROG, parse_settings, run, argv)
+    """Console-script entry point: settings from flags and PLACE_* variables, then serve until SIGINT/SIGTERM."""
+    return run_main(PROG, parse_settings, lambda settings: serve(PROG, settings, SimWorkerService), argv)
 
 
 if __name__ == "__main__":
