@@ -11,7 +11,6 @@ import multiprocessing as mp
 import numpy as np
 
 from placectl.search.problem import Problem
-from placectl.sim.cost import CostWeights
 from placectl.sim.samples import EvaluatorOptions, SampleEvaluator
 
 
@@ -20,12 +19,13 @@ class LocalEvaluator:
 
     def __init__(self, problem: Problem) -> None:
         self.problem = problem
-        options = EvaluatorOptions(shaping=problem.shaping, cost=CostWeights(jerk_weight=problem.jerk_weight))
+        options = EvaluatorOptions(shaping=problem.shaping, cost=problem.cost_weights())
         self.evaluator = SampleEvaluator(problem.scene, options)
 
-    def __call__(self, weights: np.ndarray, goals: np.ndarray) -> list:
+    def __call__(self, weights: np.ndarray, goals: np.ndarray, worlds: np.ndarray | None = None) -> list:
+        """weights (B, ...), goals (B, ...), worlds (B, 6) or None (nominal): B SampleResults in order."""
         p = self.problem
-        return self.evaluator.evaluate(p.sequence, p.demo_pose, weights, goals, p.target_end_pose)
+        return self.evaluator.evaluate(p.sequence, p.demo_pose, weights, goals, p.target_end_pose, worlds)
 
     def close(self) -> None:
         pass
@@ -39,9 +39,9 @@ def _init(problem: Problem) -> None:
     _WORKER = LocalEvaluator(problem)
 
 
-def _one(args: tuple[np.ndarray, np.ndarray]) -> object:
-    weights, goals = args
-    return _WORKER(weights[None], goals[None])[0]
+def _one(args: tuple[np.ndarray, np.ndarray, np.ndarray | None]) -> object:
+    weights, goals, world = args
+    return _WORKER(weights[None], goals[None], None if world is None else world[None])[0]
 
 
 class PoolEvaluator:
@@ -50,8 +50,9 @@ class PoolEvaluator:
     def __init__(self, problem: Problem, processes: int) -> None:
         self.pool = mp.get_context("spawn").Pool(processes, initializer=_init, initargs=(problem,))
 
-    def __call__(self, weights: np.ndarray, goals: np.ndarray) -> list:
-        return self.pool.map(_one, [(weights[i], goals[i]) for i in range(weights.shape[0])], chunksize=1)
+    def __call__(self, weights: np.ndarray, goals: np.ndarray, worlds: np.ndarray | None = None) -> list:
+        items = [(weights[i], goals[i], None if worlds is None else worlds[i]) for i in range(weights.shape[0])]
+        return self.pool.map(_one, items, chunksize=1)
 
     def close(self) -> None:
         self.pool.close()

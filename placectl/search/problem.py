@@ -26,6 +26,7 @@ import numpy as np
 from placectl.dmp.dmp import DmpSequence
 from placectl.dmp.pose import ANGLE_DOFS, POSITION_DOFS
 from placectl.schemas.options import DEFAULTS
+from placectl.sim.cost import CostWeights
 from placectl.sim.placement_path import placed_tool_pose
 from placectl.sim.scene import JigPose, SceneConfig
 
@@ -58,6 +59,14 @@ class Problem:
     scene: SceneConfig
     shaping: float = 0.0
     jerk_weight: float = 0.0
+    force_limit_n: float = 60.0  # cost.CostWeights.force_limit_n [N]
+    force_weight: float = 0.0  # cost.CostWeights.force_weight (0: no force term, the thesis's cost)
+
+    def cost_weights(self) -> CostWeights:
+        """The cost weights every evaluator of this problem costs with (local and sim workers alike)."""
+        return CostWeights(
+            jerk_weight=self.jerk_weight, force_limit_n=self.force_limit_n, force_weight=self.force_weight
+        )
 
 
 def prepare(

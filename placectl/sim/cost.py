@@ -80,8 +80,9 @@ class CostWeights:
     delta_a_fraction, delta_b_fraction: thresholds of delta_a (samples before the final segment) and
     delta_b (final segment) as fractions of each DoF's demonstrated range; kappa: cost of not placing;
     lam: weight of the squared end-point error when not placed [1/m^2, 1/rad^2]; jerk_weight: weight
-    of the squared jerk [s^5/m^2] (0 = off); scale_floor: (6,) smallest DoF range used for the
-    thresholds, x, y, z [m] and roll, pitch, yaw [rad].
+    of the squared jerk [s^5/m^2] (0 = off); force_weight: cost per unit of relative excess of the peak
+    contact force over ``force_limit_n`` [N] (:func:`force_penalty`; 0 = off); scale_floor: (6,)
+    smallest DoF range used for the thresholds, x, y, z [m] and roll, pitch, yaw [rad].
     """
 
     delta_a_fraction: float = 0.15
@@ -89,6 +90,8 @@ class CostWeights:
     kappa: float = 1000.0
     lam: float = 300.0
     jerk_weight: float = 0.0
+    force_limit_n: float = 60.0
+    force_weight: float = 0.0
     scale_floor: tuple[float, ...] = SCALE_FLOOR
 
     def __post_init__(self) -> None:
@@ -257,6 +260,16 @@ def cost_7_10(
         jerk=jerk,
         final_start=K,
     )
+
+
+def force_penalty(peak_force_n: np.ndarray, weights: CostWeights) -> np.ndarray:
+    """(B,) ``force_weight * max(0, peak / force_limit_n - 1)``: nothing up to the limit, then growing with
+    the excess (a snap fit needs tens of newtons; a real UR5 protective-stops far below the 300-650 N of
+    a jig hit). Not part of the thesis's Eq. 7-10; added to the last segment's cost."""
+    peak = np.asarray(peak_force_n, dtype=float)
+    if weights.force_weight == 0 or weights.force_limit_n <= 0:
+        return np.zeros(peak.shape)
+    return weights.force_weight * np.maximum(0.0, peak / weights.force_limit_n - 1.0)
 
 
 def credit(per_segment: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -36,6 +36,7 @@ from placectl.sim.scene import (
     compile_scene,
 )
 from placectl.sim.tracking import servo_controls
+from placectl.sim.world_model import WorldModel, is_nominal
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE
@@ -84,9 +85,19 @@ class Simulator:
         self._qpos_ids = arm_qpos_ids(self.model)
         self._part_qpos = self.model.joint(PART).qposadr[0]
         self._weld = self.model.equality(WELD).id
+        self.worlds = WorldModel(self.model, self.config)
 
-    def run(self, tool_pose: np.ndarray, dt_s: float) -> Outcome:
-        """Execute (N, 6) tool0 poses x, y, z [m], roll, pitch, yaw [rad] sampled every dt_s [s]."""
+    def run(self, tool_pose: np.ndarray, dt_s: float, world: np.ndarray | None = None) -> Outcome:
+        """Execute (N, 6) tool0 poses x, y, z [m], roll, pitch, yaw [rad] sampled every dt_s [s], in
+        ``world`` (6,) (worlds.py; None: the nominal model). The model is restored afterwards."""
+        if is_nominal(world):
+            return self._run(tool_pose, dt_s, self.config)
+        try:
+            return self._run(tool_pose, dt_s, self.worlds.apply(world))
+        finally:
+            self.worlds.restore()
+
+    def _run(self, tool_pose: np.ndarray, dt_s: float, config: SceneConfig) -> Outcome:
         ik = self.kinematics.solve_trajectory(T_from_xyzrpy(tool_pose), Q_SEED_RAD, dt_s, self.options.ik)
         n_ok = len(tool_pose) if ik.first_failure is None else ik.first_failure
         q_plan = np.asarray(ik.q_rad[: max(n_ok, 1)]) if n_ok else np.asarray(ik.q_rad[:1])
@@ -99,7 +110,7 @@ class Simulator:
         touch = sensordata[:, m.sensor(TOUCH_SENSOR).adr[0]]
         mujoco.mj_setState(m, self.data, state[-1], STATE_SPEC)
         mujoco.mj_forward(m, self.data)
-        evaluation = evaluate_final_state(m, self.data, self.config, float(touch.max()), self.options.force_bound_n)
+        evaluation = evaluate_final_state(m, self.data, config, float(touch.max()), self.options.force_bound_n)
         warnings = int(sum(w.number for w in self.data.warning))
         arrays = [
             np.ascontiguousarray(a)

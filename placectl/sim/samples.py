@@ -20,12 +20,13 @@ import numpy as np
 
 from placectl.dmp.dmp import DmpSequence, sequence_digest
 from placectl.dmp.plan import Planner
-from placectl.sim.cost import CostWeights, cost_7_10
+from placectl.sim.cost import CostWeights, cost_7_10, force_penalty
 from placectl.sim.precheck import Margins, end_within_margins, explain_margin_failure, pose_diff
 from placectl.sim.rollout import SimOptions, Simulator
 from placectl.sim.sample_result import SampleResult
 from placectl.sim.scene import SceneConfig
 from placectl.sim.shaping import placement_shaping
+from placectl.sim.worlds import check_worlds
 
 
 @dataclass(frozen=True)
@@ -62,9 +63,12 @@ class SampleEvaluator:
         weights: np.ndarray,
         goals: np.ndarray,
         target_end_pose: np.ndarray | None = None,
+        worlds: np.ndarray | None = None,
     ) -> list[SampleResult]:
         """weights (B, n_seg, n_dof, n_basis), goals (B, n_seg, n_dof); demo_pose (T, 6) on the plan grid.
-        target_end_pose (6,): where the end point must be for the pre-check (default: the demo's end)."""
+        target_end_pose (6,): where the end point must be for the pre-check (default: the demo's end);
+        worlds (B, 6): the world each sample is simulated in (worlds.py; None: all nominal). The program
+        does not know its world: the plan and the pre-check are the nominal ones."""
         planner = self._planner(seq)
         W = np.asarray(weights, dtype=float)
         G = np.asarray(goals, dtype=float)
@@ -77,10 +81,11 @@ class SampleEvaluator:
         pos = np.where(plan_ok[:, None, None], pos, demo_pose[None])  # keep the cost finite for bad samples
         within = end_within_margins(pos[:, -1], target, self.options.margins) & plan_ok
 
+        per_world = None if worlds is None else check_worlds(worlds, W.shape[0])
         placed = np.zeros(W.shape[0], dtype=bool)
         outcomes: list = [None] * W.shape[0]
         for b in np.flatnonzero(within):
-            outcomes[b] = self.simulator.run(pos[b], seq.dt_s)
+            outcomes[b] = self.simulator.run(pos[b], seq.dt_s, None if per_world is None else per_world[b])
             placed[b] = outcomes[b].placed
         costs = cost_7_10(
             pos, demo_pose, np.asarray(planner.plan(with_acc=False).bounds), placed, self.options.cost, dt_s=seq.dt_s
@@ -93,6 +98,9 @@ class SampleEvaluator:
                 pose_error, latch, pose_diff(pos[:, -1], target[None]), self.options.margins.as_array()
             )
             segment_costs[:, -1] += np.where(placed, 0.0, self.options.shaping * shaped)
+        if self.options.cost.force_weight > 0:
+            peak = np.array([0.0 if o is None else o.evaluation.peak_force_n for o in outcomes])
+            segment_costs[:, -1] += force_penalty(peak, self.options.cost)
 
         results = []
         for b in range(W.shape[0]):
