@@ -13,7 +13,8 @@ from dataclasses import fields
 import numpy as np
 
 from placectl.schemas.rollout import MAX_REASON_CHARS, SampleResultModel
-from placectl.schemas.scene import JigPoseModel, SceneModel
+from placectl.schemas.scene import ComplianceModel, JigPoseModel, SceneModel
+from placectl.sim.compliance import Compliance
 from placectl.sim.sample_result import SampleResult
 from placectl.sim.scene import JigPose, SceneConfig
 
@@ -32,14 +33,17 @@ def jig_pose_from_model(model: JigPoseModel) -> JigPose:
 
 def scene_config_from_model(scene: SceneModel) -> SceneConfig:
     """The SceneConfig of a wire scene: the jig at ``jig_pose.pos_m + jig_offset_m``, default geometry and robot."""
-    return SceneConfig(jig_pose=jig_pose_from_model(scene.jig_pose).moved(scene.jig_offset_m))
+    compliance = None if scene.compliance is None else Compliance(**scene.compliance.model_dump())
+    return SceneConfig(jig_pose=jig_pose_from_model(scene.jig_pose).moved(scene.jig_offset_m), compliance=compliance)
 
 
 def scene_to_model(config: SceneConfig) -> SceneModel:
-    """The wire scene of a SceneConfig: its jig pose, offset 0. The wire carries nothing else, so the
+    """The wire scene of a SceneConfig: its jig pose (offset 0) and compliance. The wire carries nothing else, so the
     scene a worker simulates is the same only when ``scene_config_from_model(scene_to_model(config)) ==
     config`` (default geometry and robot): callers that may have others check that."""
-    return SceneModel(jig_pose=jig_pose_to_model(config.jig_pose))
+    c = config.compliance
+    compliance = None if c is None else ComplianceModel(**{f.name: getattr(c, f.name) for f in fields(c)})
+    return SceneModel(jig_pose=jig_pose_to_model(config.jig_pose), compliance=compliance)
 
 
 def result_to_model(result: SampleResult, include_trajectory: bool = False) -> SampleResultModel:

@@ -32,6 +32,18 @@ class JigPoseModel(BaseModel):
     yaw_rad: FiniteFloat = Field(default=DEFAULT_JIG_YAW_RAD, description="the jig's turn about z [rad]")
 
 
+class ComplianceModel(BaseModel):
+    """A compliant final approach (placectl/sim/compliance.py; its bounds are checked there, when the
+    worker builds the scene): the gripper free in tool x and y for the plan's last ``duration_s``."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    stiffness_n_per_m: FiniteFloat = Field(default=1000.0, gt=0, description="lateral spring [N/m]")
+    damping_ratio: FiniteFloat = Field(default=1.0, gt=0, description="of the critical damping")
+    travel_m: FiniteFloat = Field(default=0.004, gt=0, description="travel each way [m]")
+    duration_s: FiniteFloat = Field(default=3.5, gt=0, description="the compliant phase at the plan's end [s]")
+
+
 class SceneModel(BaseModel):
     """The scene of a rollout: the jig's pose, moved by ``jig_offset_m`` (each component at most 0.2 m)."""
 
@@ -41,3 +53,4 @@ class SceneModel(BaseModel):
     jig_offset_m: tuple[OffsetM, OffsetM, OffsetM] = Field(
         default=(0.0, 0.0, 0.0), description=f"x, y, z shift of the jig [m], each within +-{MAX_JIG_OFFSET_M} m"
     )
+    compliance: ComplianceModel | None = Field(default=None, description="a compliant final approach; none: rigid")

@@ -22,6 +22,7 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
+from placectl.sim.compliance import lock_ids, unlock_step
 from placectl.sim.evaluate import Evaluation, evaluate_final_state
 from placectl.sim.ik_types import Q_SEED_RAD, IkOptions  # noqa: F401 (Q_SEED_RAD re-exported)
 from placectl.sim.kinematics import Ur5Kinematics
@@ -85,6 +86,7 @@ class Simulator:
         self._qpos_ids = arm_qpos_ids(self.model)
         self._part_qpos = self.model.joint(PART).qposadr[0]
         self._weld = self.model.equality(WELD).id
+        self._locks = lock_ids(self.model)
         self.worlds = WorldModel(self.model, self.config)
 
     def run(self, tool_pose: np.ndarray, dt_s: float, world: np.ndarray | None = None) -> Outcome:
@@ -130,6 +132,7 @@ class Simulator:
         control[:n_move, self._vel_ids] = dq_cmd
         control[n_move:, self._pos_ids] = q_cmd[-1]  # hold still, zero velocity feed-forward
         control[:n_move, m.nu + self._weld] = 1.0  # gripper holds, then lets go
+        control[: unlock_step(n_move, m.opt.timestep, self.config.compliance), m.nu + self._locks] = 1.0
 
         mujoco.mj_resetData(m, d)
         d.qpos[self._qpos_ids] = q_cmd[0]

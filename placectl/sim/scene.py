@@ -20,6 +20,7 @@ import numpy as np
 
 from placectl.errors import ShapeError
 from placectl.frozen import frozen_array
+from placectl.sim.compliance import Compliance, add_compliance
 from placectl.sim.jig import ARM_BITS, FLOOR_BITS, JigGeometry, add_jig, add_part
 from placectl.sim.robot_model import TOOL_BODY, Ur5SimOptions, ur5_spec
 
@@ -79,6 +80,7 @@ class SceneConfig:
     jig_pose: JigPose = field(default_factory=JigPose)
     geometry: JigGeometry = field(default_factory=JigGeometry)
     robot: Ur5SimOptions = field(default_factory=Ur5SimOptions)
+    compliance: Compliance | None = None  # a compliant final approach (compliance.py); None: a rigid tool
 
     def __post_init__(self) -> None:
         for name, kind in (("jig_pose", JigPose), ("geometry", JigGeometry), ("robot", Ur5SimOptions)):
@@ -86,6 +88,8 @@ class SceneConfig:
                 raise ShapeError(
                     f"SceneConfig.{name} must be a {kind.__name__}, got {type(getattr(self, name)).__name__}"
                 )
+        if self.compliance is not None and not isinstance(self.compliance, Compliance):
+            raise ShapeError(f"SceneConfig.compliance must be a Compliance, got {type(self.compliance).__name__}")
 
 
 def scene_spec(config: SceneConfig) -> mujoco.MjSpec:
@@ -94,6 +98,8 @@ def scene_spec(config: SceneConfig) -> mujoco.MjSpec:
     spec.modelname = "ur5_placement"
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     tool = spec.body(TOOL_BODY)
+    if config.compliance is not None:
+        tool = add_compliance(spec, tool, config.compliance)
     cup = tool.add_geom(name="gripper_cup", type=mujoco.mjtGeom.mjGEOM_CYLINDER)
     cup.fromto = [0, 0, 0.0, 0, 0, GRIP_OFFSET_M - 0.5 * config.geometry.part_thickness_m - 0.0005]
     cup.size = [0.012, 0, 0]
@@ -113,7 +119,7 @@ def scene_spec(config: SceneConfig) -> mujoco.MjSpec:
     floor.rgba = [0.85, 0.85, 0.8, 1]
 
     weld = spec.add_equality(name=WELD, type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY)
-    weld.name1, weld.name2 = TOOL_BODY, PART
+    weld.name1, weld.name2 = tool.name, PART
     T = T_tool0_part()
     # data: anchor (3), relpose of body2 in body1: pos (3), quat (4), torquescale (1), unused (1)
     weld.data = [0, 0, 0, *T[:3, 3], 0.0, 1.0, 0.0, 0.0, 1.0, 0.0]

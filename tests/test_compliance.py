@@ -1,0 +1,74 @@
+"""The compliant final approach: it compiles and steps cleanly, it is rigid while locked, and it places the
+bundled noisy demonstration's program in a cell whose jig stands further off than the rails' play."""
+
+from __future__ import annotations
+
+import dataclasses
+from importlib.resources import files
+
+import mujoco
+import numpy as np
+import pytest
+
+from placectl.dmp.pipeline import encode_demo
+from placectl.errors import OptionError
+from placectl.schemas.options import JobOptions
+from placectl.search.job import encode_options_of, problem_of, spec_from_options
+from placectl.sim.compliance import COMPLIANT_JOINTS, Compliance, lock_ids, unlock_step
+from placectl.sim.samples import EvaluatorOptions, SampleEvaluator
+from placectl.sim.scene import SceneConfig, compile_scene
+
+X_OFF = np.array([0.0015, 0.0, 0.0, 0.0, 1.0, 1.0])  # 1.5 mm in x: past the rails' 1 mm of play
+
+
+@pytest.fixture(scope="module")
+def noisy_problem():
+    spec = spec_from_options(JobOptions())
+    data = (files("placectl.examples") / "demo_noisy.csv").read_bytes()
+    return problem_of(encode_demo(data, encode_options_of(spec)), spec)
+
+
+def _fit_result(problem, compliance, world):
+    scene = dataclasses.replace(problem.scene, compliance=compliance)
+    ev = SampleEvaluator(scene, EvaluatorOptions(shaping=problem.shaping))
+    seq = problem.sequence
+    worlds = None if world is None else world[None]
+    return ev.evaluate(seq, problem.demo_pose, seq.weights()[None], seq.goals()[None], problem.target_end_pose, worlds)[
+        0
+    ]
+
+
+def test_a_compliant_scene_compiles_and_steps_without_warnings():
+    model = compile_scene(SceneConfig(compliance=Compliance()))
+    data = mujoco.MjData(model)
+    assert len(lock_ids(model)) == len(COMPLIANT_JOINTS) and len(lock_ids(compile_scene())) == 0
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    data.eq_active[lock_ids(model)] = 1
+    for _ in range(500):
+        mujoco.mj_step(model, data)
+    assert [w.number for w in data.warning] == [0] * len(data.warning)
+    for name in COMPLIANT_JOINTS:
+        assert abs(data.qpos[model.joint(name).qposadr[0]]) < 1e-4  # locked: held at 0
+
+
+def test_the_compliant_phase_is_the_end_of_the_plan():
+    assert unlock_step(1000, 0.002, None) == 1000
+    assert unlock_step(1000, 0.002, Compliance(duration_s=1.0)) == 500
+    assert unlock_step(100, 0.002, Compliance(duration_s=1.0)) == 0
+
+
+@pytest.mark.parametrize("field,value", [("stiffness_n_per_m", 0.0), ("duration_s", float("nan")), ("travel_m", 1.0)])
+def test_impossible_compliance_is_refused_naming_the_field(field, value):
+    with pytest.raises(OptionError, match=field):
+        Compliance(**{field: value})
+
+
+def test_compliance_places_where_the_rigid_tool_jams_on_a_rail(noisy_problem):
+    rigid_nominal = _fit_result(noisy_problem, None, None)
+    assert rigid_nominal.placed, rigid_nominal.reason
+    rigid = _fit_result(noisy_problem, None, X_OFF)
+    assert not rigid.placed and rigid.peak_force_n > 100, rigid.reason  # jammed on the rail
+    compliant = _fit_result(noisy_problem, Compliance(), X_OFF)
+    assert compliant.placed, compliant.reason
+    assert compliant.peak_force_n < rigid.peak_force_n
+    assert _fit_result(noisy_problem, Compliance(), None).placed  # and it still places in the nominal cell
