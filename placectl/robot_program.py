@@ -58,12 +58,15 @@ JSON_VERSION = 1
 
 @dataclass(frozen=True)
 class ProgramInfo:
-    """What the header says about the job: its id, seed, best cost and whether it placed (None: unknown)."""
+    """What the header says about the job: its id, seed, best cost and whether it placed (None: unknown);
+    and, for a job learned with a compliant final approach, how long it lasts (the servoj stream turns
+    force mode on that long before its end)."""
 
     job_id: str
     seed: int | None = None
     best_cost: float | None = None
     placed: bool | None = None
+    compliant_s: float | None = None  # the compliant final approach's duration [s] (sim/compliance.py); None: rigid
 
 
 def num(x: float, decimals: int = DECIMALS) -> str:
@@ -133,6 +136,20 @@ def _release() -> list[str]:
     ]
 
 
+FORCE_MODE_LIMITS = (0.1, 0.1, 0.01, 0.17, 0.17, 0.17)  # x, y: speed [m/s]; z [m], rx ry rz [rad]: deviation
+
+
+def _force_mode_on(compliant_s: float) -> list[str]:
+    limits = ", ".join(f"{v:g}" for v in FORCE_MODE_LIMITS)
+    return [
+        f"# compliant final approach ({compliant_s:g} s, as simulated): tool x and y give way (zero target",
+        "# force), z and the rotations follow the program; limits: x, y speed m/s, the rest deviation m, rad.",
+        "# Tune the limits and the damping (force_mode_set_damping) on your cell before running at speed.",
+        "zero_ftsensor()",
+        f"force_mode(tool_pose(), [1, 1, 0, 0, 0, 0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], 2, [{limits}])",
+    ]
+
+
 def _program(name: str, body: list[str]) -> str:
     lines = [f"def {name}():", *("  " + line if line else "" for line in body), "end", f"{name}()"]
     return "\n".join(lines) + "\n"
@@ -146,7 +163,11 @@ def urscript_servoj(
     hold = int(np.ceil(HOLD_S / traj.dt_s - 1e-9))
     body = _header(traj, info, f"servoj stream, lookahead_time {lookahead_time_s:g} s, gain {gain:g}") + [""]
     body += _approach(traj) + ["", f"# replay: one servoj per {traj.dt_s * 1e3:g} ms sample"]
-    body += [f"servoj([{_vector(q)}], {servo})" for q in traj.q_rad]
+    stream = [f"servoj([{_vector(q)}], {servo})" for q in traj.q_rad]
+    if info.compliant_s is not None:
+        start = max(0, traj.n_samples - int(round(info.compliant_s * traj.time_scale / traj.dt_s)))
+        stream[start:start] = _force_mode_on(info.compliant_s)
+    body += stream
     body += [
         "",
         f"# hold the last waypoint {hold * traj.dt_s:g} s so the arm arrives (it lags by up to the lookahead time)",
@@ -158,6 +179,7 @@ def urscript_servoj(
         "end",
         f"stopj({STOP_ACCEL_RAD_S2:.1f})",
         *_release(),
+        *(["end_force_mode()"] if info.compliant_s is not None else []),
     ]
     return _program(function_name(info.job_id), body)
 

@@ -510,3 +510,21 @@ def test_export_fetches_the_result_from_the_gateway(job, capsys, tmp_path, zenoh
     (tmp_path / "doc.json").write_text(json.dumps(doc))
     offline = exported(capsys, tmp_path, tmp_path / "doc.json", "--format", "urscript")
     assert via_gateway.read_text() == offline and f"def placectl_{done.replace('-', '_')}():" in offline
+
+
+def test_a_compliant_program_turns_force_mode_on_for_its_final_approach_and_off_after_the_release(job, kin):
+    from placectl.robot_program import ProgramInfo, urscript_servoj
+
+    traj = joint_trajectory(job.seq, kin)
+    rigid = urscript_servoj(traj, ProgramInfo(JOB_ID))
+    assert "force_mode" not in rigid
+    lines = [line.strip() for line in urscript_servoj(traj, ProgramInfo(JOB_ID, compliant_s=2.0)).splitlines()]
+    on = next(i for i, line in enumerate(lines) if line.startswith("force_mode(tool_pose(), [1, 1, 0, 0, 0, 0]"))
+    servoj_before = sum(1 for line in lines[:on] if line.startswith("servoj(["))
+    assert servoj_before == traj.n_samples - round(2.0 / traj.dt_s)  # the last 2 s of the stream are compliant
+    assert lines[on - 1] == "zero_ftsensor()"
+    off = lines.index("end_force_mode()")
+    assert off > lines.index("sleep(0.6)") > on  # off only after the release
+    assert [line for line in lines if not line.startswith(("force_mode", "zero_ft", "end_force", "#"))] == [
+        line for line in (x.strip() for x in rigid.splitlines()) if not line.startswith("#")
+    ]
