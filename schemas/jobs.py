@@ -31,6 +31,7 @@ from placectl.schemas.job_fields import EventData, Printable, ReportData
 from placectl.schemas.options import MAX_BUDGET as MAX_BUDGET
 from placectl.schemas.options import MAX_ITERATIONS as MAX_ITERATIONS
 from placectl.schemas.options import MAX_WALL_S as MAX_WALL_S
+from placectl.schemas.options import MAX_WORLDS as MAX_WORLDS
 from placectl.schemas.options import JobOptions
 
 MAX_STATE_BYTES = 64 * 1024 * 1024  # a learner's checkpoint or result

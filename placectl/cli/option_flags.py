@@ -8,9 +8,11 @@ JobOptions's names, help texts and defaults instead of declaring them twice.
 The command's own parameters stay as they are; the decorator replaces ``options`` by a flag per field
 (``--`` and the field's name with dashes, or :data:`FLAG_NAMES`; a bool defaulting to True gets
 ``--name/--no-name``, one defaulting to False is a plain switch; a list or tuple is one comma-separated
-flag) and calls the command with the model built from them. Help: the field's description (a Literal's
-choices appended); default: the field's. A value the model refuses is one OptionError line naming the flag
-(exit 3), as ``--iterations must be between 0 and 100000; got -1``.
+flag) and calls the command with the model built from them; a flag not given on the command line is left
+out, so the model's default (or its own rule for a missing field) applies. Help: the field's description (a
+Literal's choices appended); default: the field's. Numbers are parsed by the model, so a value the model
+refuses, a non-number included, is one OptionError line naming the flag and its range (exit 3), as
+``--iterations must be between 0 and 100000; got -1``.
 """
 
 from __future__ import annotations
@@ -22,8 +24,10 @@ import typing
 from dataclasses import dataclass
 from typing import Any, Literal
 
+import click
 import typer
 import typer.core
+from click.core import ParameterSource
 from pydantic import BaseModel, ValidationError
 from pydantic.fields import FieldInfo
 
@@ -31,7 +35,13 @@ from placectl.cli.common import parse_floats
 from placectl.errors import OptionError
 
 FLAG_NAMES = {"jig_offset_m": "--jig-offset", "split_s": "--split", "smooth_s": "--smooth", "rate_hz": "--rate"}
-METAVARS = {"jig_offset_m": "DX,DY,DZ", "split_s": "T1,T2,...", "columns": "NAME,NAME,..."}
+METAVARS = {
+    "jig_offset_m": "DX,DY,DZ",
+    "split_s": "T1,T2,...",
+    "columns": "NAME,NAME,...",
+    "jig_tolerance": "XY_MM,Z_MM,YAW_DEG",
+}
+EXAMPLES = {"jig_tolerance": "2,1,0.5"}
 
 
 @dataclass(frozen=True)
@@ -43,6 +53,7 @@ class Flag:
     kind: str
     choices: tuple[str, ...] = ()
     count: int | None = None
+    range: str = ""  # the valid values in words, for a refusal of a list flag (its field's json_schema_extra)
 
 
 def _strip(annotation: Any) -> Any:
@@ -66,7 +77,8 @@ def flag_of(name: str, info: FieldInfo) -> Flag:
     if origin in (tuple, list):
         inner = [_strip(a) for a in typing.get_args(annotation) if a is not Ellipsis]
         kind = "strings" if inner and inner[0] is str else "floats"
-        return Flag(name, flag, kind, count=len(inner) if origin is tuple else None)
+        extra = info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
+        return Flag(name, flag, kind, count=len(inner) if origin is tuple else None, range=str(extra.get("range", "")))
     if annotation in (bool, int, float, str):
         return Flag(name, flag, annotation.__name__)
     raise TypeError(f"no flag for field {name!r} of type {info.annotation!r}")
@@ -86,9 +98,10 @@ def _typer_param(f: Flag, info: FieldInfo) -> inspect.Parameter:
     if f.kind in ("floats", "strings"):  # one comma-separated flag; absent: the model's default
         option = typer.Option(None, f.flag, help=help_text, metavar=METAVARS.get(f.field))
         return _param(f.field, str | None, option)
-    python_type = {"int": int, "float": float}.get(f.kind, str)
-    annotation = python_type if default is not None else python_type | None
-    return _param(f.field, annotation, typer.Option(default, f.flag, help=help_text))
+    # numbers reach the model as text: its refusal of a non-number names the flag and the range (exit 3)
+    metavar = {"int": "INTEGER", "float": "FLOAT"}.get(f.kind)
+    annotation = str if default is not None else str | None
+    return _param(f.field, annotation, typer.Option(default, f.flag, help=help_text, metavar=metavar))
 
 
 def _param(name: str, annotation: Any, option: Any) -> inspect.Parameter:
@@ -102,8 +115,11 @@ def _parse(f: Flag, value: Any) -> Any:
     if f.kind == "choice" and value not in f.choices:
         raise OptionError(f"{f.flag} must be one of {', '.join(f.choices)}; got {value!r}")
     if f.kind == "floats":
-        example = ",".join(["0"] * f.count) if f.count else "2.1,4.5,7.0"
-        return parse_floats(value, f.flag, count=f.count, example=example)
+        example = EXAMPLES.get(f.field) or (",".join(["0"] * f.count) if f.count else "2.1,4.5,7.0")
+        try:
+            return parse_floats(value, f.flag, count=f.count, example=example)
+        except OptionError as err:
+            raise OptionError(f"{err} ({f.range})" if f.range else str(err)) from None
     if f.kind == "strings":
         return [part.strip() for part in value.split(",")]
     return value
@@ -129,6 +145,7 @@ def _number(v: float) -> str:
 
 
 RANGE_ERRORS = {"greater_than", "greater_than_equal", "less_than", "less_than_equal"}
+NUMBER_ERRORS = {"float_parsing", "float_type", "int_parsing", "int_type", "int_from_float", "finite_number"}
 
 
 def _refusal(model: type[BaseModel], flags: dict[str, Flag], exc: ValidationError) -> OptionError:
@@ -137,8 +154,12 @@ def _refusal(model: type[BaseModel], flags: dict[str, Flag], exc: ValidationErro
     flag = flags[name].flag if name in flags else name or "options"
     got = first.get("input")
     info = model.model_fields.get(name)
-    if first["type"] in RANGE_ERRORS and len(first["loc"]) == 1 and info is not None and (bounds := _bounds(info)):
-        return OptionError(f"{flag} must be {bounds}; got {got!r}")
+    if len(first["loc"]) == 1 and info is not None and (bounds := _bounds(info)):
+        if first["type"] in RANGE_ERRORS:
+            return OptionError(f"{flag} must be {bounds}; got {got!r}")
+        if first["type"] in NUMBER_ERRORS:
+            what = "an integer" if first["type"].startswith("int") else "a number"
+            return OptionError(f"{flag} must be {what} {bounds}; got {got!r}")
     message = first["msg"].removeprefix("Value error, ").replace("Input should be", "must be")
     return OptionError(f"{flag}: {message} (got {got!r})")
 
@@ -166,7 +187,11 @@ def option_flags(model: type[BaseModel], *, param: str = "options", exclude: fro
 
         @functools.wraps(fn)
         def command(*args, **kwargs):
+            ctx = click.get_current_context(silent=True)
+            defaults = (ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP)
             values = {n: kwargs.pop(n) for n in flags}
+            if ctx is not None:  # a flag not given: the model's default, or its rule for a missing field
+                values = {n: None if ctx.get_parameter_source(n) in defaults else v for n, v in values.items()}
             return fn(*args, **kwargs, **{param: options_from_flags(model, flags, values)})
 
         command.__signature__ = sig.replace(parameters=own + added)

@@ -78,7 +78,8 @@ def decode_request(op: str, payload: bytes, settings: GatewaySettings) -> Messag
 
 def within_limits(options: JobOptions, settings: GatewaySettings) -> JobOptions:
     """The options a job runs with: RefusedError (one line: option, value, allowed range) for a budget,
-    iteration budget or wall-time limit over this gateway's; a budget or wall time left None gets the maximum."""
+    iteration budget, wall-time limit or number of worlds over this gateway's; a budget or wall time left
+    None gets the maximum."""
     if options.iterations > settings.max_iterations:
         raise RefusedError(
             f"option iterations={options.iterations} refused: this gateway accepts 0 to "
@@ -93,6 +94,11 @@ def within_limits(options: JobOptions, settings: GatewaySettings) -> JobOptions:
         raise RefusedError(
             f"option max_wall_s={options.max_wall_s:g} refused: this gateway accepts more than 0 and "
             f"at most {settings.max_wall_s:g} s (PLACE_GATEWAY_MAX_WALL_S)"
+        )
+    if options.worlds > settings.max_worlds:
+        raise RefusedError(
+            f"option worlds={options.worlds} refused: this gateway accepts 1 to "
+            f"{settings.max_worlds} worlds (PLACE_GATEWAY_MAX_WORLDS)"
         )
     filled = {
         "budget": settings.max_budget if options.budget is None else options.budget,

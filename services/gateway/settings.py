@@ -13,7 +13,7 @@ from typing import ClassVar
 from pydantic import Field
 
 from placectl.gateway.store import DEFAULT_MAX_JOBS_PER_CLIENT, StoreLimits
-from placectl.schemas.jobs import MAX_BUDGET, MAX_ITERATIONS, MAX_LEASE_S, MAX_WALL_S
+from placectl.schemas.jobs import MAX_BUDGET, MAX_ITERATIONS, MAX_LEASE_S, MAX_WALL_S, MAX_WORLDS
 from placectl.settings import MaxDemoBytes, ZenohClientSettings, env
 from placectl.settings_util import DEFAULT_MAX_DEMO_BYTES
 
@@ -25,6 +25,7 @@ DEFAULT_MAX_BUDGET = 100_000
 DEFAULT_MAX_ITERATIONS = 10_000
 DEFAULT_MAX_WALL_S = 86_400.0
 DEFAULT_MAX_QUEUED_SUBMITS = 8
+DEFAULT_MAX_WORLDS = 64
 
 
 class GatewaySettings(ZenohClientSettings):
@@ -68,6 +69,12 @@ class GatewaySettings(ZenohClientSettings):
         le=MAX_WALL_S,
         allow_inf_nan=False,
         description="longest wall-time limit a job may ask for [s]",
+    )
+    max_worlds: int = Field(
+        default=DEFAULT_MAX_WORLDS,
+        ge=1,
+        le=MAX_WORLDS,
+        description="most training worlds a job may ask for (each candidate is simulated in every one)",
     )
 
     def limits(self) -> StoreLimits:
