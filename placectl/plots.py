@@ -82,3 +82,24 @@ def plot_cost_history(history, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_envelope(robustness, path: Path) -> None:
+    """A robust job's envelope: the learned program's placed share against the scale of the declared
+    uncertainty (schemas/result.py Robustness), the training and validation shares marked at 1x."""
+    plt = _pyplot()
+    scales = [row.scale for row in robustness.envelope]
+    shares = [row.placed_share for row in robustness.envelope]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(scales, shares, "o-", color="C0", label=f"fresh worlds ({robustness.validation_worlds} per scale)")
+    if robustness.train_placed_share is not None:
+        ax.plot([1.0], [robustness.train_placed_share], "s", color="C1", label="training worlds (best candidate)")
+    ax.axvline(1.0, color="0.6", lw=0.8, ls="--")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_xlabel("scale of the declared tolerance")
+    ax.set_ylabel("placed share")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -9,7 +9,7 @@ import numpy as np
 
 from placectl.dmp.dmp import DmpSequence
 from placectl.schemas.convert_dmp import sequence_to_model
-from placectl.schemas.result import RESULT_FORMAT, HistoryRow, JobResult, ResultSummary
+from placectl.schemas.result import RESULT_FORMAT, EnvelopeRow, HistoryRow, JobResult, ResultSummary, Robustness
 from placectl.search.loop import LearnResult, Progress
 
 SERVICE_FIELDS = {"claims", "resumed_from", "evaluator", "learner_id"}
@@ -33,6 +33,19 @@ def history_row(p: Progress) -> HistoryRow:
     )
 
 
+def robustness_model(r) -> Robustness | None:
+    """search/validation.py's Robustness as the document's (None stays None)."""
+    if r is None:
+        return None
+    return Robustness(
+        train_placed_share=r.train_placed_share,
+        validation_placed_share=r.validation_placed_share,
+        validation_worlds=r.validation_worlds,
+        envelope=[EnvelopeRow(scale=scale, placed_share=share) for scale, share in r.envelope],
+        peak_force_n_p95=r.peak_force_n_p95,
+    )
+
+
 def job_result(
     *,
     initial: DmpSequence,
@@ -44,12 +57,17 @@ def job_result(
     seed: int,
     demo_pose: np.ndarray | None = None,
     job_id: str | None = None,
+    robustness=None,
+    target_end_pose: np.ndarray | None = None,
+    jig_offset_m: tuple[float, float, float] | None = None,
     **service: int | str | None,
 ) -> JobResult:
     """The result document of a search that started from ``initial`` and learned ``learned`` (its best
     parameters, which ``placed`` the part or did not, ``reason`` saying why not). ``demo_pose`` (T, n_dof):
-    the cost's reference [m, rad]. ``service``: the learner service's own summary fields (claims,
-    resumed_from, evaluator, learner_id)."""
+    the cost's reference [m, rad]; ``robustness``: a robust job's search/validation.py Robustness;
+    ``target_end_pose`` (n_dof,) and ``jig_offset_m`` (3,): what a replay needs (placectl simulate
+    --result). ``service``: the learner service's own summary fields (claims, resumed_from, evaluator,
+    learner_id)."""
     if unknown := set(service) - SERVICE_FIELDS:
         raise TypeError(f"not a summary field of the learner service: {', '.join(sorted(unknown))}")
     summary = ResultSummary(
@@ -73,4 +91,7 @@ def job_result(
         best_theta=[float(v) for v in result.best_theta],
         history=[history_row(p) for p in result.history],
         demo_pose=None if demo_pose is None else np.asarray(demo_pose, dtype=float),
+        target_end_pose=None if target_end_pose is None else np.asarray(target_end_pose, dtype=float),
+        jig_offset_m=None if jig_offset_m is None else tuple(float(v) for v in jig_offset_m),
+        robustness=robustness_model(robustness),
     )

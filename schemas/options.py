@@ -161,6 +161,17 @@ class JobOptions(BaseModel):
         le=MAX_VALIDATION_WORLDS,
         description="fresh worlds the learned program is replayed in after a robust search; 0 = no validation",
     )
+    force_limit_n: float = Field(
+        default=60.0,
+        gt=0,
+        le=MAX_FORCE_N,
+        allow_inf_nan=False,
+        description="peak contact force [N] above which the cost adds --force-weight times the relative excess "
+        "(placing needs under 100 N anyway)",
+    )
+    force_weight: float = Field(
+        default=0.0, ge=0, le=1e6, allow_inf_nan=False, description="weight of the peak-force term; 0 = off"
+    )
     split_s: Annotated[list[SplitS] | None, AfterValidator(_check_split)] = Field(
         default=None, max_length=100, description="manual split times [s], e.g. 2.1,4.5,7.0 (default: automatic)"
     )
@@ -219,6 +230,11 @@ class JobOptions(BaseModel):
         except (TypeError, ValueError):
             return data  # the field's own check says what is wrong
         return {**data, "budget": DEFAULT_BUDGET * min(max(k, 1), MAX_WORLDS)}
+
+    @property
+    def robust(self) -> bool:
+        """More than one training world or an uncertainty declared (search/robust.py RobustSpec.nominal)."""
+        return self.worlds > 1 or self.tolerances() != Tolerances()
 
     def tolerances(self) -> Tolerances:
         return Tolerances(**{name: getattr(self, name) for name in Tolerances.model_fields})

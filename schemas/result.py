@@ -58,6 +58,44 @@ class HistoryRow(_Document):
     sigma_norms: dict[str, float] | None = Field(default=None, description="exploration: weights, goals")
 
 
+class EnvelopeRow(_Document):
+    """The learned program replayed in worlds drawn from ``scale`` times the declared uncertainty."""
+
+    scale: float
+    placed_share: float = Field(description="share of those worlds it placed in")
+
+
+class Robustness(_Document):
+    """How the learned program of a robust job fares outside its training worlds (search/validation.py)."""
+
+    train_placed_share: float | None = Field(
+        default=None, description="share of its training worlds the learned program placed in"
+    )
+    validation_placed_share: float | None = Field(
+        default=None, description="share of the fresh validation worlds it placed in (None: no validation)"
+    )
+    validation_worlds: int = Field(default=0, description="number of validation worlds")
+    envelope: list[EnvelopeRow] = Field(default=[], description="placed share at 0.5, 1, 1.5, 2 x the tolerance")
+    peak_force_n_p95: float | None = Field(
+        default=None, description="95th percentile of the peak contact force [N] over the validation worlds"
+    )
+
+    def describe(self) -> str:
+        """One line for a terminal: the shares, the envelope and the force."""
+
+        def share(v: float | None) -> str:
+            return "-" if v is None else f"{v:.2f}"
+
+        line = f"robustness: placed in training {share(self.train_placed_share)}"
+        if self.validation_worlds:
+            envelope = ", ".join(f"{row.scale:g}x {row.placed_share:.2f}" for row in self.envelope)
+            line += (
+                f", in {self.validation_worlds} fresh worlds {share(self.validation_placed_share)}; "
+                f"envelope {envelope}; peak force p95 {self.peak_force_n_p95:.0f} N"
+            )
+        return line + ("" if self.validation_worlds else " (no validation)")
+
+
 class JobResult(_Document):
     """A learning job's result: the learned and the initial DMP sequence, the summary, the history."""
 
@@ -71,6 +109,13 @@ class JobResult(_Document):
     demo_pose: NDArray | None = Field(
         default=None, description="(T, n_dof) the cost's reference trajectory on the plan grid [m, rad]"
     )
+    target_end_pose: NDArray | None = Field(
+        default=None, description="(n_dof,) the pre-check's target end pose [m, rad] (placectl simulate --result)"
+    )
+    jig_offset_m: tuple[float, float, float] | None = Field(
+        default=None, description="DX,DY,DZ [m]: where the job's jig stood, moved from the demonstration's"
+    )
+    robustness: Robustness | None = Field(default=None, description="a robust job's validation; None: nominal")
 
     def to_json(self, **dump) -> str:
         """The document's JSON text (only the fields it was given: ``exclude_unset``)."""

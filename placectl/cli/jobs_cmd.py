@@ -163,11 +163,10 @@ def _age(at: float) -> str:
 @app.command()
 def status(job_id: JobIdArg, as_json: JsonFlag = False, connect: ConnectOpt = None, config: ConfigOpt = None) -> None:
     """Everything the gateway knows about one job."""
-    from placectl.clients.gateway import show_job
-
-    shown = _ask_about_job(show_job, job_id, connect, config)
+    shown, robustness = _ask_about_job(_show_with_robustness, job_id, connect, config)
     if as_json:
-        print_json(shown.model_dump(mode="json"))
+        robust = None if robustness is None else robustness.model_dump(mode="json")
+        print_json({**shown.model_dump(mode="json"), "robustness": robust})
         return
     j, o = shown.job, shown.options
     print(f"{j.job_id}  {j.state.value}  {j.filename} ({shown.demo_bytes} bytes, sha256 {shown.demo_sha256[:12]})")
@@ -189,6 +188,21 @@ def status(job_id: JobIdArg, as_json: JsonFlag = False, connect: ConnectOpt = No
         print(f"  error: {j.error}")
     print(f"  options: {' '.join(f'{k}={v}' for k, v in o.model_dump(mode='json').items())}")
     print(f"  events 0-{shown.next_seq - 1} (`placectl watch {j.job_id}`)")
+    if robustness is not None:
+        print(f"  {robustness.describe()}")
+
+
+def _show_with_robustness(session, job_id: str):
+    """The gateway's ShowReply and, for a finished robust job, its result's robustness (None otherwise)."""
+    from placectl.cli.progress_view import TERMINAL
+    from placectl.cli.result_cmd import result_doc
+    from placectl.clients.gateway import job_result, show_job
+
+    shown = show_job(session, job_id)
+    if shown.job.state not in TERMINAL or not shown.options.robust:
+        return shown, None
+    doc = result_doc(job_result(session, job_id))
+    return shown, None if doc is None else doc.robustness
 
 
 @app.command()

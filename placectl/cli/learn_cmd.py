@@ -97,10 +97,10 @@ def learn(
         printer.close()
     doc = result_of(job, spec)
     s = doc.summary
-    if out is not None:
-        write_outputs(out, job, doc)
+    written = write_outputs(out, job, doc) if out is not None else []
     if as_json:
-        print_json(s.model_dump(mode="json", exclude_unset=True))
+        robustness = None if doc.robustness is None else doc.robustness.model_dump(mode="json")
+        print_json({**s.model_dump(mode="json", exclude_unset=True), "robustness": robustness})
     else:
         print(
             f"placed: {'yes' if s.placed else 'no'}   best cost {fmt_cost(s.best_cost)}   {s.iterations} iterations, "
@@ -108,16 +108,19 @@ def learn(
         )
         if s.reason:
             print(f"why not placed: {s.reason}")
+        if doc.robustness is not None:
+            print(doc.robustness.describe())
     if out is not None:
-        note(f"wrote {out}/result.json, learned.json, initial.json, history.json, trajectories.png, cost.png")
+        note(f"wrote {out}/{', '.join(written)}")
     return 0 if s.placed else int(ExitCode.NOT_PLACED)
 
 
-def write_outputs(out: Path, job, doc: JobResult) -> None:
-    """The result document's files (result_files.write_result_files) and the plots."""
-    from placectl.cli.result_files import write_result_files
+def write_outputs(out: Path, job, doc: JobResult) -> list[str]:
+    """The result document's files (result_files.write_result_files) and the plots; the names written."""
+    from placectl.cli.result_files import plot_robustness, write_result_files
     from placectl.plots import plot_cost_history, plot_learned
 
-    write_result_files(out, doc)
+    written = write_result_files(out, doc)
     plot_learned(job.problem.demo_pose, job.initial, job.learned, out / "trajectories.png")
     plot_cost_history(job.result.history, out / "cost.png")
+    return [*written, "trajectories.png", "cost.png", *plot_robustness(out, doc)]

@@ -43,7 +43,7 @@ def result(
                 f"job {job_id} is {reply.state.value}: no result yet; `placectl watch {job_id}` waits for it"
             )
         events = _all_events(session, job_id) if out is not None else []
-    doc = _result_doc(reply)
+    doc = result_doc(reply)
     written: list[str] = []
     if out is not None:
         written = write_result(out, reply, events)
@@ -70,13 +70,15 @@ def result(
             if value is not None:
                 line += f"   {name.replace('_', ' ')} {fmt_cost(value) if name == 'best_cost' else value}"
         print(line + (f"   error: {reply.error}" if reply.error else ""))
+        if doc is not None and doc.robustness is not None:
+            print(doc.robustness.describe())
         if not reply.result:
             note(f"job {job_id} has no result ({reply.state.value})")
     if written:
         note(f"wrote {', '.join(written)} in {out}")
 
 
-def _result_doc(reply):
+def result_doc(reply):
     """The reply's result document, or None when it has none or its bytes are not one (said on stderr)."""
     from placectl.cli.result_files import parse_json, result_model
 

@@ -8,8 +8,9 @@
     DIR/history.json      the history (``result --out``: the job's progress events if the document has none).
 
 ``result --out`` adds summary.json (the gateway's view: job id, state, summary, error), trajectory.json
-(the sequences' planned poses) and the plots cost.png and trajectories.png. :func:`read_result_file`
-reads either layout back into one JobResult.
+(the sequences' planned poses) and the plots cost.png and trajectories.png. Both add robustness.png (the
+envelope) for a robust job that was validated. :func:`read_result_file` reads either layout back into
+one JobResult.
 """
 
 from __future__ import annotations
@@ -101,7 +102,17 @@ def write_result(out: Path, reply, events: list[ProgressEvent]) -> list[str]:
             written.append("trajectory.json")
         if "initial" in seqs and _plot(lambda: _plot_trajectories(doc, seqs, out / "trajectories.png")):
             written.append("trajectories.png")
-    return written
+    return written + plot_robustness(out, doc)
+
+
+def plot_robustness(out: Path, doc: JobResult) -> list[str]:
+    """robustness.png, the envelope of a validated robust job (placectl.plots.plot_envelope); its name, or []."""
+    from placectl.plots import plot_envelope
+
+    r = doc.robustness
+    if r is None or not r.envelope or not _plot(lambda: plot_envelope(r, out / "robustness.png")):
+        return []
+    return ["robustness.png"]
 
 
 def _readable(reply) -> JobResult:

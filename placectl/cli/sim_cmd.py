@@ -1,4 +1,5 @@
-"""``placectl simulate`` and ``placectl demo generate``: the simulator, locally."""
+"""``placectl simulate`` and ``placectl demo generate``: the simulator, locally (simulate's worlds and
+learned results: sim_replay.py)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from placectl.cli.common import build_options, note, parse_floats, print_json, r
 from placectl.cli.encode_cmd import max_demo_bytes
 from placectl.cli.option_flags import option_flags
 from placectl.errors import OptionError
+from placectl.schemas.options import MAX_SEED, MAX_VALIDATION_WORLDS, Tolerances
 from placectl.schemas.read_options import ReadOptions
 
 demo_app = typer.Typer(help="Demonstrations to learn from.", no_args_is_help=True)
@@ -28,41 +30,89 @@ def jig_offset(text: str | None) -> tuple[float, float, float]:
 
 @app.command()
 @option_flags(ReadOptions, param="read")
+@option_flags(Tolerances, param="tolerances")
 def simulate(
-    demo: Path = typer.Argument(..., help="demonstration CSV"),
-    jig_offset_m: str | None = typer.Option(None, "--jig-offset", help="DX,DY,DZ [m]: the jig moved from where it was"),
+    demo: Path | None = typer.Argument(None, help="demonstration CSV (or --result)"),
+    result_path: Path | None = typer.Option(
+        None, "--result", help="replay a learned result: result.json or its directory (learn --out, result --out)"
+    ),
+    jig_offset_m: str | None = typer.Option(
+        None, "--jig-offset", help="DX,DY,DZ [m]: the jig moved from where it was (--result: the job's own)"
+    ),
     split: str | None = typer.Option(None, "--split", help="manual split times [s]"),
+    worlds: int = typer.Option(20, "--worlds", help="random worlds drawn from the tolerances (none declared: 1)"),
+    seed: int = typer.Option(0, "--seed", help="seed of the worlds (a job's seed and --worlds M: its validation's)"),
     as_json: bool = typer.Option(False, "--json", help="print JSON on stdout"),
-    render: Path | None = typer.Option(None, "--render", help="write a PNG of the final state"),
+    render: Path | None = typer.Option(None, "--render", help="write a PNG of the final state (nominal world)"),
     read: ReadOptions | None = None,
+    tolerances: Tolerances | None = None,
 ) -> None:
-    """Encode DEMO and run its initial DMP sequence in the MuJoCo simulation of the UR5 and the jig."""
+    """Run a demonstration's encoded DMPs, or a learned result's (--result), in the MuJoCo simulation of the
+    UR5 and the jig: in the nominal world, or with tolerances in --worlds random worlds (exit 0 when every
+    world placed, 10 when not)."""
     import numpy as np
 
-    from placectl.dmp.pipeline import encode_demo
-    from placectl.dmp.pose import POSE_DOFS, is_angle
-    from placectl.schemas.convert_dmp import sequence_from_model
-    from placectl.schemas.encode import EncodeOptions
+    from placectl.cli.sim_replay import print_world_rows, world_rows
+    from placectl.search.robust import uncertainty_of
     from placectl.sim.samples import SampleEvaluator
     from placectl.sim.scene import JigPose, SceneConfig
 
-    offset = jig_offset(jig_offset_m)
-    options = build_options(
-        EncodeOptions,
-        read=read,
-        split_s=parse_floats(split, "--split"),
-    )
-    limit = max_demo_bytes()
-    encoded = encode_demo(read_demo_file(demo, limit), options, source=str(demo), max_bytes=limit)
-    seq = sequence_from_model(encoded.sequence)
-    scene = SceneConfig(jig_pose=JigPose().moved(offset))
+    if (demo is None) == (result_path is None):
+        raise OptionError("simulate takes a DEMO file or --result PATH (one of the two)")
+    if not 1 <= worlds <= MAX_VALIDATION_WORLDS:
+        raise OptionError(f"--worlds must be between 1 and {MAX_VALIDATION_WORLDS}; got {worlds}")
+    if not 0 <= seed <= MAX_SEED:
+        raise OptionError(f"--seed must be between 0 and {MAX_SEED}; got {seed}")
+    uncertainty = uncertainty_of(tolerances)
+    if render is not None and not uncertainty.nominal:
+        raise OptionError("--render draws the nominal world: leave out the tolerances to use it")
+    replay = _replay(demo, result_path, jig_offset_m, split, read)
+    scene = SceneConfig(jig_pose=JigPose().moved(np.asarray(replay.jig_offset_m)))
     evaluator = SampleEvaluator(scene)
-    result = evaluator.evaluate(seq, np.asarray(encoded.demo.positions), seq.weights()[None], seq.goals()[None])[0]
+    if not uncertainty.nominal:
+        out = world_rows(uncertainty, worlds, seed, evaluator, replay)
+        print_json(out) if as_json else print_world_rows(out)
+        return 0 if out["placed_share"] == 1.0 else 10
+    result = _nominal(evaluator, replay, as_json)
     if render is not None:
         from placectl.render import render_png
 
         sim = evaluator.simulator
         render_png(sim.model, sim.data, render, lookat_m=scene.jig_pose.pos_m)
+        note(f"wrote {render}")
+    return 0 if result.placed else 10
+
+
+def _replay(demo: Path | None, result_path: Path | None, jig_offset_m: str | None, split: str | None, read):
+    """What to run: the demonstration's encoding, or the learned result's sequence."""
+    import numpy as np
+
+    from placectl.cli.sim_replay import Replay, replay_of_result
+    from placectl.dmp.pipeline import encode_demo
+    from placectl.schemas.convert_dmp import sequence_from_model
+    from placectl.schemas.encode import EncodeOptions
+
+    offset = None if jig_offset_m is None else jig_offset(jig_offset_m)
+    if result_path is not None:
+        if split is not None or read != ReadOptions():
+            raise OptionError("--split and the reading options apply to a DEMO file, not to --result")
+        return replay_of_result(result_path, offset)
+    options = build_options(EncodeOptions, read=read, split_s=parse_floats(split, "--split"))
+    limit = max_demo_bytes()
+    encoded = encode_demo(read_demo_file(demo, limit), options, source=str(demo), max_bytes=limit)
+    seq = sequence_from_model(encoded.sequence)
+    return Replay(seq, np.asarray(encoded.demo.positions), None, offset or (0.0, 0.0, 0.0), str(demo))
+
+
+def _nominal(evaluator, replay, as_json: bool):
+    """The replay in the nominal world, printed (as JSON, or a summary); its SampleResult."""
+    import numpy as np
+
+    from placectl.cli.sim_replay import run_in_worlds, world_row
+    from placectl.dmp.pose import POSE_DOFS, is_angle
+    from placectl.sim.worlds import NOMINAL_WORLD
+
+    result = run_in_worlds(evaluator, replay, None)[0]
     out = {
         "placed": result.placed,
         "executed": result.executed,
@@ -72,30 +122,31 @@ def simulate(
         "pose_error": dict(zip(POSE_DOFS, [None if np.isnan(v) else float(v) for v in result.pose_error])),
         "peak_force_n": result.peak_force_n,
         "reason": result.reason,
-        "jig_offset_m": list(offset),
-        "segments": len(seq.segments),
+        "jig_offset_m": list(replay.jig_offset_m),
+        "segments": len(replay.sequence.segments),
+        "source": replay.source,
+        "placed_share": float(result.placed),
+        "rows": [world_row(0, NOMINAL_WORLD, result)],
     }
     if as_json:
         print_json(out)
-    else:
-        err = result.pose_error
+        return result
+    err = result.pose_error
+    print(
+        f"placed: {'yes' if result.placed else 'no'}   executed: {'yes' if result.executed else 'no'}   "
+        f"ik_fraction: {result.ik_fraction:.3f}   cost: {result.cost:.3f}   peak force: {result.peak_force_n:.1f} N"
+    )
+    if result.executed:
         print(
-            f"placed: {'yes' if result.placed else 'no'}   executed: {'yes' if result.executed else 'no'}   "
-            f"ik_fraction: {result.ik_fraction:.3f}   cost: {result.cost:.3f}   peak force: {result.peak_force_n:.1f} N"
-        )
-        if result.executed:
-            print(
-                "pose error in the jig frame: "
-                + "  ".join(
-                    f"{k} {v * (1 if is_angle(i) else 1e3):+.2f} {'rad' if is_angle(i) else 'mm'}"
-                    for i, (k, v) in enumerate(zip(POSE_DOFS, err))
-                )
+            "pose error in the jig frame: "
+            + "  ".join(
+                f"{k} {v * (1 if is_angle(i) else 1e3):+.2f} {'rad' if is_angle(i) else 'mm'}"
+                for i, (k, v) in enumerate(zip(POSE_DOFS, err))
             )
-        if result.reason:
-            print(f"why not placed: {result.reason}")
-    if render is not None:
-        note(f"wrote {render}")
-    return 0 if result.placed else 10
+        )
+    if result.reason:
+        print(f"why not placed: {result.reason}")
+    return result
 
 
 @demo_app.command("generate")

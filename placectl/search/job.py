@@ -6,7 +6,8 @@ service, evaluates on sim workers and checkpoints the search after every iterati
 submit`` and the learner turn options into the search's types), :func:`encode_options_of`,
 :func:`problem_of` and :func:`new_run`. ``run_job`` is these steps with the encoding and the rollouts done
 locally, so the same options and seed give the same result in both; :func:`result_of` is its result
-document (schemas/result.py), as the learner service assembles it.
+document (schemas/result.py), as the learner service assembles it. A robust job (robust.py) searches
+through :func:`robust.robust_evaluator` and is then validated (validation.py) with the same evaluator.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from placectl.search.loop import LearnConfig, LearnResult, LearnRun, Progress
 from placectl.search.optimizers import make_optimizer
 from placectl.search.params import ParamLayout
 from placectl.search.problem import SWITCHES_OFF, Problem, Switches, prepare
+from placectl.search.robust import Risk, RobustSpec, robust_evaluator, uncertainty_of
+from placectl.search.validation import Robustness, validate
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,7 @@ class JobSpec:
     jig_offset_m: tuple[float, float, float] = DEFAULTS.jig_offset_m
     seed: int = DEFAULTS.seed
     workers: int = 1
+    robust: RobustSpec = RobustSpec()
 
 
 THESIS_SPEC = JobSpec(switches=SWITCHES_OFF, config=LearnConfig(optimizer="thesis", max_rollouts=None), subspace="all")
@@ -54,6 +58,7 @@ class JobOutcome:
     learned: DmpSequence
     result: LearnResult
     learned_rollout: object  # SampleResult of the learned parameters (kept by the search, not re-simulated)
+    robustness: Robustness | None = None  # a robust job's validation (None: a nominal job)
 
 
 def with_params(seq: DmpSequence, layout: ParamLayout, theta: np.ndarray) -> DmpSequence:
@@ -74,6 +79,8 @@ def spec_from_options(options: JobOptions, *, workers: int = 1) -> JobSpec:
             jig_frame=options.jig_frame,
             known_target=options.known_target,
             shaping=options.shaping,
+            force_limit_n=options.force_limit_n,
+            force_weight=options.force_weight,
         ),
         config=LearnConfig(
             optimizer=options.optimizer,
@@ -82,11 +89,19 @@ def spec_from_options(options: JobOptions, *, workers: int = 1) -> JobSpec:
             stop_on_placed=not options.keep_going,
             target_cost=options.target_cost,
             max_wall_s=options.max_wall_s,
+            worlds_per_sample=options.worlds,
         ),
         subspace=options.subspace,
         jig_offset_m=tuple(float(v) for v in options.jig_offset_m),
         seed=options.seed,
         workers=workers,
+        robust=RobustSpec(
+            uncertainty=uncertainty_of(options.tolerances()),
+            worlds=options.worlds,
+            risk=Risk.parse(options.risk),
+            placed_share=options.placed_share,
+            validation_worlds=options.validation_worlds,
+        ),
     )
 
 
@@ -119,11 +134,23 @@ def run_job(data: bytes, spec: JobSpec, *, source: str = "<demo>", on_progress=N
     run = new_run(problem, spec)
     evaluate = make_evaluator(problem, spec.workers)
     try:
-        result = run.run(evaluate, on_progress=on_progress, should_stop=should_stop)
+        search = robust_evaluator(evaluate, spec.robust, spec.seed)  # evaluate itself for a nominal job
+        result = run.run(search, on_progress=on_progress, should_stop=should_stop)
+        robustness = robustness_of(evaluate, run.layout, result, spec)
     finally:
         evaluate.close()
     learned = with_params(problem.sequence, run.layout, result.best_theta)
-    return JobOutcome(problem, problem.sequence, learned, result, result.best_result)  # simulated in the search
+    # the learned rollout was simulated in the search
+    return JobOutcome(problem, problem.sequence, learned, result, result.best_result, robustness)
+
+
+def robustness_of(inner, layout: ParamLayout, result: LearnResult, spec: JobSpec) -> Robustness | None:
+    """A robust job's validation of its best parameters with the (unwrapped) evaluator ``inner``; None for
+    a nominal job."""
+    if spec.robust.nominal:
+        return None
+    weights, goals = layout.unflatten(result.best_theta[None])
+    return validate(inner, weights, goals, spec.robust, spec.seed, result.best_share)
 
 
 def result_of(outcome: JobOutcome, spec: JobSpec, job_id: str | None = None) -> JobResult:
@@ -138,6 +165,9 @@ def result_of(outcome: JobOutcome, spec: JobSpec, job_id: str | None = None) -> 
         seed=spec.seed,
         demo_pose=outcome.problem.demo_pose,
         job_id=job_id,
+        robustness=outcome.robustness,
+        target_end_pose=outcome.problem.target_end_pose,
+        jig_offset_m=spec.jig_offset_m,
     )
 
 

@@ -7,7 +7,9 @@ whether rollouts run in this process, in a pool, or on sim workers over Zenoh; t
 on the inputs and the seed (the callback must return results in the order of the samples).
 
 Limits: the rollout budget is never exceeded, the search stops before a generation that would not fit
-in what is left of it (budget 300 with 10 samples per generation: 1 + 29 x 10 = 291 rollouts). The wall
+in what is left of it (budget 300 with 10 samples per generation: 1 + 29 x 10 = 291 rollouts). A robust
+search (robust.py) simulates each sample in ``worlds_per_sample`` worlds, and every one is a rollout:
+``rollouts`` and the budget count them all (K per sample). The wall
 time is the time spent in the iterations (rollouts, optimiser, the progress hook), summed over every
 process that ran the search (``wall_s`` is part of the state); it is checked after each iteration, so a
 run stops at most one iteration after its ``max_wall_s`` (then the result is time-dependent, unlike
@@ -52,6 +54,7 @@ class LearnConfig:
     target_cost: float | None = DEFAULTS.target_cost
     popsize: int = 10
     max_wall_s: float | None = DEFAULTS.max_wall_s  # wall time of the search [s]
+    worlds_per_sample: int = DEFAULTS.worlds  # rollouts per evaluated sample (robust.py: K training worlds)
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,7 @@ class LearnResult:
     best_placed: bool | None = None  # did the best sample place (None: a run checkpointed before this was kept)
     best_reason: str = ""  # the best sample's reason ('' when placed)
     best_result: object | None = None  # its SampleResult, if simulated in this process
+    best_share: float | None = None  # the share of its worlds it placed in (None: not kept by the checkpoint)
 
 
 class LearnRun:
@@ -101,6 +105,7 @@ class LearnRun:
         self.best_cost = float("inf")
         self.best_placed: bool | None = None
         self.best_reason = ""
+        self.best_share: float | None = None  # the best sample's placed share of its worlds (robust.py)
         self.best_result: object | None = None  # the best sample's SampleResult (not checkpointed)
         self.placed = False
         self.first_placed: int | None = None
@@ -113,12 +118,13 @@ class LearnRun:
         return state
 
     def __setstate__(self, state: dict) -> None:
-        self.__dict__.update({"best_placed": None, "best_reason": "", **state, "best_result": None})
+        self.__dict__.update({"best_placed": None, "best_reason": "", "best_share": None, **state, "best_result": None})
 
     def _keep_best(self, theta: np.ndarray, result) -> None:
         """``theta`` (n_theta,) and its SampleResult are the best so far."""
         self.best_theta, self.best_cost, self.best_result = theta.copy(), float(result.cost), result
         self.best_placed, self.best_reason = bool(result.placed), str(getattr(result, "reason", ""))
+        self.best_share = float(getattr(result, "placed_share", 1.0 if result.placed else 0.0))
 
     @property
     def started(self) -> bool:
@@ -145,10 +151,10 @@ class LearnRun:
             raise RuntimeError("this LearnRun has already started")
         t0 = now()
         first = initial_results if initial_results is not None else evaluate(*self.layout.unflatten(self.theta0[None]))
-        self.rollouts = 1
+        self.rollouts = self.worlds_per_sample
         self._keep_best(self.theta0, first[0])
         self.placed = bool(first[0].placed)
-        self.first_placed = 1 if self.placed else None
+        self.first_placed = self.rollouts if self.placed else None
         progress = Progress(
             0,
             self.rollouts,
@@ -161,10 +167,16 @@ class LearnRun:
         )
         return self._record(progress, on_progress, t0)
 
+    @property
+    def worlds_per_sample(self) -> int:
+        return int(getattr(self.config, "worlds_per_sample", 1))  # a config pickled before it existed: 1
+
     def generation_size(self) -> int:
-        """How many rollouts the next iteration runs (the optimiser's samples per ask)."""
+        """How many rollouts the next iteration runs (the optimiser's samples per ask, times the worlds)."""
         size = getattr(self.optimizer, "samples_per_ask", None)
-        if size is None and len(self.history) > 1:
+        if size is not None:
+            size = int(size) * self.worlds_per_sample
+        elif len(self.history) > 1:
             size = self.history[-1].rollouts - self.history[-2].rollouts
         return max(1, int(size or 1))
 
@@ -180,9 +192,7 @@ class LearnRun:
             return "iteration budget"
         if c.max_rollouts is not None and self.rollouts + self.generation_size() > c.max_rollouts:
             return "rollout budget"
-        if (
-            c.max_wall_s is not None and getattr(self, "wall_s", 0.0) >= c.max_wall_s
-        ):  # no wall_s: pickled before it existed
+        if c.max_wall_s is not None and getattr(self, "wall_s", 0.0) >= c.max_wall_s:  # no wall_s: an old pickle
             return f"wall-time limit of {c.max_wall_s:g} s"
         if should_stop is not None and should_stop():
             return "stopped on request"
@@ -199,13 +209,14 @@ class LearnRun:
         costs = np.array([r.cost for r in results])
         segment_costs = np.stack([r.segment_costs for r in results])
         self.optimizer.tell(theta, costs, segment_costs)
+        k = self.worlds_per_sample
         for i, r in enumerate(results):
             if r.placed and self.first_placed is None:
-                self.first_placed = self.rollouts + i + 1
+                self.first_placed = self.rollouts + (i + 1) * k
             if costs[i] < self.best_cost or (r.placed and not self.placed):
                 self._keep_best(theta[i], r)
             self.placed = self.placed or bool(r.placed)
-        self.rollouts += len(results)
+        self.rollouts += len(results) * k
         progress = Progress(
             self.iteration,
             self.rollouts,
@@ -233,6 +244,7 @@ class LearnRun:
             self.best_placed,
             self.best_reason,
             self.best_result,
+            self.best_share,
         )
 
     def run(

@@ -43,6 +43,8 @@ class Switches:
     known_target: bool = DEFAULTS.known_target
     shaping: float = DEFAULTS.shaping  # weight of the dense placement cost (shaping.placement_shaping); 0 = binary
     jerk_weight: float = 0.0  # the jerk term of 8.2.2 (cost.CostWeights.jerk_weight)
+    force_limit_n: float = DEFAULTS.force_limit_n  # cost.CostWeights.force_limit_n [N]
+    force_weight: float = DEFAULTS.force_weight  # cost.CostWeights.force_weight (0: off)
 
 
 SWITCHES_OFF = Switches(smooth_s=None, jig_frame=False, known_target=False, shaping=0.0)
@@ -96,7 +98,16 @@ def prepare(
         target[a] = demo_pose[-1, a] + _wrap(target[a] - demo_pose[-1, a])
         last = seq.segments[-1]
         seq = replace(seq, segments=seq.segments[:-1] + (replace(last, goal=target.copy()),))
-    return Problem(seq, demo_pose, target, scene, switches.shaping, switches.jerk_weight)
+    return Problem(
+        seq,
+        demo_pose,
+        target,
+        scene,
+        switches.shaping,
+        switches.jerk_weight,
+        switches.force_limit_n,
+        switches.force_weight,
+    )
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:

@@ -6,7 +6,10 @@ resumes from its checkpoint (job_state.py). Rollouts run on the sim workers (rem
 problem a rollout request cannot carry, in this process. After every iteration its checkpoint and its
 progress are stored (gateway_link.py); at the end the job is finished ``placed`` / ``not_placed`` as
 its best sample did in the search (the loop keeps it: nothing is simulated again), with the result
-document (result_doc.py).
+document (result_doc.py). A robust job (search/robust.py) searches through the robust wrapper around
+the same evaluator, numbered from the same first iteration, and its best parameters are then replayed
+in the validation worlds (search/validation.py) through that evaluator: the rollouts carry their worlds
+(``RemoteEvaluator(weights, goals, worlds)``).
 """
 
 from __future__ import annotations
@@ -26,10 +29,18 @@ from placectl.learner.result_doc import progress_data
 from placectl.learner.settings import LearnerSettings
 from placectl.schemas.convert_result import job_result
 from placectl.schemas.jobs import MAX_EVENT_TEXT_CHARS, ClaimedJob
-from placectl.search.job import encode_options_of, new_run, problem_of, spec_from_options, with_params
+from placectl.search.job import (
+    encode_options_of,
+    new_run,
+    problem_of,
+    robustness_of,
+    spec_from_options,
+    with_params,
+)
 from placectl.search.local_eval import LocalEvaluator
 from placectl.search.loop import Progress
 from placectl.search.problem import Problem
+from placectl.search.robust import robust_evaluator
 
 ENCODER_RETRY_S = 0.5
 
@@ -63,7 +74,9 @@ class JobRunner:
             problem = problem_of(self._encode(claimed, encode_options_of(spec)), spec)
             state = JobState(problem, new_run(problem, spec), None)
         run = state.run
-        evaluate, where = self._evaluator(state.problem, job_id, run.iteration + 1 if run.started else 0)
+        first_iteration = run.iteration + 1 if run.started else 0
+        inner, where = self._evaluator(state.problem, job_id, first_iteration)
+        evaluate = robust_evaluator(inner, spec.robust, spec.seed, first_iteration=first_iteration)
         reports = self.gateway.reports(lease, claimed.claims)
         done_here = 0
 
@@ -78,6 +91,7 @@ class JobRunner:
             self._check_stop(lease)
             run.step(evaluate, on_progress=after)
         result = run.result(why)
+        robustness = robustness_of(inner, run.layout, result, spec)  # a robust job's validation (None: nominal)
         if lease.lost.is_set():
             raise Stopped(lease.message)
         placed, reason = result.best_placed, result.best_reason
@@ -95,6 +109,9 @@ class JobRunner:
             optimizer=spec.config.optimizer,
             seed=spec.seed,
             demo_pose=state.problem.demo_pose,
+            robustness=robustness,
+            target_end_pose=state.problem.target_end_pose,
+            jig_offset_m=spec.jig_offset_m,
             claims=claimed.claims,
             resumed_from=state.resumed_from,
             evaluator=where,
