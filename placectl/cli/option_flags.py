@@ -34,7 +34,13 @@ from pydantic.fields import FieldInfo
 from placectl.cli.common import parse_floats
 from placectl.errors import OptionError
 
-FLAG_NAMES = {"jig_offset_m": "--jig-offset", "split_s": "--split", "smooth_s": "--smooth", "rate_hz": "--rate"}
+FLAG_NAMES = {
+    "jig_offset_m": "--jig-offset",
+    "split_s": "--split",
+    "smooth_s": "--smooth",
+    "rate_hz": "--rate",
+    "force_limit_n": "--force-limit",
+}
 METAVARS = {
     "jig_offset_m": "DX,DY,DZ",
     "split_s": "T1,T2,...",

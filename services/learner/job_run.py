@@ -1,14 +1,14 @@
 """Running one claimed job: its search state, the iterations with their reports, and its end.
 
-A fresh job is encoded on the encoder service (retried while no encoder answers) and prepared as
-``placectl learn`` would (``job.spec_from_options``, ``problem_of``, ``new_run``); a job claimed again
-resumes from its checkpoint (job_state.py). Rollouts run on the sim workers (remote_eval.py) or, for a
-problem a rollout request cannot carry, in this process. After every iteration its checkpoint and its
-progress are stored (gateway_link.py); at the end the job is finished ``placed`` / ``not_placed`` as
-its best sample did in the search (the loop keeps it: nothing is simulated again), with the result
-document (result_doc.py). A robust job (search/robust.py) searches through the robust wrapper around
-the same evaluator, numbered from the same first iteration, and its best parameters are then replayed
-in the validation worlds (search/validation.py) through that evaluator: the rollouts carry their worlds
+A fresh job is encoded on the encoder service (retried while no encoder answers) and prepared as ``placectl
+learn`` would (``job.spec_from_options``, ``problem_of``, ``new_run``); a job claimed again resumes from its
+checkpoint (job_state.py). Rollouts run on the sim workers (remote_eval.py) or, for a problem a rollout
+request cannot carry (remote_eval.problem_models, :func:`wire_gap`), in this process. After every iteration
+its checkpoint and its progress are stored (gateway_link.py); at the end the job is finished ``placed`` /
+``not_placed`` as its best sample did in the search (the loop keeps it: nothing is simulated again), with the
+result document (result_doc.py). A robust job (search/robust.py) searches through the robust wrapper around
+the same evaluator, numbered from the same first iteration, and its best parameters are then replayed in the
+validation worlds (search/validation.py) through that evaluator: the rollouts carry their worlds
 (``RemoteEvaluator(weights, goals, worlds)``).
 """
 
@@ -29,6 +29,7 @@ from placectl.learner.result_doc import progress_data
 from placectl.learner.settings import LearnerSettings
 from placectl.schemas.convert_result import job_result
 from placectl.schemas.jobs import MAX_EVENT_TEXT_CHARS, ClaimedJob
+from placectl.schemas.rollout import RolloutRequest
 from placectl.search.job import (
     encode_options_of,
     new_run,
@@ -43,6 +44,17 @@ from placectl.search.problem import Problem
 from placectl.search.robust import robust_evaluator
 
 ENCODER_RETRY_S = 0.5
+
+
+def wire_gap(problem: Problem, robust: bool) -> str:
+    """What a job needs that a rollout request cannot yet tell a sim worker ('' if nothing): the worlds of a
+    robust job, a force term of the cost (problem_models checks only COST_FIELDS)."""
+    fields = RolloutRequest.model_fields
+    if robust and "worlds" not in fields:
+        return "a robust job's rollouts carry their worlds, but a rollout request has no 'worlds' field yet"
+    if problem.force_weight != 0 and "force_weight" not in fields:
+        return f"the job's force_weight is {problem.force_weight:g}, but a rollout request cannot carry it"
+    return ""
 
 
 class Stopped(Exception):  # noqa: N818 - not an error: the job is left to its lease, unfinished
@@ -75,7 +87,7 @@ class JobRunner:
             state = JobState(problem, new_run(problem, spec), None)
         run = state.run
         first_iteration = run.iteration + 1 if run.started else 0
-        inner, where = self._evaluator(state.problem, job_id, first_iteration)
+        inner, where = self._evaluator(state.problem, job_id, first_iteration, robust=not spec.robust.nominal)
         evaluate = robust_evaluator(inner, spec.robust, spec.seed, first_iteration=first_iteration)
         reports = self.gateway.reports(lease, claimed.claims)
         done_here = 0
@@ -160,9 +172,11 @@ class JobRunner:
         if lease.lost.is_set():
             raise Stopped(lease.message)
 
-    def _evaluator(self, problem: Problem, job_id: str, first_iteration: int):
+    def _evaluator(self, problem: Problem, job_id: str, first_iteration: int, *, robust: bool = False):
         try:
             models = problem_models(problem)
+            if gap := wire_gap(problem, robust):
+                raise UnsupportedByWorkersError(gap)
         except UnsupportedByWorkersError as err:
             if self._settings.unsupported == "fail":
                 raise
