@@ -105,6 +105,7 @@ MassTolerance = Annotated[
     float, Field(ge=0, le=MAX_RELATIVE, allow_inf_nan=False, description="the part's mass scaled within 1 +- F")
 ]
 Risk = Annotated[str, AfterValidator(_check_risk), Field(max_length=40)]
+Share = Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)]
 
 
 class Tolerances(BaseModel):
@@ -148,12 +149,8 @@ class JobOptions(BaseModel):
         default=1, ge=1, le=MAX_WORLDS, description="training worlds: every candidate is evaluated in the same K"
     )
     risk: Risk = Field(default="mean", description=f"cost over the training worlds: {RISK_RANGE}")
-    placed_share: float = Field(
-        default=1.0,
-        gt=0,
-        le=1,
-        allow_inf_nan=False,
-        description="share of its training worlds a candidate must place in to count as placed",
+    placed_share: Share = Field(
+        default=1.0, description="share of its training worlds a candidate must place in to count as placed"
     )
     validation_worlds: int = Field(
         default=50,

@@ -12,19 +12,14 @@ the rollouts ran."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from test_learner_service import common, learner, processes, wait_until
-from zenoh_helpers import running_router, service_env
+from test_same_result import learn_and_submit, learning_stack, placectl
 
-from placectl.clients import gateway as gw
 from placectl.errors import ExitCode
 from placectl.schemas.rollout import RolloutRequest
-from placectl.transport.config import connect_session
 
 pytestmark = pytest.mark.zenoh
 
@@ -37,31 +32,11 @@ FLAGS = [
 SAME = ("placed", "best_cost", "iterations", "rollouts", "first_placed_rollout", "stopped_because", "reason")
 
 
-def placectl(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
-    argv = [sys.executable, "-m", "placectl", *args]
-    return subprocess.run(argv, capture_output=True, text=True, timeout=timeout, env=service_env({"MPLBACKEND": "Agg"}))
-
-
 @pytest.fixture(scope="module")
 def stack(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[list[str]]:
-    from placectl.clients.workers import live_workers
-
     db = tmp_path_factory.mktemp("robust") / "jobs.sqlite3"
-    with running_router(zenoh_config_file) as endpoint:
-        c = common(endpoint, zenoh_config_file)
-        with processes(
-            (["-m", "placectl.gateway.service", *c, "--db", str(db), "--max-worlds", "4"], "place-gateway serving"),
-            (["-m", "placectl.encoder.service", *c], "place-encoder serving"),
-            (["-m", "placectl.sim_worker.service", *c, "--worker-id", "robust-w1"], "place-sim-worker serving"),
-            learner(endpoint, zenoh_config_file, "robust-learner"),
-        ):
-            s = connect_session([endpoint], config_path=zenoh_config_file)
-            try:
-                wait_until(lambda: gw.gateways_alive(s, timeout_s=1.0), "the gateway up")
-                wait_until(lambda: live_workers(s, timeout_s=1.0) == ["robust-w1"], "the worker up")
-            finally:
-                s.close()
-            yield c
+    with learning_stack(zenoh_config_file, db, "robust", gateway=("--max-worlds", "4")) as flags:
+        yield flags
 
 
 def test_more_worlds_than_the_gateway_allows_are_refused(stack: list[str]) -> None:
@@ -72,15 +47,7 @@ def test_more_worlds_than_the_gateway_allows_are_refused(stack: list[str]) -> No
 
 
 def test_a_robust_job_gives_the_local_result_and_reports_its_robustness(stack: list[str], tmp_path: Path) -> None:
-    local = placectl("learn", str(DEMO), *FLAGS, "--json", "--out", str(tmp_path / "local"))
-    assert local.returncode in (0, 10), local.stderr
-    submitted = placectl("submit", str(DEMO), *FLAGS, "--wait", "--json", "--timeout", "200", *stack)
-    assert submitted.returncode == local.returncode, submitted.stderr
-    job_id = json.loads(submitted.stdout)["job_id"]
-    fetched = placectl("result", job_id, "--json", "--out", str(tmp_path / "job"), *stack)
-    assert fetched.returncode == 0, fetched.stderr
-
-    mine, theirs = json.loads(local.stdout), json.loads(fetched.stdout)["result"]
+    mine, theirs, job_id = learn_and_submit(DEMO, FLAGS, stack, tmp_path, "--out", str(tmp_path / "job"))
     assert {k: mine[k] for k in SAME} == {k: theirs["summary"][k] for k in SAME}
     assert mine["rollouts"] == 22 and mine["robustness"] == theirs["robustness"]
     assert mine["robustness"]["validation_worlds"] == 2 and len(mine["robustness"]["envelope"]) == 4

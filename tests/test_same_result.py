@@ -6,10 +6,11 @@ spec_from_options); the learner runs with ``--unsupported fail``, so its rollout
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import pytest
@@ -43,40 +44,55 @@ def placectl(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
     return subprocess.run(argv, capture_output=True, text=True, timeout=timeout, env=service_env({"MPLBACKEND": "Agg"}))
 
 
-@pytest.fixture(scope="module")
-def stack(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[list[str]]:
-    """The stack's processes; yields the CLI's --connect / --config flags."""
+@contextlib.contextmanager
+def learning_stack(
+    config: Path, db: Path, name: str, *, gateway: Sequence[str] = (), learner_flags: Sequence[str] = ()
+) -> Iterator[list[str]]:
+    """Router, gateway (its extra flags ``gateway``), encoder, a sim worker ``<name>-w1`` and a learner, each a
+    process, up and seen; yields the CLI's --connect / --config flags."""
     from placectl.clients.workers import live_workers
 
-    db = tmp_path_factory.mktemp("same-result") / "jobs.sqlite3"
-    with running_router(zenoh_config_file) as endpoint:
-        c = common(endpoint, zenoh_config_file)
+    with running_router(config) as endpoint:
+        c = common(endpoint, config)
         with processes(
-            (["-m", "placectl.gateway.service", *c, "--db", str(db)], "place-gateway serving"),
+            (["-m", "placectl.gateway.service", *c, "--db", str(db), *gateway], "place-gateway serving"),
             (["-m", "placectl.encoder.service", *c], "place-encoder serving"),
-            (["-m", "placectl.sim_worker.service", *c, "--worker-id", "same-w1"], "place-sim-worker serving"),
-            learner(endpoint, zenoh_config_file, "same-learner", "--unsupported", "fail"),
+            (["-m", "placectl.sim_worker.service", *c, "--worker-id", f"{name}-w1"], "place-sim-worker serving"),
+            learner(endpoint, config, f"{name}-learner", *learner_flags),
         ):
-            s = connect_session([endpoint], config_path=zenoh_config_file)
+            s = connect_session([endpoint], config_path=config)
             try:
                 wait_until(lambda: gw.gateways_alive(s, timeout_s=1.0), "the gateway up")
-                wait_until(lambda: live_workers(s, timeout_s=1.0) == ["same-w1"], "the worker up")
+                wait_until(lambda: live_workers(s, timeout_s=1.0) == [f"{name}-w1"], "the worker up")
             finally:
                 s.close()
             yield c
 
 
-def test_a_local_run_and_a_job_with_the_same_options_give_the_same_result(stack: list[str], tmp_path: Path) -> None:
-    local = placectl("learn", str(DEMO), *FLAGS, "--json", "--out", str(tmp_path / "local"))
+@pytest.fixture(scope="module")
+def stack(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[list[str]]:
+    db = tmp_path_factory.mktemp("same-result") / "jobs.sqlite3"
+    with learning_stack(zenoh_config_file, db, "same", learner_flags=("--unsupported", "fail")) as flags:
+        yield flags
+
+
+def learn_and_submit(
+    demo: Path, flags: Sequence[str], stack: list[str], out: Path, *result_flags: str
+) -> tuple[dict, dict, str]:
+    """``learn --json --out OUT/local`` and ``submit --wait`` with the same flags: learn's JSON, the job's
+    result document (``result --json``, with ``result_flags``) and the job id; both exited alike."""
+    local = placectl("learn", str(demo), *flags, "--json", "--out", str(out / "local"))
     assert local.returncode in (0, 10), local.stderr
-    submitted = placectl("submit", str(DEMO), *FLAGS, "--wait", "--json", "--timeout", "240", *stack)
+    submitted = placectl("submit", str(demo), *flags, "--wait", "--json", "--timeout", "240", *stack)
     assert submitted.returncode == local.returncode, submitted.stderr
     job_id = json.loads(submitted.stdout)["job_id"]
-    fetched = placectl("result", job_id, "--json", *stack)
+    fetched = placectl("result", job_id, "--json", *result_flags, *stack)
     assert fetched.returncode == 0, fetched.stderr
+    return json.loads(local.stdout), json.loads(fetched.stdout)["result"], job_id
 
-    mine = json.loads(local.stdout)
-    theirs = json.loads(fetched.stdout)["result"]
+
+def test_a_local_run_and_a_job_with_the_same_options_give_the_same_result(stack: list[str], tmp_path: Path) -> None:
+    mine, theirs, _ = learn_and_submit(DEMO, FLAGS, stack, tmp_path)
     assert {k: mine[k] for k in SAME} == {k: theirs["summary"][k] for k in SAME}
     assert mine["rollouts"] == 21 and mine["seed"] == 5
     local_doc = json.loads((tmp_path / "local" / "result.json").read_text())
