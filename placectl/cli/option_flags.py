@@ -46,6 +46,7 @@ METAVARS = {
     "split_s": "T1,T2,...",
     "columns": "NAME,NAME,...",
     "jig_tolerance": "XY_MM,Z_MM,YAW_DEG",
+    "risk": "mean|cvar:A",
 }
 EXAMPLES = {"jig_tolerance": "2,1,0.5"}
 
@@ -105,7 +106,7 @@ def _typer_param(f: Flag, info: FieldInfo) -> inspect.Parameter:
         option = typer.Option(None, f.flag, help=help_text, metavar=METAVARS.get(f.field))
         return _param(f.field, str | None, option)
     # numbers reach the model as text: its refusal of a non-number names the flag and the range (exit 3)
-    metavar = {"int": "INTEGER", "float": "FLOAT"}.get(f.kind)
+    metavar = {"int": "INTEGER", "float": "FLOAT"}.get(f.kind, METAVARS.get(f.field))
     annotation = str if default is not None else str | None
     return _param(f.field, annotation, typer.Option(default, f.flag, help=help_text, metavar=metavar))
 

@@ -1,15 +1,17 @@
 """Running one claimed job: its search state, the iterations with their reports, and its end.
 
-A fresh job is encoded on the encoder service (retried while no encoder answers) and prepared as ``placectl
-learn`` would (``job.spec_from_options``, ``problem_of``, ``new_run``); a job claimed again resumes from its
-checkpoint (job_state.py). Rollouts run on the sim workers (remote_eval.py) or, for a problem a rollout
-request cannot carry (remote_eval.problem_models, :func:`wire_gap`), in this process. After every iteration
-its checkpoint and its progress are stored (gateway_link.py); at the end the job is finished ``placed`` /
-``not_placed`` as its best sample did in the search (the loop keeps it: nothing is simulated again), with the
-result document (result_doc.py). A robust job (search/robust.py) searches through the robust wrapper around
-the same evaluator, numbered from the same first iteration, and its best parameters are then replayed in the
-validation worlds (search/validation.py) through that evaluator: the rollouts carry their worlds
-(``RemoteEvaluator(weights, goals, worlds)``).
+A fresh job is encoded on the encoder service (retried while no encoder answers) and prepared as
+``placectl learn`` would (``job.spec_from_options``, ``problem_of``, ``new_run``); a job claimed again
+resumes from its checkpoint (job_state.py). Rollouts run on the sim workers (remote_eval.py) or, for a
+problem a rollout request cannot carry, in this process. After every iteration its checkpoint and its
+progress are stored (gateway_link.py); at the end the job is finished ``placed`` / ``not_placed`` as
+its best sample did in the search (the loop keeps it: nothing is simulated again), with the result
+document (result_doc.py).
+
+A robust job (search/robust.py) searches through the robust wrapper around that evaluator, numbered from
+the same first iteration, and its best parameters are then replayed in the validation worlds
+(search/validation.py) through it: the rollouts carry their worlds (``RemoteEvaluator(weights, goals,
+worlds)``); while a rollout request cannot carry them (:func:`wire_gap`) such a job is simulated here.
 """
 
 from __future__ import annotations
@@ -46,14 +48,11 @@ from placectl.search.robust import robust_evaluator
 ENCODER_RETRY_S = 0.5
 
 
-def wire_gap(problem: Problem, robust: bool) -> str:
+def wire_gap(robust: bool) -> str:
     """What a job needs that a rollout request cannot yet tell a sim worker ('' if nothing): the worlds of a
-    robust job, a force term of the cost (problem_models checks only COST_FIELDS)."""
-    fields = RolloutRequest.model_fields
-    if robust and "worlds" not in fields:
+    robust job's rollouts (until RolloutRequest has its ``worlds`` field)."""
+    if robust and "worlds" not in RolloutRequest.model_fields:
         return "a robust job's rollouts carry their worlds, but a rollout request has no 'worlds' field yet"
-    if problem.force_weight != 0 and "force_weight" not in fields:
-        return f"the job's force_weight is {problem.force_weight:g}, but a rollout request cannot carry it"
     return ""
 
 
@@ -175,7 +174,7 @@ class JobRunner:
     def _evaluator(self, problem: Problem, job_id: str, first_iteration: int, *, robust: bool = False):
         try:
             models = problem_models(problem)
-            if gap := wire_gap(problem, robust):
+            if gap := wire_gap(robust):
                 raise UnsupportedByWorkersError(gap)
         except UnsupportedByWorkersError as err:
             if self._settings.unsupported == "fail":
