@@ -169,6 +169,14 @@ class JobOptions(BaseModel):
     force_weight: float = Field(
         default=0.0, ge=0, le=1e6, allow_inf_nan=False, description="weight of the peak-force term; 0 = off"
     )
+    compliant_s: float | None = Field(
+        default=None,
+        gt=0.1,
+        le=60.0,
+        allow_inf_nan=False,
+        description="a compliant final approach: the tool's x and y give way for the plan's last S seconds "
+        "(URScript: force_mode); none: a rigid tool",
+    )
     split_s: Annotated[list[SplitS] | None, AfterValidator(_check_split)] = Field(
         default=None, max_length=100, description="manual split times [s], e.g. 2.1,4.5,7.0 (default: automatic)"
     )

@@ -115,6 +115,9 @@ class JobResult(_Document):
     jig_offset_m: tuple[float, float, float] | None = Field(
         default=None, description="DX,DY,DZ [m]: where the job's jig stood, moved from the demonstration's"
     )
+    compliant_s: float | None = Field(
+        default=None, gt=0, description="the compliant final approach it was learned with [s]; None: a rigid tool"
+    )
     robustness: Robustness | None = Field(default=None, description="a robust job's validation; None: nominal")
 
     def to_json(self, **dump) -> str:

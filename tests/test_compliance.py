@@ -4,6 +4,7 @@ bundled noisy demonstration's program in a cell whose jig stands further off tha
 from __future__ import annotations
 
 import dataclasses
+import json
 from importlib.resources import files
 
 import mujoco
@@ -72,3 +73,17 @@ def test_compliance_places_where_the_rigid_tool_jams_on_a_rail(noisy_problem):
     assert compliant.placed, compliant.reason
     assert compliant.peak_force_n < rigid.peak_force_n
     assert _fit_result(noisy_problem, Compliance(), None).placed  # and it still places in the nominal cell
+
+
+def test_a_job_learned_compliant_keeps_it_in_its_result_and_its_urscript(tmp_path, capsys):
+    from placectl.cli.app import main
+
+    demo = files("placectl.examples") / "demo_noisy.csv"
+    out = tmp_path / "out"
+    assert main(["learn", str(demo), "--compliant-s", "3.5", "--out", str(out), "--json"]) == 0
+    capsys.readouterr()
+    assert json.loads((out / "result.json").read_text())["compliant_s"] == 3.5
+    assert main(["export", "--result", str(out), "--format", "urscript", "-o", str(tmp_path / "p.script")]) == 0
+    script = (tmp_path / "p.script").read_text()
+    assert script.count("force_mode(tool_pose(), [1, 1, 0, 0, 0, 0]") == 1 and "end_force_mode()" in script
+    assert main(["simulate", "--result", str(out / "result.json"), "--json"]) == 0  # replayed compliant: placed

@@ -105,6 +105,7 @@ def _info(doc: JobResult, job_id: str):
         seed=s.seed,
         best_cost=s.best_cost if s.best_cost is not None and math.isfinite(s.best_cost) else None,
         placed=s.placed,
+        compliant_s=doc.compliant_s,
     )
 
 

@@ -50,12 +50,10 @@ def simulate(
     """Run a demonstration's encoded DMPs, or a learned result's (--result), in the MuJoCo simulation of the
     UR5 and the jig: in the nominal world, or with tolerances in --worlds random worlds (exit 0 when every
     world placed, 10 when not)."""
-    import numpy as np
 
     from placectl.cli.sim_replay import print_world_rows, world_rows
     from placectl.search.robust import uncertainty_of
     from placectl.sim.samples import SampleEvaluator
-    from placectl.sim.scene import JigPose, SceneConfig
 
     if (demo is None) == (result_path is None):
         raise OptionError("simulate takes a DEMO file or --result PATH (one of the two)")
@@ -67,8 +65,7 @@ def simulate(
     if render is not None and not uncertainty.nominal:
         raise OptionError("--render draws the nominal world: leave out the tolerances to use it")
     replay = _replay(demo, result_path, jig_offset_m, split, read)
-    scene = SceneConfig(jig_pose=JigPose().moved(np.asarray(replay.jig_offset_m)))
-    evaluator = SampleEvaluator(scene)
+    evaluator = SampleEvaluator(replay.scene())
     if not uncertainty.nominal:
         out = world_rows(uncertainty, worlds, seed, evaluator, replay)
         print_json(out) if as_json else print_world_rows(out)
@@ -78,7 +75,7 @@ def simulate(
         from placectl.render import render_png
 
         sim = evaluator.simulator
-        render_png(sim.model, sim.data, render, lookat_m=scene.jig_pose.pos_m)
+        render_png(sim.model, sim.data, render, lookat_m=evaluator.simulator.config.jig_pose.pos_m)
         note(f"wrote {render}")
     return 0 if result.placed else 10
 

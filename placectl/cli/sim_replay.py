@@ -17,7 +17,9 @@ import numpy as np
 
 from placectl.dmp.dmp import DmpSequence
 from placectl.dmp.plan import Planner
+from placectl.sim.compliance import Compliance
 from placectl.sim.samples import SampleEvaluator
+from placectl.sim.scene import JigPose, SceneConfig
 from placectl.sim.worlds import WORLD_FIELDS, Uncertainty, describe_world, validation_worlds
 
 
@@ -31,6 +33,12 @@ class Replay:
     target_end_pose: np.ndarray | None
     jig_offset_m: tuple[float, float, float]
     source: str
+    compliant_s: float | None = None  # the compliant final approach the result was learned with
+
+    def scene(self) -> SceneConfig:
+        """The nominal scene of the replay: the jig where the job had it, the job's compliance."""
+        compliance = None if self.compliant_s is None else Compliance(duration_s=self.compliant_s)
+        return SceneConfig(jig_pose=JigPose().moved(np.asarray(self.jig_offset_m)), compliance=compliance)
 
 
 def replay_of_result(path: Path, jig_offset_m: tuple[float, float, float] | None) -> Replay:
@@ -44,7 +52,8 @@ def replay_of_result(path: Path, jig_offset_m: tuple[float, float, float] | None
     target = doc.target_end_pose if doc.target_end_pose is not None and doc.target_end_pose.shape == (6,) else None
     if jig_offset_m is None:
         jig_offset_m = tuple(doc.jig_offset_m) if doc.jig_offset_m is not None else (0.0, 0.0, 0.0)
-    return Replay(seq, np.asarray(demo_pose), None if target is None else np.asarray(target), jig_offset_m, str(path))
+    target = None if target is None else np.asarray(target)
+    return Replay(seq, np.asarray(demo_pose), target, jig_offset_m, str(path), doc.compliant_s)
 
 
 def run_in_worlds(evaluator: SampleEvaluator, replay: Replay, worlds: np.ndarray | None) -> list:

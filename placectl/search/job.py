@@ -81,6 +81,7 @@ def spec_from_options(options: JobOptions, *, workers: int = 1) -> JobSpec:
             shaping=options.shaping,
             force_limit_n=options.force_limit_n,
             force_weight=options.force_weight,
+            compliant_s=options.compliant_s,
         ),
         config=LearnConfig(
             optimizer=options.optimizer,
@@ -168,6 +169,7 @@ def result_of(outcome: JobOutcome, spec: JobSpec, job_id: str | None = None) -> 
         robustness=outcome.robustness,
         target_end_pose=outcome.problem.target_end_pose,
         jig_offset_m=spec.jig_offset_m,
+        compliant_s=spec.switches.compliant_s,
     )
 
 

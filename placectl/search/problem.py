@@ -26,6 +26,7 @@ import numpy as np
 from placectl.dmp.dmp import DmpSequence
 from placectl.dmp.pose import ANGLE_DOFS, POSITION_DOFS
 from placectl.schemas.options import DEFAULTS
+from placectl.sim.compliance import Compliance
 from placectl.sim.cost import CostWeights
 from placectl.sim.placement_path import placed_tool_pose
 from placectl.sim.scene import JigPose, SceneConfig
@@ -45,6 +46,7 @@ class Switches:
     jerk_weight: float = 0.0  # the jerk term of 8.2.2 (cost.CostWeights.jerk_weight)
     force_limit_n: float = DEFAULTS.force_limit_n  # cost.CostWeights.force_limit_n [N]
     force_weight: float = DEFAULTS.force_weight  # cost.CostWeights.force_weight (0: off)
+    compliant_s: float | None = DEFAULTS.compliant_s  # the compliant final approach (sim/compliance.py); None: rigid
 
 
 SWITCHES_OFF = Switches(smooth_s=None, jig_frame=False, known_target=False, shaping=0.0)
@@ -82,7 +84,8 @@ def prepare(
     for a jig now moved by ``jig_offset_m`` (3,) [m]."""
     demo_jig = JigPose() if demo_jig is None else demo_jig
     offset = np.asarray(jig_offset_m, dtype=float)
-    scene = SceneConfig(jig_pose=demo_jig.moved(offset))
+    compliance = None if switches.compliant_s is None else Compliance(duration_s=switches.compliant_s)
+    scene = SceneConfig(jig_pose=demo_jig.moved(offset), compliance=compliance)
     demo_pose = np.asarray(demo_pose, dtype=float).copy()
     target = demo_pose[-1].copy()
     if switches.jig_frame and np.any(offset):

@@ -123,6 +123,7 @@ class JobRunner:
             robustness=robustness,
             target_end_pose=state.problem.target_end_pose,
             jig_offset_m=spec.jig_offset_m,
+            compliant_s=spec.switches.compliant_s,
             claims=claimed.claims,
             resumed_from=state.resumed_from,
             evaluator=where,
