@@ -41,6 +41,7 @@ class WireCode(str, enum.Enum):
     NOT_FOUND = "not_found"
     REFUSED = "refused"
     BAD_MESSAGE = "bad_message"
+    NEEDS_PROBLEM = "needs_problem"
     INTERNAL = "internal"
 
 
@@ -52,6 +53,7 @@ EXIT_FOR_WIRE: dict[WireCode, ExitCode] = {
     WireCode.NOT_FOUND: ExitCode.NOT_FOUND,
     WireCode.REFUSED: ExitCode.REFUSED,
     WireCode.BAD_MESSAGE: ExitCode.BAD_MESSAGE,
+    WireCode.NEEDS_PROBLEM: ExitCode.UNAVAILABLE,
     WireCode.INTERNAL: ExitCode.INTERNAL,
 }
 
@@ -140,6 +142,14 @@ class TrajectoryRefusedError(RefusedError):
 
 class BadMessageError(PlaceError):
     wire_code = WireCode.BAD_MESSAGE
+
+
+class NeedsProblemError(PlaceError):
+    """A sim worker does not hold the problem a rollout request names by its digest (it restarted, or its
+    cache let it go): the sender sends the request again with the problem attached. A protocol signal
+    between the learner and its workers, never a failure of the worker."""
+
+    wire_code = WireCode.NEEDS_PROBLEM
 
 
 class RemoteError(PlaceError):

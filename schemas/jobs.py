@@ -37,6 +37,9 @@ MAX_STATE_BYTES = 64 * 1024 * 1024  # a learner's checkpoint or result
 MAX_EVENTS_PER_REPLY = 1000
 MAX_LIST_JOBS = 1000
 MAX_LEASE_S = 3600.0
+WAITING_FIELD = "waiting_for_workers_since"
+"""A learner's progress note (services/learner/job_wait.py) with this field says since when (Unix time [s])
+its iteration waits for sim workers, or (None) that they are back; JobSummary shows it while the job runs."""
 
 
 class Message(BaseModel):
@@ -92,6 +95,9 @@ class JobSummary(Message):
     first_placed_rollout: int | None = None
     claimed_by: LearnerId | None = None
     error: str | None = None
+    waiting_for_workers_since: float | None = Field(
+        default=None, description="a running job whose learner waits for sim workers: since when (Unix time [s])"
+    )
 
 
 class ListRequest(Message):

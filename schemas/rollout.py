@@ -3,12 +3,18 @@
     place/worker/<worker_id>/rollout   RolloutRequest -> RolloutReply (each worker its own key)
     place/worker/<worker_id>/info      (any payload)  -> WorkerInfo
 
-A request carries one batch of B samples (1 <= B <= 256) of the DMP sequence's parameters: weights
-(B, n_seg, n_dof, n_basis) and goals (B, n_seg, n_dof), checked against the sequence here so a worker
-never sees a batch it cannot plan. NaN or infinite parameters are let through on purpose: the worker
-answers them with a failed result whose ``reason`` says so (a learner's bad sample is a result, not a
-protocol error). The reply has one :class:`SampleResultModel` per sample, in order; sample ``b`` of
-the reply is item ``first_sample + b`` of the learner's generation ``iteration``.
+A request carries one batch of B samples (1 <= B <= 256) of one job's problem (schemas/problem.py: the
+DMP sequence, the demonstration, the scene, the cost options), which it names by ``problem_digest``
+and carries in ``problem`` only when the worker may not hold it yet. Each sample is its learned
+parameters, ``params`` (B, n_learned) float64 (problem.py says which entries and in which order), and
+its world, ``worlds`` (B, 6) float64 (placectl/sim/worlds.py: jig dx, dy, dz [m], dyaw [rad], friction
+and mass scales; None: every sample in the nominal world). A worker that does not hold the named
+problem and was not sent it answers with the error code ``needs_problem`` and the sender sends the
+same request again with ``problem`` attached; a problem whose content does not hash to
+``problem_digest`` is refused (``bad_message``). NaN or infinite parameters are let through on purpose:
+the worker answers them with a failed result whose ``reason`` says so (a learner's bad sample is a
+result, not a protocol error). The reply has one :class:`SampleResultModel` per sample, in order;
+sample ``b`` of the reply is item ``first_sample + b`` of the learner's generation ``iteration``.
 
 Registration: these message types are listed in ``schemas/messages.py:MESSAGE_TYPES``.
 """
@@ -18,95 +24,67 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from placectl.dmp.pose import POSE_DOFS
 from placectl.frozen import shape_text
-from placectl.schemas.arrays import NDArray, finite
-from placectl.schemas.dmp import DmpSequenceModel, TrajectoryModel
+from placectl.schemas.arrays import NDArray
 from placectl.schemas.ids import JobId, WorkerId
 from placectl.schemas.keys import worker_info_key, workers_info_selector  # noqa: F401 - key functions re-exported
-from placectl.schemas.scene import SceneModel
+from placectl.schemas.problem import DIGEST_PATTERN, RolloutProblemModel
 from placectl.sim.sample_result import result_arrays
+from placectl.sim.worlds import N_WORLD
 
 MAX_SAMPLES = 256
 PARAM_DTYPE = "float64"
 MAX_REASON_CHARS = 4000
 
 
-def _plan_points(sequence: DmpSequenceModel) -> int:
-    """Points of the plan grid: the steps of every segment (as DmpSequence.steps counts them), plus one."""
-    return sum(int(round((s.end_s - s.start_s) / sequence.dt_s)) for s in sequence.segments) + 1
-
-
 class RolloutRequest(BaseModel):
-    """Simulate B parameter samples of one DMP sequence in one scene."""
+    """Simulate B samples of one problem, each its learned parameters in its world."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     job_id: JobId = Field(description="the job the samples belong to")
     iteration: int = Field(ge=0, description="the learner's generation (iteration) number")
     first_sample: int = Field(ge=0, description="index in the generation of the batch's first sample")
-    sequence: DmpSequenceModel = Field(description="the encoded demonstration (6 DoF pose DMPs)")
-    demo: TrajectoryModel = Field(description="the demonstration on the sequence's plan grid (T, 6)")
-    scene: SceneModel = Field(default_factory=SceneModel, description="where the jig stands")
-    weights: NDArray = Field(
-        description="(B, n_seg, n_dof, n_basis) float64 forcing weights; NaN allowed (failed result)"
+    problem_digest: str = Field(pattern=DIGEST_PATTERN, description="sha256 of the problem's canonical encoding")
+    problem: RolloutProblemModel | None = Field(
+        default=None, description="the problem itself, when the worker may not hold it (else None)"
     )
-    goals: NDArray = Field(description="(B, n_seg, n_dof) float64 segment goals; NaN allowed (failed result)")
-    target_end_pose: NDArray | None = Field(
-        default=None, description="(6,) end pose of the Table 7-1 pre-check [m, rad]; None = the demo's last pose"
+    params: NDArray = Field(
+        description="(B, n_learned) float64: each sample's learned weights, then goals; NaN allowed (failed result)"
+    )
+    worlds: NDArray | None = Field(
+        default=None, description="(B, 6) float64: each sample's world (worlds.py); None: all nominal"
     )
     include_trajectories: bool = Field(default=False, description="send each sample's (T, 6) tool pose back")
-    shaping: float = Field(
-        default=0.0, ge=0.0, le=1e6, description="weight of the dense placement cost (0 = the thesis's binary cost)"
-    )
-    jerk_weight: float = Field(default=0.0, ge=0.0, le=1e6, description="weight of the jerk term of thesis 8.2.2")
 
     @model_validator(mode="after")
     def _consistent(self) -> RolloutRequest:
-        seq = self.sequence
-        if tuple(seq.dofs) != POSE_DOFS:
+        p = self.params
+        B = p.shape[0] if p.ndim == 2 else 0
+        if p.ndim != 2 or not 1 <= B <= MAX_SAMPLES or p.dtype.name != PARAM_DTYPE:
             raise ValueError(
-                f"sequence.dofs must be {', '.join(POSE_DOFS)} (a tool pose DMP sequence), got {', '.join(seq.dofs)}"
+                f"params must be {PARAM_DTYPE} of shape (B, n_learned) with 1 <= B <= {MAX_SAMPLES}, "
+                f"got {p.dtype.name} {shape_text(p.shape)}"
             )
-        n_basis = sorted({s.weights.shape[1] for s in seq.segments})
-        if len(n_basis) != 1:
+        if self.problem is not None and p.shape[1] != self.problem.n_learned:
             raise ValueError(
-                f"sequence segments have different basis counts {n_basis}: every segment needs the same n_basis"
+                f"params must have {self.problem.n_learned} entries per sample (the problem's learned entries), "
+                f"got {p.shape[1]}"
             )
-        n_seg, n_dof = len(seq.segments), len(POSE_DOFS)
-        B = self.weights.shape[0] if self.weights.ndim == 4 else 0
-        wanted = f"(B, {n_seg}, {n_dof}, {n_basis[0]}) with 1 <= B <= {MAX_SAMPLES}"
-        if self.weights.ndim != 4 or self.weights.shape[1:] != (n_seg, n_dof, n_basis[0]) or not 1 <= B <= MAX_SAMPLES:
-            raise ValueError(
-                f"weights must have shape {wanted} for this sequence, got {shape_text(self.weights.shape)}"
-            )
-        if self.goals.shape != (B, n_seg, n_dof):
-            raise ValueError(
-                f"goals must have shape ({B}, {n_seg}, {n_dof}) to match weights, got {shape_text(self.goals.shape)}"
-            )
-        for name in ("weights", "goals"):
-            if getattr(self, name).dtype.name != PARAM_DTYPE:
-                raise ValueError(f"{name} must be {PARAM_DTYPE}, got {getattr(self, name).dtype.name}")
-        if self.target_end_pose is not None:
-            if self.target_end_pose.shape != (n_dof,) or self.target_end_pose.dtype.kind != "f":
+        w = self.worlds
+        if w is not None:
+            if w.shape != (B, N_WORLD) or w.dtype.name != "float64":
                 raise ValueError(
-                    f"target_end_pose must be a float array of shape ({n_dof},), "
-                    f"got {shape_text(self.target_end_pose.shape)}"
+                    f"worlds must be float64 of shape ({B}, {N_WORLD}) (one per sample), got {w.dtype.name} "
+                    f"{shape_text(w.shape)}"
                 )
-            finite(self.target_end_pose, "target_end_pose")
-        if tuple(self.demo.dofs) != POSE_DOFS:
-            raise ValueError(f"demo.dofs must be {', '.join(POSE_DOFS)}, got {', '.join(self.demo.dofs)}")
-        rows = _plan_points(seq)
-        if self.demo.positions.shape[0] != rows or not np.isclose(self.demo.dt_s, seq.dt_s, rtol=1e-9, atol=0):
-            raise ValueError(
-                f"demo must be on the sequence's plan grid: {rows} rows {seq.dt_s:g} s apart, "
-                f"got {self.demo.positions.shape[0]} rows {self.demo.dt_s:g} s apart"
-            )
+            if not np.all(np.isfinite(w)) or np.any(w[:, 4:] <= 0.0):
+                raise ValueError("worlds must be finite, with friction_scale and mass_scale > 0")
         return self
 
     @property
     def n_samples(self) -> int:
-        return int(self.weights.shape[0])
+        return int(self.params.shape[0])
 
 
 # The wire form of placectl.sim.sample_result.SampleResult, whose shape law it applies when decoded;
@@ -161,5 +139,6 @@ class WorkerInfo(BaseModel):
     refused: int = Field(ge=0, description="requests refused because the queue was full")
     queued: int = Field(ge=0, description="requests waiting behind the one in progress")
     max_queued: int = Field(ge=0, description="requests that may wait before new ones are refused")
+    problems: int = Field(default=0, ge=0, description="problems held by digest (schemas/problem.py)")
     started_at: float = Field(description="when the worker started, Unix time [s]")
     load_1m: float | None = Field(default=None, description="the host's 1-minute load average (None where unknown)")

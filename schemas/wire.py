@@ -3,6 +3,10 @@
     OK reply / request:  {"v": 1, "type": "<message type>", "body": {...model fields...}}
     error reply:         {"v": 1, "type": "error", "code": "<WireCode value>", "message": "<one line>"}
 
+``code`` is a :class:`~placectl.errors.WireCode` value. All but one name a failure; ``needs_problem`` is a
+sim worker saying it does not hold the problem a rollout request names by digest (schemas/problem.py):
+the sender sends the same request again with the problem attached.
+
 ``type`` names come from the catalogue ``schemas/messages.py:MESSAGE_TYPES`` (a registry dict, not
 a ClassVar, so models defined elsewhere such as ``EncodeResult`` need not know about the wire).
 Bodies are ``model.model_dump(mode="python")`` packed with ``use_bin_type=True``; numpy arrays are

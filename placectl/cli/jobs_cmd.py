@@ -25,7 +25,7 @@ from placectl.cli.common import note, print_json, read_demo_file
 from placectl.cli.connection import ConfigOpt, ConnectOpt, JobIdArg, JsonFlag, connected, default_client_id
 from placectl.cli.encode_cmd import max_demo_bytes
 from placectl.cli.option_flags import job_option_flags
-from placectl.cli.progress_view import fmt_cost, watch_and_report, yes_no
+from placectl.cli.progress_view import fmt_cost, waiting_text, watch_and_report, yes_no
 from placectl.errors import OptionError
 from placectl.schemas.jobs import JobState
 from placectl.schemas.keys import validate_id
@@ -142,9 +142,14 @@ def list_cmd(
     print(f"{'JOB':<24} {'STATE':<10} {'AGE':>7} {'ITER':>5} {'ROLLOUTS':>8} {'BEST':>10} {'PLACED':>6}  FILE")
     for j in jobs:
         print(
-            f"{j.job_id:<24} {j.state.value:<10} {_age(j.created_at):>7} {j.iterations:>5} {j.rollouts:>8} "
+            f"{j.job_id:<24} {_state_text(j):<10} {_age(j.created_at):>7} {j.iterations:>5} {j.rollouts:>8} "
             f"{fmt_cost(j.best_cost):>10} {yes_no(j.placed):>6}  {j.filename}"
         )
+
+
+def _state_text(job) -> str:
+    """A listed job's state; ``waiting`` for a running job whose learner waits for sim workers."""
+    return "waiting" if job.waiting_for_workers_since is not None else job.state.value
 
 
 def _age(at: float) -> str:
@@ -185,6 +190,8 @@ def status(job_id: JobIdArg, as_json: JsonFlag = False, connect: ConnectOpt = No
             f"  learner {j.claimed_by or '-'}  claims {shown.claims}{lease}  checkpoint iteration "
             f"{shown.checkpoint_iteration if shown.checkpoint_iteration is not None else '-'}"
         )
+    if j.waiting_for_workers_since is not None:
+        print(f"  {waiting_text(j.waiting_for_workers_since)}: start place-sim-worker processes (`placectl workers`)")
     if j.error:
         print(f"  error: {j.error}")
     print(f"  options: {' '.join(f'{k}={v}' for k, v in o.model_dump(mode='json').items())}")

@@ -6,7 +6,9 @@ Watching subscribes to the job's live events first, then replays the stored ones
 default) and follows: an event with a number beyond the next expected one makes it read the missing
 ones again, and every ``POLL_S`` without events it asks the gateway, so no event is missed or shown
 twice and the end of the job is seen even if its publication is lost. It exits with the job's outcome:
-0 placed, 10 not placed, 11 failed, 12 cancelled (5 after ``--timeout``).
+0 placed, 10 not placed, 11 failed, 12 cancelled (5 after ``--timeout``). A job whose learner waits for
+sim workers (a progress event with ``waiting_for_workers_since``) shows "waiting for sim workers since
+HH:MM:SS" until they are back or the job ends.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from collections import deque
 
 from placectl.cli.common import note, print_json
 from placectl.errors import ExitCode, TimeoutError_, UnavailableError
-from placectl.schemas.jobs import JobState, JobSummary, ProgressEvent
+from placectl.schemas.jobs import WAITING_FIELD, JobState, JobSummary, ProgressEvent
 
 POLL_S = 2.0  # ask the gateway for missed events after this long without a live one
 WORKERS_REFRESH_S = 3.0
@@ -42,6 +44,13 @@ def yes_no(value) -> str:
     return "-" if value is None else ("yes" if value else "no")
 
 
+def waiting_text(since_unix: float) -> str:
+    """``waiting for sim workers since 14:03:07 (2 min)`` (local time)."""
+    waited_s = max(0.0, time.time() - since_unix)
+    waited = f"{waited_s:.0f} s" if waited_s < 120 else f"{waited_s / 60:.0f} min"
+    return f"waiting for sim workers since {time.strftime('%H:%M:%S', time.localtime(since_unix))} ({waited})"
+
+
 class ProgressView:
     """A job's events on stderr: one updating line on a terminal, plain lines otherwise."""
 
@@ -51,6 +60,7 @@ class ProgressView:
         self.state = "queued"
         self.iteration = self.rollouts = self.best_cost = self.placed = None
         self.workers: int | None = None
+        self.waiting_since: float | None = None  # the learner waits for sim workers since (Unix time)
         self.reported_rate: float | None = None
         self._samples: deque[tuple[float, int]] = deque(maxlen=RATE_WINDOW)
         self._drawn = False
@@ -67,6 +77,8 @@ class ProgressView:
     def status_line(self) -> str:
         rate = self.rate()
         parts = [f"{self.job_id}  {self.state}"]
+        if self.waiting_since is not None:
+            parts.append(waiting_text(self.waiting_since))
         if self.iteration is not None:
             parts.append(f"iteration {self.iteration}")
         if self.rollouts is not None:
@@ -99,7 +111,11 @@ class ProgressView:
 
     def event(self, e: ProgressEvent) -> None:
         d = e.data
+        if e.kind == "progress" and WAITING_FIELD in d:
+            self._waiting(e)
+            return
         if e.kind in ("progress", "checkpoint"):
+            self.waiting_since = None
             self.state = "running"
             for name in ("iteration", "rollouts", "best_cost", "placed"):
                 value = d.get(name, d.get("iterations") if name == "iteration" else None)
@@ -123,18 +139,34 @@ class ProgressView:
             self._samples.append((e.at, self.rollouts if isinstance(self.rollouts, int) else 0))
             self.message(f"{e.seq:4d} claimed by learner {d.get('learner_id')} (claim {d.get('claims')})")
         elif e.kind == "requeued":
-            self.state = "queued"
+            self.state, self.waiting_since = "queued", None
             self.message(f"{e.seq:4d} requeued: {d.get('reason', '')} (learner {d.get('learner_id')})")
         elif e.kind == "cancelled":
-            self.state = "cancelled"
+            self.state, self.waiting_since = "cancelled", None
             self.message(f"{e.seq:4d} cancelled (was {d.get('was')})")
         elif e.kind == "finished":
+            self.waiting_since = None
             self.state = str(d.get("state", "finished"))
             for name in ("iterations", "rollouts", "best_cost", "placed"):
                 if d.get(name) is not None:
                     setattr(self, "iteration" if name == "iterations" else name, d[name])
             error = f"  error: {d['error']}" if d.get("error") else ""
             self.message(f"{e.seq:4d} finished: {self.state}{error}")
+
+    def _waiting(self, e: ProgressEvent) -> None:
+        """A learner's note: its iteration waits for sim workers since a time, or they are back (None)."""
+        since, d = e.data.get(WAITING_FIELD), e.data
+        self.state = "running"
+        if isinstance(d.get("live_workers"), int) and not isinstance(d.get("live_workers"), bool):
+            self.workers = d["live_workers"]
+        if isinstance(since, (int, float)) and not isinstance(since, bool):
+            self.waiting_since = float(since)
+            self.message(f"{e.seq:4d} iteration {d.get('waiting_iteration', '?')} {waiting_text(self.waiting_since)}")
+        else:
+            self.waiting_since = None
+            waited = d.get("waited_s")
+            after = f" after {waited:.0f} s" if isinstance(waited, (int, float)) else ""
+            self.message(f"{e.seq:4d} sim workers back{after}: iteration {d.get('waiting_iteration', '?')} goes on")
 
     def close(self) -> None:
         if self.tty and self._drawn:

@@ -41,11 +41,21 @@ class EvaluatorOptions:
 
 
 class SampleEvaluator:
-    """Holds one simulator (one compiled scene) and a planner per sequence."""
+    """Holds one simulator (one compiled scene) and a planner per sequence. ``simulator``: one already
+    compiled for ``scene`` with ``options.sim`` (a sim worker shares one per scene between problems)."""
 
-    def __init__(self, scene: SceneConfig | None = None, options: EvaluatorOptions | None = None) -> None:
+    def __init__(
+        self,
+        scene: SceneConfig | None = None,
+        options: EvaluatorOptions | None = None,
+        simulator: Simulator | None = None,
+    ) -> None:
         self.options = options or EvaluatorOptions()
-        self.simulator = Simulator(scene, self.options.sim)
+        if simulator is not None and (
+            simulator.config != (scene or SceneConfig()) or simulator.options != self.options.sim
+        ):
+            raise ValueError("the shared simulator must be compiled for this scene with these simulation options")
+        self.simulator = simulator or Simulator(scene, self.options.sim)
         self._planners: dict[bytes, Planner] = {}
 
     def _planner(self, seq: DmpSequence) -> Planner:

@@ -28,6 +28,7 @@ from placectl.gateway.store_connection import StoreConnection
 from placectl.schemas.jobs import (
     MAX_LEASE_S,
     MAX_STATE_BYTES,
+    WAITING_FIELD,
     ClaimedJob,
     JobAck,
     JobOptions,
@@ -40,7 +41,7 @@ FINISH_STATES = (JobState.PLACED, JobState.NOT_PLACED, JobState.FAILED)
 _CLAIMABLE = "(state = 'queued' OR (state = 'running' AND lease_expires_at < :now))"
 CLAIM_SQL = f"""
 UPDATE jobs SET state = 'running', previous_holder = claimed_by, claimed_by = :learner,
-                lease_expires_at = :expires, claims = claims + 1, updated_at = :now
+                lease_expires_at = :expires, claims = claims + 1, updated_at = :now, waiting_since = NULL
 WHERE queue_pos = (SELECT queue_pos FROM jobs WHERE {_CLAIMABLE} ORDER BY queue_pos LIMIT 1) AND {_CLAIMABLE}
 RETURNING job_id, previous_holder, claims, filename, options, checkpoint_iteration
 """
@@ -58,6 +59,7 @@ SUMMARY_FIELDS = {
     "best_cost": ("best_cost", (int, float)),
     "placed": ("placed", (bool,)),
     "first_placed_rollout": ("first_placed_rollout", (int,)),
+    WAITING_FIELD: ("waiting_since", (int, float, type(None))),
 }
 
 
@@ -74,8 +76,9 @@ def check_lease(lease_s: float) -> float:
 
 
 def summary_updates(data: dict) -> dict[str, object]:
-    """The jobs columns a progress report updates (values of the wrong type are left out)."""
-    updates: dict[str, object] = {}
+    """The jobs columns a report updates (values of the wrong type are left out). Any report without
+    ``waiting_for_workers_since`` (an iteration's, a finish) says the job no longer waits for sim workers."""
+    updates: dict[str, object] = {"waiting_since": None}
     for name, value in data.items():
         column, types = SUMMARY_FIELDS.get(name, (None, ()))
         if column is not None and type(value) in types and not (isinstance(value, float) and not math.isfinite(value)):

@@ -73,9 +73,13 @@ _SHOW_COLUMNS = ["demo_bytes", "demo_sha256", "claims", "lease_expires_at", "che
 
 
 def summary_of(row: sqlite3.Row) -> JobSummary:
-    """A jobs row as the listed summary (``placed`` is stored as 0/1/NULL)."""
+    """A jobs row as the listed summary (``placed`` is stored as 0/1/NULL; a wait for sim workers is shown
+    only while the job runs)."""
     placed = None if row["placed"] is None else bool(row["placed"])
-    return JobSummary(**{name: row[name] for name in _SUMMARY_COLUMNS}, placed=placed)
+    waiting = row["waiting_since"] if row["state"] == JobState.RUNNING.value else None
+    return JobSummary(
+        **{name: row[name] for name in _SUMMARY_COLUMNS}, placed=placed, waiting_for_workers_since=waiting
+    )
 
 
 class JobStore(LeaseOps):

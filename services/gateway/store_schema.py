@@ -9,7 +9,9 @@ and of the machine. Tables:
     job_blobs       the large parts of a job: demonstration, latest checkpoint, result
     events          (job_id, seq) -> kind, time, JSON data: every job's numbered progress events
 
-A file written by a newer placectl (higher version) is refused rather than misread.
+A file written by a newer placectl (higher version) is refused rather than misread; one of version 1
+gets the column version 2 added (``jobs.waiting_since``: since when a running job's learner waits for
+sim workers, Unix time) when it is opened.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from pathlib import Path
 
 from placectl.errors import InputError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 BUSY_TIMEOUT_S = 10.0
 
 _DDL = """
@@ -48,6 +50,7 @@ CREATE TABLE jobs (
     error TEXT,
     summary TEXT,
     checkpoint_iteration INTEGER,
+    waiting_since REAL,
     next_seq INTEGER NOT NULL DEFAULT 0,
     UNIQUE (client, key)
 );
@@ -68,6 +71,10 @@ CREATE TABLE events (
     PRIMARY KEY (job_id, seq)
 ) WITHOUT ROWID;
 """
+
+
+MIGRATIONS = {1: ["ALTER TABLE jobs ADD COLUMN waiting_since REAL"]}
+"""version -> the statements that bring a file of that version to SCHEMA_VERSION."""
 
 
 def _refuse(path: Path, why: str) -> InputError:
@@ -115,6 +122,11 @@ def _create_or_check(conn: sqlite3.Connection, path: Path) -> None:
             conn.execute("INSERT INTO schema_version (version) VALUES (?)", (SCHEMA_VERSION,))
         else:
             row = conn.execute("SELECT version FROM schema_version").fetchone()
+            if row is not None and row[0] in MIGRATIONS:
+                for statement in MIGRATIONS[row[0]]:
+                    conn.execute(statement)
+                conn.execute("UPDATE schema_version SET version = ?", (SCHEMA_VERSION,))
+                row = (SCHEMA_VERSION,)
             if row is None or row[0] != SCHEMA_VERSION:
                 found = "no version" if row is None else f"schema version {row[0]}"
                 raise _refuse(path, f"has {found}; this placectl reads version {SCHEMA_VERSION}")

@@ -9,6 +9,11 @@ subscriber with history, plus one liveliness get at construction), sends each
 the time, and returns the generation's results in sample order, so the learner's result depends only
 on its inputs, not on which worker ran what, how fast, or what failed on the way.
 
+A generation's requests name its problem by digest (schemas/problem.py); the machine says which of them
+carry the problem (the first to each worker, and a re-send after ``needs_problem``). While no worker
+is usable the generation waits (by default as long as it takes); ``on_wait`` hears when the wait is
+said (with its start as Unix time) and when it ends (None), ``should_abort`` is asked all along.
+
 Threads: zenoh calls back on its own threads; every callback here only puts one small event on a
 ``queue.Queue`` (a blocking callback stalls the whole session). The state machine runs in the thread
 that called :meth:`Dispatcher.evaluate` (one call at a time). Events that arrive between calls (late
@@ -32,6 +37,7 @@ from placectl.learner.dispatch_events import (
     DEFAULT_MAX_ATTEMPTS,
     DEFAULT_REQUEST_TIMEOUT_S,
     DEFAULT_WAIT_FOR_WORKERS_S,
+    DEFAULT_WAITING_AFTER_S,
     AbortedError,
     DispatchRules,
 )
@@ -43,8 +49,11 @@ from placectl.transport.request import classify_reply
 
 __all__ = ["AbortedError", "DispatchStats", "Dispatcher", "RequestFactory", "balanced_batch"]
 
-RequestFactory = Callable[[int, int], RolloutRequest]
-"""(first_sample, n_samples) -> the RolloutRequest of samples first_sample .. first_sample + n_samples - 1."""
+RequestFactory = Callable[[int, int, bool], RolloutRequest]
+"""(first_sample, n_samples, with_problem) -> the RolloutRequest of samples first_sample .. first_sample +
+n_samples - 1, with the problem attached when ``with_problem``."""
+WaitHook = Callable[[float | None], None]
+"""Told the Unix time since which the generation waits for a usable worker, then None when one took it."""
 
 MAX_WAKE_S = 0.25  # longest wait between checks of the abort callback and the deadlines
 TOKEN_GET_TIMEOUT_S = 2.0
@@ -62,7 +71,8 @@ class Dispatcher:
         max_failures: int = 3,
         rest_s: float = 10.0,
         max_samples_per_request: int = 2,
-        wait_for_workers_s: float = DEFAULT_WAIT_FOR_WORKERS_S,
+        wait_for_workers_s: float | None = DEFAULT_WAIT_FOR_WORKERS_S,
+        waiting_after_s: float = DEFAULT_WAITING_AFTER_S,
         late_window_s: float | None = None,
         max_attempts: int = DEFAULT_MAX_ATTEMPTS,
         clock: Callable[[], float] = time.monotonic,
@@ -74,7 +84,8 @@ class Dispatcher:
             max_failures=int(max_failures),
             rest_s=float(rest_s),
             max_samples_per_request=int(max_samples_per_request),
-            wait_for_workers_s=float(wait_for_workers_s),
+            wait_for_workers_s=None if wait_for_workers_s is None else float(wait_for_workers_s),
+            waiting_after_s=float(waiting_after_s),
             late_window_s=late_window_s,
             max_attempts=int(max_attempts),
             max_reply_bytes=MAX_REPLY_BYTES,
@@ -130,6 +141,11 @@ class Dispatcher:
     def stats(self) -> DispatchStats:
         return self._core.stats
 
+    @property
+    def waiting(self) -> bool:
+        """The generation being evaluated waits for a usable worker (read from the evaluating thread)."""
+        return self._core.waiting
+
     def evaluate(
         self,
         job_id: str,
@@ -137,13 +153,17 @@ class Dispatcher:
         request_factory: RequestFactory,
         n_samples: int,
         *,
+        problem_digest: str = "",
         should_abort: Callable[[], bool] | None = None,
+        on_wait: WaitHook | None = None,
     ) -> list[SampleResultModel]:
-        """The results of samples 0 .. n_samples - 1 of one generation, in sample order.
+        """The results of samples 0 .. n_samples - 1 of one generation of the problem ``problem_digest``
+        ("": the requests carry none), in sample order.
 
-        ``request_factory(first, n)`` builds the request of samples first .. first + n - 1 (called at most
-        once per item). Raises UnavailableError when no worker was usable for ``wait_for_workers_s``, the
-        last error when an item failed ``max_attempts`` times, AbortedError when ``should_abort()``.
+        ``request_factory(first, n, with_problem)`` builds the request of samples first .. first + n - 1
+        (called at most once per item and ``with_problem``). Raises UnavailableError when no worker was
+        usable for ``wait_for_workers_s`` (if set), the last error when an item failed ``max_attempts``
+        times, AbortedError when ``should_abort()``; ``on_wait`` (WaitHook) hears of waits for workers.
         """
         if n_samples < 1:
             return []
@@ -151,11 +171,11 @@ class Dispatcher:
             if self._closed:
                 raise UnavailableError("the dispatcher is closed")
             self._drain(0.0)
-            payloads: dict[int, bytes] = {}  # first sample -> the encoded request of its item
+            payloads: dict[tuple[int, bool], bytes] = {}  # (first sample, with problem) -> encoded request
             try:
-                actions = self._core.begin(job_id, iteration, n_samples, self._clock())
+                actions = self._core.begin(job_id, iteration, n_samples, self._clock(), problem_digest)
                 while True:
-                    self._execute(actions, request_factory, payloads)
+                    self._execute(actions, request_factory, payloads, on_wait)
                     if should_abort is not None and should_abort():
                         why = f"stopped while iteration {iteration} was being simulated"
                         self._core.handle(ev.Abort(why), self._clock())
@@ -189,20 +209,31 @@ class Dispatcher:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _execute(self, actions: list[ev.Action], factory: RequestFactory, payloads: dict[int, bytes]) -> None:
-        """Send what the machine asks to send; a send zenoh refuses goes back to it (which may send elsewhere)."""
+    def _execute(
+        self,
+        actions: list[ev.Action],
+        factory: RequestFactory,
+        payloads: dict[tuple[int, bool], bytes],
+        on_wait: WaitHook | None,
+    ) -> None:
+        """Send what the machine asks to send (a send zenoh refuses goes back to it, which may send elsewhere);
+        tell ``on_wait`` of waits for workers."""
         todo = list(actions)
         while todo:
             action = todo.pop(0)
+            if isinstance(action, (ev.Waiting, ev.WorkersBack)) and on_wait is not None:
+                waited_s = self._clock() - action.since_s
+                on_wait(time.time() - waited_s if isinstance(action, ev.Waiting) else None)
             if not isinstance(action, ev.Send):
                 continue  # Requeued / Rested: the machine's own bookkeeping
-            if action.first not in payloads:
-                payloads[action.first] = encode_message(factory(action.first, action.count))
+            key = (action.first, action.with_problem)
+            if key not in payloads:
+                payloads[key] = encode_message(factory(action.first, action.count, action.with_problem))
             try:
                 self._session.get(
                     worker_rollout_key(action.worker_id),
                     self._handler(action.rid, action.timeout_s),
-                    payload=payloads[action.first],
+                    payload=payloads[key],
                     timeout=action.timeout_s,
                     cancellation_token=self._cancel,
                 )
@@ -218,9 +249,10 @@ class Dispatcher:
     def _drain(self, timeout_s: float) -> ev.Done | None:
         """Feed every queued event to the machine (waiting up to ``timeout_s`` for the first); Done if it said so.
 
-        The machine sends only from ``begin``, a ``Tick`` and a ``SendFailed`` (dispatch_core: replies,
-        closes and tokens only free slots and re-queue items); the Requeued / Rested it returns here are its
-        own bookkeeping, so nothing but Done needs acting on."""
+        The machine sends and says Waiting / WorkersBack only from ``begin``, a ``Tick`` and a ``SendFailed``
+        (dispatch_core: replies, closes and tokens only free slots and re-queue items, a ``needs_problem``
+        answer too: its re-send waits for the next Tick); the Requeued / Rested it returns here are its own
+        bookkeeping, so nothing but Done needs acting on."""
         try:
             event = self._events.get(timeout=timeout_s) if timeout_s > 0 else self._events.get_nowait()
         except queue.Empty:

@@ -17,7 +17,17 @@ Failures and how each is handled:
   item that failed ``max_attempts`` times raises UnavailableError with the last error;
 - only the first result per (job, iteration, sample) is taken; later ones are dropped and counted
   (duplicates; stale when the generation was given up);
-- no usable worker for ``wait_for_workers_s`` while items wait: UnavailableError.
+- **needs_problem** (the worker does not hold the generation's problem: it restarted, or its cache let
+  the problem go): the same item goes again to the same worker with the problem attached, at the next
+  Tick. Not a failure: no rest, no attempt counted; only a worker that answers so to a request that
+  carried the problem has failed;
+- no usable worker while items wait: :class:`Waiting` after ``waiting_after_s``, :class:`WorkersBack`
+  when one takes them again (dispatch_wait.py); UnavailableError only after ``wait_for_workers_s``, if
+  set (by default the wait lasts until the caller gives the generation up).
+
+The problem (a digest given to :meth:`DispatchCore.begin`) is attached to the first request to each
+worker; the machine remembers which worker was sent which digest, and forgets them all when a worker's
+token goes (a worker that comes back is assumed to have lost its cache).
 
 An error raised by :meth:`DispatchCore.handle` gives the generation up, as does :class:`Abort`
 (AbortedError): the answers still to come for it are dropped and counted as stale.
@@ -25,86 +35,54 @@ An error raised by :meth:`DispatchCore.handle` gives the generation up, as does 
 
 from __future__ import annotations
 
-import itertools
 from collections import deque
-from dataclasses import replace
 
-from placectl.errors import PlaceError, UnavailableError
+from placectl.errors import PlaceError, WireCode
 from placectl.learner.dispatch_events import (
     Abort,
     AbortedError,
     Action,
     Closed,
-    DispatchRules,
     Done,
     Event,
     Replied,
     ReplyKind,
-    Requeued,
-    Rested,
     SendFailed,
     Tick,
     TokenChanged,
+    Waiting,
 )
-from placectl.learner.dispatch_replies import error_text, item_results
-from placectl.learner.dispatch_state import DispatchStats, Item, Request, WorkerState, balanced_batch, preference
+from placectl.learner.dispatch_ledger import DispatchLedger
+from placectl.learner.dispatch_replies import error_of, item_results
+from placectl.learner.dispatch_state import Item, balanced_batch
 
 
-class DispatchCore:
+class DispatchCore(DispatchLedger):
     """One learner's dispatch state: generations one at a time (:meth:`begin`, then :meth:`handle` until Done)."""
 
-    def __init__(self, rules: DispatchRules | None = None, name: str = "") -> None:
-        self.rules, self.name = rules or DispatchRules(), name
-        self._workers: dict[str, WorkerState] = {}
-        self._requests: dict[int, Request] = {}
-        self._rids = itertools.count(1)
-        self._stats = DispatchStats()
-        self._gen, self._last_gen = 0, 0  # the generation being evaluated (0: none, between calls), the last one
-        self._salt, self._ranks = name, {}
-        self._iteration = 0
-        self._pending: deque[Item] = deque()
-        self._results: list = []
-        self._left = 0
-        self._no_worker_since: float | None = None
-        self._out: list[Action] = []
-
-    @property
-    def stats(self) -> DispatchStats:
-        """A copy of the counters."""
-        return replace(self._stats, by_worker=dict(self._stats.by_worker))
-
-    @property
-    def active(self) -> bool:
-        """A generation is being evaluated."""
-        return self._gen != 0
-
-    @property
-    def open_requests(self) -> int:
-        """Queries not closed yet (of any generation)."""
-        return len(self._requests)
-
-    def alive_workers(self) -> list[str]:
-        return sorted(w.worker_id for w in self._workers.values() if w.alive)
-
-    def begin(self, job_id: str, iteration: int, n_samples: int, now_s: float) -> list[Action]:
-        """Start a generation of ``n_samples`` samples; its first sends (Done at once for no samples)."""
+    def begin(
+        self, job_id: str, iteration: int, n_samples: int, now_s: float, problem_digest: str = ""
+    ) -> list[Action]:
+        """Start a generation of ``n_samples`` samples of the problem named ``problem_digest`` ("": requests
+        carry no problem); its first sends (Done at once for no samples)."""
         if self.active:
             raise RuntimeError("a generation is already being evaluated")
         if n_samples < 1:
             return [Done(())]
         self._last_gen += 1
-        self._gen, self._iteration = self._last_gen, iteration
+        self._gen, self._iteration, self._digest = self._last_gen, iteration, problem_digest
         self._salt, self._ranks = f"{self.name}/{job_id}/{iteration}", {}
         per = balanced_batch(n_samples, max(1, len(self.alive_workers())), self.rules.max_samples_per_request)
         items = [Item(job_id, iteration, first, min(per, n_samples - first)) for first in range(0, n_samples, per)]
         self._pending, self._results, self._left = deque(items), [None] * n_samples, len(items)
-        self._no_worker_since = None
+        self._wait.reset()
         return self.handle(Tick(), now_s)
 
     def abandon(self) -> None:
         """Give the generation up (its later answers are stale); nothing if none is being evaluated."""
         self._gen = 0
-        self._pending = deque()
+        self._pending, self._resend = deque(), deque()
+        self._wait.reset()
 
     def handle(self, event: Event, now_s: float) -> list[Action]:
         """What to do after ``event`` at ``now_s``. Raises UnavailableError (no worker for too long, an item
@@ -134,12 +112,11 @@ class DispatchCore:
         """When the next :class:`Tick` is due (a deadline, a rest's end, the end of the wait for workers)."""
         wake = [r.deadline for r in self._requests.values() if self._hoped_for(r)]
         wake += [w.rest_until for w in self._workers.values() if w.alive and w.rest_until > now_s]
-        if self._no_worker_since is not None:
-            wake.append(self._no_worker_since + self.rules.wait_for_workers_s)
+        if (wait := self._wait.next_wake_s()) is not None:
+            wake.append(wait)
+        if self._resend:
+            wake.append(now_s)
         return min(wake) if wake else None
-
-    def _hoped_for(self, req: Request) -> bool:
-        return req.gen == self._gen and not req.answered and not req.requeued
 
     def _tick(self, now_s: float) -> None:
         for req in list(self._requests.values()):
@@ -149,34 +126,24 @@ class DispatchCore:
                 why = f"gave no answer within {self.rules.request_timeout_s:g} s (hung or too slow)"
                 self._fail(req, f"worker {req.worker_id} {why}", now_s)
         self._send(now_s)
-        if self._pending and not self._usable(now_s):
-            since = self._no_worker_since = now_s if self._no_worker_since is None else self._no_worker_since
-            if now_s - since >= self.rules.wait_for_workers_s:
-                raise UnavailableError(self._no_worker_message())
-        else:
-            self._no_worker_since = None
-
-    def _worker(self, worker_id: str) -> WorkerState:
-        if worker_id not in self._workers:
-            self._workers[worker_id] = WorkerState(worker_id, alive=False)
-        return self._workers[worker_id]
-
-    def _usable(self, now_s: float) -> list[WorkerState]:
-        return [w for w in self._workers.values() if w.alive and now_s >= w.rest_until]
-
-    def _free(self, now_s: float) -> list[WorkerState]:
-        """Workers that may take an item now, least loaded first (ties in this learner's own order: preference)."""
-        most = self.rules.max_in_flight_per_worker
-        free = [w for w in self._usable(now_s) if not w.suspect and len(w.open) < most]
-        return sorted(free, key=lambda w: (len(w.open), self._rank(w.worker_id), w.worker_id))
-
-    def _rank(self, worker_id: str) -> int:
-        """preference(salt, worker), hashed once per worker and generation (_free sorts on every send)."""
-        if worker_id not in self._ranks:
-            self._ranks[worker_id] = preference(self._salt, worker_id)
-        return self._ranks[worker_id]
+        if self.active:
+            alive = sum(w.alive for w in self._workers.values())
+            said = self._wait.update(
+                bool(self._pending) and not self._usable(now_s), now_s, alive, len(self._pending), self._iteration
+            )
+            self._stats.waits += sum(isinstance(a, Waiting) for a in said)
+            self._out += said
 
     def _send(self, now_s: float) -> None:
+        while self._resend:  # needs_problem answers: the same worker, now with the problem (no attempt counted)
+            item, worker_id = self._resend.popleft()
+            worker = self._worker(worker_id)
+            if item.done:
+                continue
+            if worker.alive and now_s >= worker.rest_until:
+                self._request(item, worker, now_s, with_problem=True)
+            else:
+                self._pending.appendleft(item)
         while self._pending:
             free = self._free(now_s)
             if not free:
@@ -184,13 +151,9 @@ class DispatchCore:
             item, worker = self._pending.popleft(), free[0]
             if item.done:
                 continue
-            req = Request(next(self._rids), self._gen, item, worker.worker_id, now_s + self.rules.request_timeout_s)
-            self._requests[req.rid] = req
-            worker.open.add(req.rid)
             item.attempts += 1
-            self._stats.requests += 1
             self._stats.redispatched += item.attempts > 1
-            self._out.append(req.send(self.rules.query_timeout_s))
+            self._request(item, worker, now_s, with_problem=bool(self._digest) and self._digest not in worker.problems)
 
     def _send_failed(self, event: SendFailed, now_s: float) -> None:
         req = self._requests.pop(event.rid, None)
@@ -204,8 +167,10 @@ class DispatchCore:
         worker = self._worker(worker_id)
         if alive and not worker.alive:
             worker.alive, worker.failures, worker.rest_until, worker.suspect = True, 0, 0.0, False
+            worker.problems.clear()  # a worker that comes back (a restart?) holds no problem
         elif not alive:
             worker.alive = False
+            worker.problems.clear()
             for rid in list(worker.open):  # its queries will close with no reply: do not wait for that
                 req = self._requests.get(rid)
                 if req is not None and req.gen == self._gen and not req.requeued and not req.item.done:
@@ -236,8 +201,12 @@ class DispatchCore:
             self._fail(req, f"worker {req.worker_id} {why}", now_s)
             return
         if event.kind is ReplyKind.ERROR:
+            code, text = error_of(event.payload, self.rules.max_reply_bytes)
+            if code is WireCode.NEEDS_PROBLEM and not req.with_problem:
+                self._needs_problem(req)
+                return
             self._stats.error_replies += 1
-            self._fail(req, f"worker {req.worker_id}: {error_text(event.payload, self.rules.max_reply_bytes)}", now_s)
+            self._fail(req, f"worker {req.worker_id}: {text}", now_s)
             return
         item = req.item
         try:
@@ -263,38 +232,3 @@ class DispatchCore:
         if self._left == 0:
             self._out.append(Done(tuple(self._results)))
             self.abandon()
-
-    def _requeue(self, req: Request, why: str) -> None:
-        req.requeued = True
-        item = req.item
-        item.last_error = why
-        if item.done:
-            return
-        if item.attempts >= self.rules.max_attempts:
-            first, last = item.first, item.first + item.count - 1
-            raise UnavailableError(f"samples {first}-{last} failed on {item.attempts} attempts; the last: {why}")
-        if all(r.item is not item or r.requeued for r in self._requests.values()):
-            self._pending.appendleft(item)  # no other request of it is still hoped for
-            self._out.append(Requeued(item.first, item.count, why))
-
-    def _fail(self, req: Request, why: str, now_s: float) -> None:
-        """A failed request: count it against its worker once (rest it after max_failures in a row) and
-        re-queue its item if it belongs to the generation being evaluated."""
-        worker = self._worker(req.worker_id)
-        if not req.failed:
-            req.failed = True
-            worker.failures += 1
-            if worker.failures >= self.rules.max_failures and worker.alive:
-                worker.rest_until, worker.failures = now_s + self.rules.rest_s, 0
-                self._stats.rests += 1
-                self._out.append(Rested(worker.worker_id, worker.rest_until))
-        if not req.requeued and req.gen == self._gen:
-            self._requeue(req, why)
-
-    def _no_worker_message(self) -> str:
-        alive = [w.worker_id for w in self._workers.values() if w.alive]
-        detail = f"{len(alive)} alive but resting after repeated failures" if alive else "none alive"
-        return (
-            f"no sim worker could take iteration {self._iteration}'s {len(self._pending)} waiting requests for "
-            f"{self.rules.wait_for_workers_s:g} s ({detail}): start place-sim-worker processes (`placectl up`)"
-        )

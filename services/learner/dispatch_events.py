@@ -12,8 +12,10 @@ Plain frozen data, no I/O. The Zenoh adapter (dispatch.py) turns zenoh's callbac
 
 Each event is handled at a time given by the caller (``now_s``, seconds on any monotonic clock); the
 machine answers with actions: :class:`Send` (query worker W with an item, answer hoped for by
-``deadline_s``), :class:`Requeued` (an item is back in the queue), :class:`Rested` (worker W gets nothing
-until ``until_s``) and :class:`Done` (the generation's results, in sample order).
+``deadline_s``; ``with_problem``: attach the problem), :class:`Requeued` (an item is back in the queue),
+:class:`Rested` (worker W gets nothing until ``until_s``), :class:`Waiting` (items have waited for a
+usable worker since ``since_s``), :class:`WorkersBack` (a worker took them again) and :class:`Done` (the
+generation's results, in sample order).
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ from placectl.schemas.arrays import MAX_ARRAY_BYTES
 from placectl.transport.request import ReplyKind
 
 DEFAULT_REQUEST_TIMEOUT_S = 30.0
-DEFAULT_WAIT_FOR_WORKERS_S = 60.0
+DEFAULT_WAIT_FOR_WORKERS_S: float | None = None  # wait for sim workers as long as it takes
+DEFAULT_WAITING_AFTER_S = 1.0
 DEFAULT_MAX_ATTEMPTS = 10
 DEFAULT_MAX_REPLY_BYTES = 2 * MAX_ARRAY_BYTES  # = placectl.clients.workers.MAX_REPLY_BYTES (which imports zenoh)
 
@@ -36,14 +39,17 @@ class AbortedError(PlaceError):
 
 @dataclass(frozen=True)
 class DispatchRules:
-    """The dispatcher's limits. Times in seconds; ``late_window_s`` None: twice ``request_timeout_s``."""
+    """The dispatcher's limits. Times in seconds; ``late_window_s`` None: twice ``request_timeout_s``.
+    ``wait_for_workers_s``: give a generation up after this long without a usable worker (None: wait as
+    long as it takes); ``waiting_after_s``: say :class:`Waiting` after this long without one."""
 
     request_timeout_s: float = DEFAULT_REQUEST_TIMEOUT_S
     max_in_flight_per_worker: int = 2
     max_failures: int = 3
     rest_s: float = 10.0
     max_samples_per_request: int = 2
-    wait_for_workers_s: float = DEFAULT_WAIT_FOR_WORKERS_S
+    wait_for_workers_s: float | None = DEFAULT_WAIT_FOR_WORKERS_S
+    waiting_after_s: float = DEFAULT_WAITING_AFTER_S
     late_window_s: float | None = None
     max_attempts: int = DEFAULT_MAX_ATTEMPTS
     max_reply_bytes: int = DEFAULT_MAX_REPLY_BYTES
@@ -54,8 +60,13 @@ class DispatchRules:
             or self.max_in_flight_per_worker < 1
             or self.max_failures < 1
             or self.rest_s < 0
+            or not self.waiting_after_s >= 0
+            or (self.wait_for_workers_s is not None and not self.wait_for_workers_s >= 0)
         ):
-            raise ValueError("request_timeout_s > 0, max_in_flight_per_worker >= 1, max_failures >= 1, rest_s >= 0")
+            raise ValueError(
+                "request_timeout_s > 0, max_in_flight_per_worker >= 1, max_failures >= 1, rest_s >= 0, "
+                "waiting_after_s >= 0, wait_for_workers_s >= 0 or None"
+            )
         late_s = 2.0 * self.request_timeout_s if self.late_window_s is None else self.late_window_s
         object.__setattr__(self, "late_window_s", float(late_s))
         object.__setattr__(self, "max_samples_per_request", max(1, int(self.max_samples_per_request)))
@@ -106,7 +117,8 @@ Event = TokenChanged | Replied | Closed | SendFailed | Tick | Abort
 @dataclass(frozen=True)
 class Send:
     """Query ``worker_id`` for samples first .. first + count - 1 of (job_id, iteration) as request ``rid``;
-    the query stays open ``timeout_s``, its answer is hoped for by ``deadline_s``."""
+    the query stays open ``timeout_s``, its answer is hoped for by ``deadline_s``. ``with_problem``: the
+    request carries the generation's problem (the worker may not hold it)."""
 
     rid: int
     worker_id: str
@@ -116,6 +128,7 @@ class Send:
     count: int
     deadline_s: float
     timeout_s: float
+    with_problem: bool = False
 
 
 @dataclass(frozen=True)
@@ -132,8 +145,23 @@ class Rested:
 
 
 @dataclass(frozen=True)
+class Waiting:
+    """Items have waited for a usable worker since ``since_s`` (said once ``waiting_after_s`` has passed)."""
+
+    since_s: float
+    alive: int  # workers alive but resting
+
+
+@dataclass(frozen=True)
+class WorkersBack:
+    """A worker took the waiting items again, after a :class:`Waiting` from ``since_s``."""
+
+    since_s: float
+
+
+@dataclass(frozen=True)
 class Done:
     results: tuple  # SampleResultModel per sample, in sample order
 
 
-Action = Send | Requeued | Rested | Done
+Action = Send | Requeued | Rested | Waiting | WorkersBack | Done

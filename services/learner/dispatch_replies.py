@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from placectl.errors import BadMessageError, PlaceError, RemoteError
+from placectl.errors import BadMessageError, PlaceError, RemoteError, WireCode
 from placectl.learner.dispatch_state import Item
 from placectl.schemas.rollout import RolloutReply, SampleResultModel
 from placectl.schemas.wire import decode_message
@@ -18,12 +18,18 @@ def item_results(payload: bytes, item: Item, max_bytes: int) -> list[SampleResul
     return reply.results
 
 
-def error_text(payload: bytes, max_bytes: int) -> str:
-    """An error reply as one line: ``<wire code>: <message>`` for an error envelope."""
+def error_of(payload: bytes, max_bytes: int) -> tuple[WireCode | None, str]:
+    """An error reply's wire code (None: not an error envelope) and its text, one line:
+    ``<wire code>: <message>``."""
     try:
         decode_message(payload, RolloutReply, max_bytes=max_bytes)
     except RemoteError as err:
-        return f"{err.code.value}: {err}"
+        return err.code, f"{err.code.value}: {err}"
     except PlaceError as err:
-        return str(err)
-    return "an error reply that carries no error envelope"
+        return None, str(err)
+    return None, "an error reply that carries no error envelope"
+
+
+def error_text(payload: bytes, max_bytes: int) -> str:
+    """An error reply as one line: ``<wire code>: <message>`` for an error envelope."""
+    return error_of(payload, max_bytes)[1]

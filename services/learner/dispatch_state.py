@@ -26,6 +26,9 @@ class DispatchStats:
     duplicates: int = 0  # results of an item already taken (dropped)
     stale: int = 0  # replies to an earlier evaluate call (dropped)
     rests: int = 0  # times a worker was rested
+    problems_sent: int = 0  # requests that carried their problem (the worker may not have held it)
+    needs_problem: int = 0  # needs_problem answers (the worker lacked the problem): re-sent with it, no failure
+    waits: int = 0  # times a generation waited for a usable worker (past waiting_after_s)
     by_worker: dict[str, int] = field(default_factory=dict)  # items taken per worker
 
 
@@ -37,6 +40,7 @@ class WorkerState:
     failures: int = 0  # consecutive
     rest_until: float = 0.0
     suspect: bool = False  # timed out: no new item until its open queries close or it answers
+    problems: set[str] = field(default_factory=set)  # digests of the problems sent to it (it is assumed to hold)
 
 
 @dataclass
@@ -60,11 +64,22 @@ class Request:
     answered: bool = False
     requeued: bool = False  # the item went back to the queue (or was taken): do not re-queue it again
     failed: bool = False  # counted against the worker (once per request)
+    with_problem: bool = False  # carries the generation's problem
 
     def send(self, timeout_s: float) -> Send:
         """The action that sends this request (its query stays open ``timeout_s``)."""
         i = self.item
-        return Send(self.rid, self.worker_id, i.job_id, i.iteration, i.first, i.count, self.deadline, timeout_s)
+        return Send(
+            self.rid,
+            self.worker_id,
+            i.job_id,
+            i.iteration,
+            i.first,
+            i.count,
+            self.deadline,
+            timeout_s,
+            self.with_problem,
+        )
 
 
 def balanced_batch(n_samples: int, workers: int, max_batch: int) -> int:

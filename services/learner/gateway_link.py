@@ -168,6 +168,21 @@ class ClaimReports:
             lambda: link.ops.report_progress(link.session, job_id, link.learner_id, data, timeout_s=CALL_TIMEOUT_S),
         )
 
+    def note(self, data: dict) -> int | None:
+        """A progress event between iterations (a wait for sim workers begun or ended), tried once: it only
+        informs, and the next iteration's reports supersede it. A refusal gives the lease up, as for any
+        report; any other failure is logged. The number of its stored event (None if not stored)."""
+        link, lease = self.link, self.lease
+        try:
+            return link.ops.report_progress(
+                link.session, lease.job_id, link.learner_id, data, timeout_s=CALL_TIMEOUT_S
+            ).seq
+        except RefusedError as err:
+            lease.give_up(str(err), cancelled=link.is_cancelled(lease.job_id))
+        except PlaceError as err:
+            log(f"job {lease.job_id}: progress note not stored: {err}")
+        return None
+
     def report(self, what: str, iteration: int, call: Callable[[], JobAck]) -> int | None:
         """A report (``what``: its event kind) of ``iteration``; the number of its stored event (None if not
         stored). A refusal means the job is no longer ours (cancelled or taken): the lease gives up."""

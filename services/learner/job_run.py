@@ -6,7 +6,9 @@ resumes from its checkpoint (job_state.py). Rollouts run on the sim workers (rem
 problem a rollout request cannot carry, in this process. After every iteration its checkpoint and its
 progress are stored (gateway_link.py); at the end the job is finished ``placed`` / ``not_placed`` as
 its best sample did in the search (the loop keeps it: nothing is simulated again), with the result
-document (result_doc.py).
+document (result_doc.py). An iteration without sim workers waits for them (job_wait.py); when the job's
+wall-time limit passes meanwhile, the job ends with the state of its last checkpoint (the iterations
+before the wait), or fails if there is none.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ from placectl.clients.encoder import encode_remote
 from placectl.errors import UnavailableError
 from placectl.learner.dispatch import Dispatcher
 from placectl.learner.gateway_link import ClaimReports, GatewayLink
-from placectl.learner.job_state import JobState, checkpoint_bytes, restore
+from placectl.learner.job_state import JobState, checkpoint_bytes, restore, run_of
+from placectl.learner.job_wait import JobWatch, WallTimeWhileWaiting
 from placectl.learner.lease import Lease, StopSignals, log
 from placectl.learner.remote_eval import RemoteEvaluator, UnsupportedByWorkersError, problem_models
 from placectl.learner.result_doc import progress_data
@@ -28,7 +31,7 @@ from placectl.schemas.convert_result import job_result
 from placectl.schemas.jobs import MAX_EVENT_TEXT_CHARS, ClaimedJob
 from placectl.search.job import encode_options_of, new_run, problem_of, spec_from_options, with_params
 from placectl.search.local_eval import LocalEvaluator
-from placectl.search.loop import Progress
+from placectl.search.loop import LearnRun, Progress
 from placectl.search.problem import Problem
 
 ENCODER_RETRY_S = 0.5
@@ -63,20 +66,34 @@ class JobRunner:
             problem = problem_of(self._encode(claimed, encode_options_of(spec)), spec)
             state = JobState(problem, new_run(problem, spec), None)
         run = state.run
-        evaluate, where = self._evaluator(state.problem, job_id, run.iteration + 1 if run.started else 0)
         reports = self.gateway.reports(lease, claimed.claims)
+        watch = JobWatch(self.dispatcher, self._signals, lease, reports, spec.config.max_wall_s)
+        evaluate, where = self._evaluator(state.problem, job_id, run, watch)
         done_here = 0
+        last_checkpoint = claimed.checkpoint if state.resumed_from is not None else None
 
         def after(progress: Progress) -> None:
-            nonlocal done_here
+            nonlocal done_here, last_checkpoint
             done_here += progress.rollouts - (run.history[-2].rollouts if len(run.history) > 1 else 0)
-            self._report(reports, state, progress, where, done_here / max(time.monotonic() - started_s, 1e-9))
+            per_s = done_here / max(time.monotonic() - started_s, 1e-9)
+            last_checkpoint = self._report(reports, state, progress, where, per_s)
 
-        if not run.started:
-            run.start(evaluate, on_progress=after)
-        while not (why := run.stop_reason()):
-            self._check_stop(lease)
-            run.step(evaluate, on_progress=after)
+        try:
+            if not run.started:
+                watch.begin_iteration(0, run.wall_s)
+                run.start(evaluate, on_progress=after)
+            while not (why := run.stop_reason()):
+                self._check_stop(lease)
+                watch.begin_iteration(run.iteration + 1, run.wall_s)
+                run.step(evaluate, on_progress=after)
+        except WallTimeWhileWaiting as stop:
+            if last_checkpoint is None:
+                raise UnavailableError(
+                    f"no sim worker came within the job's wall-time limit of {spec.config.max_wall_s:g} s "
+                    "(nothing was simulated): start place-sim-worker processes and submit the job again"
+                ) from None
+            run, why = run_of(last_checkpoint, s.key_bytes()), str(stop)
+            log(f"job {job_id}: {why}; ending with the {run.iteration + 1} iterations before the wait")
         result = run.result(why)
         if lease.lost.is_set():
             raise Stopped(lease.message)
@@ -109,8 +126,8 @@ class JobRunner:
         )
         return final
 
-    def _report(self, reports: ClaimReports, state: JobState, progress: Progress, where: str, per_s: float) -> None:
-        """After an iteration: its checkpoint, then its progress event (each stored once)."""
+    def _report(self, reports: ClaimReports, state: JobState, progress: Progress, where: str, per_s: float) -> bytes:
+        """After an iteration: its checkpoint, then its progress event (each stored once); the checkpoint."""
         s = self._settings
         data = progress_data(
             progress,
@@ -123,6 +140,7 @@ class JobRunner:
         checkpoint = checkpoint_bytes(reports.lease.job_id, state, s.key_bytes())
         reports.checkpoint(progress.iteration, checkpoint, {k: data[k] for k in ("rollouts", "best_cost", "placed")})
         reports.progress(progress.iteration, data)
+        return checkpoint
 
     def _encode(self, claimed: ClaimedJob, options):
         """The encoder service's EncodeResult; while no encoder answers, ask again until encode_timeout_s."""
@@ -143,18 +161,23 @@ class JobRunner:
         if lease.lost.is_set():
             raise Stopped(lease.message)
 
-    def _evaluator(self, problem: Problem, job_id: str, first_iteration: int):
+    def _evaluator(self, problem: Problem, job_id: str, run: LearnRun, watch: JobWatch):
+        """The job's evaluator: on the sim workers, sending only the parameters the optimiser learns (its
+        ``active`` mask; all for the thesis's PGPE), or in this process."""
         try:
-            models = problem_models(problem)
+            models = problem_models(problem, getattr(run.optimizer, "active", None))
         except UnsupportedByWorkersError as err:
             if self._settings.unsupported == "fail":
                 raise
             log(f"job {job_id}: simulated in this learner ({err})")
             return LocalEvaluator(problem), "local"
-        return RemoteEvaluator(
-            self.dispatcher, models, job_id, first_iteration=first_iteration, should_abort=self._should_abort
-        ), "remote"
-
-    def _should_abort(self) -> bool:
-        """Abandon the iteration: a second stop signal, or a stop signal while no worker is alive."""
-        return self._signals.abort.is_set() or (self._signals.stop.is_set() and not self.dispatcher.live_workers())
+        first_iteration = run.iteration + 1 if run.started else 0
+        evaluator = RemoteEvaluator(
+            self.dispatcher,
+            models,
+            job_id,
+            first_iteration=first_iteration,
+            should_abort=watch.should_abort,
+            on_wait=watch.on_wait,
+        )
+        return evaluator, "remote"

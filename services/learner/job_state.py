@@ -31,6 +31,11 @@ def checkpoint_bytes(job_id: str, state: JobState, key: bytes | None) -> bytes:
     return dumps({"format": CHECKPOINT_FORMAT, "job_id": job_id, "run": state.run, "problem": state.problem}, key)
 
 
+def run_of(checkpoint: bytes, key: bytes | None) -> LearnRun:
+    """The search state in checkpoint bytes this learner made (checkpoint_bytes)."""
+    return loads(checkpoint, key)["run"]
+
+
 def restore(claimed: ClaimedJob, key: bytes | None) -> JobState | None:
     """The state in the claimed job's checkpoint; None (logged) if it is not one of this job."""
     try:

@@ -1,95 +1,117 @@
-"""The learning loop's ``evaluate(weights, goals)`` on sim workers over Zenoh (through a Dispatcher).
+"""The learning loop's ``evaluate(weights, goals, worlds=None)`` on sim workers over Zenoh (through a Dispatcher).
 
-:func:`problem_models` turns a prepared :class:`~placectl.search.problem.Problem` into the parts of a
-RolloutRequest that every request of the job shares (the sequence after the switches, the cost's
-reference trajectory, the scene, the pre-check's target); :class:`RemoteEvaluator` adds each call's
-samples and returns ``SampleResult`` objects, as the local evaluators do, in sample order.
+:func:`problem_models` turns a prepared :class:`~placectl.search.problem.Problem` into the job's rollout
+problem (schemas/problem.py: the sequence after the switches, the cost's reference trajectory, the
+scene, the pre-check's target, the cost options and which parameters the search learns), once, with
+its digest; :class:`RemoteEvaluator` sends each call's samples as their learned parameters and their
+worlds, and returns ``SampleResult`` objects, as the local evaluators do, in sample order.
 
-The cost options a worker needs (``Problem.shaping``, ``jerk_weight``) travel in every RolloutRequest,
-so workers cost samples exactly as the local evaluators do. :func:`problem_models` refuses only what a
-request cannot carry (UnsupportedByWorkersError): a scene that differs from the default in more than
-the jig's pose.
+The cost options (``Problem.shaping``, ``jerk_weight``, ``force_limit_n``, ``force_weight``) travel in
+the problem, so workers cost samples exactly as the local evaluators do. :func:`problem_models` refuses
+only what the problem cannot carry (UnsupportedByWorkersError): a scene that differs from the default in
+more than the jig's pose.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
 from placectl.errors import OptionError
-from placectl.learner.dispatch import Dispatcher
-from placectl.schemas.convert_dmp import pose_trajectory_to_model, sequence_to_model
-from placectl.schemas.convert_sim import result_from_model, scene_config_from_model, scene_to_model
-from placectl.schemas.dmp import DmpSequenceModel, TrajectoryModel
+from placectl.learner.dispatch import Dispatcher, WaitHook
+from placectl.schemas.convert_problem import problem_to_model
+from placectl.schemas.convert_sim import result_from_model
+from placectl.schemas.problem import RolloutProblemModel, problem_digest
 from placectl.schemas.rollout import RolloutRequest
-from placectl.schemas.scene import SceneModel
+from placectl.search.params import ParamLayout
 from placectl.search.problem import Problem
+from placectl.sim.rollout_problem import RolloutProblem
 from placectl.sim.sample_result import SampleResult
-
-COST_FIELDS = ("shaping", "jerk_weight")  # Problem attributes the worker's cost depends on
 
 
 class UnsupportedByWorkersError(OptionError):
-    """The problem needs something the rollout request cannot tell a sim worker."""
+    """The problem needs something the rollout problem cannot tell a sim worker."""
 
 
 @dataclass(frozen=True)
 class ProblemModels:
-    """What every RolloutRequest of one job shares."""
+    """One job's rollout problem: its core value (which entries are learned), its wire model and digest."""
 
-    sequence: DmpSequenceModel
-    demo: TrajectoryModel
-    scene: SceneModel
-    target_end_pose: np.ndarray
-    extra: dict = field(default_factory=dict)  # cost fields, when RolloutRequest has them
+    core: RolloutProblem
+    model: RolloutProblemModel
+    digest: str
+
+    @classmethod
+    def of(cls, core: RolloutProblem) -> ProblemModels:
+        try:
+            model = problem_to_model(core)
+        except ValueError as err:
+            raise UnsupportedByWorkersError(f"the job's {err}") from None
+        return cls(core, model, problem_digest(model))
+
+    @cached_property
+    def everything(self) -> ProblemModels:
+        """The same problem with every parameter learned (for samples that change entries this one does not)."""
+        return (
+            self
+            if self.core.learns_everything
+            else ProblemModels.of(replace(self.core, learned_weights=None, learned_goals=None))
+        )
 
     def request(
-        self, job_id: str, iteration: int, first_sample: int, weights: np.ndarray, goals: np.ndarray
+        self,
+        job_id: str,
+        iteration: int,
+        first_sample: int,
+        params: np.ndarray,
+        worlds: np.ndarray | None = None,
+        with_problem: bool = False,
     ) -> RolloutRequest:
+        """The request of samples ``params`` (B, n_learned) in ``worlds`` (B, 6) or None (nominal)."""
         return RolloutRequest(
             job_id=job_id,
             iteration=iteration,
             first_sample=first_sample,
-            sequence=self.sequence,
-            demo=self.demo,
-            scene=self.scene,
-            weights=np.ascontiguousarray(weights, dtype=np.float64),
-            goals=np.ascontiguousarray(goals, dtype=np.float64),
-            target_end_pose=self.target_end_pose,
-            **self.extra,
+            problem_digest=self.digest,
+            problem=self.model if with_problem else None,
+            params=np.ascontiguousarray(params, dtype=np.float64),
+            worlds=None if worlds is None else np.ascontiguousarray(worlds, dtype=np.float64),
         )
 
 
-def problem_models(problem: Problem) -> ProblemModels:
-    """The shared request parts of a prepared problem; UnsupportedByWorkersError if workers cannot cost it alike."""
-    extra = {}
-    for name in COST_FIELDS:
-        value = float(getattr(problem, name))
-        if name in RolloutRequest.model_fields:
-            extra[name] = value
-        elif value != 0.0:
-            raise UnsupportedByWorkersError(
-                f"the job's {name} is {value:g}, but a rollout request cannot carry it (RolloutRequest has no "
-                f"{name!r} field) and sim workers cost with {name} 0; run it with {name} 0, or locally"
-            )
-    scene = scene_to_model(problem.scene)
-    if scene_config_from_model(scene) != problem.scene:
-        raise UnsupportedByWorkersError(
-            "the job's scene differs from the default one in more than the jig's pose: "
-            "a rollout request carries only the jig's pose"
-        )
-    seq = sequence_to_model(problem.sequence)
-    demo = pose_trajectory_to_model(problem.demo_pose, seq.dt_s)
-    return ProblemModels(seq, demo, scene, np.asarray(problem.target_end_pose, dtype=np.float64), extra)
+def problem_models(problem: Problem, learned: np.ndarray | None = None) -> ProblemModels:
+    """The rollout problem of a prepared problem whose search learns the entries ``learned`` (a (size,) bool
+    mask of the flat parameter vector, search/params.py order; None: all); UnsupportedByWorkersError if
+    workers cannot cost it alike."""
+    lw = lg = None
+    if learned is not None:
+        weights, goals = ParamLayout.of(problem.sequence).unflatten(np.asarray(learned, dtype=bool)[None])
+        lw, lg = weights[0], goals[0]
+    core = RolloutProblem(
+        sequence=problem.sequence,
+        demo_pose=problem.demo_pose,
+        target_end_pose=problem.target_end_pose,
+        scene=problem.scene,
+        shaping=problem.shaping,
+        jerk_weight=problem.jerk_weight,
+        force_limit_n=problem.force_limit_n,
+        force_weight=problem.force_weight,
+        learned_weights=lw,
+        learned_goals=lg,
+    )
+    return ProblemModels.of(core)
 
 
 class RemoteEvaluator:
-    """``evaluate(weights (B, n_seg, n_dof, n_basis), goals (B, n_seg, n_dof)) -> [SampleResult]`` on sim workers.
+    """``evaluate(weights (B, n_seg, n_dof, n_basis), goals (B, n_seg, n_dof), worlds (B, 6) | None) ->
+    [SampleResult]`` on sim workers.
 
     Each call is one generation on the wire, numbered ``first_iteration``, +1, ... (a run resumed after
-    iteration k starts at k + 1, so the numbers match the learner's iterations).
+    iteration k starts at k + 1, so the numbers match the learner's iterations). A sample that changes an
+    entry the problem does not learn is sent under the problem that learns everything (another digest).
     """
 
     def __init__(
@@ -100,27 +122,39 @@ class RemoteEvaluator:
         *,
         first_iteration: int = 0,
         should_abort: Callable[[], bool] | None = None,
+        on_wait: WaitHook | None = None,
     ) -> None:
         self.dispatcher, self.models, self.job_id = dispatcher, models, job_id
         self.iteration = first_iteration
-        self.should_abort = should_abort
+        self.should_abort, self.on_wait = should_abort, on_wait
         self.rollouts = 0
 
-    def __call__(self, weights: np.ndarray, goals: np.ndarray) -> list[SampleResult]:
-        weights, goals = np.asarray(weights, dtype=np.float64), np.asarray(goals, dtype=np.float64)
+    def __call__(self, weights: np.ndarray, goals: np.ndarray, worlds: np.ndarray | None = None) -> list[SampleResult]:
+        models = self.models
+        params = models.core.learned_params(weights, goals)
+        if params is None:
+            models = models.everything
+            params = models.core.learned_params(weights, goals)
+        if worlds is not None:
+            worlds = np.asarray(worlds, dtype=np.float64)
         iteration = self.iteration
 
-        def factory(first: int, n: int) -> RolloutRequest:
-            return self.models.request(
-                self.job_id, iteration, first, weights[first : first + n], goals[first : first + n]
-            )
+        def factory(first: int, n: int, with_problem: bool) -> RolloutRequest:
+            chunk = None if worlds is None else worlds[first : first + n]
+            return models.request(self.job_id, iteration, first, params[first : first + n], chunk, with_problem)
 
-        models = self.dispatcher.evaluate(
-            self.job_id, iteration, factory, weights.shape[0], should_abort=self.should_abort
+        results = self.dispatcher.evaluate(
+            self.job_id,
+            iteration,
+            factory,
+            params.shape[0],
+            problem_digest=models.digest,
+            should_abort=self.should_abort,
+            on_wait=self.on_wait,
         )
         self.iteration += 1
-        self.rollouts += len(models)
-        return [result_from_model(m) for m in models]
+        self.rollouts += len(results)
+        return [result_from_model(m) for m in results]
 
     def close(self) -> None:
         """The dispatcher belongs to the caller: nothing to do (same interface as local_eval's evaluators)."""

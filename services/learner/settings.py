@@ -48,15 +48,19 @@ class LearnerSettings(ZenohClientSettings):
     max_failures: int = Field(default=3, ge=1, le=100, description="consecutive failures that rest a worker")
     rest_s: float = Field(default=10.0, ge=0, le=3600, description="how long a failing worker gets no requests [s]")
     samples_per_request: int = Field(default=2, ge=1, le=256, description="most samples in one rollout request")
-    wait_for_workers_s: float = Field(
-        default=60.0, gt=0, le=86400, description="a job fails after this long without a usable worker [s]"
+    wait_for_workers_s: float | None = Field(
+        default=None,
+        gt=0,
+        le=86400,
+        description="fail a job's iteration after this long without a usable sim worker; None = wait for workers "
+        "(until the job's wall-time limit, a cancel or a stop) [s]",
     )
     encode_timeout_s: float = Field(
         default=120.0, gt=0, le=3600, description="bound on the encoder service's answer [s]"
     )
     unsupported: Literal["local", "fail"] = Field(
         default="local",
-        description="a job the sim workers cannot cost alike (shaping, jerk term): simulate it here, or fail it",
+        description="a job the sim workers cannot cost alike (a scene they cannot build): simulate it here, or fail it",
     )
     checkpoint_key: SecretStr | None = Field(  # a secret: no flag (placectl/settings.py)
         default=None, description="sign and verify checkpoints with this key (same on every learner)"

@@ -1,9 +1,15 @@
 """``place-sim-worker``: simulates rollout batches on its own key ``place/worker/<worker_id>/rollout``.
 
-A thin shell: decode a RolloutRequest, evaluate its samples with the core
-(``samples.SampleEvaluator``, one per scene, cached), encode the RolloutReply (or the error) as the
+A thin shell: decode a RolloutRequest, find its problem (schemas/problem.py) by digest, evaluate its
+samples with the core (``samples.SampleEvaluator``), encode the RolloutReply (or the error) as the
 reply. Zenoh does not load-balance queries (docs/design.md, Zenoh), so each worker serves its own key and
 declares the liveliness token ``place/alive/worker/<worker_id>``; the learner dispatches to live workers.
+
+Problems by digest (:class:`WorkerCore`): a request that carries its problem has it checked against its
+digest (a mismatch is refused, ``bad_message``) and kept (placectl/sim/problem_cache.py: least recently
+used out, at most ``max_problems`` and ``max_problem_bytes``); a request that names a problem the worker
+does not hold is answered ``needs_problem`` (the learner sends it again with the problem). One compiled
+scene per distinct scene (the latest MAX_CACHED_SCENES), shared by the problems set in it.
 
 One worker thread (one MuJoCo model per process, two cores per machine): the zenoh callback only hands
 the query to a queue (a blocking callback stalls the whole session); at most ``max_queued`` (2) wait
@@ -26,17 +32,22 @@ import time
 import traceback
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import zenoh
 
-from placectl.schemas.convert_dmp import sequence_from_model
-from placectl.schemas.convert_sim import result_to_model, scene_config_from_model
+from placectl.errors import NeedsProblemError
+from placectl.schemas.convert_problem import problem_from_model
+from placectl.schemas.convert_sim import result_to_model
 from placectl.schemas.keys import token_key, worker_info_key, worker_rollout_key
+from placectl.schemas.problem import canonical_bytes
 from placectl.schemas.rollout import RolloutReply, RolloutRequest, SampleResultModel, WorkerInfo
 from placectl.schemas.wire import MessageTooLargeError, decode_request, encode_error, encode_message
 from placectl.settings_util import run_main
-from placectl.sim.cost import CostWeights
-from placectl.sim.samples import EvaluatorOptions, SampleEvaluator
+from placectl.sim.problem_cache import DEFAULT_MAX_BYTES, DEFAULT_MAX_PROBLEMS, ProblemCache
+from placectl.sim.rollout import Simulator
+from placectl.sim.rollout_problem import RolloutProblem
+from placectl.sim.samples import SampleEvaluator
 from placectl.sim.scene import SceneConfig
 from placectl.sim_worker.settings import PROG, SimWorkerSettings, parse_settings
 from placectl.transport.runner import QueuedService, serve
@@ -47,30 +58,65 @@ MAX_CACHED_SCENES = 4
 EvaluateFn = Callable[[RolloutRequest], list[SampleResultModel]]
 
 
-class EvaluatorCache:
-    """One SampleEvaluator (one compiled MuJoCo model, ~25 ms to build) per scene; the latest few are kept.
+@dataclass
+class _Held:
+    """A problem the worker holds, with its evaluator (its planner) once it has been used."""
+
+    problem: RolloutProblem
+    evaluator: SampleEvaluator | None = None
+
+
+class WorkerCore:
+    """The worker's problems by digest and its compiled scenes (one per distinct scene, the latest few).
     Used from the one worker thread only."""
 
-    def __init__(self, max_scenes: int = MAX_CACHED_SCENES) -> None:
-        self._max_scenes = max_scenes
-        self._evaluators: OrderedDict[tuple[SceneConfig, EvaluatorOptions], SampleEvaluator] = OrderedDict()
+    def __init__(
+        self,
+        worker_id: str = "",
+        max_problems: int = DEFAULT_MAX_PROBLEMS,
+        max_problem_bytes: int = DEFAULT_MAX_BYTES,
+        max_scenes: int = MAX_CACHED_SCENES,
+    ) -> None:
+        self.worker_id, self._max_scenes = worker_id, max_scenes
+        self.problems: ProblemCache[_Held] = ProblemCache(max_problems, max_problem_bytes)
+        self._simulators: OrderedDict[SceneConfig, Simulator] = OrderedDict()
 
-    def evaluator(self, scene: SceneConfig, options: EvaluatorOptions | None = None) -> SampleEvaluator:
-        key = (scene, options or EvaluatorOptions())
-        if key in self._evaluators:
-            self._evaluators.move_to_end(key)
+    def simulator(self, scene: SceneConfig) -> Simulator:
+        """The compiled model of ``scene`` (~25 ms to build; the latest ``max_scenes`` are kept)."""
+        if scene in self._simulators:
+            self._simulators.move_to_end(scene)
         else:
-            self._evaluators[key] = SampleEvaluator(*key)
-            while len(self._evaluators) > self._max_scenes:
-                self._evaluators.popitem(last=False)
-        return self._evaluators[key]
+            self._simulators[scene] = Simulator(scene)
+            while len(self._simulators) > self._max_scenes:
+                self._simulators.popitem(last=False)
+        return self._simulators[scene]
+
+    def held(self, req: RolloutRequest) -> _Held:
+        """The request's problem: the one it carries (checked against its digest, then kept) or the one held
+        under its digest; NeedsProblemError when neither."""
+        if req.problem is not None:
+            problem = req.problem
+            return self.problems.put(
+                req.problem_digest, canonical_bytes(problem), lambda: _Held(problem_from_model(problem))
+            )
+        held = self.problems.get(req.problem_digest)
+        if held is None:
+            raise NeedsProblemError(
+                f"worker {self.worker_id} does not hold problem {req.problem_digest[:16]}...: "
+                "send the request again with the problem attached"
+            )
+        return held
 
     def evaluate(self, req: RolloutRequest) -> list[SampleResultModel]:
-        """The core call: plan, pre-check, simulate and cost every sample of the request."""
-        options = EvaluatorOptions(shaping=req.shaping, cost=CostWeights(jerk_weight=req.jerk_weight))
-        evaluator = self.evaluator(scene_config_from_model(req.scene), options)
-        results = evaluator.evaluate(
-            sequence_from_model(req.sequence), req.demo.positions, req.weights, req.goals, req.target_end_pose
+        """The core call: plan, pre-check, simulate (each sample in its world) and cost every sample."""
+        held = self.held(req)
+        problem = held.problem
+        simulator = self.simulator(problem.scene)
+        if held.evaluator is None or held.evaluator.simulator is not simulator:
+            held.evaluator = SampleEvaluator(problem.scene, problem.options(), simulator=simulator)
+        weights, goals = problem.expand(req.params)
+        results = held.evaluator.evaluate(
+            problem.sequence, problem.demo_pose, weights, goals, problem.target_end_pose, req.worlds
         )
         return [result_to_model(r, req.include_trajectories) for r in results]
 
@@ -108,8 +154,8 @@ class SimWorkerService(QueuedService):
 
     def __init__(self, session: zenoh.Session, settings: SimWorkerSettings, evaluate: EvaluateFn | None = None) -> None:
         self._session, self._settings = session, settings
-        self._cache = EvaluatorCache()
-        self._evaluate = evaluate or self._cache.evaluate
+        self.core = WorkerCore(settings.worker_id, settings.max_problems, settings.max_problem_bytes)
+        self._evaluate = evaluate or self.core.evaluate
         self._warm_up = evaluate is None
         wid = settings.worker_id
         self._server = QueuedServer(
@@ -134,7 +180,7 @@ class SimWorkerService(QueuedService):
     def start(self) -> None:
         """Compile the default scene (so the first request does not pay for it), then serve and announce."""
         if self._warm_up:
-            self._cache.evaluator(SceneConfig())
+            self.core.simulator(SceneConfig())
         self._server.start()
         self._entities.append(self._server.declare(self._session, self._rollout_key, self._handle))
         self._entities.append(self._session.declare_queryable(self._info_key, self._on_info))
@@ -170,6 +216,7 @@ class SimWorkerService(QueuedService):
             refused=stats.refused,
             queued=stats.waiting,
             max_queued=self._settings.max_queued,
+            problems=len(self.core.problems),
             started_at=self._started_at,
             load_1m=load_1m,
         )

@@ -1,7 +1,8 @@
 """Settings of ``place-sim-worker``: flags over PLACE_* environment variables over defaults (placectl/settings.py).
 
 Environment: the Zenoh client's (PLACE_ZENOH_CONNECT, _CONFIG, _CONNECT_TIMEOUT_S, _USER, _PASSWORD_FILE),
-PLACE_WORKER_ID, PLACE_MAX_REQUEST_BYTES, PLACE_WORKER_MAX_QUEUED.
+PLACE_WORKER_ID, PLACE_MAX_REQUEST_BYTES, PLACE_WORKER_MAX_QUEUED, PLACE_WORKER_MAX_PROBLEMS,
+PLACE_WORKER_MAX_PROBLEM_BYTES.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from pydantic import Field, field_validator
 
 from placectl.settings import ZenohClientSettings, checked_id, env
 from placectl.settings_util import default_worker_id
+from placectl.sim.problem_cache import DEFAULT_MAX_BYTES, DEFAULT_MAX_PROBLEMS
 
 PROG = "place-sim-worker"
 DESCRIPTION = "MuJoCo sim worker (queryables place/worker/<id>/rollout and place/worker/<id>/info)."
@@ -34,6 +36,21 @@ class SimWorkerSettings(ZenohClientSettings):
         le=100,
         description="requests that may wait behind the one being simulated",
         json_schema_extra=env("PLACE_WORKER_MAX_QUEUED"),
+    )
+
+    max_problems: int = Field(
+        default=DEFAULT_MAX_PROBLEMS,
+        ge=1,
+        le=10_000,
+        description="problems kept by digest (least recently used out)",
+        json_schema_extra=env("PLACE_WORKER_MAX_PROBLEMS"),
+    )
+    max_problem_bytes: int = Field(
+        default=DEFAULT_MAX_BYTES,
+        ge=1024,
+        le=64 * 1024**3,
+        description="bytes of problems kept (their encoding; least recently used out) [bytes]",
+        json_schema_extra=env("PLACE_WORKER_MAX_PROBLEM_BYTES"),
     )
 
     @field_validator("worker_id")
