@@ -233,13 +233,29 @@ def test_no_worker_alive_is_unavailable_after_the_wait(router: str, zenoh_config
         s.close()
 
 
-def test_the_cost_options_travel_with_every_rollout_request(problem) -> None:
+def test_the_cost_options_travel_in_the_problem_and_only_the_learned_parameters_in_each_request(problem) -> None:
     from dataclasses import replace
 
-    models = problem_models(replace(problem, shaping=1.0, jerk_weight=0.01))
-    assert isinstance(models, ProblemModels) and models.extra == {"shaping": 1.0, "jerk_weight": 0.01}
-    request = models.request("j1", 0, 0, problem.sequence.weights()[None], problem.sequence.goals()[None])
-    assert (request.shaping, request.jerk_weight) == (1.0, 0.01)
+    from placectl.search.optimizers import active_mask
+    from placectl.search.params import ParamLayout
+
+    layout = ParamLayout.of(problem.sequence)
+    costed = replace(problem, shaping=1.0, jerk_weight=0.01, force_limit_n=50.0, force_weight=2.0)
+    models = problem_models(costed, active_mask(layout, "goals"))
+    assert isinstance(models, ProblemModels) and len(models.digest) == 64
+    m = models.model
+    assert (m.shaping, m.jerk_weight, m.force_limit_n, m.force_weight) == (1.0, 0.01, 50.0, 2.0)
+    weights, goals = problem.sequence.weights()[None], problem.sequence.goals()[None]
+    params = models.core.learned_params(weights, goals)
+    assert params.shape == (1, layout.n_segments * 6) and np.array_equal(params[0], goals[0].ravel())
+    request = models.request("j1", 0, 0, params, with_problem=True)
+    assert request.problem == m and request.problem_digest == models.digest
+    assert problem_models(costed, active_mask(layout, "goals")).digest == models.digest  # same content, same name
+    assert problem_models(problem).digest != models.digest
+    moved = weights.copy()
+    moved[0, 0, 0, 0] += 1e-9  # an entry the goals-only problem does not learn: sent under the full problem
+    assert models.core.learned_params(moved, goals) is None
+    assert models.everything.core.learns_everything and models.everything.digest != models.digest
 
 
 @pytest.mark.zenoh

@@ -9,16 +9,19 @@ workers. The rules themselves are tested on a fake clock in test_dispatch_core.p
 from __future__ import annotations
 
 import json
+import threading
 from dataclasses import dataclass
 
 import pytest
+import zenoh
 from stand_ins import sample_result
+from zenoh_helpers import wait_until
 
 import placectl.learner.dispatch as dispatch
-from placectl.errors import UnavailableError
+from placectl.errors import NeedsProblemError, UnavailableError
 from placectl.learner.dispatch import AbortedError, Dispatcher
 from placectl.schemas.rollout import RolloutReply
-from placectl.schemas.wire import encode_message
+from placectl.schemas.wire import encode_error, encode_message
 
 
 @dataclass
@@ -36,6 +39,12 @@ class Sample:
 
 
 @dataclass
+class Token:
+    key_expr: str
+    kind: object
+
+
+@dataclass
 class Reply:
     ok: Sample | None = None
     err: Sample | None = None
@@ -48,12 +57,15 @@ class Handle:
 
 class FakeSession:
     """Workers by id: "ok" answers, "refuse-send" makes ``get`` raise, "silent" closes with no reply,
-    "timeout" answers with zenoh's own timeout reply once the query's timeout has passed on :meth:`clock`."""
+    "timeout" answers with zenoh's own timeout reply once the query's timeout has passed on :meth:`clock`,
+    "caching" holds the problems it was sent (``held``) and answers ``needs_problem`` for one it does not hold."""
 
     def __init__(self, workers: dict[str, str]) -> None:
         self.workers = workers
         self.sent: list[tuple[str, dict]] = []
         self.now_s = 0.0
+        self.on_token = None
+        self.held: dict[str, set[str]] = {worker: set() for worker in workers}
 
     def clock(self) -> float:
         return self.now_s
@@ -62,7 +74,13 @@ class FakeSession:
         return self
 
     def declare_subscriber(self, selector, callback, history=False) -> Handle:
+        self.on_token = callback
         return Handle()
+
+    def token(self, worker: str, mode: str) -> None:
+        """A worker's token appears (as zenoh's subscriber would call back)."""
+        self.workers[worker] = mode
+        self.on_token(Token(f"place/alive/worker/{worker}", zenoh.SampleKind.PUT))
 
     def get(self, key, handler=None, payload=None, timeout=None, cancellation_token=None):
         if handler is None:  # the liveliness get at construction
@@ -72,7 +90,13 @@ class FakeSession:
             raise RuntimeError("session closed")
         request = json.loads(payload)
         self.sent.append((worker, request))
-        if self.workers[worker] == "ok":
+        held = self.held.setdefault(worker, set())
+        if request["with_problem"]:
+            held.add(request["digest"])
+        if self.workers[worker] == "caching" and request["digest"] not in held:
+            lacks = encode_error(NeedsProblemError(f"worker {worker} does not hold problem {request['digest']}"))
+            handler.callback(Reply(err=Sample(key, Payload(lacks))))
+        elif self.workers[worker] in ("ok", "caching"):
             handler.callback(Reply(ok=Sample(key, Payload(answer(worker, request)))))
         elif self.workers[worker] == "timeout":
             self.now_s += timeout
@@ -101,8 +125,15 @@ def json_requests(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(dispatch, "encode_message", lambda request: json.dumps(request).encode())
 
 
-def factory(job_id: str, iteration: int):
-    return lambda first, count: {"job_id": job_id, "iteration": iteration, "first": first, "count": count}
+def factory(job_id: str, iteration: int, digest: str = ""):
+    return lambda first, count, with_problem: {
+        "job_id": job_id,
+        "iteration": iteration,
+        "first": first,
+        "count": count,
+        "with_problem": with_problem,
+        "digest": digest,
+    }
 
 
 def run(dispatcher: Dispatcher, n: int, iteration: int = 0, **kwargs) -> list[float]:
@@ -125,9 +156,9 @@ def test_a_request_is_encoded_once_per_item_however_often_it_is_sent() -> None:
     session = FakeSession({"w-a": "silent", "w-b": "ok"})
     built: list[tuple[int, int]] = []
 
-    def counting(first: int, count: int) -> dict:
+    def counting(first: int, count: int, with_problem: bool) -> dict:
         built.append((first, count))
-        return factory("job-a", 0)(first, count)
+        return factory("job-a", 0)(first, count, with_problem)
 
     with Dispatcher(session, max_failures=1, rest_s=60.0) as dispatcher:
         results = dispatcher.evaluate("job-a", 0, counting, 2)
@@ -175,3 +206,42 @@ def test_a_closed_dispatcher_is_unavailable() -> None:
     dispatcher.close()  # twice is fine
     with pytest.raises(UnavailableError, match="closed"):
         run(dispatcher, 1)
+
+
+def test_a_worker_lacking_the_problem_gets_the_same_request_again_with_it() -> None:
+    session = FakeSession({"w-a": "caching"})
+    digest = "d" * 64
+
+    def generation(iteration: int) -> list[bool]:
+        session.sent.clear()
+        results = dispatcher.evaluate("job-a", iteration, factory("job-a", iteration, digest), 2, problem_digest=digest)
+        assert [r.cost for r in results] == [0.0, 1.0]
+        return [request["with_problem"] for _, request in session.sent]
+
+    with Dispatcher(session, max_failures=1, max_attempts=1) as dispatcher:
+        assert generation(0) == [True]  # the first request to w-a carries the problem
+        assert generation(1) == [False]  # then the digest is enough
+        session.held["w-a"].clear()  # it lost the problem (an eviction; a restart its token did not show)
+        assert generation(2) == [False, True]  # needs_problem, then the same request with the problem
+        stats = dispatcher.stats
+        assert stats.needs_problem == 1 and stats.problems_sent == 2
+        assert stats.rests == stats.error_replies == stats.redispatched == 0  # not a failure, not an attempt
+
+
+def test_a_generation_without_workers_waits_says_so_and_goes_on_when_one_comes() -> None:
+    session = FakeSession({})
+    heard: list[float | None] = []
+    out: dict = {}
+    with Dispatcher(session, waiting_after_s=0.0) as dispatcher:
+
+        def run_it() -> None:
+            out["costs"] = run(dispatcher, 3, on_wait=heard.append)
+
+        thread = threading.Thread(target=run_it, daemon=True)
+        thread.start()
+        wait_until(lambda: len(heard) == 1, "the wait was said")
+        assert isinstance(heard[0], float) and dispatcher.waiting
+        session.token("w-a", "ok")  # a worker joins (scaled from zero)
+        thread.join(10)
+        assert not thread.is_alive() and out["costs"] == [0.0, 1.0, 2.0]
+        assert heard[1:] == [None] and not dispatcher.waiting and dispatcher.stats.waits == 1

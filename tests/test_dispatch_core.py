@@ -10,7 +10,7 @@ from __future__ import annotations
 import pytest
 from stand_ins import sample_result
 
-from placectl.errors import RefusedError, UnavailableError
+from placectl.errors import NeedsProblemError, RefusedError, UnavailableError
 from placectl.learner.dispatch_core import DispatchCore
 from placectl.learner.dispatch_events import (
     Abort,
@@ -26,6 +26,8 @@ from placectl.learner.dispatch_events import (
     SendFailed,
     Tick,
     TokenChanged,
+    Waiting,
+    WorkersBack,
 )
 from placectl.learner.dispatch_state import preference
 from placectl.schemas.rollout import RolloutReply, SampleResultModel
@@ -72,8 +74,8 @@ class Bench:
         self.actions += actions
         return actions
 
-    def begin(self, n_samples: int, iteration: int = 0) -> list:
-        actions = self.core.begin(JOB, iteration, n_samples, self.now_s)
+    def begin(self, n_samples: int, iteration: int = 0, digest: str = "") -> list:
+        actions = self.core.begin(JOB, iteration, n_samples, self.now_s, digest)
         self.sends += [a for a in actions if isinstance(a, Send)]
         self.actions += actions
         return actions
@@ -87,6 +89,10 @@ class Bench:
 
     def refuse(self, send: Send) -> list:
         payload = encode_error(RefusedError("queue full"))
+        return self.feed(Replied(send.rid, ReplyKind.ERROR, payload)) + self.feed(Closed(send.rid))
+
+    def lacks_problem(self, send: Send) -> list:
+        payload = encode_error(NeedsProblemError(f"worker {send.worker_id} does not hold problem d..."))
         return self.feed(Replied(send.rid, ReplyKind.ERROR, payload)) + self.feed(Closed(send.rid))
 
     def to(self, worker_id: str) -> list[Send]:
@@ -179,7 +185,7 @@ def test_a_second_reply_to_one_query_is_a_duplicate() -> None:
 
 
 def test_repeated_failures_rest_a_worker_until_its_rest_ends() -> None:
-    bench = Bench(workers=("w-a",), max_failures=2, rest_s=10.0)
+    bench = Bench(workers=("w-a",), max_failures=2, rest_s=10.0, waiting_after_s=30.0)
     sends = bench.begin(2)  # one worker: one pair
     assert len(sends) == 1
     assert [type(a) for a in bench.refuse(sends[0])] == [Requeued]
@@ -233,15 +239,34 @@ def test_a_worker_leaving_mid_request_has_its_items_redone_at_once_and_its_close
     assert bench.core.alive_workers() == [b.worker_id]
 
 
-def test_all_workers_gone_waits_for_one_then_is_unavailable() -> None:
+def test_all_workers_gone_waits_for_them_as_long_as_it_takes_and_says_so() -> None:
+    bench = Bench()  # the default rules: no bound on the wait
+    a, b = bench.begin(2)
+    bench.feed(TokenChanged("w-a", False))
+    bench.feed(TokenChanged("w-b", False))
+    assert bench.at(100.5) == [] and bench.core.next_wake_s(100.5) == 101.5  # waiting_after_s = 1 s
+    assert bench.at(101.5) == [Waiting(100.5, 0)] and bench.core.waiting
+    assert bench.at(100.0 + 86400.0) == [] and bench.core.next_wake_s(100.0 + 86400.0) is None  # said once
+    bench.feed(TokenChanged("w-c", True))  # a worker scaled from zero
+    back = bench.at(100.0 + 86401.0)
+    assert back[-1] == WorkersBack(100.5) and not bench.core.waiting
+    sends = [x for x in back if isinstance(x, Send)]
+    assert {s.worker_id for s in sends} == {"w-c"} and sorted(s.first for s in sends) == [0, 1]
+    for send in sends:
+        bench.answer(send)
+    assert bench.core.stats.waits == 1 and bench.core.stats.accepted == 2 and not bench.core.active
+
+
+def test_a_bounded_wait_for_workers_is_unavailable_when_it_ends() -> None:
     bench = Bench(wait_for_workers_s=5.0)
     a, b = bench.begin(2)
     bench.feed(TokenChanged("w-a", False))
     bench.feed(TokenChanged("w-b", False))
-    assert bench.at(101.0) == [] and bench.core.next_wake_s(101.0) == 106.0
+    assert bench.at(100.5) == [] and bench.core.next_wake_s(100.5) == 101.5
+    assert bench.at(101.5) == [Waiting(100.5, 0)] and bench.core.next_wake_s(101.5) == 105.5
     with pytest.raises(UnavailableError, match=r"iteration 0's 2 waiting requests for 5 s \(none alive\)"):
-        bench.at(106.0)
-    assert not bench.core.active
+        bench.at(105.5)
+    assert not bench.core.active and not bench.core.waiting
 
 
 def test_a_worker_coming_back_within_the_wait_takes_the_items() -> None:
@@ -320,3 +345,78 @@ def test_the_rules_are_checked() -> None:
         bench = Bench()
         bench.begin(1)
         bench.begin(1)
+
+
+DIGEST = "d" * 64
+
+
+def test_the_problem_goes_with_the_first_request_to_each_worker_only() -> None:
+    bench = Bench(max_in_flight_per_worker=1)
+    first = bench.begin(8, digest=DIGEST)  # items of 2: one in flight per worker
+    assert sorted((s.worker_id, s.with_problem) for s in first) == [("w-a", True), ("w-b", True)]
+    for send in first:
+        bench.answer(send)
+    later = [s for s in bench.at(100.0) if isinstance(s, Send)]
+    assert len(later) == 2 and not any(s.with_problem for s in later)
+    for send in later:
+        bench.answer(send)
+    bench.at(100.0)
+    assert bench.core.stats.problems_sent == 2
+    done_of(bench.actions)
+    assert not any(s.with_problem for s in bench.begin(4, iteration=1, digest=DIGEST))  # the next generation too
+    bench.core.abandon()
+    assert all(s.with_problem for s in bench.begin(4, iteration=2, digest="e" * 64))  # another problem: sent
+
+
+def test_needs_problem_resends_to_the_same_worker_with_the_problem_without_a_failure() -> None:
+    bench = Bench(workers=("w-a",), max_failures=1, rest_s=60.0, max_attempts=1)
+    (a,) = bench.begin(2, digest=DIGEST)
+    assert a.with_problem
+    bench.answer(a)
+    done_of(bench.actions)
+    (b,) = bench.begin(2, iteration=1, digest=DIGEST)
+    assert not b.with_problem  # w-a was sent the problem
+    assert bench.lacks_problem(b) == []  # a restarted worker, an evicted cache: nothing failed, nothing re-queued
+    assert bench.core.next_wake_s(bench.now_s) == bench.now_s  # the re-send is due at the next tick
+    (again,) = [s for s in bench.at(100.0) if isinstance(s, Send)]
+    assert (again.worker_id, again.first, again.count, again.with_problem) == ("w-a", 0, 2, True)
+    assert costs(done_of(bench.answer(again))) == [0.0, 1.0]
+    stats = bench.core.stats
+    assert (stats.needs_problem, stats.rests, stats.error_replies, stats.redispatched) == (1, 0, 0, 0)
+    assert (stats.accepted, stats.samples, stats.duplicates, stats.problems_sent) == (2, 4, 0, 2)
+
+
+def test_needs_problem_to_a_request_that_carried_the_problem_is_a_failure() -> None:
+    bench = Bench(workers=("w-a", "w-b"), max_failures=1, rest_s=60.0)
+    a, b = bench.begin(2, digest=DIGEST)
+    assert a.with_problem and b.with_problem
+    bench.answer(b)
+    assert [type(x) for x in bench.lacks_problem(a)] == [Rested, Requeued]  # a broken worker: rested
+    (redo,) = [s for s in bench.at(100.0) if isinstance(s, Send)]
+    assert redo.worker_id == b.worker_id and not redo.with_problem  # b holds it
+    done_of(bench.answer(redo))
+    assert bench.core.stats.error_replies == 1 and bench.core.stats.needs_problem == 0
+
+
+def test_a_worker_whose_token_comes_back_is_sent_the_problem_again() -> None:
+    bench = Bench(workers=("w-a",))
+    (a,) = bench.begin(2, digest=DIGEST)
+    bench.answer(a)
+    bench.feed(TokenChanged("w-a", False))
+    bench.feed(TokenChanged("w-a", True))  # restarted: its cache is gone
+    (b,) = bench.begin(2, iteration=1, digest=DIGEST)
+    assert b.worker_id == "w-a" and b.with_problem
+
+
+def test_needs_problem_from_a_worker_gone_meanwhile_goes_to_another() -> None:
+    bench = Bench(workers=("w-a", "w-b"))
+    first = bench.begin(4, digest=DIGEST)
+    for send in first:
+        bench.answer(send)
+    a, b = bench.begin(4, iteration=1, digest=DIGEST)
+    bench.lacks_problem(a)
+    bench.feed(TokenChanged(a.worker_id, False))
+    (redo,) = [s for s in bench.at(100.0) if isinstance(s, Send)]
+    assert redo.worker_id == b.worker_id and redo.first == a.first and not redo.with_problem
+    bench.answer(b)
+    assert costs(done_of(bench.answer(redo))) == [0.0, 1.0, 2.0, 3.0]

@@ -13,6 +13,7 @@ from placectl.errors import BadMessageError
 from placectl.schemas.dmp import DmpSegmentModel, DmpSequenceModel, TrajectoryModel
 from placectl.schemas.keys import worker_info_key, workers_info_selector
 from placectl.schemas.messages import MESSAGE_TYPES
+from placectl.schemas.problem import RolloutProblemModel, canonical_bytes, problem_digest
 from placectl.schemas.rollout import (
     MAX_SAMPLES,
     RolloutReply,
@@ -27,6 +28,7 @@ MAX = 1 << 24
 DOFS = ["x", "y", "z", "roll", "pitch", "yaw"]
 N_SEG, N_DOF, N_BASIS, DT_S = 2, 6, 5, 0.008
 SEG_S = ((0.0, 0.4), (0.4, 1.0))  # 50 + 75 steps -> 126 plan points
+N_PARAMS = N_SEG * N_DOF * (N_BASIS + 1)  # everything learned: 72
 
 
 def make_sequence(n_basis: tuple[int, ...] = (N_BASIS, N_BASIS)) -> DmpSequenceModel:
@@ -59,16 +61,29 @@ def make_sequence(n_basis: tuple[int, ...] = (N_BASIS, N_BASIS)) -> DmpSequenceM
     )
 
 
+def make_problem(**changes: object) -> RolloutProblemModel:
+    rng = np.random.default_rng(4)
+    fields: dict[str, object] = dict(
+        sequence=make_sequence(),
+        demo=TrajectoryModel(t0_s=0.0, dt_s=DT_S, dofs=DOFS, positions=rng.normal(size=(126, N_DOF))),
+        target_end_pose=rng.normal(size=N_DOF),
+        learned_weights=np.ones((N_SEG, N_DOF, N_BASIS), dtype=bool),
+        learned_goals=np.ones((N_SEG, N_DOF), dtype=bool),
+    )
+    fields.update(changes)
+    return RolloutProblemModel(**fields)
+
+
 def make_request(B: int = 2, **changes: object) -> RolloutRequest:
     rng = np.random.default_rng(4)
+    problem = make_problem()
     fields: dict[str, object] = dict(
         job_id="job-1",
         iteration=3,
         first_sample=8,
-        sequence=make_sequence(),
-        demo=TrajectoryModel(t0_s=0.0, dt_s=DT_S, dofs=DOFS, positions=rng.normal(size=(126, N_DOF))),
-        weights=rng.normal(size=(B, N_SEG, N_DOF, N_BASIS)),
-        goals=rng.normal(size=(B, N_SEG, N_DOF)),
+        problem_digest=problem_digest(problem),
+        problem=problem,
+        params=rng.normal(size=(B, N_PARAMS)),
     )
     fields.update(changes)
     return RolloutRequest(**fields)
@@ -88,9 +103,9 @@ def make_result(n_seg: int = N_SEG, with_pose: bool = False) -> SampleResultMode
     )
 
 
-def error_of(**changes: object) -> str:
+def error_of(make=make_request, **changes: object) -> str:
     with pytest.raises(ValidationError) as info:
-        make_request(**changes)
+        make(**changes)
     return str(info.value)
 
 
@@ -99,32 +114,40 @@ def error_of(**changes: object) -> str:
 
 def test_valid_request_and_its_sample_count() -> None:
     req = make_request(B=3)
-    assert req.n_samples == 3 and req.scene == SceneModel() and req.target_end_pose is None
-    assert not req.include_trajectories
+    assert req.n_samples == 3 and req.worlds is None and not req.include_trajectories
+    assert req.problem.scene == SceneModel() and req.problem.n_learned == N_PARAMS
+    assert make_request(problem=None).problem is None  # the digest alone: the worker may hold the problem
 
 
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
         (
-            {"weights": np.zeros((2, N_SEG, N_DOF, 4))},
-            "weights must have shape (B, 2, 6, 5) with 1 <= B <= 256 for this sequence, got (2, 2, 6, 4)",
+            {"params": np.zeros((2, N_PARAMS - 1))},
+            f"params must have {N_PARAMS} entries per sample (the problem's learned entries), got {N_PARAMS - 1}",
         ),
-        (
-            {"weights": np.zeros((N_SEG, N_DOF, N_BASIS))},
-            "weights must have shape (B, 2, 6, 5) with 1 <= B <= 256 for this sequence, got (2, 6, 5)",
-        ),
-        ({"weights": np.zeros((0, N_SEG, N_DOF, N_BASIS)), "goals": np.zeros((0, N_SEG, N_DOF))}, "got (0, 2, 6, 5)"),
-        (
-            {
-                "weights": np.zeros((MAX_SAMPLES + 1, N_SEG, N_DOF, N_BASIS)),
-                "goals": np.zeros((MAX_SAMPLES + 1, N_SEG, N_DOF)),
-            },
-            "with 1 <= B <= 256",
-        ),
-        ({"goals": np.zeros((3, N_SEG, N_DOF))}, "goals must have shape (2, 2, 6) to match weights, got (3, 2, 6)"),
-        ({"weights": np.zeros((2, N_SEG, N_DOF, N_BASIS), dtype=np.float32)}, "weights must be float64, got float32"),
-        ({"target_end_pose": np.zeros(5)}, "target_end_pose must be a float array of shape (6,), got (5,)"),
+        ({"params": np.zeros(N_PARAMS)}, "params must be float64 of shape (B, n_learned) with 1 <= B <= 256"),
+        ({"params": np.zeros((0, N_PARAMS))}, f"got float64 (0, {N_PARAMS})"),
+        ({"params": np.zeros((MAX_SAMPLES + 1, N_PARAMS))}, "with 1 <= B <= 256"),
+        ({"params": np.zeros((2, N_PARAMS), dtype=np.float32)}, f"got float32 (2, {N_PARAMS})"),
+        ({"worlds": np.zeros((3, 6))}, "worlds must be float64 of shape (2, 6) (one per sample), got float64 (3, 6)"),
+        ({"worlds": np.array([[0, 0, 0, 0, 1.0, 0.0]] * 2)}, "friction_scale and mass_scale > 0"),
+        ({"worlds": np.array([[np.nan, 0, 0, 0, 1.0, 1.0]] * 2)}, "worlds must be finite"),
+        ({"problem_digest": "A" * 64}, "String should match pattern"),
+        ({"problem_digest": "ab"}, "String should match pattern"),
+        ({"job_id": "job/*"}, "invalid job id 'job/*': use 1-64 characters of A-Z a-z 0-9 _ - ."),
+        ({"iteration": -1}, "iteration"),
+        ({"first_sample": -2}, "first_sample"),
+    ],
+)
+def test_bad_requests_say_what_was_expected(changes: dict, message: str) -> None:
+    assert message in error_of(**changes)
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"target_end_pose": np.zeros(5)}, "target_end_pose must be float64 of shape (6,), got (5,)"),
         ({"target_end_pose": np.full(6, np.nan)}, "target_end_pose contains NaN or infinite values"),
         (
             {"demo": TrajectoryModel(t0_s=0.0, dt_s=DT_S, dofs=DOFS, positions=np.zeros((125, 6)))},
@@ -135,35 +158,34 @@ def test_valid_request_and_its_sample_count() -> None:
             "got 126 rows 0.01 s apart",
         ),
         ({"sequence": make_sequence((5, 6))}, "sequence segments have different basis counts [5, 6]"),
-        ({"job_id": "job/*"}, "invalid job id 'job/*': use 1-64 characters of A-Z a-z 0-9 _ - ."),
-        ({"iteration": -1}, "iteration"),
-        ({"first_sample": -2}, "first_sample"),
+        (
+            {"learned_goals": np.ones((N_SEG, N_DOF))},
+            "learned_goals must be a bool array of shape (2, 6) for this sequence, got float64 (2, 6)",
+        ),
+        ({"learned_weights": np.ones((N_SEG, N_DOF, 4), dtype=bool)}, "got bool (2, 6, 4)"),
+        ({"shaping": -1.0}, "shaping"),
+        ({"force_weight": 2e6}, "force_weight"),
     ],
 )
-def test_bad_requests_say_what_was_expected(changes: dict, message: str) -> None:
-    assert message in error_of(**changes)
+def test_bad_problems_say_what_was_expected(changes: dict, message: str) -> None:
+    assert message in error_of(make_problem, **changes)
 
 
 def test_sequence_must_be_a_tool_pose_sequence() -> None:
     seq = make_sequence().model_copy(update={"dofs": ["a", "b", "c", "d", "e", "f"]})
-    assert "sequence.dofs must be x, y, z, roll, pitch, yaw" in error_of(sequence=seq)
+    assert "sequence.dofs must be x, y, z, roll, pitch, yaw" in error_of(make_problem, sequence=seq)
 
 
 def test_nan_and_inf_parameters_pass_the_schema() -> None:
-    weights = np.zeros((2, N_SEG, N_DOF, N_BASIS))
-    weights[0, 1, 2, 3] = np.nan
-    goals = np.zeros((2, N_SEG, N_DOF))
-    goals[1, 0, 0] = np.inf
-    req = make_request(weights=weights, goals=goals)
-    back = decode_message(encode_message(req), RolloutRequest, max_bytes=MAX)
-    assert np.isnan(back.weights[0, 1, 2, 3]) and np.isinf(back.goals[1, 0, 0])
+    params = np.zeros((2, N_PARAMS))
+    params[0, 7], params[1, 0] = np.nan, np.inf
+    back = decode_message(encode_message(make_request(params=params)), RolloutRequest, max_bytes=MAX)
+    assert np.isnan(back.params[0, 7]) and np.isinf(back.params[1, 0])
 
 
 def test_json_input_of_nested_lists_is_float64() -> None:
-    req = make_request(
-        weights=np.zeros((1, N_SEG, N_DOF, N_BASIS)).tolist(), goals=np.zeros((1, N_SEG, N_DOF)).tolist()
-    )
-    assert req.weights.dtype == np.float64 and req.n_samples == 1
+    req = make_request(params=np.zeros((1, N_PARAMS)).tolist(), worlds=[[0.0, 0, 0, 0, 1, 1]])
+    assert req.params.dtype == np.float64 and req.worlds.dtype == np.float64 and req.n_samples == 1
 
 
 # ---------------------------------------------------------------- scene
@@ -205,13 +227,17 @@ def test_offset_limit_is_named() -> None:
 
 
 def test_request_round_trip_is_bitwise() -> None:
+    problem = make_problem(scene=SceneModel(jig_offset_m=(0.02, 0, 0)), target_end_pose=np.arange(6.0))
+    worlds = np.array([[0.001, 0, 0, 0, 1, 1], [0, 0, 0, 0.01, 1.2, 0.8]])
     req = make_request(
-        scene=SceneModel(jig_offset_m=(0.02, 0, 0)), target_end_pose=np.arange(6.0), include_trajectories=True
+        problem=problem, problem_digest=problem_digest(problem), worlds=worlds, include_trajectories=True
     )
     data = encode_message(req)
     back = decode_message(data, RolloutRequest, max_bytes=MAX)
     assert encode_message(back) == data
-    assert back.scene.jig_offset_m == (0.02, 0.0, 0.0) and back.include_trajectories
+    assert back.problem.scene.jig_offset_m == (0.02, 0.0, 0.0) and back.include_trajectories
+    assert canonical_bytes(back.problem) == canonical_bytes(problem)  # a decoded problem keeps its digest
+    assert problem_digest(back.problem) == req.problem_digest
 
 
 def test_reply_round_trip_keeps_nan_and_trajectories() -> None:
@@ -273,7 +299,5 @@ def test_message_types_are_registered_and_json_schemas_export() -> None:
     schemas = message_json_schemas()
     for name in ("rollout_request", "rollout_reply", "worker_info"):
         json.dumps(schemas[name])  # JSON-serialisable
-    assert {"weights", "goals", "sequence", "scene"} <= set(schemas["rollout_request"]["properties"])
-    assert (
-        json.loads(make_request(B=1).model_dump_json())["weights"][0][0][0][0] == make_request(B=1).weights[0, 0, 0, 0]
-    )
+    assert {"problem_digest", "problem", "params", "worlds"} <= set(schemas["rollout_request"]["properties"])
+    assert json.loads(make_request(B=1).model_dump_json())["params"][0][0] == make_request(B=1).params[0, 0]

@@ -28,6 +28,7 @@ from placectl.errors import BadMessageError, OptionError, RemoteError, Unavailab
 from placectl.schemas.encode import EncodeOptions, EncodeResult
 from placectl.schemas.keys import worker_rollout_key
 from placectl.schemas.messages import EncodeRequest
+from placectl.schemas.problem import RolloutProblemModel, problem_digest
 from placectl.schemas.rollout import RolloutReply, RolloutRequest, SampleResultModel
 from placectl.schemas.scene import SceneModel
 from placectl.schemas.wire import decode_message, encode_message
@@ -74,15 +75,37 @@ def own_params(enc: EncodeResult) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([s.weights for s in segs]), np.stack([s.goal for s in segs])
 
 
-def make_request(enc: EncodeResult, weights: np.ndarray, goals: np.ndarray, **kw: object) -> RolloutRequest:
+def make_problem(enc: EncodeResult, scene: SceneModel | None = None) -> RolloutProblemModel:
+    """The encoded demonstration as a rollout problem that learns everything (the pre-check's target: its end)."""
+    n_seg, n_basis = len(enc.sequence.segments), enc.sequence.segments[0].weights.shape[1]
+    return RolloutProblemModel(
+        sequence=enc.sequence,
+        demo=enc.demo,
+        scene=scene or SceneModel(),
+        target_end_pose=np.array(enc.demo.positions[-1]),
+        learned_weights=np.ones((n_seg, 6, n_basis), dtype=bool),
+        learned_goals=np.ones((n_seg, 6), dtype=bool),
+    )
+
+
+def make_request(
+    enc: EncodeResult,
+    weights: np.ndarray,
+    goals: np.ndarray,
+    scene: SceneModel | None = None,
+    with_problem: bool = True,
+    **kw: object,
+) -> RolloutRequest:
+    """Samples (B, n_seg, 6, n_basis), (B, n_seg, 6) as the learned parameters of make_problem's problem."""
+    problem = make_problem(enc, scene)
+    params = np.concatenate([weights.reshape(weights.shape[0], -1), goals.reshape(goals.shape[0], -1)], axis=1)
     return RolloutRequest(
         job_id="job-7",
         iteration=kw.pop("iteration", 0),
         first_sample=kw.pop("first_sample", 0),  # type: ignore[arg-type]
-        sequence=enc.sequence,
-        demo=enc.demo,
-        weights=weights,
-        goals=goals,
+        problem_digest=problem_digest(problem),
+        problem=problem if with_problem else None,
+        params=params,
         **kw,
     )
 
@@ -176,6 +199,38 @@ def test_nan_parameters_give_a_failed_result_and_the_worker_answers_the_next(
         assert np.isfinite(result.cost) and result.tool_pose is None
     reply = rollout_remote(client, WORKER_ID, make_request(encoded, W[None], G[None]), QUERY_TIMEOUT_S)
     assert reply.results[0].placed
+
+
+@pytest.mark.zenoh
+def test_a_problem_is_sent_once_and_an_unknown_digest_is_answered_needs_problem(
+    client: zenoh.Session, encoded: EncodeResult
+) -> None:
+    W, G = own_params(encoded)
+    moved = SceneModel(jig_offset_m=(0.0, 0.004, 0.0))  # a problem this worker was never sent
+    bare = make_request(encoded, W[None], G[None], scene=moved, with_problem=False)
+    with pytest.raises(RemoteError, match=r"does not hold problem [0-9a-f]{16}\.\.\.: send the request again") as info:
+        rollout_remote(client, WORKER_ID, bare, QUERY_TIMEOUT_S)
+    assert info.value.code is WireCode.NEEDS_PROBLEM
+    full = make_request(encoded, W[None], G[None], scene=moved)
+    first = rollout_remote(client, WORKER_ID, full, QUERY_TIMEOUT_S).results[0]
+    again = rollout_remote(client, WORKER_ID, bare, QUERY_TIMEOUT_S).results[0]  # held now: the digest is enough
+    assert msgpack.packb(again.model_dump()) == msgpack.packb(first.model_dump())
+    assert worker_info(client, WORKER_ID).problems >= 1
+
+
+@pytest.mark.zenoh
+def test_a_problem_under_another_problems_digest_is_refused(client: zenoh.Session, encoded: EncodeResult) -> None:
+    W, G = own_params(encoded)
+    req = make_request(encoded, W[None], G[None])
+    other = make_request(encoded, W[None], G[None], scene=SceneModel(jig_offset_m=(0.001, 0.0, 0.0)))
+    forged = req.model_copy(update={"problem_digest": other.problem_digest})
+    with pytest.raises(
+        RemoteError, match=f"problem sent under digest {other.problem_digest} has content of digest"
+    ) as info:
+        rollout_remote(client, WORKER_ID, forged, QUERY_TIMEOUT_S)
+    assert info.value.code is WireCode.BAD_MESSAGE
+    with pytest.raises(RemoteError, match="needs_problem|does not hold problem"):  # nothing was filed under it
+        rollout_remote(client, WORKER_ID, other.model_copy(update={"problem": None}), QUERY_TIMEOUT_S)
 
 
 @pytest.mark.zenoh
