@@ -21,6 +21,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -30,7 +31,15 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from zenoh_helpers import running_router, start_service, stderr_text, stop_process, wait_for_line, wait_until
+from zenoh_helpers import (
+    running_router,
+    service_env,
+    start_service,
+    stderr_text,
+    stop_process,
+    wait_for_line,
+    wait_until,
+)
 
 from placectl.clients import gateway as gw
 from placectl.learner.dispatch_state import preference
@@ -538,3 +547,44 @@ def test_the_gateway_down_when_the_job_ends_the_learner_stores_the_end_itself(
     session: zenoh.Session, outage_at_the_end: Outage
 ) -> None:
     assert_one_claim(gw.job_events(session, outage_at_the_end.job_id).events, "fl-6")
+
+
+# ---------------------------------------------------------------- 6. no sim worker: the job waits for one
+
+
+def placectl(stack: Stack, *args: str) -> subprocess.CompletedProcess:
+    argv = [sys.executable, "-m", "placectl", *args, "--connect", stack.endpoint, "--config", str(stack.config)]
+    return subprocess.run(argv, capture_output=True, text=True, timeout=60, env=service_env())
+
+
+@pytest.mark.zenoh
+def test_a_job_without_sim_workers_waits_shows_it_and_completes_when_one_starts(
+    stack: Stack, session: zenoh.Session, local
+) -> None:
+    """No worker at all (as a fleet scaled to zero): the learner claims the job and its iteration 0 waits,
+    with no bound but the job's wall-time limit; ``placectl status`` and ``watch`` say since when. The first
+    worker to start takes it, and the job ends as run_job's."""
+    with processes(stack.learner("fl-wait")):
+        wait_workers(session, [])
+        job_id = submit(session, OPTIONS, "t-wait")
+        since = wait_until(
+            lambda: gw.show_job(session, job_id).job.waiting_for_workers_since, "the job shows it waits for workers"
+        )
+        job = gw.show_job(session, job_id).job
+        assert job.state is JobState.RUNNING and job.iterations == 0 and job.claimed_by == "fl-wait"
+        status = placectl(stack, "status", job_id)
+        assert status.returncode == 0 and "waiting for sim workers since" in status.stdout, status
+        watched = placectl(stack, "watch", job_id, "--timeout", "1")
+        assert watched.returncode == 5 and "iteration 0 waiting for sim workers since" in watched.stderr, watched
+        listed = placectl(stack, "list", "--client", "t-wait")
+        assert f"{job_id} waiting" in " ".join(listed.stdout.split()), listed.stdout
+        with processes(stack.worker("fw-late")):
+            assert wait_finished(session, job_id) in (JobState.PLACED, JobState.NOT_PLACED)
+    assert_same_as_local(session, job_id, local)
+    assert gw.show_job(session, job_id).job.waiting_for_workers_since is None
+    events = gw.job_events(session, job_id).events
+    notes = [e.data for e in events if e.kind == "progress" and "waiting_for_workers_since" in e.data]
+    assert [n["waiting_for_workers_since"] for n in notes] == [since, None]  # the wait said, then its end
+    assert notes[0]["waiting_iteration"] == notes[1]["waiting_iteration"] == 0 and notes[0]["live_workers"] == 0
+    reports = [e.data for e in events if e.kind == "progress" and e.data not in notes]
+    assert [r["iteration"] for r in reports] == list(range(local.result.iterations + 1))
