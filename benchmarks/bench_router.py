@@ -6,7 +6,9 @@ gateway's own costs per request and per iteration. The inputs of docs/capacity.m
 The traffic is real in size and shape, not in content: a client session (the learner's role) sends
 RolloutRequests of the example job (placectl/examples/demo_noisy.csv with the gateway's default job
 options, JobOptions(), encoded and prepared as the learner does: learner.job.spec_from_options,
-encode_demo, problem_of, remote_eval.problem_models; --demo picks another file) to N queryables on
+encode_demo, problem_of, remote_eval.problem_models with the optimiser's learned entries; --demo picks
+another file; the "raw" cells send the request with its problem attached, as the first request to a
+worker, the "small" cells the same request naming the problem by digest, as every later one) to N queryables on
 their own keys place/worker/<id>/rollout, each with a liveliness token place/alive/worker/<id>, as sim
 workers serve them. The queryables answer at once with a RolloutReply of the real size: its results are
 real SampleResultModels of the example job (the fitted parameters and one perturbed sample, simulated
@@ -133,7 +135,7 @@ def serve(spec_path: str) -> int:
         def on_query(query: zenoh.Query) -> None:
             try:
                 body = msgpack.unpackb(query.payload.to_bytes(), raw=False)["body"]
-                n = int(body["weights"]["shape"][0])
+                n = int(body["params"]["shape"][0])
                 k = (body["job_id"], body["iteration"], body["first_sample"], n)
                 reply = cache.get(k)
                 if reply is None:
@@ -378,20 +380,29 @@ def measured(path: Path_, server_pids: list[int], fn, *args) -> dict:
 
 
 def job_of(demo: str, options=None):
-    """(spec, problem, models) of a demonstration with the gateway's default job options (or THESIS_SPEC)."""
+    """(spec, problem, models) of a demonstration with the gateway's default job options (or THESIS_SPEC);
+    the rollout problem learns what the job's optimiser learns (its active mask), as the learner's does."""
     from importlib.resources import files
 
     from placectl.dmp.pipeline import encode_demo
     from placectl.learner.remote_eval import problem_models
-    from placectl.search.job import THESIS_SPEC, encode_options_of, problem_of, spec_from_options
+    from placectl.search.job import THESIS_SPEC, encode_options_of, new_run, problem_of, spec_from_options
 
     spec = THESIS_SPEC if options is None else spec_from_options(options)
     data = files("placectl").joinpath(demo).read_bytes()
     problem = problem_of(encode_demo(data, encode_options_of(spec), source=demo), spec)
-    return spec, problem, problem_models(problem), data
+    learned = getattr(new_run(problem, spec).optimizer, "active", None)
+    return spec, problem, problem_models(problem, learned), data
 
 
-def samples_of(problem, n: int, seed: int = 0):
+def request_of(models, W, G, with_problem: bool = False):
+    """The RolloutRequest of samples W, G (their learned parameters), with the problem or (as it mostly
+    travels, the worker holding the problem) without."""
+    return models.request("job-bench", 1, 0, models.core.learned_params(W, G), with_problem=with_problem)
+
+
+def samples_of(problem, n: int, seed: int = 0, models=None):
+    """n samples: the fit, then perturbations of it (of the entries ``models`` learns; all without it)."""
     import numpy as np
 
     from placectl.search.params import ParamLayout
@@ -399,7 +410,8 @@ def samples_of(problem, n: int, seed: int = 0):
     layout = ParamLayout.of(problem.sequence)
     theta0 = layout.initial(problem.sequence)
     rng = np.random.default_rng(seed)
-    theta = theta0 + rng.standard_normal((n, layout.size)) * layout.sigma(0.02, 0.005)
+    learned = 1.0 if models is None else layout.flatten(models.core.learned_weights, models.core.learned_goals)
+    theta = theta0 + rng.standard_normal((n, layout.size)) * layout.sigma(0.02, 0.005) * learned
     theta[0] = theta0
     return layout, theta0, layout.unflatten(theta)
 
@@ -430,8 +442,9 @@ def sizes_section(models_main, reply_models, problem_main) -> dict:
     for demo in SIZE_DEMOS:
         for label, options in (("JobOptions()", JobOptions()), ("THESIS_SPEC", None)):
             _, problem, models, data = job_of(demo, options)
-            _, _, (W, G) = samples_of(problem, 2)
-            req = {n: len(encode_message(models.request("job-bench", 1, 0, W[:n], G[:n]))) for n in (1, 2)}
+            _, _, (W, G) = samples_of(problem, 2, models=models)
+            req = {n: len(encode_message(request_of(models, W[:n], G[:n]))) for n in (1, 2)}
+            first = len(encode_message(request_of(models, W[:1], G[:1], with_problem=True)))
             rows.append(
                 {
                     "demo": demo,
@@ -443,6 +456,7 @@ def sizes_section(models_main, reply_models, problem_main) -> dict:
                     "request_1": req[1],
                     "request_2": req[2],
                     "per_sample": req[2] - req[1],
+                    "first_request_1": first,
                 }
             )
     replies = {}
@@ -451,11 +465,11 @@ def sizes_section(models_main, reply_models, problem_main) -> dict:
             job_id="job-bench", iteration=1, first_sample=0, worker_id="w-0", results=reply_models[:n], elapsed_s=0.1
         )
         replies[n] = encode_message(reply)
-    _, _, (W, G) = samples_of(problem_main, 2)
+    _, _, (W, G) = samples_of(problem_main, 2, models=models_main)
     cost = {}
     for n in (1, 2):
         cost[f"encode_request_{n}_us"] = median_us(
-            lambda n=n: encode_message(models_main.request("job-bench", 1, 0, W[:n], G[:n])), 200
+            lambda n=n: encode_message(request_of(models_main, W[:n], G[:n])), 200
         )
         cost[f"decode_reply_{n}_us"] = median_us(
             lambda n=n: [
@@ -744,16 +758,13 @@ def main(argv: list[str] | None = None) -> int:
 
     # the example job, real replies (two rollouts simulated here once)
     spec, problem, models, demo_bytes = job_of(args.demo, JobOptions())
-    layout, theta0, (W2, G2) = samples_of(problem, 2)
+    layout, theta0, (W2, G2) = samples_of(problem, 2, models=models)
     local = LocalEvaluator(problem)
     reply_models = [result_to_model(r) for r in local(W2, G2)]
     sizes = sizes_section(models, reply_models, problem)
-    request = {n: encode_message(models.request("job-bench", 1, 0, W2[:n], G2[:n])) for n in (1, 2)}
-    payload = request[args.samples]
-    envelope = msgpack.unpackb(payload, raw=False)
-    for field in ("sequence", "demo"):  # what a worker could keep per job: only the samples left
-        envelope["body"].pop(field)
-    small_payload = msgpack.packb(envelope, use_bin_type=True)
+    request = {n: encode_message(request_of(models, W2[:n], G2[:n], with_problem=True)) for n in (1, 2)}
+    payload = request[args.samples]  # as the first request to a worker: with the problem
+    small_payload = encode_message(request_of(models, W2[: args.samples], G2[: args.samples]))  # the digest only
     rollout_s = []
     for _ in range(3):
         t = time.perf_counter()
@@ -777,7 +788,7 @@ def main(argv: list[str] | None = None) -> int:
     startup_s: dict[int, float] = {}
     error: str | None = None
     gateway_fig: dict | None = None
-    gen_samples = {b: samples_of(problem, b, seed=b)[2] for b in gens}
+    gen_samples = {b: samples_of(problem, b, seed=b, models=models)[2] for b in gens}
 
     def stop_later(stack: contextlib.ExitStack, name: str, proc) -> None:
         def stop() -> None:
@@ -1200,9 +1211,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     say()
     say(
-        f"== 2. raw traffic: {args.samples}-sample requests of {len(payload)} B (small: {len(small_payload)} B, the "
-        "request without "
-        f"its sequence and demo), replies of {sizes[f'reply_{args.samples}']} B; {args.rounds} rounds x "
+        f"== 2. raw traffic: {args.samples}-sample requests of {len(payload)} B with the problem (small: "
+        f"{len(small_payload)} B, the same request naming its problem by digest, as it travels once the worker "
+        f"holds it), replies of {sizes[f'reply_{args.samples}']} B; {args.rounds} rounds x "
         f"{args.seconds:g} s per cell; "
         f"latency = send -> reply callback =="
     )
