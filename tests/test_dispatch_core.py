@@ -420,3 +420,17 @@ def test_needs_problem_from_a_worker_gone_meanwhile_goes_to_another() -> None:
     assert redo.worker_id == b.worker_id and redo.first == a.first and not redo.with_problem
     bench.answer(b)
     assert costs(done_of(bench.answer(redo))) == [0.0, 1.0, 2.0, 3.0]
+
+
+def test_equally_loaded_workers_that_hold_the_problem_come_first() -> None:
+    workers = tuple(f"w-{i}" for i in range(6))
+    bench = Bench(workers=workers)
+    (first,) = bench.begin(1, digest=DIGEST)  # iteration 0: one sample, one worker gets the problem
+    done_of(bench.answer(first))
+    holders = {first.worker_id}
+    for iteration in range(1, 4):  # then 2 samples per generation: the holder and one more, every time the same
+        sends = bench.begin(2, iteration=iteration, digest=DIGEST)
+        assert first.worker_id in {s.worker_id for s in sends}
+        holders |= {s.worker_id for s in sends}
+        done_of([action for send in sends for action in bench.answer(send)])
+    assert len(holders) == 2 and bench.core.stats.problems_sent == 2  # without the rule: a new worker each time

@@ -42,7 +42,8 @@ from zenoh_helpers import (
 )
 
 from placectl.clients import gateway as gw
-from placectl.learner.dispatch_state import preference
+from placectl.learner.dispatch_core import DispatchCore
+from placectl.learner.dispatch_events import Closed, Replied, ReplyKind, Send, TokenChanged
 from placectl.schemas.jobs import JobOptions, JobState, ProgressEvent
 from placectl.transport.config import connect_session
 
@@ -227,6 +228,38 @@ def catch_busy(session: zenoh.Session, worker_id: str, job_id: str, timeout_s: f
         ) from None
 
 
+def first_worker_of(learner_id: str, job_id: str, worker_ids: list[str], iteration: int) -> str:
+    """The worker a learner's dispatcher gives ``iteration``'s first request of a thesis job (1 sample at
+    iteration 0, then pairs), every earlier generation answered: its own state machine on a fake clock.
+    (Equally idle workers are taken those that hold the job's problem first, then in the learner's order,
+    dispatch_state.preference salted with learner, job and iteration.)"""
+    from stand_ins import sample_result
+
+    from placectl.schemas.rollout import RolloutReply
+    from placectl.schemas.wire import encode_message
+
+    core = DispatchCore(name=learner_id)
+    for worker_id in worker_ids:
+        core.handle(TokenChanged(worker_id, True), 0.0)
+    for it in range(iteration + 1):
+        sends = [a for a in core.begin(job_id, it, 1 if it == 0 else 2, 0.0, "d" * 64) if isinstance(a, Send)]
+        if it == iteration:
+            return sends[0].worker_id
+        for send in sends:
+            results = [sample_result(0.0)] * send.count
+            reply = RolloutReply(
+                job_id=job_id,
+                iteration=it,
+                first_sample=send.first,
+                worker_id=send.worker_id,
+                results=results,
+                elapsed_s=0.0,
+            )
+            core.handle(Replied(send.rid, ReplyKind.OK, encode_message(reply)), 0.0)
+            core.handle(Closed(send.rid), 0.0)
+    raise AssertionError("unreachable")
+
+
 def progress_of(events: list[ProgressEvent]) -> list[dict]:
     return [e.data for e in events if e.kind == "progress"]
 
@@ -367,8 +400,8 @@ def test_a_sim_worker_sigkilled_mid_job_leaves_the_result_unchanged(
 def test_a_sim_worker_sigstopped_mid_job_times_out_and_its_late_answer_is_dropped(
     stack: Stack, session: zenoh.Session, local
 ) -> None:
-    """The worker that gets iteration 3's first request (the dispatcher's tie order among idle workers:
-    dispatch_state.preference salted with learner, job and iteration) is stopped at the checkpoint of
+    """The worker that gets iteration 3's first request (the dispatcher's order among idle workers:
+    first_worker_of) is stopped at the checkpoint of
     iteration 2, before iteration 3 is sent: after the 1 s request timeout that sample goes to another
     worker and iteration 3 completes. Then it is continued; it simulates the sample and answers while its query is still
     open: the answer is dropped (the sample was taken), so nothing is counted twice and the result is
@@ -380,7 +413,7 @@ def test_a_sim_worker_sigstopped_mid_job_times_out_and_its_late_answer_is_droppe
         wait_workers(session, ids)
         before = served_total(session, ids)
         job_id = submit(session, OPTIONS, "t-stop")
-        first = min(ids, key=lambda w: (preference(f"fl-3/{job_id}/3", w), w))  # takes iteration 3's first item
+        first = first_worker_of("fl-3", job_id, ids, 3)  # takes iteration 3's first item
         hung = workers[ids.index(first)]
         signal_at(session, job_id, "checkpoint", 2, hung.pid, signal.SIGSTOP)
         t_stop = time.monotonic()

@@ -73,10 +73,14 @@ class DispatchLedger:
         return [w for w in self._workers.values() if w.alive and now_s >= w.rest_until]
 
     def _free(self, now_s: float) -> list[WorkerState]:
-        """Workers that may take an item now, least loaded first (ties in this learner's own order: preference)."""
-        most = self.rules.max_in_flight_per_worker
+        """Workers that may take an item now, least loaded first; among equally loaded ones those that were
+        sent the generation's problem first (a job keeps to the workers that hold it, and its problem is
+        sent once to each), then this learner's own order (preference)."""
+        most, digest = self.rules.max_in_flight_per_worker, self._digest
         free = [w for w in self._usable(now_s) if not w.suspect and len(w.open) < most]
-        return sorted(free, key=lambda w: (len(w.open), self._rank(w.worker_id), w.worker_id))
+        return sorted(
+            free, key=lambda w: (len(w.open), bool(digest) and digest not in w.problems, self._rank(w.worker_id))
+        )
 
     def _rank(self, worker_id: str) -> int:
         """preference(salt, worker), hashed once per worker and generation (_free sorts on every send)."""
