@@ -17,13 +17,12 @@ import subprocess
 import threading
 from collections.abc import Iterator
 from dataclasses import replace
-from importlib.resources import files
 from pathlib import Path
 
-import msgpack
 import numpy as np
 import pytest
 import zenoh
+from test_dispatch import DEMO, WORKER_READY, packed, worker_args
 from zenoh_helpers import running_router, start_service, stop_process, wait_for_line, wait_until
 
 from placectl.clients.workers import live_workers, worker_info
@@ -33,26 +32,12 @@ from placectl.transport.config import connect_session
 
 pytestmark = pytest.mark.zenoh
 
-WORKER_READY = "place-sim-worker serving"
 CANDIDATES, K = 3, 3
-DEMO = files("placectl").joinpath("examples/demo_partial.csv").read_bytes()
-
-
-def worker_args(endpoint: str, config_path: Path, worker_id: str) -> list[str]:
-    return [
-        "-m",
-        "placectl.sim_worker.service",
-        "--connect",
-        endpoint,
-        "--config",
-        str(config_path),
-        "--worker-id",
-        worker_id,
-    ]
 
 
 @pytest.fixture(scope="module")
 def problem():
+    """The partial demonstration, the switches off (THESIS_SPEC)."""
     from placectl.dmp.pipeline import encode_demo
     from placectl.search.job import THESIS_SPEC, problem_of
 
@@ -75,12 +60,6 @@ def generation(problem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     )
     weights, goals = layout.unflatten(np.repeat(theta, K, axis=0))
     return weights, goals, np.tile(worlds, (CANDIDATES, 1))
-
-
-def packed(results: list) -> list[bytes]:
-    from placectl.schemas.convert_sim import result_to_model
-
-    return [msgpack.packb(result_to_model(r).model_dump()) for r in results]
 
 
 @pytest.fixture(scope="module")
@@ -166,7 +145,7 @@ def test_a_worker_that_evicted_the_problem_is_sent_it_again_without_a_failure(
 
     fleet.stop_all()
     fleet.procs.clear()
-    fleet.start("w-small", env={"PLACE_WORKER_MAX_PROBLEMS": "1"})
+    fleet.start("w-small", env={"PLACE_MAX_PROBLEMS": "1"})
     moved = replace(problem, scene=SceneConfig(jig_pose=problem.scene.jig_pose.moved((0.0, 0.002, 0.0))))
     n = 2  # the first candidate in two worlds: the moved problem only has to differ
     sub = tuple(a[:n] for a in generation)

@@ -31,15 +31,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from zenoh_helpers import (
-    running_router,
-    service_env,
-    start_service,
-    stderr_text,
-    stop_process,
-    wait_for_line,
-    wait_until,
-)
+from zenoh_helpers import running_router, start_service, stderr_text, stop_process, wait_for_line, wait_until
 
 from placectl.clients import gateway as gw
 from placectl.learner.dispatch_core import DispatchCore
@@ -587,7 +579,7 @@ def test_the_gateway_down_when_the_job_ends_the_learner_stores_the_end_itself(
 
 def placectl(stack: Stack, *args: str) -> subprocess.CompletedProcess:
     argv = [sys.executable, "-m", "placectl", *args, "--connect", stack.endpoint, "--config", str(stack.config)]
-    return subprocess.run(argv, capture_output=True, text=True, timeout=60, env=service_env())
+    return subprocess.run(argv, capture_output=True, text=True, timeout=60)
 
 
 @pytest.mark.zenoh

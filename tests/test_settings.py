@@ -120,8 +120,8 @@ def test_every_service_keeps_its_documented_names() -> None:
             "worker_id": "PLACE_WORKER_ID",
             "max_request_bytes": "PLACE_MAX_REQUEST_BYTES",
             "max_queued": "PLACE_WORKER_MAX_QUEUED",
-            "max_problems": "PLACE_WORKER_MAX_PROBLEMS",
-            "max_problem_bytes": "PLACE_WORKER_MAX_PROBLEM_BYTES",
+            "max_problems": "PLACE_MAX_PROBLEMS",
+            "max_problem_bytes": "PLACE_MAX_PROBLEM_BYTES",
         },
         GatewaySettings: {
             "db": "PLACE_GATEWAY_DB",

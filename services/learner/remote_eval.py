@@ -22,7 +22,7 @@ import numpy as np
 
 from placectl.errors import OptionError
 from placectl.learner.dispatch import Dispatcher, WaitHook
-from placectl.schemas.convert_problem import problem_to_model
+from placectl.schemas.convert_problem import COST_FIELDS, problem_to_model
 from placectl.schemas.convert_sim import result_from_model
 from placectl.schemas.problem import RolloutProblemModel, problem_digest
 from placectl.schemas.rollout import RolloutRequest
@@ -30,6 +30,9 @@ from placectl.search.params import ParamLayout
 from placectl.search.problem import Problem
 from placectl.sim.rollout_problem import RolloutProblem
 from placectl.sim.sample_result import SampleResult
+
+SHARED_FIELDS = ("sequence", "demo_pose", "target_end_pose", "scene", *COST_FIELDS)
+"""What a search Problem and a RolloutProblem have alike, under the same names."""
 
 
 class UnsupportedByWorkersError(OptionError):
@@ -91,16 +94,7 @@ def problem_models(problem: Problem, learned: np.ndarray | None = None) -> Probl
         weights, goals = ParamLayout.of(problem.sequence).unflatten(np.asarray(learned, dtype=bool)[None])
         lw, lg = weights[0], goals[0]
     core = RolloutProblem(
-        sequence=problem.sequence,
-        demo_pose=problem.demo_pose,
-        target_end_pose=problem.target_end_pose,
-        scene=problem.scene,
-        shaping=problem.shaping,
-        jerk_weight=problem.jerk_weight,
-        force_limit_n=problem.force_limit_n,
-        force_weight=problem.force_weight,
-        learned_weights=lw,
-        learned_goals=lg,
+        **{name: getattr(problem, name) for name in SHARED_FIELDS}, learned_weights=lw, learned_goals=lg
     )
     return ProblemModels.of(core)
 

@@ -1,8 +1,8 @@
 """Settings of ``place-sim-worker``: flags over PLACE_* environment variables over defaults (placectl/settings.py).
 
 Environment: the Zenoh client's (PLACE_ZENOH_CONNECT, _CONFIG, _CONNECT_TIMEOUT_S, _USER, _PASSWORD_FILE),
-PLACE_WORKER_ID, PLACE_MAX_REQUEST_BYTES, PLACE_WORKER_MAX_QUEUED, PLACE_WORKER_MAX_PROBLEMS,
-PLACE_WORKER_MAX_PROBLEM_BYTES.
+PLACE_WORKER_ID, PLACE_MAX_REQUEST_BYTES, PLACE_WORKER_MAX_QUEUED, PLACE_MAX_PROBLEMS, PLACE_MAX_PROBLEM_BYTES
+(the problems a worker keeps by digest, least recently used out: placectl/sim/problem_cache.py).
 """
 
 from __future__ import annotations
@@ -38,19 +38,9 @@ class SimWorkerSettings(ZenohClientSettings):
         json_schema_extra=env("PLACE_WORKER_MAX_QUEUED"),
     )
 
-    max_problems: int = Field(
-        default=DEFAULT_MAX_PROBLEMS,
-        ge=1,
-        le=10_000,
-        description="problems kept by digest (least recently used out)",
-        json_schema_extra=env("PLACE_WORKER_MAX_PROBLEMS"),
-    )
+    max_problems: int = Field(default=DEFAULT_MAX_PROBLEMS, ge=1, le=10_000, description="problems kept by digest")
     max_problem_bytes: int = Field(
-        default=DEFAULT_MAX_BYTES,
-        ge=1024,
-        le=64 * 1024**3,
-        description="bytes of problems kept (their encoding; least recently used out) [bytes]",
-        json_schema_extra=env("PLACE_WORKER_MAX_PROBLEM_BYTES"),
+        default=DEFAULT_MAX_BYTES, ge=1024, le=64 * 1024**3, description="bytes of problems kept (encoded) [bytes]"
     )
 
     @field_validator("worker_id")
