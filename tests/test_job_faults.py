@@ -613,3 +613,31 @@ def test_a_job_without_sim_workers_waits_shows_it_and_completes_when_one_starts(
     assert notes[0]["waiting_iteration"] == notes[1]["waiting_iteration"] == 0 and notes[0]["live_workers"] == 0
     reports = [e.data for e in events if e.kind == "progress" and e.data not in notes]
     assert [r["iteration"] for r in reports] == list(range(local.result.iterations + 1))
+
+
+@pytest.mark.zenoh
+def test_a_job_whose_workers_are_gone_ends_at_its_wall_time_limit_with_the_iterations_before(
+    stack: Stack, session: zenoh.Session, local
+) -> None:
+    """Its only worker is SIGKILLed at the checkpoint of iteration 1: iteration 2 waits until the job's
+    wall-time limit passes, and the job ends with the state of that checkpoint (the best of iterations 0-1),
+    as a job stopped by its wall time does; a job whose wall time passes before anything was simulated fails;
+    a waiting job that is cancelled stops waiting (its learner takes the next job)."""
+    options = OPTIONS.model_copy(update={"max_wall_s": 4.0})
+    with processes(stack.worker("fw-wall"), stack.learner("fl-wall")) as (worker, learner):
+        wait_workers(session, ["fw-wall"])
+        job_id = submit(session, options, "t-wall")
+        signal_at(session, job_id, "checkpoint", 1, worker.pid, signal.SIGKILL)
+        assert wait_finished(session, job_id) in (JobState.PLACED, JobState.NOT_PLACED)
+        waiting = submit(session, OPTIONS, "t-wall")  # the gateway's wall-time limit: a day
+        wait_until(lambda: gw.show_job(session, waiting).job.waiting_for_workers_since, "the job waits for workers")
+        gw.cancel_job(session, waiting)
+        nothing = submit(session, options.model_copy(update={"seed": 41}), "t-wall")
+        assert wait_finished(session, nothing) is JobState.FAILED  # the learner left the cancelled job
+        log = stderr_text(learner)
+    assert f"job {waiting} left unfinished" in log and gw.show_job(session, waiting).job.state is JobState.CANCELLED
+    summary = json.loads(gw.job_result(session, job_id).result)["summary"]
+    assert summary["iterations"] == 1 and summary["rollouts"] == 3
+    assert summary["stopped_because"] == "wall-time limit of 4 s (reached while iteration 2 waited for sim workers)"
+    assert [h.best_cost for h in local.result.history[:2]][-1] == summary["best_cost"]
+    assert "no sim worker came within the job's wall-time limit of 4 s" in gw.show_job(session, nothing).job.error
