@@ -9,6 +9,11 @@ its best sample did in the search (the loop keeps it: nothing is simulated again
 document (result_doc.py). An iteration without sim workers waits for them (job_wait.py); when the job's
 wall-time limit passes meanwhile, the job ends with the state of its last checkpoint (the iterations
 before the wait), or fails if there is none.
+
+A robust job (search/robust.py) searches through the robust wrapper around that evaluator, numbered from
+the same first iteration, and its best parameters are then replayed in the validation worlds
+(search/validation.py) through it: the rollouts carry their worlds (``RemoteEvaluator(weights, goals,
+worlds)``). A validation that would wait for sim workers past the job's wall-time limit is left out.
 """
 
 from __future__ import annotations
@@ -29,10 +34,18 @@ from placectl.learner.result_doc import progress_data
 from placectl.learner.settings import LearnerSettings
 from placectl.schemas.convert_result import job_result
 from placectl.schemas.jobs import MAX_EVENT_TEXT_CHARS, ClaimedJob
-from placectl.search.job import encode_options_of, new_run, problem_of, spec_from_options, with_params
+from placectl.search.job import (
+    encode_options_of,
+    new_run,
+    problem_of,
+    robustness_of,
+    spec_from_options,
+    with_params,
+)
 from placectl.search.local_eval import LocalEvaluator
 from placectl.search.loop import LearnRun, Progress
 from placectl.search.problem import Problem
+from placectl.search.robust import robust_evaluator
 
 ENCODER_RETRY_S = 0.5
 
@@ -68,7 +81,9 @@ class JobRunner:
         run = state.run
         reports = self.gateway.reports(lease, claimed.claims)
         watch = JobWatch(self.dispatcher, self._signals, lease, reports, spec.config.max_wall_s)
-        evaluate, where = self._evaluator(state.problem, job_id, run, watch)
+        inner, where = self._evaluator(state.problem, job_id, run, watch)
+        first_iteration = run.iteration + 1 if run.started else 0
+        evaluate = robust_evaluator(inner, spec.robust, spec.seed, first_iteration=first_iteration)
         done_here = 0
         last_checkpoint = claimed.checkpoint if state.resumed_from is not None else None
 
@@ -95,6 +110,11 @@ class JobRunner:
             run, why = run_of(last_checkpoint, s.key_bytes()), str(stop)
             log(f"job {job_id}: {why}; ending with the {run.iteration + 1} iterations before the wait")
         result = run.result(why)
+        try:
+            robustness = robustness_of(inner, run.layout, result, spec)  # a robust job's validation (None: nominal)
+        except WallTimeWhileWaiting as stop:
+            log(f"job {job_id}: its validation left out: {stop}")
+            robustness = None
         if lease.lost.is_set():
             raise Stopped(lease.message)
         placed, reason = result.best_placed, result.best_reason
@@ -112,6 +132,9 @@ class JobRunner:
             optimizer=spec.config.optimizer,
             seed=spec.seed,
             demo_pose=state.problem.demo_pose,
+            robustness=robustness,
+            target_end_pose=state.problem.target_end_pose,
+            jig_offset_m=spec.jig_offset_m,
             claims=claimed.claims,
             resumed_from=state.resumed_from,
             evaluator=where,
@@ -171,12 +194,11 @@ class JobRunner:
                 raise
             log(f"job {job_id}: simulated in this learner ({err})")
             return LocalEvaluator(problem), "local"
-        first_iteration = run.iteration + 1 if run.started else 0
         evaluator = RemoteEvaluator(
             self.dispatcher,
             models,
             job_id,
-            first_iteration=first_iteration,
+            first_iteration=run.iteration + 1 if run.started else 0,
             should_abort=watch.should_abort,
             on_wait=watch.on_wait,
         )
