@@ -3,7 +3,8 @@ wire model (schemas/problem.py) and back.
 
 Arrays cross without a copy where they can and values bit for bit (as the DMP and sim converters do),
 so a problem that crossed the wire plans, simulates and costs as the one that was sent. The wire
-carries only the jig's pose of the scene: ``problem_to_model`` refuses a scene it cannot carry.
+carries only the jig's pose and the compliance of the scene: ``problem_to_model`` refuses a scene it
+cannot carry (another geometry or robot).
 """
 
 from __future__ import annotations
@@ -19,11 +20,13 @@ COST_FIELDS = ("shaping", "jerk_weight", "force_limit_n", "force_weight")
 
 
 def problem_to_model(problem: RolloutProblem) -> RolloutProblemModel:
-    """The wire form; ValueError for a scene that differs from the default one in more than the jig's pose."""
+    """The wire form; ValueError for a scene that differs from the default one in more than the jig's pose and
+    the compliance."""
     scene = scene_to_model(problem.scene)
     if scene_config_from_model(scene) != problem.scene:
         raise ValueError(
-            "the scene differs from the default one in more than the jig's pose: the wire carries only the jig's pose"
+            "scene differs from the default one in more than the jig's pose and compliance, "
+            "which is all the wire carries of a scene"
         )
     seq = sequence_to_model(problem.sequence)
     return RolloutProblemModel(

@@ -16,7 +16,6 @@ no I/O; used from one thread (the worker's).
 from __future__ import annotations
 
 import hashlib
-import re
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -27,7 +26,6 @@ from placectl.errors import BadMessageError
 V = TypeVar("V")
 
 DIGEST_HEX_CHARS = 64
-DIGEST_PATTERN = re.compile(r"^[0-9a-f]{64}$")
 DEFAULT_MAX_PROBLEMS = 16
 DEFAULT_MAX_BYTES = 256 * 1024 * 1024
 

@@ -9,7 +9,7 @@ worlds, and returns ``SampleResult`` objects, as the local evaluators do, in sam
 The cost options (``Problem.shaping``, ``jerk_weight``, ``force_limit_n``, ``force_weight``) travel in
 the problem, so workers cost samples exactly as the local evaluators do. :func:`problem_models` refuses
 only what the problem cannot carry (UnsupportedByWorkersError): a scene that differs from the default in
-more than the jig's pose.
+more than the jig's pose and compliance (another geometry or robot).
 """
 
 from __future__ import annotations
