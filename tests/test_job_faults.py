@@ -21,6 +21,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -33,7 +34,8 @@ import zenoh
 from zenoh_helpers import running_router, start_service, stderr_text, stop_process, wait_for_line, wait_until
 
 from placectl.clients import gateway as gw
-from placectl.learner.dispatch_state import preference
+from placectl.learner.dispatch_core import DispatchCore
+from placectl.learner.dispatch_events import Closed, Replied, ReplyKind, Send, TokenChanged
 from placectl.schemas.jobs import JobOptions, JobState, ProgressEvent
 from placectl.transport.config import connect_session
 
@@ -218,6 +220,38 @@ def catch_busy(session: zenoh.Session, worker_id: str, job_id: str, timeout_s: f
         ) from None
 
 
+def first_worker_of(learner_id: str, job_id: str, worker_ids: list[str], iteration: int) -> str:
+    """The worker a learner's dispatcher gives ``iteration``'s first request of a thesis job (1 sample at
+    iteration 0, then pairs), every earlier generation answered: its own state machine on a fake clock.
+    (Equally idle workers are taken those that hold the job's problem first, then in the learner's order,
+    dispatch_state.preference salted with learner, job and iteration.)"""
+    from stand_ins import sample_result
+
+    from placectl.schemas.rollout import RolloutReply
+    from placectl.schemas.wire import encode_message
+
+    core = DispatchCore(name=learner_id)
+    for worker_id in worker_ids:
+        core.handle(TokenChanged(worker_id, True), 0.0)
+    for it in range(iteration + 1):
+        sends = [a for a in core.begin(job_id, it, 1 if it == 0 else 2, 0.0, "d" * 64) if isinstance(a, Send)]
+        if it == iteration:
+            return sends[0].worker_id
+        for send in sends:
+            results = [sample_result(0.0)] * send.count
+            reply = RolloutReply(
+                job_id=job_id,
+                iteration=it,
+                first_sample=send.first,
+                worker_id=send.worker_id,
+                results=results,
+                elapsed_s=0.0,
+            )
+            core.handle(Replied(send.rid, ReplyKind.OK, encode_message(reply)), 0.0)
+            core.handle(Closed(send.rid), 0.0)
+    raise AssertionError("unreachable")
+
+
 def progress_of(events: list[ProgressEvent]) -> list[dict]:
     return [e.data for e in events if e.kind == "progress"]
 
@@ -358,8 +392,8 @@ def test_a_sim_worker_sigkilled_mid_job_leaves_the_result_unchanged(
 def test_a_sim_worker_sigstopped_mid_job_times_out_and_its_late_answer_is_dropped(
     stack: Stack, session: zenoh.Session, local
 ) -> None:
-    """The worker that gets iteration 3's first request (the dispatcher's tie order among idle workers:
-    dispatch_state.preference salted with learner, job and iteration) is stopped at the checkpoint of
+    """The worker that gets iteration 3's first request (the dispatcher's order among idle workers:
+    first_worker_of) is stopped at the checkpoint of
     iteration 2, before iteration 3 is sent: after the 1 s request timeout that sample goes to another
     worker and iteration 3 completes. Then it is continued; it simulates the sample and answers while its query is still
     open: the answer is dropped (the sample was taken), so nothing is counted twice and the result is
@@ -371,7 +405,7 @@ def test_a_sim_worker_sigstopped_mid_job_times_out_and_its_late_answer_is_droppe
         wait_workers(session, ids)
         before = served_total(session, ids)
         job_id = submit(session, OPTIONS, "t-stop")
-        first = min(ids, key=lambda w: (preference(f"fl-3/{job_id}/3", w), w))  # takes iteration 3's first item
+        first = first_worker_of("fl-3", job_id, ids, 3)  # takes iteration 3's first item
         hung = workers[ids.index(first)]
         signal_at(session, job_id, "checkpoint", 2, hung.pid, signal.SIGSTOP)
         t_stop = time.monotonic()
@@ -538,3 +572,72 @@ def test_the_gateway_down_when_the_job_ends_the_learner_stores_the_end_itself(
     session: zenoh.Session, outage_at_the_end: Outage
 ) -> None:
     assert_one_claim(gw.job_events(session, outage_at_the_end.job_id).events, "fl-6")
+
+
+# ---------------------------------------------------------------- 6. no sim worker: the job waits for one
+
+
+def placectl(stack: Stack, *args: str) -> subprocess.CompletedProcess:
+    argv = [sys.executable, "-m", "placectl", *args, "--connect", stack.endpoint, "--config", str(stack.config)]
+    return subprocess.run(argv, capture_output=True, text=True, timeout=60)
+
+
+@pytest.mark.zenoh
+def test_a_job_without_sim_workers_waits_shows_it_and_completes_when_one_starts(
+    stack: Stack, session: zenoh.Session, local
+) -> None:
+    """No worker at all (as a fleet scaled to zero): the learner claims the job and its iteration 0 waits,
+    with no bound but the job's wall-time limit; ``placectl status`` and ``watch`` say since when. The first
+    worker to start takes it, and the job ends as run_job's."""
+    with processes(stack.learner("fl-wait")):
+        wait_workers(session, [])
+        job_id = submit(session, OPTIONS, "t-wait")
+        since = wait_until(
+            lambda: gw.show_job(session, job_id).job.waiting_for_workers_since, "the job shows it waits for workers"
+        )
+        job = gw.show_job(session, job_id).job
+        assert job.state is JobState.RUNNING and job.iterations == 0 and job.claimed_by == "fl-wait"
+        status = placectl(stack, "status", job_id)
+        assert status.returncode == 0 and "waiting for sim workers since" in status.stdout, status
+        watched = placectl(stack, "watch", job_id, "--timeout", "1")
+        assert watched.returncode == 5 and "iteration 0 waiting for sim workers since" in watched.stderr, watched
+        listed = placectl(stack, "list", "--client", "t-wait")
+        assert f"{job_id} waiting" in " ".join(listed.stdout.split()), listed.stdout
+        with processes(stack.worker("fw-late")):
+            assert wait_finished(session, job_id) in (JobState.PLACED, JobState.NOT_PLACED)
+    assert_same_as_local(session, job_id, local)
+    assert gw.show_job(session, job_id).job.waiting_for_workers_since is None
+    events = gw.job_events(session, job_id).events
+    notes = [e.data for e in events if e.kind == "progress" and "waiting_for_workers_since" in e.data]
+    assert [n["waiting_for_workers_since"] for n in notes] == [since, None]  # the wait said, then its end
+    assert notes[0]["waiting_iteration"] == notes[1]["waiting_iteration"] == 0 and notes[0]["live_workers"] == 0
+    reports = [e.data for e in events if e.kind == "progress" and e.data not in notes]
+    assert [r["iteration"] for r in reports] == list(range(local.result.iterations + 1))
+
+
+@pytest.mark.zenoh
+def test_a_job_whose_workers_are_gone_ends_at_its_wall_time_limit_with_the_iterations_before(
+    stack: Stack, session: zenoh.Session, local
+) -> None:
+    """Its only worker is SIGKILLed at the checkpoint of iteration 1: iteration 2 waits until the job's
+    wall-time limit passes, and the job ends with the state of that checkpoint (the best of iterations 0-1),
+    as a job stopped by its wall time does; a job whose wall time passes before anything was simulated fails;
+    a waiting job that is cancelled stops waiting (its learner takes the next job)."""
+    options = OPTIONS.model_copy(update={"max_wall_s": 4.0})
+    with processes(stack.worker("fw-wall"), stack.learner("fl-wall")) as (worker, learner):
+        wait_workers(session, ["fw-wall"])
+        job_id = submit(session, options, "t-wall")
+        signal_at(session, job_id, "checkpoint", 1, worker.pid, signal.SIGKILL)
+        assert wait_finished(session, job_id) in (JobState.PLACED, JobState.NOT_PLACED)
+        waiting = submit(session, OPTIONS, "t-wall")  # the gateway's wall-time limit: a day
+        wait_until(lambda: gw.show_job(session, waiting).job.waiting_for_workers_since, "the job waits for workers")
+        gw.cancel_job(session, waiting)
+        nothing = submit(session, options.model_copy(update={"seed": 41}), "t-wall")
+        assert wait_finished(session, nothing) is JobState.FAILED  # the learner left the cancelled job
+        log = stderr_text(learner)
+    assert f"job {waiting} left unfinished" in log and gw.show_job(session, waiting).job.state is JobState.CANCELLED
+    summary = json.loads(gw.job_result(session, job_id).result)["summary"]
+    assert summary["iterations"] == 1 and summary["rollouts"] == 3
+    assert summary["stopped_because"] == "wall-time limit of 4 s (reached while iteration 2 waited for sim workers)"
+    assert [h.best_cost for h in local.result.history[:2]][-1] == summary["best_cost"]
+    assert "no sim worker came within the job's wall-time limit of 4 s" in gw.show_job(session, nothing).job.error
