@@ -68,13 +68,11 @@ class GatewaySettings(ZenohClientSettings):
         gt=0,
         le=MAX_WALL_S,
         allow_inf_nan=False,
-        description="longest wall-time limit a job may ask for [s]",
+        description="longest wall-time limit of a job [s]",
     )
+    # every candidate of a robust job is simulated in each of its training worlds
     max_worlds: int = Field(
-        default=DEFAULT_MAX_WORLDS,
-        ge=1,
-        le=MAX_WORLDS,
-        description="most training worlds a job may ask for (each candidate is simulated in every one)",
+        default=DEFAULT_MAX_WORLDS, ge=1, le=MAX_WORLDS, description="most training worlds a job may ask for"
     )
 
     def limits(self) -> StoreLimits:
