@@ -51,9 +51,9 @@ def one_run(args: tuple) -> dict:
     from placectl.schemas.options import JobOptions, Tolerances
     from placectl.search.job import run_job, spec_from_options
     from placectl.search.local_eval import LocalEvaluator
-    from placectl.search.robust import RobustSpec, uncertainty_of
-    from placectl.search.validation import validate
+    from placectl.search.robust import evaluate_in_worlds, uncertainty_of
     from placectl.sim.demo_gen import generate
+    from placectl.sim.worlds import validation_worlds
 
     demo = generate(variant, np.random.default_rng(seed))
     data = write_demo(demo.t_s, demo.pose, fmt="ur", rng=np.random.default_rng(seed), quirks={"flip"})
@@ -72,7 +72,8 @@ def one_run(args: tuple) -> dict:
     W, G = seq.weights()[None], seq.goals()[None]
     xy, z, yaw = _tolerance(tolerance)
     u = uncertainty_of(Tolerances(jig_tolerance=(xy, z, yaw)))
-    check = validate(inner, W, G, RobustSpec(uncertainty=u, validation_worlds=m), seed, None)
+    results = evaluate_in_worlds(inner, W, G, validation_worlds(u, m, seed, 0))  # validation.py's worlds at 1x
+    peaks = [r.peak_force_n for r in results]
     return {
         "variant": variant,
         "config": config,
@@ -81,9 +82,9 @@ def one_run(args: tuple) -> dict:
         "placed_nominal": bool(job.learned_rollout.placed),
         "rollouts": job.result.rollouts,
         "train_share": job.result.best_share,
-        "validation_share": check.validation_placed_share,
-        "envelope": [list(e) for e in check.envelope],
-        "peak_force_n_p95": check.peak_force_n_p95,
+        "validation_share": sum(r.placed for r in results) / m,
+        "peak_force_n_p95": float(np.percentile(peaks, 95)),
+        "failures": sorted({r.reason.split(";")[0].split(" by ")[0] for r in results if not r.placed}),
         "seconds": seconds,
     }
 
