@@ -168,3 +168,23 @@ def test_validation_replays_in_fresh_worlds_and_the_envelope() -> None:
     assert [s for s, _ in r.envelope] == list(ENVELOPE_SCALES) and r.envelope[1][1] == r.validation_placed_share
     assert r.peak_force_n_p95 == pytest.approx(np.percentile(100 * worlds[6:12, 4], 95))
     assert validate(inner, weights, goals, RobustSpec(uncertainty=U, validation_worlds=0), 9, 1.0).envelope == ()
+
+
+@pytest.mark.parametrize("name", ["thesis", "pgpe", "cma"])
+def test_every_optimiser_descends_the_bowl_on_the_cost_over_worlds(name: str) -> None:
+    """The thesis's PGPE (per-segment credit), PGPE and CMA-ES on the worlds' mean cost: lower than the
+    start's, the same with the same seed."""
+
+    def run() -> tuple:
+        theta0 = np.zeros(LAYOUT.size)
+        optimizer = make_optimizer(name, LAYOUT, theta0, seed=1, popsize=6, subspace="all", sigma0=0.5)
+        config = LearnConfig(optimizer=name, max_iterations=60, max_rollouts=None, stop_on_placed=False, popsize=6)
+        config = LearnConfig(**{**config.__dict__, "worlds_per_sample": 3})
+        run = LearnRun(LAYOUT, theta0, optimizer, config, np.random.default_rng(1))
+        result = run.run(RobustEvaluator(BowlInWorlds(), RobustSpec(uncertainty=U, worlds=3), seed=1))
+        return result.history[0].best_cost, result.best_cost, result.best_theta
+
+    start, best, theta = run()
+    assert best < 0.5 * start
+    again = run()
+    assert again[1] == best and np.array_equal(again[2], theta)
