@@ -19,13 +19,14 @@ from placectl.search.local_eval import LocalEvaluator
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "placectl" / "examples"
 DEMO = EXAMPLES / "demo_clean.csv"
-# two worlds per candidate, one generation after the fit (2 + 10 x 2 rollouts), 3 validation worlds per scale
+# two worlds per candidate, one generation after the fit (2 + (10 + the best again) x 2 rollouts), 3 validation
+# worlds per scale
 ROBUST = JobOptions(
     jig_tolerance=(2.0, 1.0, 0.3),
     friction_tolerance=0.2,
     worlds=2,
     risk="cvar:0.5",
-    budget=22,
+    budget=24,
     keep_going=True,
     validation_worlds=3,
     seed=4,
@@ -40,7 +41,7 @@ def robust_runs() -> dict:
 
 def test_a_robust_learn_gives_the_same_result_with_one_or_two_processes(robust_runs: dict) -> None:
     a, b = robust_runs[1], robust_runs[2]
-    assert a.result.rollouts == b.result.rollouts == 22 and [p.rollouts for p in a.result.history] == [2, 22]
+    assert a.result.rollouts == b.result.rollouts == 24 and [p.rollouts for p in a.result.history] == [2, 24]
     assert a.result.history == b.result.history and (a.result.best_theta == b.result.best_theta).all()
     assert a.result.best_share == b.result.best_share and a.robustness == b.robustness
     r = a.robustness

@@ -15,7 +15,7 @@ from placectl.search.job import spec_from_options
 from placectl.search.loop import LearnConfig, LearnRun
 from placectl.search.optimizers import make_optimizer
 from placectl.search.params import ParamLayout
-from placectl.search.robust import Risk, RobustEvaluator, RobustSpec, aggregate, robust_evaluator, tile
+from placectl.search.robust import SHARE_COST, Risk, RobustEvaluator, RobustSpec, aggregate, robust_evaluator, tile
 from placectl.search.validation import ENVELOPE_SCALES, validate
 from placectl.sim import worlds as sim_worlds
 from placectl.sim.sample_result import SampleResult
@@ -63,14 +63,19 @@ class BowlInWorlds:
 def test_aggregation_on_known_numbers() -> None:
     rs = [result(1.0, True), result(2.0, True), result(3.0, False, reason="latch"), result(10.0, False, reason="hit")]
     mean = aggregate(rs, Risk(), required=4)
-    assert mean.cost == 4.0 and mean.segment_costs.sum() == mean.cost and list(mean.segment_costs) == [2.0, 2.0]
+    share = SHARE_COST * 0.5  # half the worlds not placed in, on the last segment
+    assert mean.cost == 4.0 + share and mean.segment_costs.sum() == mean.cost
+    assert list(mean.segment_costs) == [2.0, 2.0 + share]
     assert not mean.placed and mean.placed_share == 0.5 and mean.n_worlds == 4
     assert mean.reason == "placed in 2 of 4 worlds; worst: hit" and mean.pose_error[0] == 10.0
     assert mean.tool_pose[0, 0] == 1.0  # the first world's executed pose
     cvar = aggregate(rs, Risk.parse("cvar:0.5"), required=2)  # the worst ceil(0.5 * 4) = 2 worlds: 10 and 3
-    assert cvar.cost == 6.5 and cvar.placed and cvar.reason == ""
-    assert aggregate(rs, Risk.parse("cvar:0.2"), required=1).cost == 10.0  # ceil(0.8) = 1 world
-    assert aggregate(rs, Risk.parse("cvar:1"), required=1).cost == 4.0
+    assert cvar.cost == 6.5 + share and cvar.placed and cvar.reason == ""
+    assert aggregate(rs, Risk.parse("cvar:0.2"), required=1).cost == 10.0 + share  # ceil(0.8) = 1 world
+    assert aggregate(rs, Risk.parse("cvar:1"), required=1).cost == 4.0 + share
+    more = aggregate([result(9.0, True), *rs[1:]], Risk(), required=4)  # 2 of 4 placed at any cost ...
+    fewer = aggregate([result(3.0, False), result(3.0, False), *rs[2:]], Risk(), required=4)  # ... beat 0 of 4
+    assert more.cost < fewer.cost
     uneven = [result(0.0, True, seg=(1.0, 2.0)), result(0.0, True, seg=(5.0, 0.5))]
     worst = aggregate(uneven, Risk.parse("cvar:0.5"), required=2)
     assert list(worst.segment_costs) == [5.0, 0.5] and worst.cost == 5.5  # the worst world's segments
@@ -172,19 +177,20 @@ def test_validation_replays_in_fresh_worlds_and_the_envelope() -> None:
 
 @pytest.mark.parametrize("name", ["thesis", "pgpe", "cma"])
 def test_every_optimiser_descends_the_bowl_on_the_cost_over_worlds(name: str) -> None:
-    """The thesis's PGPE (per-segment credit), PGPE and CMA-ES on the worlds' mean cost: lower than the
-    start's, the same with the same seed."""
+    """The thesis's PGPE (per-segment credit), PGPE and CMA-ES on the cost over worlds, the best rechecked
+    in every generation's worlds: nearer the bowl's bottom than the start, the same with the same seed."""
 
     def run() -> tuple:
         theta0 = np.zeros(LAYOUT.size)
         optimizer = make_optimizer(name, LAYOUT, theta0, seed=1, popsize=6, subspace="all", sigma0=0.5)
         config = LearnConfig(optimizer=name, max_iterations=60, max_rollouts=None, stop_on_placed=False, popsize=6)
-        config = LearnConfig(**{**config.__dict__, "worlds_per_sample": 3})
+        config = LearnConfig(**{**config.__dict__, "worlds_per_sample": 3, "recheck_best": True})
         run = LearnRun(LAYOUT, theta0, optimizer, config, np.random.default_rng(1))
         result = run.run(RobustEvaluator(BowlInWorlds(), RobustSpec(uncertainty=U, worlds=3), seed=1))
-        return result.history[0].best_cost, result.best_cost, result.best_theta
+        return result.best_cost, result.best_theta, result.rollouts, optimizer.samples_per_ask
 
-    start, best, theta = run()
-    assert best < 0.5 * start
+    best, theta, rollouts, asked = run()
+    assert np.linalg.norm(theta - TARGET) < 0.5 * np.linalg.norm(TARGET)
+    assert rollouts == 3 + 60 * (asked + 1) * 3  # the best evaluated again with every generation
     again = run()
-    assert again[1] == best and np.array_equal(again[2], theta)
+    assert again[0] == best and np.array_equal(again[1], theta)

@@ -27,7 +27,7 @@ DEMO = Path(__file__).resolve().parents[1] / "placectl" / "examples" / "demo_cle
 WORKERS_TAKE_WORLDS = "worlds" in RolloutRequest.model_fields
 FLAGS = [
     *("--seed", "3", "--worlds", "2", "--jig-tolerance", "1.5,0.5,0.2", "--risk", "cvar:0.5"),
-    *("--budget", "22", "--keep-going", "--validation-worlds", "2", "--format", "ur"),
+    *("--budget", "24", "--keep-going", "--validation-worlds", "2", "--format", "ur"),
 ]
 SAME = ("placed", "best_cost", "iterations", "rollouts", "first_placed_rollout", "stopped_because", "reason")
 
@@ -49,7 +49,7 @@ def test_more_worlds_than_the_gateway_allows_are_refused(stack: list[str]) -> No
 def test_a_robust_job_gives_the_local_result_and_reports_its_robustness(stack: list[str], tmp_path: Path) -> None:
     mine, theirs, job_id = learn_and_submit(DEMO, FLAGS, stack, tmp_path, "--out", str(tmp_path / "job"))
     assert {k: mine[k] for k in SAME} == {k: theirs["summary"][k] for k in SAME}
-    assert mine["rollouts"] == 22 and mine["robustness"] == theirs["robustness"]
+    assert mine["rollouts"] == 24 and mine["robustness"] == theirs["robustness"]
     assert mine["robustness"]["validation_worlds"] == 2 and len(mine["robustness"]["envelope"]) == 4
     assert json.loads((tmp_path / "local" / "result.json").read_text())["best_theta"] == theirs["best_theta"]
     assert theirs["summary"]["evaluator"] == ("remote" if WORKERS_TAKE_WORLDS else "local")

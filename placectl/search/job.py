@@ -72,6 +72,13 @@ def with_params(seq: DmpSequence, layout: ParamLayout, theta: np.ndarray) -> Dmp
 
 def spec_from_options(options: JobOptions, *, workers: int = 1) -> JobSpec:
     """A job's options as the JobSpec the search runs (``placectl learn`` and the learner service alike)."""
+    robust = RobustSpec(
+        uncertainty=uncertainty_of(options.tolerances()),
+        worlds=options.worlds,
+        risk=Risk.parse(options.risk),
+        placed_share=options.placed_share,
+        validation_worlds=options.validation_worlds,
+    )
     return JobSpec(
         encode=EncodeOptions(read=options.read_options(), split_s=options.split_s),
         switches=Switches(
@@ -91,18 +98,13 @@ def spec_from_options(options: JobOptions, *, workers: int = 1) -> JobSpec:
             target_cost=options.target_cost,
             max_wall_s=options.max_wall_s,
             worlds_per_sample=options.worlds,
+            recheck_best=not robust.nominal,
         ),
         subspace=options.subspace,
         jig_offset_m=tuple(float(v) for v in options.jig_offset_m),
         seed=options.seed,
         workers=workers,
-        robust=RobustSpec(
-            uncertainty=uncertainty_of(options.tolerances()),
-            worlds=options.worlds,
-            risk=Risk.parse(options.risk),
-            placed_share=options.placed_share,
-            validation_worlds=options.validation_worlds,
-        ),
+        robust=robust,
     )
 
 

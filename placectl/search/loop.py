@@ -55,6 +55,7 @@ class LearnConfig:
     popsize: int = 10
     max_wall_s: float | None = DEFAULTS.max_wall_s  # wall time of the search [s]
     worlds_per_sample: int = DEFAULTS.worlds  # rollouts per evaluated sample (robust.py: K training worlds)
+    recheck_best: bool = False  # robust search: the best so far evaluated again in every generation's worlds
 
 
 @dataclass(frozen=True)
@@ -153,7 +154,7 @@ class LearnRun:
         first = initial_results if initial_results is not None else evaluate(*self.layout.unflatten(self.theta0[None]))
         self.rollouts = self.worlds_per_sample
         self._keep_best(self.theta0, first[0])
-        self.placed = bool(first[0].placed)
+        self.placed = bool(first[0].placed) and not self._recheck  # a recheck confirms it in the next worlds
         self.first_placed = self.rollouts if self.placed else None
         progress = Progress(
             0,
@@ -168,6 +169,10 @@ class LearnRun:
         return self._record(progress, on_progress, t0)
 
     @property
+    def _recheck(self) -> bool:
+        return bool(getattr(self.config, "recheck_best", False))  # a config pickled before it existed: off
+
+    @property
     def worlds_per_sample(self) -> int:
         return int(getattr(self.config, "worlds_per_sample", 1))  # a config pickled before it existed: 1
 
@@ -175,7 +180,7 @@ class LearnRun:
         """How many rollouts the next iteration runs (the optimiser's samples per ask, times the worlds)."""
         size = getattr(self.optimizer, "samples_per_ask", None)
         if size is not None:
-            size = int(size) * self.worlds_per_sample
+            size = (int(size) + self._recheck) * self.worlds_per_sample
         elif len(self.history) > 1:
             size = self.history[-1].rollouts - self.history[-2].rollouts
         return max(1, int(size or 1))
@@ -199,24 +204,38 @@ class LearnRun:
         return ""
 
     def step(self, evaluate: Evaluate, on_progress: Callable[[Progress], None] | None = None) -> Progress:
-        """One iteration: ask, evaluate, tell, update the best."""
+        """One iteration: ask, evaluate, tell, update the best.
+
+        With ``recheck_best`` (a robust search) the best so far is evaluated again with the generation, in
+        the same worlds, and a candidate replaces it only when it does better there: costs measured in
+        different worlds are never compared (otherwise the luckiest draw wins, and keeps winning). The
+        search counts as placed once the best placed again in worlds it was not chosen in."""
         if not self.started:
             raise RuntimeError("start() the LearnRun before step()")
         t0 = now()
         self.iteration += 1
         theta = self.optimizer.ask(self.rng)
-        results = evaluate(*self.layout.unflatten(theta))
+        asked = np.vstack([theta, self.best_theta[None]]) if self._recheck else theta
+        results = evaluate(*self.layout.unflatten(asked))
+        evaluated = len(results)
+        confirmed = False
+        if self._recheck:
+            results, incumbent = results[:-1], results[-1]
+            self._keep_best(self.best_theta, incumbent)  # re-scored in this generation's worlds
+            confirmed = bool(incumbent.placed)
         costs = np.array([r.cost for r in results])
         segment_costs = np.stack([r.segment_costs for r in results])
         self.optimizer.tell(theta, costs, segment_costs)
         k = self.worlds_per_sample
+        if confirmed and not self.placed:
+            self.placed, self.first_placed = True, self.rollouts + evaluated * k
         for i, r in enumerate(results):
-            if r.placed and self.first_placed is None:
+            if r.placed and self.first_placed is None and not self._recheck:
                 self.first_placed = self.rollouts + (i + 1) * k
             if costs[i] < self.best_cost or (r.placed and not self.placed):
                 self._keep_best(theta[i], r)
-            self.placed = self.placed or bool(r.placed)
-        self.rollouts += len(results) * k
+            self.placed = self.placed or (bool(r.placed) and not self._recheck)
+        self.rollouts += evaluated * k
         progress = Progress(
             self.iteration,
             self.rollouts,

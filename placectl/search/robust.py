@@ -107,11 +107,19 @@ class WorldsResult(SampleResult):
     n_worlds: int = 1
 
 
+SHARE_COST = 10_000.0
+"""Added to a candidate's cost (last segment) per unit of the share of its worlds it did not place in: ten
+times the thesis's kappa, so that placing in more worlds comes first. Without it the mean ranks a
+candidate that nearly places everywhere (its shaping small) above one that places in some worlds and
+misses the others by far: measured, the robust search then learned programs that placed nowhere."""
+
+
 def aggregate(results: Sequence[SampleResult], risk: Risk, required: int) -> WorldsResult:
     """One candidate's results in its K worlds as one: cost and segment costs weighted by ``risk`` (the
     segment costs with the same weights, so they still sum to the cost: the thesis's PGPE learns per
-    segment), placed when at least ``required`` worlds placed, the peak force the largest, executed when
-    every world ran, the smallest IK fraction; pose error and reason of the worst world (the costliest of
+    segment) plus :data:`SHARE_COST` times the share of worlds not placed in (on the last segment);
+    placed when at least ``required`` worlds placed, the peak force the largest, executed when every
+    world ran, the smallest IK fraction; pose error and reason of the worst world (the costliest of
     those that did not place), the executed tool pose of the first world. Reason '' when placed."""
     k = len(results)
     costs = np.array([r.cost for r in results])
@@ -119,6 +127,7 @@ def aggregate(results: Sequence[SampleResult], risk: Risk, required: int) -> Wor
     segment_costs = w @ np.stack([r.segment_costs for r in results])
     placed = np.array([r.placed for r in results])
     n_placed = int(placed.sum())
+    segment_costs[-1] += SHARE_COST * (1.0 - n_placed / k)
     failed = np.flatnonzero(~placed)
     worst = int(failed[np.argmax(costs[failed])]) if failed.size else int(np.argmax(costs))
     ok = n_placed >= required
