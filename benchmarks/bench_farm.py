@@ -188,10 +188,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     table(report, say)
     if args.json:
-        json.dump(report, sys.stdout, indent=1)
-        sys.stdout.write("\n")
+        print(json.dumps(report, indent=1))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())
