@@ -7,6 +7,9 @@ answers, a worker leaving mid-request, all workers gone, abort. Milliseconds eac
 
 from __future__ import annotations
 
+import heapq
+import random
+
 import pytest
 from stand_ins import sample_result
 
@@ -27,7 +30,7 @@ from placectl.learner.dispatch_events import (
     Tick,
     TokenChanged,
 )
-from placectl.learner.dispatch_state import preference
+from placectl.learner.dispatch_state import WorkerState, free_heap, preference
 from placectl.schemas.rollout import RolloutReply, SampleResultModel
 from placectl.schemas.wire import encode_error, encode_message
 
@@ -136,6 +139,34 @@ def test_equally_loaded_workers_are_taken_in_the_learners_own_order() -> None:
     bench = Bench(workers=workers)
     (send,) = bench.begin(1, iteration=7)
     assert send.worker_id == min(workers, key=lambda w: preference(f"learner-1/{JOB}/7", w))
+
+
+def test_a_generation_fills_the_least_loaded_workers_first_round_after_round() -> None:
+    workers = tuple(f"w-{i}" for i in range(5))
+    bench = Bench(workers=workers, max_samples_per_request=1, max_in_flight_per_worker=2)
+    sends = bench.begin(12, iteration=3)
+    order = sorted(workers, key=lambda w: preference(f"learner-1/{JOB}/3", w))
+    assert [s.worker_id for s in sends] == order + order  # one each, then a second each; 2 items wait
+    assert [s.first for s in sends] == list(range(10))
+    bench.answer(sends[7])
+    assert [(s.worker_id, s.first) for s in bench.at(100.5)] == [(sends[7].worker_id, 10)]
+
+
+def test_the_free_heap_pops_in_the_order_a_sort_before_every_send_gives() -> None:
+    rng = random.Random(5)
+    most, ranks = 3, {}
+    workers = [WorkerState(f"w-{i}", open=set(range(rng.randrange(4))), suspect=rng.random() < 0.2) for i in range(40)]
+    heap, popped = free_heap(workers, most, "salt", ranks), []
+    by_id = {w.worker_id: w for w in workers}
+    while heap:
+        load, rank, wid = heapq.heappop(heap)
+        free = [w for w in workers if not w.suspect and len(w.open) < most]
+        assert wid == min(free, key=lambda w: (len(w.open), preference("salt", w.worker_id), w.worker_id)).worker_id
+        by_id[wid].open.add(-len(popped) - 1)  # one more request in flight
+        popped.append(wid)
+        if load + 1 < most:
+            heapq.heappush(heap, (load + 1, rank, wid))
+    assert all(len(w.open) == most for w in workers if not w.suspect)  # every free slot was popped once
 
 
 def test_a_timeout_sends_the_item_elsewhere_and_a_late_first_answer_still_counts() -> None:

@@ -25,6 +25,7 @@ An error raised by :meth:`DispatchCore.handle` gives the generation up, as does 
 
 from __future__ import annotations
 
+import heapq
 import itertools
 from collections import deque
 from dataclasses import replace
@@ -47,7 +48,7 @@ from placectl.learner.dispatch_events import (
     TokenChanged,
 )
 from placectl.learner.dispatch_replies import error_text, item_results
-from placectl.learner.dispatch_state import DispatchStats, Item, Request, WorkerState, balanced_batch, preference
+from placectl.learner.dispatch_state import DispatchStats, Item, Request, WorkerState, balanced_batch, free_heap
 
 
 class DispatchCore:
@@ -164,26 +165,18 @@ class DispatchCore:
     def _usable(self, now_s: float) -> list[WorkerState]:
         return [w for w in self._workers.values() if w.alive and now_s >= w.rest_until]
 
-    def _free(self, now_s: float) -> list[WorkerState]:
-        """Workers that may take an item now, least loaded first (ties in this learner's own order: preference)."""
-        most = self.rules.max_in_flight_per_worker
-        free = [w for w in self._usable(now_s) if not w.suspect and len(w.open) < most]
-        return sorted(free, key=lambda w: (len(w.open), self._rank(w.worker_id), w.worker_id))
-
-    def _rank(self, worker_id: str) -> int:
-        """preference(salt, worker), hashed once per worker and generation (_free sorts on every send)."""
-        if worker_id not in self._ranks:
-            self._ranks[worker_id] = preference(self._salt, worker_id)
-        return self._ranks[worker_id]
-
     def _send(self, now_s: float) -> None:
-        while self._pending:
-            free = self._free(now_s)
-            if not free:
-                return
-            item, worker = self._pending.popleft(), free[0]
+        """Give the waiting items to the free workers, each to the least loaded one then (ties: preference)."""
+        most = self.rules.max_in_flight_per_worker
+        free = free_heap(self._usable(now_s), most, self._salt, self._ranks) if self._pending else []
+        while self._pending and free:
+            item = self._pending.popleft()
             if item.done:
                 continue
+            load, rank, worker_id = heapq.heappop(free)
+            if load + 1 < most:
+                heapq.heappush(free, (load + 1, rank, worker_id))
+            worker = self._workers[worker_id]
             req = Request(next(self._rids), self._gen, item, worker.worker_id, now_s + self.rules.request_timeout_s)
             self._requests[req.rid] = req
             worker.open.add(req.rid)

@@ -5,7 +5,9 @@ generation evenly between the live workers (:func:`balanced_batch`). Plain data,
 
 from __future__ import annotations
 
+import heapq
 import zlib
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from placectl.learner.dispatch_events import Send
@@ -65,6 +67,21 @@ class Request:
         """The action that sends this request (its query stays open ``timeout_s``)."""
         i = self.item
         return Send(self.rid, self.worker_id, i.job_id, i.iteration, i.first, i.count, self.deadline, timeout_s)
+
+
+def free_heap(usable: Iterable[WorkerState], most: int, salt: str, ranks: dict[str, int]) -> list[tuple[int, int, str]]:
+    """The workers that may take an item (not suspect, fewer than ``most`` open requests) as a heap of
+    (open requests, rank, worker id): the least loaded first, ties by ``preference(salt, id)`` (cached in
+    ``ranks``, one dict per salt). Popping one and pushing it back with one more request gives the order
+    a sort before every send would, in O(log W) a send."""
+    free = []
+    for w in usable:
+        if not w.suspect and len(w.open) < most:
+            if w.worker_id not in ranks:
+                ranks[w.worker_id] = preference(salt, w.worker_id)
+            free.append((len(w.open), ranks[w.worker_id], w.worker_id))
+    heapq.heapify(free)
+    return free
 
 
 def balanced_batch(n_samples: int, workers: int, max_batch: int) -> int:
