@@ -10,9 +10,13 @@ the time, and returns the generation's results in sample order, so the learner's
 on its inputs, not on which worker ran what, how fast, or what failed on the way.
 
 Threads: zenoh calls back on its own threads; every callback here only puts one small event on a
-``queue.Queue`` (a blocking callback stalls the whole session). The state machine runs in the thread
-that called :meth:`Dispatcher.evaluate` (one call at a time). Events that arrive between calls (late
-replies, tokens) wait in the queue for the next call or :meth:`Dispatcher.settle`.
+``queue.Queue`` (a blocking callback stalls the whole session). A request's callbacks run directly on
+zenoh's network thread (``indirect=False``): zenoh-python's default starts a Python thread per query,
+which took about a third of the learner's CPU per request at 128-256 workers (benchmarks/README.md,
+bench_farm.py). The price: the network thread takes the GIL for each reply, so a busy learner thread
+can hold the next reply back by up to the interpreter's switch interval (5 ms). The state machine runs
+in the thread that called :meth:`Dispatcher.evaluate` (one call at a time). Events that arrive between
+calls (late replies, tokens) wait in the queue for the next call or :meth:`Dispatcher.settle`.
 """
 
 from __future__ import annotations
@@ -119,7 +123,7 @@ class Dispatcher:
         def on_close() -> None:
             events.put(ev.Closed(rid))
 
-        return zenoh.handlers.Callback(on_reply, on_close)
+        return zenoh.handlers.Callback(on_reply, on_close, indirect=False)
 
     def live_workers(self) -> list[str]:
         """Ids of the workers whose tokens are up now (sorted)."""
