@@ -323,9 +323,9 @@ def test_items_are_sized_so_the_live_workers_share_a_generation_evenly() -> None
     assert balanced_batch(10, 2, 2) == 1  # 5 + 5 samples, not pairs shared 3 / 2 (6 + 4)
     assert balanced_batch(12, 2, 2) == 2 and balanced_batch(8, 2, 2) == 2  # pairs already balance
     assert balanced_batch(2, 1, 2) == 2 and balanced_batch(2, 2, 2) == 1  # the thesis's pair: together on one worker
-    for n in range(1, 41):
-        for workers in range(1, 6):
-            for most in range(1, 5):
+    for n in range(1, 49):
+        for workers in range(1, 10):
+            for most in range(1, 7):
                 b = balanced_batch(n, workers, most)
                 assert 1 <= b <= min(most, n)
                 best = min(_busiest(n, workers, c) for c in range(1, most + 1))

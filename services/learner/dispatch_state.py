@@ -89,13 +89,13 @@ def balanced_batch(n_samples: int, workers: int, max_batch: int) -> int:
     taking the next item when free), finish the generation soonest; among equals the largest B (fewer
     requests, the thesis's pair in one). 10 samples, 2 workers, max 2: B = 1 (5 + 5 samples; B = 2 would
     give 5 items, shared 3 / 2, i.e. 6 + 4). 12 samples: B = 2 (3 items each). 10 samples, 1 worker: B = 2.
+    O(max_batch): each size's makespan in closed form.
     """
 
-    def makespan(b: int) -> int:
-        loads = [0] * workers
-        for first in range(0, n_samples, b):
-            loads[loads.index(min(loads))] += min(b, n_samples - first)
-        return max(loads)
+    def makespan(b: int) -> int:  # q full items dealt round-robin, then the short one to a least loaded worker
+        q, r = divmod(n_samples, b)
+        rounds, extra = divmod(q, workers)
+        return (rounds + 1) * b if extra else rounds * b + r
 
     sizes = range(max(1, min(max_batch, n_samples)), 0, -1)
     return min(sizes, key=makespan)  # min keeps the first (largest) B of equal makespans
