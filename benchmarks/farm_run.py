@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 from bench_util import CLK_TCK, gc_off, proc_cpu_s
-from farm_standins import READY, result_of, stats_key
+from farm_standins import READY, cost_of, stats_key
 
 from placectl.learner.dispatch import Dispatcher
 from placectl.learner.dispatch_events import DispatchRules
@@ -119,7 +119,7 @@ class FarmRun:
                     raise TimeoutError(f"the dispatcher sees {len(dispatcher.live_workers())} of {self.n} workers")
                 time.sleep(0.02)
             remote = RemoteEvaluator(dispatcher, problem_models(self.problem), self.job_id)
-            self._evaluate(remote, candidates[0])  # warm-up, untimed
+            self._check(0, self._evaluate(remote, self.generation(candidates[0], 0)))  # warm-up, untimed
             self._host_stats(session, hosts)  # reset the stand-ins' counters
             return self._timed(remote, dispatcher, counting, session, router, hosts, candidates[1:], profile)
 
@@ -136,15 +136,16 @@ class FarmRun:
             wait_for_line(proc, READY)
         return hosts
 
-    def _evaluate(self, remote: RemoteEvaluator, candidates) -> list:
-        iteration = remote.iteration
-        W, G, worlds = self.generation(candidates, iteration)
+    def _evaluate(self, remote: RemoteEvaluator, args: tuple) -> list:
+        """One generation's results; ``args`` from :meth:`generation` (built before the clock starts)."""
+        W, G, worlds = args
         takes_worlds = "worlds" in inspect.signature(remote.__call__).parameters
-        results = remote(W, G, worlds=worlds) if takes_worlds else remote(W, G)
-        want = [result_of(self.job_id, iteration, i).cost for i in range(self.rollouts)]
+        return remote(W, G, worlds=worlds) if takes_worlds else remote(W, G)
+
+    def _check(self, iteration: int, results: list) -> None:
+        want = [cost_of(self.job_id, iteration, i) for i in range(self.rollouts)]
         if [r.cost for r in results] != want:
             raise AssertionError(f"{self.n} workers, iteration {iteration}: results missing or out of order")
-        return results
 
     def _host_stats(self, session, hosts: dict) -> list[dict]:
         got = []
@@ -158,23 +159,23 @@ class FarmRun:
         pids = {"router": router.pid, **{name: p.pid for name, p in hosts.items()}}
         cpu0 = {k: proc_cpu_s(pid) for k, pid in pids.items()}
         stats0, bytes0, requests0 = dispatcher.stats, counting.bytes, counting.requests
-        busy0, proc0, thread0, wall0 = machine_busy_s(), time.process_time(), time.thread_time(), time.perf_counter()
-        walls, ramps = [], []
+        busy0, wall0 = machine_busy_s(), time.perf_counter()
+        walls, ramps, learner_s, main_s = [], [], 0.0, 0.0
         profiler = cProfile.Profile() if profile else None
         with gc_off():
             for cand in candidates:
-                sent0 = len(counting.sent_s)
-                t0 = time.perf_counter()
-                if profiler is not None:
-                    profiler.enable()
-                self._evaluate(remote, cand)
-                if profiler is not None:
-                    profiler.disable()
+                iteration = remote.iteration
+                args, sent0 = self.generation(cand, iteration), len(counting.sent_s)
+                p0, th0, t0 = time.process_time(), time.thread_time(), time.perf_counter()
+                with profiler or contextlib.nullcontext():
+                    results = self._evaluate(remote, args)
                 walls.append(time.perf_counter() - t0)
+                learner_s += time.process_time() - p0
+                main_s += time.thread_time() - th0
+                self._check(iteration, results)
                 sent = counting.sent_s[sent0:]
                 ramps.append(sent[min(self.n, len(sent)) - 1] - t0)
         wall_s = time.perf_counter() - wall0
-        learner_s, main_s = time.process_time() - proc0, time.thread_time() - thread0
         busy_s = machine_busy_s() - busy0
         cpu = {k: proc_cpu_s(pid) - cpu0[k] for k, pid in pids.items()}
         stats = dispatcher.stats
@@ -230,6 +231,9 @@ def _resent_samples(stats, stats0) -> int:
 
 def _profile_text(profiler: cProfile.Profile) -> str:
     buf = io.StringIO()
-    st = pstats.Stats(profiler, stream=buf).sort_stats("tottime")
-    st.print_stats(25)
-    return "cProfile of the dispatcher's thread at the largest farm (tottime):\n" + buf.getvalue()
+    st = pstats.Stats(profiler, stream=buf)
+    st.sort_stats("cumulative").print_stats(30)
+    st.sort_stats("tottime").print_stats(15)
+    return (
+        "cProfile of the dispatcher's thread at the largest farm (wall time, cumulative then own):\n" + buf.getvalue()
+    )

@@ -51,10 +51,15 @@ def stats_key(host: str) -> str:
     return f"benchfarm/{host}/stats"
 
 
+def cost_of(job_id: str, iteration: int, sample: int) -> float:
+    """The stand-in cost of one sample, in [0, 1): a hash of (job, iteration, sample)."""
+    return zlib.crc32(f"{job_id}/{iteration}/{sample}".encode()) / 2**32
+
+
 def result_of(job_id: str, iteration: int, sample: int) -> SampleResultModel:
-    """The stand-in result of one sample: a cost in [0, 1) from a hash of (job, iteration, sample), so
-    the learner can check that every result came back, in sample order."""
-    cost = zlib.crc32(f"{job_id}/{iteration}/{sample}".encode()) / 2**32
+    """The stand-in result of one sample (its cost: :func:`cost_of`), so the learner can check that
+    every result came back, in sample order."""
+    cost = cost_of(job_id, iteration, sample)
     return SampleResultModel(
         placed=False,
         executed=True,
