@@ -32,6 +32,7 @@ from placectl.transport.config import connect_session
 
 WORKER_READY = "place-sim-worker serving"
 N_SAMPLES = 8
+PAIRS = {"max_samples_per_request": 2}  # the fault scenarios below need several items: 4 of 2 samples
 DEMO = files("placectl").joinpath("examples/demo_partial.csv").read_bytes()
 
 
@@ -157,12 +158,12 @@ def test_dispatched_results_equal_the_local_ones_in_order(session, second_worker
         one = evaluator(samples[0][:1], samples[1][:1])  # one sample: one request
         assert packed(one) == packed(local[:1])
         stats = dispatcher.stats
-        assert stats.accepted == N_SAMPLES // 2 + 1 and stats.samples == N_SAMPLES + 1
+        assert stats.accepted == 2 + 1 and stats.samples == N_SAMPLES + 1  # balanced_batch(8, 2, 8) = 4, then 1
         assert set(stats.by_worker) == {"w-a", "w-b"}  # both worked
         assert stats.redispatched == stats.duplicates == stats.stale == stats.timeouts == 0
         assert dispatcher.settle(5.0)  # every query closed
         print(
-            f"dispatched over 2 workers, 2 samples per request: {elapsed / N_SAMPLES * 1e3:.1f} ms per rollout (wall)"
+            f"dispatched over 2 workers, 4 samples per request: {elapsed / N_SAMPLES * 1e3:.1f} ms per rollout (wall)"
         )
 
 
@@ -171,7 +172,7 @@ def test_dispatched_results_equal_the_local_ones_in_order(session, second_worker
 def test_a_worker_killed_mid_batch_has_its_items_redone_elsewhere(
     session, second_worker, problem, samples, local
 ) -> None:
-    with Dispatcher(session, request_timeout_s=30) as dispatcher:
+    with Dispatcher(session, request_timeout_s=30, **PAIRS) as dispatcher:
         wait_until(lambda: len(dispatcher.live_workers()) == 2, "the dispatcher follows both workers")
         evaluator = RemoteEvaluator(dispatcher, problem_models(problem), "job-d2")
         thread, out = evaluate_in_thread(evaluator, samples)
@@ -192,7 +193,7 @@ def test_a_worker_killed_mid_batch_has_its_items_redone_elsewhere(
 def test_a_hung_worker_times_out_and_its_late_answers_are_dropped(
     session, second_worker, problem, samples, local
 ) -> None:
-    with Dispatcher(session, request_timeout_s=1.5, late_window_s=20) as dispatcher:
+    with Dispatcher(session, request_timeout_s=1.5, late_window_s=20, **PAIRS) as dispatcher:
         wait_until(lambda: len(dispatcher.live_workers()) == 2, "the dispatcher follows both workers")
         evaluator = RemoteEvaluator(dispatcher, problem_models(problem), "job-d3")
         thread, out = evaluate_in_thread(evaluator, samples)
@@ -220,7 +221,7 @@ def test_a_hung_worker_times_out_and_its_late_answers_are_dropped(
 def test_no_worker_alive_is_unavailable_after_the_wait(router: str, zenoh_config_file: Path, problem, samples) -> None:
     s = connect_session([router], config_path=zenoh_config_file)
     try:
-        with Dispatcher(s, request_timeout_s=5, wait_for_workers_s=0.5) as dispatcher:
+        with Dispatcher(s, request_timeout_s=5, wait_for_workers_s=0.5, **PAIRS) as dispatcher:
             evaluator = RemoteEvaluator(dispatcher, problem_models(problem), "job-d4")
             t0 = time.monotonic()
             with pytest.raises(
@@ -299,7 +300,7 @@ def test_a_failing_worker_beside_a_good_one_is_rested_and_the_batch_completes(
     bad = SimWorkerService(worker_session, SimWorkerSettings(worker_id="w-bad"), evaluate=broken)
     try:
         bad.start()
-        with Dispatcher(session, request_timeout_s=30, max_failures=2, rest_s=60) as dispatcher:
+        with Dispatcher(session, request_timeout_s=30, max_failures=2, rest_s=60, **PAIRS) as dispatcher:
             wait_until(lambda: dispatcher.live_workers() == ["w-a", "w-bad"], "both workers are followed")
             assert packed(RemoteEvaluator(dispatcher, problem_models(problem), "job-d6")(*samples)) == packed(local)
             stats = dispatcher.stats

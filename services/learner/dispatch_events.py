@@ -42,7 +42,7 @@ class DispatchRules:
     max_in_flight_per_worker: int = 2
     max_failures: int = 3
     rest_s: float = 10.0
-    max_samples_per_request: int = 2
+    max_samples_per_request: int = 8
     wait_for_workers_s: float = DEFAULT_WAIT_FOR_WORKERS_S
     late_window_s: float | None = None
     max_attempts: int = DEFAULT_MAX_ATTEMPTS

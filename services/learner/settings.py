@@ -47,7 +47,7 @@ class LearnerSettings(ZenohClientSettings):
     max_in_flight: int = Field(default=2, ge=1, le=16, description="rollout requests in flight per worker")
     max_failures: int = Field(default=3, ge=1, le=100, description="consecutive failures that rest a worker")
     rest_s: float = Field(default=10.0, ge=0, le=3600, description="how long a failing worker gets no requests [s]")
-    samples_per_request: int = Field(default=2, ge=1, le=256, description="most samples in one rollout request")
+    samples_per_request: int = Field(default=8, ge=1, le=256, description="most samples in one rollout request")
     wait_for_workers_s: float = Field(
         default=60.0, gt=0, le=86400, description="a job fails after this long without a usable worker [s]"
     )
