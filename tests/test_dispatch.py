@@ -26,7 +26,7 @@ from zenoh_helpers import running, start_service, stop_process, wait_for_line, w
 from placectl.clients.workers import live_workers, worker_info
 from placectl.errors import UnavailableError
 from placectl.learner.dispatch import Dispatcher
-from placectl.learner.dispatch_state import balanced_batch, preference
+from placectl.learner.dispatch_state import item_counts, preference
 from placectl.learner.remote_eval import ProblemModels, RemoteEvaluator, problem_models
 from placectl.transport.config import connect_session
 
@@ -158,7 +158,7 @@ def test_dispatched_results_equal_the_local_ones_in_order(session, second_worker
         one = evaluator(samples[0][:1], samples[1][:1])  # one sample: one request
         assert packed(one) == packed(local[:1])
         stats = dispatcher.stats
-        assert stats.accepted == 2 + 1 and stats.samples == N_SAMPLES + 1  # balanced_batch(8, 2, 8) = 4, then 1
+        assert stats.accepted == 2 + 1 and stats.samples == N_SAMPLES + 1  # item_counts(8, 2, 8) = [4, 4], then [1]
         assert set(stats.by_worker) == {"w-a", "w-b"}  # both worked
         assert stats.redispatched == stats.duplicates == stats.stale == stats.timeouts == 0
         assert dispatcher.settle(5.0)  # every query closed
@@ -312,28 +312,28 @@ def test_a_failing_worker_beside_a_good_one_is_rested_and_the_batch_completes(
         worker_session.close()
 
 
-def _busiest(n: int, workers: int, b: int) -> int:
-    """Samples of the busiest of equally fast workers when items of b samples go to whoever is free."""
+def _busiest(counts: list[int], workers: int) -> int:
+    """Samples of the busiest of equally fast workers when the items go, in order, to whoever is free."""
     loads = [0] * workers
-    for first in range(0, n, b):
-        loads[loads.index(min(loads))] += min(b, n - first)
+    for count in counts:
+        loads[loads.index(min(loads))] += count
     return max(loads)
 
 
 def test_items_are_sized_so_the_live_workers_share_a_generation_evenly() -> None:
-    assert balanced_batch(10, 2, 2) == 1  # 5 + 5 samples, not pairs shared 3 / 2 (6 + 4)
-    assert balanced_batch(12, 2, 2) == 2 and balanced_batch(8, 2, 2) == 2  # pairs already balance
-    assert balanced_batch(2, 1, 2) == 2 and balanced_batch(2, 2, 2) == 1  # the thesis's pair: together on one worker
-    for n in range(1, 49):
+    assert item_counts(10, 2, 8) == [5, 5] and item_counts(12, 2, 2) == [2] * 6
+    assert item_counts(2, 1, 8) == [2] and item_counts(2, 2, 8) == [1, 1]  # the thesis's pair: together on one worker
+    assert item_counts(640, 256, 8) == [3] * 128 + [2] * 128  # every worker gets work; the larger items first
+    assert item_counts(640, 16, 8) == [8] * 80  # 5 rounds of one item per worker
+    for n in range(1, 61):
         for workers in range(1, 10):
             for most in range(1, 7):
-                b = balanced_batch(n, workers, most)
-                assert 1 <= b <= min(most, n)
-                best = min(_busiest(n, workers, c) for c in range(1, most + 1))
-                assert _busiest(n, workers, b) == best  # never slower than another allowed size
-                assert all(_busiest(n, workers, c) > best for c in range(b + 1, min(most, n) + 1))  # the largest such
-                if workers == 1:
-                    assert b == min(most, n)
+                counts = item_counts(n, workers, most)
+                assert sum(counts) == n and min(counts) >= 1 and max(counts) <= most
+                assert counts == sorted(counts, reverse=True) and max(counts) - min(counts) <= 1
+                assert _busiest(counts, workers) == -(-n // workers)  # as soon as n samples can be done
+                rounds = -(-n // (workers * most))  # the fewest rounds of one item per worker that hold n
+                assert len(counts) == min(n, rounds * workers)
 
 
 def test_each_learner_ranks_equally_loaded_workers_in_its_own_order() -> None:

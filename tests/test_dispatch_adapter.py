@@ -115,7 +115,7 @@ def test_results_come_back_in_sample_order_from_the_workers_found_at_constructio
         assert dispatcher.live_workers() == ["w-a", "w-b"]
         assert run(dispatcher, 8) == [float(i) for i in range(8)]
         stats = dispatcher.stats
-        assert (stats.requests, stats.accepted, stats.samples) == (2, 2, 8)  # balanced_batch(8, 2, 8) = 4
+        assert (stats.requests, stats.accepted, stats.samples) == (2, 2, 8)  # item_counts(8, 2, 8) = [4, 4]
         assert set(stats.by_worker) == {"w-a", "w-b"}
         assert dispatcher.settle(1.0)  # every query closed
         assert dispatcher.evaluate("job-a", 1, factory("job-a", 1), 0) == []

@@ -109,7 +109,7 @@ def costs(done: Done) -> list[float]:
 def test_a_generation_is_split_evenly_and_its_results_come_back_in_sample_order() -> None:
     bench = Bench()
     first = bench.begin(4)
-    assert [(s.first, s.count) for s in first] == [(0, 2), (2, 2)]  # balanced_batch(4, 2, 8) = 2
+    assert [(s.first, s.count) for s in first] == [(0, 2), (2, 2)]  # item_counts(4, 2, 8) = [2, 2]
     assert {s.worker_id for s in first} == {"w-a", "w-b"}
     assert all(s.deadline_s == 100.0 + 30.0 and s.timeout_s == 90.0 for s in first)
     assert bench.answer(first[1]) == []

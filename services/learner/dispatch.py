@@ -39,13 +39,13 @@ from placectl.learner.dispatch_events import (
     AbortedError,
     DispatchRules,
 )
-from placectl.learner.dispatch_state import DispatchStats, balanced_batch
+from placectl.learner.dispatch_state import DispatchStats, item_counts
 from placectl.schemas.keys import tokens_selector, worker_rollout_key
 from placectl.schemas.rollout import RolloutRequest, SampleResultModel
 from placectl.schemas.wire import encode_message
 from placectl.transport.request import classify_reply
 
-__all__ = ["AbortedError", "DispatchStats", "Dispatcher", "RequestFactory", "balanced_batch"]
+__all__ = ["AbortedError", "DispatchStats", "Dispatcher", "RequestFactory", "item_counts"]
 
 RequestFactory = Callable[[int, int], RolloutRequest]
 """(first_sample, n_samples) -> the RolloutRequest of samples first_sample .. first_sample + n_samples - 1."""

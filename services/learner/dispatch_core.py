@@ -1,7 +1,7 @@
 """The dispatcher's rules as a state machine without I/O: events and the time in, actions out (docs/design.md, Zenoh).
 
-:class:`DispatchCore` follows the workers' tokens, splits a generation into items of B consecutive
-samples (dispatch_state.balanced_batch), gives each to a free worker (fewer than
+:class:`DispatchCore` follows the workers' tokens, splits a generation into items of consecutive
+samples (dispatch_state.item_counts: one or a few per live worker), gives each to a free worker (fewer than
 ``max_in_flight_per_worker`` open requests, not resting, not suspect; least loaded first, ties by
 dispatch_state.preference) and judges every answer. It never sends, sleeps, reads a clock or starts a
 thread: the Zenoh adapter (dispatch.py) executes its Send actions and feeds it what zenoh reports.
@@ -48,7 +48,7 @@ from placectl.learner.dispatch_events import (
     TokenChanged,
 )
 from placectl.learner.dispatch_replies import error_text, item_results
-from placectl.learner.dispatch_state import DispatchStats, Item, Request, WorkerState, balanced_batch, free_heap
+from placectl.learner.dispatch_state import DispatchStats, Item, Request, WorkerState, free_heap, item_counts
 
 
 class DispatchCore:
@@ -96,8 +96,9 @@ class DispatchCore:
         self._last_gen += 1
         self._gen, self._iteration = self._last_gen, iteration
         self._salt, self._ranks = f"{self.name}/{job_id}/{iteration}", {}
-        per = balanced_batch(n_samples, max(1, len(self.alive_workers())), self.rules.max_samples_per_request)
-        items = [Item(job_id, iteration, first, min(per, n_samples - first)) for first in range(0, n_samples, per)]
+        counts = item_counts(n_samples, max(1, len(self.alive_workers())), self.rules.max_samples_per_request)
+        firsts = itertools.accumulate(counts, initial=0)
+        items = [Item(job_id, iteration, first, count) for first, count in zip(firsts, counts)]
         self._pending, self._results, self._left = deque(items), [None] * n_samples, len(items)
         self._no_worker_since = None
         return self.handle(Tick(), now_s)

@@ -1,6 +1,7 @@
 """The dispatcher's bookkeeping: its counters, what it knows of each worker, the items of a generation
-and the requests in flight (the state machine's, dispatch_core.py), and the item size that shares a
-generation evenly between the live workers (:func:`balanced_batch`). Plain data, no I/O.
+and the requests in flight (the state machine's, dispatch_core.py), the item sizes that share a generation
+evenly between the live workers (:func:`item_counts`) and the order in which free workers take items
+(:func:`free_heap`). Plain data, no I/O.
 """
 
 from __future__ import annotations
@@ -84,23 +85,6 @@ def free_heap(usable: Iterable[WorkerState], most: int, salt: str, ranks: dict[s
     return free
 
 
-def balanced_batch(n_samples: int, workers: int, max_batch: int) -> int:
-    """The item size B in 1 .. max_batch whose items, shared by ``workers`` equally fast workers (each
-    taking the next item when free), finish the generation soonest; among equals the largest B (fewer
-    requests, the thesis's pair in one). 10 samples, 2 workers, max 2: B = 1 (5 + 5 samples; B = 2 would
-    give 5 items, shared 3 / 2, i.e. 6 + 4). 12 samples: B = 2 (3 items each). 10 samples, 1 worker: B = 2.
-    O(max_batch): each size's makespan in closed form.
-    """
-
-    def makespan(b: int) -> int:  # q full items dealt round-robin, then the short one to a least loaded worker
-        q, r = divmod(n_samples, b)
-        rounds, extra = divmod(q, workers)
-        return (rounds + 1) * b if extra else rounds * b + r
-
-    sizes = range(max(1, min(max_batch, n_samples)), 0, -1)
-    return min(sizes, key=makespan)  # min keeps the first (largest) B of equal makespans
-
-
 def preference(salt: str, worker_id: str) -> int:
     """A ranking of the workers for ties between equally loaded ones: a hash of (salt, worker id). The
     dispatcher salts it with its learner id, the job and the iteration, so learners do not all start
@@ -109,3 +93,16 @@ def preference(salt: str, worker_id: str) -> int:
     Changes only who simulates what, never a result.
     """
     return zlib.crc32(f"{salt}/{worker_id}".encode())
+
+
+def item_counts(n_samples: int, workers: int, max_batch: int) -> list[int]:
+    """The sizes of a generation's items, in sample order: as few rounds of one item per worker as items of
+    up to ``max_batch`` samples allow, sizes within one of each other, the larger first. Equally fast
+    workers, each taking the next item when free, then finish after ceil(n_samples / workers) samples, and
+    every worker gets work; the larger items go out first, so the workers whose first request is sent
+    last (a learner sends one after the other) get the smaller ones. 640 samples, 256 workers, at most 8:
+    128 of 3, then 128 of 2. 10 samples, 2 workers: 5 + 5. The thesis's pair on one worker: one item of 2.
+    """
+    items = min(n_samples, -(-n_samples // (workers * max_batch)) * workers)
+    q, r = divmod(n_samples, items)
+    return [q + 1] * r + [q] * (items - r)
