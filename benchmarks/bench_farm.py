@@ -103,7 +103,7 @@ def table(report: dict, say) -> None:
     for r in report["runs"]:
         cpu = r["learner_cpu_ms_per_rollout"]
         say(
-            f"{r['workers']:7d} {r['samples_per_request']:3d} {r['requests_per_generation']:7.0f} "
+            f"{r['workers']:7d} {r['samples_per_request']:>3} {r['requests_per_generation']:7.0f} "
             f"{r['ideal_ms']:9.1f} {r['median_ms']:12.1f} {r['min_ms']:8.1f} {r['efficiency']:6.3f} "
             f"{r['ramp_ms']:7.1f} {cpu['all']:8.3f} (main {cpu['main']:.3f}){'':2} "
             f"{r['router_cpu_ms_per_request']:13.3f} {r['standins_cpu_ms_per_request']:16.3f} "

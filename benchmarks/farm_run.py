@@ -24,7 +24,7 @@ from farm_standins import READY, cost_of, stats_key
 
 from placectl.learner.dispatch import Dispatcher
 from placectl.learner.dispatch_events import DispatchRules
-from placectl.learner.dispatch_state import balanced_batch
+from placectl.learner.dispatch_state import item_counts
 from placectl.learner.remote_eval import RemoteEvaluator, problem_models
 from placectl.sim.worlds import Uncertainty, training_worlds
 from placectl.transport.config import connect_session
@@ -189,7 +189,7 @@ class FarmRun:
         return {
             "workers": self.n,
             "hosts": len(hosts),
-            "samples_per_request": balanced_batch(self.rollouts, self.n, rules.max_samples_per_request),
+            "samples_per_request": _sizes(item_counts(self.rollouts, self.n, rules.max_samples_per_request)),
             "requests_per_generation": requests / len(walls),
             "ideal_ms": 1e3 * ideal_s,
             "median_ms": 1e3 * float(np.median(walls)),
@@ -212,6 +212,11 @@ class FarmRun:
             "standins_late_ms_p99": max((h["late_ms_p99"] for h in late), default=float("nan")),
             "profile": _profile_text(profiler) if profiler is not None else None,
         }
+
+
+def _sizes(counts: list[int]) -> str:
+    """The item sizes the dispatcher chooses, e.g. '3' or '3/2' (the larger first)."""
+    return "/".join(str(c) for c in sorted(set(counts), reverse=True))
 
 
 def _rule_args(opts: RunOptions) -> dict:
