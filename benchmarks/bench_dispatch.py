@@ -17,7 +17,7 @@ The configurations, for each N in --workers (default 1,2):
 
 - zenoh-N: one place-router and N place-sim-worker processes (started as tests/zenoh_helpers.py does:
   `python -m ...`, own session, multicast scouting off), and in this process a zenoh client session, a
-  Dispatcher (its defaults: up to 2 samples per request, 2 requests in flight per worker) and a
+  Dispatcher (its defaults: up to 8 samples per request, 2 requests in flight per worker) and a
   RemoteEvaluator. Each N has its own router, so the N = 1 dispatcher never sees the N = 2 workers
   and all configurations stay up for the round-robin timing;
 - pool-N: learner.local_eval.PoolEvaluator(problem, N): N spawned processes, pool.map over the samples
@@ -33,9 +33,9 @@ dispatch.py calls, no extra decoding). From these:
 - Zenoh / pool per N: paired per batch (zenoh time / pool time of the same batch in the same round,
   median over all), and as ratios of the medians and of the mins. Target: at most 1.10;
 - the 1 -> N speed-up of each path (median and min, and paired). Target for zenoh: at least 1.8 with
-  2 workers. The Dispatcher splits a batch into items of up to 2 consecutive samples: 10 samples make
-  5 items, which 2 workers share 3 / 2 (6 and 4 samples): the speed-up this split allows is printed
-  (B / the samples of the busiest worker), and --batch 12 (6 items) or 8 (4 items) balances. A line
+  2 workers. The Dispatcher splits a batch into items of consecutive samples (dispatch_state.item_counts:
+  sizes within one, up to --samples-per-request, one or a few per worker): 10 samples on 2 workers make
+  2 items of 5. The speed-up the split allows is printed (B / the samples of the busiest worker). A line
   splits the speed-up into: the ideal N, a sample's elapsed_s with N workers against with 1 (two
   simulations at once), the busiest worker's summed elapsed_s over the mean worker's, the overhead;
 - the dispatch overhead per rollout: (wall time - the busiest worker's summed elapsed_s) / B, i.e.
@@ -62,7 +62,14 @@ Every process is started by this script and stopped by its PID (SIGTERM, SIGKILL
 reverse order in a finally block, on errors, Ctrl-C and SIGTERM too; the pools are closed (terminated
 on errors).
 
-Usage: python benchmarks/bench_dispatch.py [--batches K] [--batch B] [--rounds R] [--workers 1,2]
+Robust mode (--worlds K > 1): each batch's B candidates are evaluated in the same K worlds
+(benchmarks/robust_job.py: placectl.sim.worlds.training_worlds of the batch's index, tiled
+candidate-major), one generation of B x K samples, e.g. 10 x 8 = 80 (passed to the evaluators when they
+take worlds, else simulated in the nominal cell). Its 1 -> 2 worker speed-up is the one to read for
+robust jobs (target 1.8); 80 samples per batch take seconds, so fewer batches and rounds suffice:
+--worlds 8 --batches 2 --rounds 2 --single 0 --no-local.
+
+Usage: python benchmarks/bench_dispatch.py [--batches K] [--batch B] [--worlds K] [--rounds R] [--workers 1,2]
        [--seed S] [--single N] [--samples-per-request N] [--no-local] [--blas-threads N] [--json]
 With --json, stdout carries one JSON object with every figure and the table goes to stderr.
 """
@@ -91,9 +98,11 @@ BLAS_THREADS = pin(sys.argv[1:], __name__ == "__main__")
 
 import msgpack
 import numpy as np
+import robust_job
 
 import placectl.learner.dispatch_replies as dispatch_mod  # where the dispatcher decodes replies
 from placectl.learner.dispatch import Dispatcher
+from placectl.learner.dispatch_events import DispatchRules
 from placectl.learner.remote_eval import RemoteEvaluator, problem_models
 from placectl.schemas.convert_sim import result_to_model
 from placectl.schemas.rollout import RolloutReply
@@ -138,7 +147,7 @@ class Config:
     def pids(self) -> dict[str, int]:
         return {}
 
-    def evaluate(self, W: np.ndarray, G: np.ndarray) -> list:
+    def evaluate(self, W: np.ndarray, G: np.ndarray, worlds: np.ndarray | None = None) -> list:
         raise NotImplementedError
 
 
@@ -150,8 +159,8 @@ class LocalConfig(Config):
         self.ev = LocalEvaluator(problem)
         self.workers = 1
 
-    def evaluate(self, W, G):
-        return self.ev(W, G)
+    def evaluate(self, W, G, worlds=None):
+        return robust_job.evaluate(self.ev, W, G, worlds)
 
 
 class PoolConfig(Config):
@@ -177,8 +186,8 @@ class PoolConfig(Config):
     def pids(self):
         return {f"proc{i}": p.pid for i, p in enumerate(self.ev.pool._pool)}
 
-    def evaluate(self, W, G):
-        return self.ev(W, G)
+    def evaluate(self, W, G, worlds=None):
+        return robust_job.evaluate(self.ev, W, G, worlds)
 
 
 class ZenohConfig(Config):
@@ -262,9 +271,9 @@ class ZenohConfig(Config):
     def pids(self):
         return {name: p.pid for name, p in self.procs.items()}
 
-    def evaluate(self, W, G):
+    def evaluate(self, W, G, worlds=None):
         iteration, start = self.remote.iteration, len(REPLIES)
-        results = self.remote(W, G)
+        results = robust_job.evaluate(self.remote, W, G, worlds)
         seen: set[int] = set()
         self.last_replies = []
         for r in REPLIES[start:]:
@@ -301,12 +310,12 @@ def summary(results: list) -> list[tuple[float, bool, bool]]:
     return [(float(r.cost), bool(r.placed), bool(r.executed)) for r in results]
 
 
-def timed_call(cfg: Config, W, G) -> tuple[list, dict]:
+def timed_call(cfg: Config, W, G, worlds=None) -> tuple[list, dict]:
     pids = cfg.pids()
     c_before = {name: proc_cpu_s(pid) for name, pid in pids.items()}
     m0 = time.process_time()
     t0 = time.perf_counter()
-    results = cfg.evaluate(W, G)
+    results = cfg.evaluate(W, G, worlds)
     t1 = time.perf_counter()
     m1 = time.process_time()
     c_after = {name: proc_cpu_s(pid) for name, pid in pids.items()}
@@ -338,7 +347,8 @@ def stat_ms(seconds: list[float]) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--batches", type=int, default=8, help="batches in the job (default 8)")
-    ap.add_argument("--batch", type=int, default=10, help="samples per batch (default 10, the learner's popsize)")
+    ap.add_argument("--batch", type=int, default=10, help="candidates per batch (default 10, the learner's popsize)")
+    ap.add_argument("--worlds", type=int, default=1, help="worlds per candidate (default 1; more: robust_job.py)")
     ap.add_argument("--rounds", type=int, default=3, help="times the whole job is timed, round-robin (default 3)")
     ap.add_argument("--workers", default="1,2", help="worker counts N, comma separated (default 1,2)")
     ap.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of the samples (default {DEFAULT_SEED})")
@@ -357,8 +367,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--samples-per-request",
         type=int,
-        default=2,
-        help="the Dispatcher's max_samples_per_request (default 2, its default)",
+        default=DispatchRules().max_samples_per_request,
+        help=f"the Dispatcher's max_samples_per_request (default {DispatchRules().max_samples_per_request}: its own)",
     )
     ap.add_argument(
         "--in-flight", type=int, default=2, help="the Dispatcher's max_in_flight_per_worker (default 2, its default)"
@@ -381,14 +391,15 @@ def main(argv: list[str] | None = None) -> int:
         or counts[0] < 1
         or args.batches < 1
         or args.batch < 1
+        or args.worlds < 1
         or args.rounds < 1
         or args.single < 0
         or args.samples_per_request < 1
         or args.in_flight < 1
     ):
         ap.error(
-            "--workers, --batches, --batch, --rounds, --samples-per-request and --in-flight must be at least 1, "
-            "--single at least 0"
+            "--workers, --batches, --batch, --worlds, --rounds, --samples-per-request and --in-flight must be at "
+            "least 1, --single at least 0"
         )
     out = sys.stderr if args.json else sys.stdout
 
@@ -406,7 +417,11 @@ def main(argv: list[str] | None = None) -> int:
     )
 
     spec, problem, layout, job = make_job(args.batches, args.batch, args.seed, args.w_sigma, args.g_sigma)
-    B, K = args.batch, args.batches
+    if args.worlds > 1:  # robust: each batch's candidates in the same K worlds, popsize x K samples
+        job = [robust_job.robust_generation(W, G, args.worlds, args.seed, k) for k, (W, G) in enumerate(job)]
+    else:
+        job = [(W, G, None) for W, G in job]
+    B, K = args.batch * args.worlds, args.batches
     logs: dict[str, dict] = {}
     configs: list[Config] = []
     rows: dict[str, list[dict]] = {}
@@ -471,14 +486,14 @@ def main(argv: list[str] | None = None) -> int:
                     gc.collect()  # between rounds, outside the timing
             # single-sample round trips (no pipelining), configurations of N = counts[0]
             singles = [c for c in configs if c.workers == counts[0] or c.kind == "local"]
-            W1, G1 = job[0][0][:1], job[0][1][:1]
+            W1, G1, worlds1 = job[0][0][:1], job[0][1][:1], None if job[0][2] is None else job[0][2][:1]
             if args.single:
                 with gc_off():
                     for cfg in singles:
                         single[cfg.name] = []
                     for i in range(args.single):
                         for cfg in singles[i % len(singles) :] + singles[: i % len(singles)]:
-                            _, rec = timed_call(cfg, W1, G1)
+                            _, rec = timed_call(cfg, W1, G1, worlds1)
                             single[cfg.name].append(rec)
             for cfg in configs:
                 if isinstance(cfg, ZenohConfig):
@@ -659,6 +674,8 @@ def main(argv: list[str] | None = None) -> int:
             "parameters": layout.size,
             "batches": K,
             "batch": B,
+            "candidates": args.batch,
+            "worlds": args.worlds,
             "seed": args.seed,
             "w_sigma": args.w_sigma,
             "g_sigma": args.g_sigma,
@@ -695,6 +712,11 @@ def main(argv: list[str] | None = None) -> int:
         f"{layout.size} parameters; {K} batches of {B} samples theta0 + N(0, 1) * sigma (weights {args.w_sigma:g}, "
         f"goals {args.g_sigma:g}), default_rng({args.seed}): {n_exec} of {K * B} executed (passed the pre-check), "
         f"{n_placed} placed"
+        + (
+            f"; robust: each batch is {args.batch} candidates x {args.worlds} worlds (robust_job.py)"
+            if args.worlds > 1
+            else ""
+        )
     )
     say(
         f"timing: {args.rounds} rounds x {K} batches per configuration, round-robin per batch (order rotated), "

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import contextlib
 import cProfile
-import inspect
 import io
 import json
 import math
@@ -21,19 +20,18 @@ from pathlib import Path
 import numpy as np
 from bench_util import CLK_TCK, gc_off, proc_cpu_s
 from farm_standins import READY, cost_of, stats_key
+from robust_job import evaluate, robust_generation
 
 from placectl.learner.dispatch import Dispatcher
 from placectl.learner.dispatch_events import DispatchRules
 from placectl.learner.dispatch_state import item_counts
 from placectl.learner.remote_eval import RemoteEvaluator, problem_models
-from placectl.sim.worlds import Uncertainty, training_worlds
 from placectl.transport.config import connect_session
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from zenoh_helpers import start_router, start_service, stop_process, wait_for_line  # noqa: E402
 
 STANDINS = str(Path(__file__).resolve().parent / "farm_standins.py")
-UNCERTAINTY = Uncertainty(jig_xy_m=0.002, jig_z_m=0.001, jig_yaw_rad=math.radians(1.0), friction=0.2, mass=0.2)
 LIVE_TIMEOUT_S = 60.0
 
 
@@ -93,10 +91,7 @@ class FarmRun:
 
     def generation(self, candidates, iteration: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(weights, goals, worlds) of one robust generation, candidate-major: popsize x K rollouts."""
-        W, G = candidates
-        K = self.opts.worlds
-        worlds = training_worlds(UNCERTAINTY, K, self.opts.seed, iteration)
-        return np.repeat(W, K, axis=0), np.repeat(G, K, axis=0), np.tile(worlds, (W.shape[0], 1))
+        return robust_generation(*candidates, self.opts.worlds, self.opts.seed, iteration)
 
     def run(self, candidates: list, *, profile: bool = False) -> dict:
         with contextlib.ExitStack() as stack:
@@ -138,9 +133,7 @@ class FarmRun:
 
     def _evaluate(self, remote: RemoteEvaluator, args: tuple) -> list:
         """One generation's results; ``args`` from :meth:`generation` (built before the clock starts)."""
-        W, G, worlds = args
-        takes_worlds = "worlds" in inspect.signature(remote.__call__).parameters
-        return remote(W, G, worlds=worlds) if takes_worlds else remote(W, G)
+        return evaluate(remote, *args)
 
     def _check(self, iteration: int, results: list) -> None:
         want = [cost_of(self.job_id, iteration, i) for i in range(self.rollouts)]
