@@ -146,6 +146,9 @@ def main(argv: list[str] | None = None) -> int:
         request_timeout_s=args.request_timeout,
         seed=args.seed,
     )
+    small = [n for n in args.sizes if args.popsize * args.worlds < 2 * n]
+    if small:
+        say(f"note: a generation of {args.popsize * args.worlds} rollouts is less than twice {small} workers")
     load_start = os.getloadavg()
     runs = []
     with tempfile.TemporaryDirectory(prefix="bench_farm_") as tmp:
