@@ -120,13 +120,15 @@ def test_every_service_keeps_its_documented_names() -> None:
             "worker_id": "PLACE_WORKER_ID",
             "max_request_bytes": "PLACE_MAX_REQUEST_BYTES",
             "max_queued": "PLACE_WORKER_MAX_QUEUED",
+            "max_problems": "PLACE_MAX_PROBLEMS",
+            "max_problem_bytes": "PLACE_MAX_PROBLEM_BYTES",
         },
         GatewaySettings: {
             "db": "PLACE_GATEWAY_DB",
             "max_demo_bytes": "PLACE_MAX_DEMO_BYTES",
             "max_jobs_per_client": "PLACE_MAX_JOBS_PER_CLIENT",
             **{f: f"PLACE_GATEWAY_{f.upper()}" for f in ("lease_s", "max_queued", "max_queued_submits")},
-            **{f: f"PLACE_GATEWAY_{f.upper()}" for f in ("max_budget", "max_iterations", "max_wall_s")},
+            **{f: f"PLACE_GATEWAY_{f.upper()}" for f in ("max_budget", "max_iterations", "max_wall_s", "max_worlds")},
         },
     }
     for cls, names in own.items():

@@ -25,7 +25,7 @@ from placectl.cli.common import note, print_json, read_demo_file
 from placectl.cli.connection import ConfigOpt, ConnectOpt, JobIdArg, JsonFlag, connected, default_client_id
 from placectl.cli.encode_cmd import max_demo_bytes
 from placectl.cli.option_flags import job_option_flags
-from placectl.cli.progress_view import fmt_cost, watch_and_report, yes_no
+from placectl.cli.progress_view import fmt_cost, waiting_text, watch_and_report, yes_no
 from placectl.errors import OptionError
 from placectl.schemas.jobs import JobState
 from placectl.schemas.keys import validate_id
@@ -142,9 +142,14 @@ def list_cmd(
     print(f"{'JOB':<24} {'STATE':<10} {'AGE':>7} {'ITER':>5} {'ROLLOUTS':>8} {'BEST':>10} {'PLACED':>6}  FILE")
     for j in jobs:
         print(
-            f"{j.job_id:<24} {j.state.value:<10} {_age(j.created_at):>7} {j.iterations:>5} {j.rollouts:>8} "
+            f"{j.job_id:<24} {_state_text(j):<10} {_age(j.created_at):>7} {j.iterations:>5} {j.rollouts:>8} "
             f"{fmt_cost(j.best_cost):>10} {yes_no(j.placed):>6}  {j.filename}"
         )
+
+
+def _state_text(job) -> str:
+    """A listed job's state; ``waiting`` for a running job whose learner waits for sim workers."""
+    return "waiting" if job.waiting_for_workers_since is not None else job.state.value
 
 
 def _age(at: float) -> str:
@@ -163,11 +168,10 @@ def _age(at: float) -> str:
 @app.command()
 def status(job_id: JobIdArg, as_json: JsonFlag = False, connect: ConnectOpt = None, config: ConfigOpt = None) -> None:
     """Everything the gateway knows about one job."""
-    from placectl.clients.gateway import show_job
-
-    shown = _ask_about_job(show_job, job_id, connect, config)
+    shown, robustness = _ask_about_job(_show_with_robustness, job_id, connect, config)
     if as_json:
-        print_json(shown.model_dump(mode="json"))
+        robust = None if robustness is None else robustness.model_dump(mode="json")
+        print_json({**shown.model_dump(mode="json"), "robustness": robust})
         return
     j, o = shown.job, shown.options
     print(f"{j.job_id}  {j.state.value}  {j.filename} ({shown.demo_bytes} bytes, sha256 {shown.demo_sha256[:12]})")
@@ -185,10 +189,27 @@ def status(job_id: JobIdArg, as_json: JsonFlag = False, connect: ConnectOpt = No
             f"  learner {j.claimed_by or '-'}  claims {shown.claims}{lease}  checkpoint iteration "
             f"{shown.checkpoint_iteration if shown.checkpoint_iteration is not None else '-'}"
         )
+    if j.waiting_for_workers_since is not None:
+        print(f"  {waiting_text(j.waiting_for_workers_since)}: start place-sim-worker processes (`placectl workers`)")
     if j.error:
         print(f"  error: {j.error}")
     print(f"  options: {' '.join(f'{k}={v}' for k, v in o.model_dump(mode='json').items())}")
     print(f"  events 0-{shown.next_seq - 1} (`placectl watch {j.job_id}`)")
+    if robustness is not None:
+        print(f"  {robustness.describe()}")
+
+
+def _show_with_robustness(session, job_id: str):
+    """The gateway's ShowReply and, for a finished robust job, its result's robustness (None otherwise)."""
+    from placectl.cli.progress_view import TERMINAL
+    from placectl.cli.result_cmd import result_doc
+    from placectl.clients.gateway import job_result, show_job
+
+    shown = show_job(session, job_id)
+    if shown.job.state not in TERMINAL or not shown.options.robust:
+        return shown, None
+    doc = result_doc(job_result(session, job_id))
+    return shown, None if doc is None else doc.robustness
 
 
 @app.command()

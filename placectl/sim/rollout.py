@@ -22,6 +22,7 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
+from placectl.sim.compliance import lock_ids, unlock_step
 from placectl.sim.evaluate import Evaluation, evaluate_final_state
 from placectl.sim.ik_types import Q_SEED_RAD, IkOptions  # noqa: F401 (Q_SEED_RAD re-exported)
 from placectl.sim.kinematics import Ur5Kinematics
@@ -36,6 +37,7 @@ from placectl.sim.scene import (
     compile_scene,
 )
 from placectl.sim.tracking import servo_controls
+from placectl.sim.world_model import WorldModel, is_nominal
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE
@@ -84,9 +86,20 @@ class Simulator:
         self._qpos_ids = arm_qpos_ids(self.model)
         self._part_qpos = self.model.joint(PART).qposadr[0]
         self._weld = self.model.equality(WELD).id
+        self._locks = lock_ids(self.model)
+        self.worlds = WorldModel(self.model, self.config)
 
-    def run(self, tool_pose: np.ndarray, dt_s: float) -> Outcome:
-        """Execute (N, 6) tool0 poses x, y, z [m], roll, pitch, yaw [rad] sampled every dt_s [s]."""
+    def run(self, tool_pose: np.ndarray, dt_s: float, world: np.ndarray | None = None) -> Outcome:
+        """Execute (N, 6) tool0 poses x, y, z [m], roll, pitch, yaw [rad] sampled every dt_s [s], in
+        ``world`` (6,) (worlds.py; None: the nominal model). The model is restored afterwards."""
+        if is_nominal(world):
+            return self._run(tool_pose, dt_s, self.config)
+        try:
+            return self._run(tool_pose, dt_s, self.worlds.apply(world))
+        finally:
+            self.worlds.restore()
+
+    def _run(self, tool_pose: np.ndarray, dt_s: float, config: SceneConfig) -> Outcome:
         ik = self.kinematics.solve_trajectory(T_from_xyzrpy(tool_pose), Q_SEED_RAD, dt_s, self.options.ik)
         n_ok = len(tool_pose) if ik.first_failure is None else ik.first_failure
         q_plan = np.asarray(ik.q_rad[: max(n_ok, 1)]) if n_ok else np.asarray(ik.q_rad[:1])
@@ -99,7 +112,7 @@ class Simulator:
         touch = sensordata[:, m.sensor(TOUCH_SENSOR).adr[0]]
         mujoco.mj_setState(m, self.data, state[-1], STATE_SPEC)
         mujoco.mj_forward(m, self.data)
-        evaluation = evaluate_final_state(m, self.data, self.config, float(touch.max()), self.options.force_bound_n)
+        evaluation = evaluate_final_state(m, self.data, config, float(touch.max()), self.options.force_bound_n)
         warnings = int(sum(w.number for w in self.data.warning))
         arrays = [
             np.ascontiguousarray(a)
@@ -119,6 +132,7 @@ class Simulator:
         control[:n_move, self._vel_ids] = dq_cmd
         control[n_move:, self._pos_ids] = q_cmd[-1]  # hold still, zero velocity feed-forward
         control[:n_move, m.nu + self._weld] = 1.0  # gripper holds, then lets go
+        control[: unlock_step(n_move, m.opt.timestep, self.config.compliance), m.nu + self._locks] = 1.0
 
         mujoco.mj_resetData(m, d)
         d.qpos[self._qpos_ids] = q_cmd[0]

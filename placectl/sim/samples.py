@@ -20,12 +20,13 @@ import numpy as np
 
 from placectl.dmp.dmp import DmpSequence, sequence_digest
 from placectl.dmp.plan import Planner
-from placectl.sim.cost import CostWeights, cost_7_10
+from placectl.sim.cost import CostWeights, cost_7_10, force_penalty
 from placectl.sim.precheck import Margins, end_within_margins, explain_margin_failure, pose_diff
 from placectl.sim.rollout import SimOptions, Simulator
 from placectl.sim.sample_result import SampleResult
 from placectl.sim.scene import SceneConfig
 from placectl.sim.shaping import placement_shaping
+from placectl.sim.worlds import check_worlds
 
 
 @dataclass(frozen=True)
@@ -40,11 +41,21 @@ class EvaluatorOptions:
 
 
 class SampleEvaluator:
-    """Holds one simulator (one compiled scene) and a planner per sequence."""
+    """Holds one simulator (one compiled scene) and a planner per sequence. ``simulator``: one already
+    compiled for ``scene`` with ``options.sim`` (a sim worker shares one per scene between problems)."""
 
-    def __init__(self, scene: SceneConfig | None = None, options: EvaluatorOptions | None = None) -> None:
+    def __init__(
+        self,
+        scene: SceneConfig | None = None,
+        options: EvaluatorOptions | None = None,
+        simulator: Simulator | None = None,
+    ) -> None:
         self.options = options or EvaluatorOptions()
-        self.simulator = Simulator(scene, self.options.sim)
+        if simulator is not None and (
+            simulator.config != (scene or SceneConfig()) or simulator.options != self.options.sim
+        ):
+            raise ValueError("the shared simulator must be compiled for this scene with these simulation options")
+        self.simulator = simulator or Simulator(scene, self.options.sim)
         self._planners: dict[bytes, Planner] = {}
 
     def _planner(self, seq: DmpSequence) -> Planner:
@@ -62,9 +73,12 @@ class SampleEvaluator:
         weights: np.ndarray,
         goals: np.ndarray,
         target_end_pose: np.ndarray | None = None,
+        worlds: np.ndarray | None = None,
     ) -> list[SampleResult]:
         """weights (B, n_seg, n_dof, n_basis), goals (B, n_seg, n_dof); demo_pose (T, 6) on the plan grid.
-        target_end_pose (6,): where the end point must be for the pre-check (default: the demo's end)."""
+        target_end_pose (6,): where the end point must be for the pre-check (default: the demo's end);
+        worlds (B, 6): the world each sample is simulated in (worlds.py; None: all nominal). The program
+        does not know its world: the plan and the pre-check are the nominal ones."""
         planner = self._planner(seq)
         W = np.asarray(weights, dtype=float)
         G = np.asarray(goals, dtype=float)
@@ -77,10 +91,11 @@ class SampleEvaluator:
         pos = np.where(plan_ok[:, None, None], pos, demo_pose[None])  # keep the cost finite for bad samples
         within = end_within_margins(pos[:, -1], target, self.options.margins) & plan_ok
 
+        per_world = None if worlds is None else check_worlds(worlds, W.shape[0])
         placed = np.zeros(W.shape[0], dtype=bool)
         outcomes: list = [None] * W.shape[0]
         for b in np.flatnonzero(within):
-            outcomes[b] = self.simulator.run(pos[b], seq.dt_s)
+            outcomes[b] = self.simulator.run(pos[b], seq.dt_s, None if per_world is None else per_world[b])
             placed[b] = outcomes[b].placed
         costs = cost_7_10(
             pos, demo_pose, np.asarray(planner.plan(with_acc=False).bounds), placed, self.options.cost, dt_s=seq.dt_s
@@ -93,6 +108,9 @@ class SampleEvaluator:
                 pose_error, latch, pose_diff(pos[:, -1], target[None]), self.options.margins.as_array()
             )
             segment_costs[:, -1] += np.where(placed, 0.0, self.options.shaping * shaped)
+        if self.options.cost.force_weight > 0:
+            peak = np.array([0.0 if o is None else o.evaluation.peak_force_n for o in outcomes])
+            segment_costs[:, -1] += force_penalty(peak, self.options.cost)
 
         results = []
         for b in range(W.shape[0]):

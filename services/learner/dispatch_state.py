@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import heapq
 import zlib
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 from placectl.learner.dispatch_events import Send
@@ -29,6 +29,9 @@ class DispatchStats:
     duplicates: int = 0  # results of an item already taken (dropped)
     stale: int = 0  # replies to an earlier evaluate call (dropped)
     rests: int = 0  # times a worker was rested
+    problems_sent: int = 0  # requests that carried their problem (the worker may not have held it)
+    needs_problem: int = 0  # needs_problem answers (the worker lacked the problem): re-sent with it, no failure
+    waits: int = 0  # times a generation waited for a usable worker (past waiting_after_s)
     by_worker: dict[str, int] = field(default_factory=dict)  # items taken per worker
 
 
@@ -40,6 +43,7 @@ class WorkerState:
     failures: int = 0  # consecutive
     rest_until: float = 0.0
     suspect: bool = False  # timed out: no new item until its open queries close or it answers
+    problems: set[str] = field(default_factory=set)  # digests of the problems sent to it (it is assumed to hold)
 
 
 @dataclass
@@ -63,24 +67,30 @@ class Request:
     answered: bool = False
     requeued: bool = False  # the item went back to the queue (or was taken): do not re-queue it again
     failed: bool = False  # counted against the worker (once per request)
+    with_problem: bool = False  # carries the generation's problem
 
     def send(self, timeout_s: float) -> Send:
         """The action that sends this request (its query stays open ``timeout_s``)."""
         i = self.item
-        return Send(self.rid, self.worker_id, i.job_id, i.iteration, i.first, i.count, self.deadline, timeout_s)
+        return Send(
+            self.rid,
+            self.worker_id,
+            i.job_id,
+            i.iteration,
+            i.first,
+            i.count,
+            self.deadline,
+            timeout_s,
+            self.with_problem,
+        )
 
 
-def free_heap(usable: Iterable[WorkerState], most: int, salt: str, ranks: dict[str, int]) -> list[tuple[int, int, str]]:
+def free_heap(usable: Iterable[WorkerState], most: int, order: Callable[[WorkerState], tuple]) -> list[tuple]:
     """The workers that may take an item (not suspect, fewer than ``most`` open requests) as a heap of
-    (open requests, rank, worker id): the least loaded first, ties by ``preference(salt, id)`` (cached in
-    ``ranks``, one dict per salt). Popping one and pushing it back with one more request gives the order
-    a sort before every send would, in O(log W) a send."""
-    free = []
-    for w in usable:
-        if not w.suspect and len(w.open) < most:
-            if w.worker_id not in ranks:
-                ranks[w.worker_id] = preference(salt, w.worker_id)
-            free.append((len(w.open), ranks[w.worker_id], w.worker_id))
+    (open requests, *order(worker), worker id): the least loaded first, ties in ``order``. Popping one and
+    pushing it back with its new entry after a send gives the order a sort before every send would, in
+    O(log W) a send."""
+    free = [(len(w.open), *order(w), w.worker_id) for w in usable if not w.suspect and len(w.open) < most]
     heapq.heapify(free)
     return free
 
