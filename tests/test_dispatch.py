@@ -26,12 +26,13 @@ from zenoh_helpers import running, start_service, stop_process, wait_for_line, w
 from placectl.clients.workers import live_workers, worker_info
 from placectl.errors import UnavailableError
 from placectl.learner.dispatch import Dispatcher
-from placectl.learner.dispatch_state import balanced_batch, preference
+from placectl.learner.dispatch_state import item_counts, preference
 from placectl.learner.remote_eval import ProblemModels, RemoteEvaluator, problem_models
 from placectl.transport.config import connect_session
 
 WORKER_READY = "place-sim-worker serving"
 N_SAMPLES = 8
+PAIRS = {"max_samples_per_request": 2}  # the fault scenarios below need several items: 4 of 2 samples
 DEMO = files("placectl").joinpath("examples/demo_partial.csv").read_bytes()
 
 
@@ -157,12 +158,12 @@ def test_dispatched_results_equal_the_local_ones_in_order(session, second_worker
         one = evaluator(samples[0][:1], samples[1][:1])  # one sample: one request
         assert packed(one) == packed(local[:1])
         stats = dispatcher.stats
-        assert stats.accepted == N_SAMPLES // 2 + 1 and stats.samples == N_SAMPLES + 1
+        assert stats.accepted == 2 + 1 and stats.samples == N_SAMPLES + 1  # item_counts(8, 2, 8) = [4, 4], then [1]
         assert set(stats.by_worker) == {"w-a", "w-b"}  # both worked
         assert stats.redispatched == stats.duplicates == stats.stale == stats.timeouts == 0
         assert dispatcher.settle(5.0)  # every query closed
         print(
-            f"dispatched over 2 workers, 2 samples per request: {elapsed / N_SAMPLES * 1e3:.1f} ms per rollout (wall)"
+            f"dispatched over 2 workers, 4 samples per request: {elapsed / N_SAMPLES * 1e3:.1f} ms per rollout (wall)"
         )
 
 
@@ -171,7 +172,7 @@ def test_dispatched_results_equal_the_local_ones_in_order(session, second_worker
 def test_a_worker_killed_mid_batch_has_its_items_redone_elsewhere(
     session, second_worker, problem, samples, local
 ) -> None:
-    with Dispatcher(session, request_timeout_s=30) as dispatcher:
+    with Dispatcher(session, request_timeout_s=30, **PAIRS) as dispatcher:
         wait_until(lambda: len(dispatcher.live_workers()) == 2, "the dispatcher follows both workers")
         evaluator = RemoteEvaluator(dispatcher, problem_models(problem), "job-d2")
         thread, out = evaluate_in_thread(evaluator, samples)
@@ -192,7 +193,7 @@ def test_a_worker_killed_mid_batch_has_its_items_redone_elsewhere(
 def test_a_hung_worker_times_out_and_its_late_answers_are_dropped(
     session, second_worker, problem, samples, local
 ) -> None:
-    with Dispatcher(session, request_timeout_s=1.5, late_window_s=20) as dispatcher:
+    with Dispatcher(session, request_timeout_s=1.5, late_window_s=20, **PAIRS) as dispatcher:
         wait_until(lambda: len(dispatcher.live_workers()) == 2, "the dispatcher follows both workers")
         evaluator = RemoteEvaluator(dispatcher, problem_models(problem), "job-d3")
         thread, out = evaluate_in_thread(evaluator, samples)
@@ -220,7 +221,7 @@ def test_a_hung_worker_times_out_and_its_late_answers_are_dropped(
 def test_no_worker_alive_is_unavailable_after_the_wait(router: str, zenoh_config_file: Path, problem, samples) -> None:
     s = connect_session([router], config_path=zenoh_config_file)
     try:
-        with Dispatcher(s, request_timeout_s=5, wait_for_workers_s=0.5) as dispatcher:
+        with Dispatcher(s, request_timeout_s=5, wait_for_workers_s=0.5, **PAIRS) as dispatcher:
             evaluator = RemoteEvaluator(dispatcher, problem_models(problem), "job-d4")
             t0 = time.monotonic()
             with pytest.raises(
@@ -315,7 +316,7 @@ def test_a_failing_worker_beside_a_good_one_is_rested_and_the_batch_completes(
     bad = SimWorkerService(worker_session, SimWorkerSettings(worker_id="w-bad"), evaluate=broken)
     try:
         bad.start()
-        with Dispatcher(session, request_timeout_s=30, max_failures=2, rest_s=60) as dispatcher:
+        with Dispatcher(session, request_timeout_s=30, max_failures=2, rest_s=60, **PAIRS) as dispatcher:
             wait_until(lambda: dispatcher.live_workers() == ["w-a", "w-bad"], "both workers are followed")
             assert packed(RemoteEvaluator(dispatcher, problem_models(problem), "job-d6")(*samples)) == packed(local)
             stats = dispatcher.stats
@@ -327,28 +328,28 @@ def test_a_failing_worker_beside_a_good_one_is_rested_and_the_batch_completes(
         worker_session.close()
 
 
-def _busiest(n: int, workers: int, b: int) -> int:
-    """Samples of the busiest of equally fast workers when items of b samples go to whoever is free."""
+def _busiest(counts: list[int], workers: int) -> int:
+    """Samples of the busiest of equally fast workers when the items go, in order, to whoever is free."""
     loads = [0] * workers
-    for first in range(0, n, b):
-        loads[loads.index(min(loads))] += min(b, n - first)
+    for count in counts:
+        loads[loads.index(min(loads))] += count
     return max(loads)
 
 
 def test_items_are_sized_so_the_live_workers_share_a_generation_evenly() -> None:
-    assert balanced_batch(10, 2, 2) == 1  # 5 + 5 samples, not pairs shared 3 / 2 (6 + 4)
-    assert balanced_batch(12, 2, 2) == 2 and balanced_batch(8, 2, 2) == 2  # pairs already balance
-    assert balanced_batch(2, 1, 2) == 2 and balanced_batch(2, 2, 2) == 1  # the thesis's pair: together on one worker
-    for n in range(1, 41):
-        for workers in range(1, 6):
-            for most in range(1, 5):
-                b = balanced_batch(n, workers, most)
-                assert 1 <= b <= min(most, n)
-                best = min(_busiest(n, workers, c) for c in range(1, most + 1))
-                assert _busiest(n, workers, b) == best  # never slower than another allowed size
-                assert all(_busiest(n, workers, c) > best for c in range(b + 1, min(most, n) + 1))  # the largest such
-                if workers == 1:
-                    assert b == min(most, n)
+    assert item_counts(10, 2, 8) == [5, 5] and item_counts(12, 2, 2) == [2] * 6
+    assert item_counts(2, 1, 8) == [2] and item_counts(2, 2, 8) == [1, 1]  # the thesis's pair: together on one worker
+    assert item_counts(640, 256, 8) == [3] * 128 + [2] * 128  # every worker gets work; the larger items first
+    assert item_counts(640, 16, 8) == [8] * 80  # 5 rounds of one item per worker
+    for n in range(1, 61):
+        for workers in range(1, 10):
+            for most in range(1, 7):
+                counts = item_counts(n, workers, most)
+                assert sum(counts) == n and min(counts) >= 1 and max(counts) <= most
+                assert counts == sorted(counts, reverse=True) and max(counts) - min(counts) <= 1
+                assert _busiest(counts, workers) == -(-n // workers)  # as soon as n samples can be done
+                rounds = -(-n // (workers * most))  # the fewest rounds of one item per worker that hold n
+                assert len(counts) == min(n, rounds * workers)
 
 
 def test_each_learner_ranks_equally_loaded_workers_in_its_own_order() -> None:

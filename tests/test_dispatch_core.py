@@ -7,6 +7,9 @@ answers, a worker leaving mid-request, all workers gone, abort. Milliseconds eac
 
 from __future__ import annotations
 
+import heapq
+import random
+
 import pytest
 from stand_ins import sample_result
 
@@ -29,7 +32,7 @@ from placectl.learner.dispatch_events import (
     Waiting,
     WorkersBack,
 )
-from placectl.learner.dispatch_state import preference
+from placectl.learner.dispatch_state import WorkerState, free_heap, preference
 from placectl.schemas.rollout import RolloutReply, SampleResultModel
 from placectl.schemas.wire import encode_error, encode_message
 
@@ -112,7 +115,7 @@ def costs(done: Done) -> list[float]:
 def test_a_generation_is_split_evenly_and_its_results_come_back_in_sample_order() -> None:
     bench = Bench()
     first = bench.begin(4)
-    assert [(s.first, s.count) for s in first] == [(0, 2), (2, 2)]  # balanced_batch(4, 2, 2) = 2
+    assert [(s.first, s.count) for s in first] == [(0, 2), (2, 2)]  # item_counts(4, 2, 8) = [2, 2]
     assert {s.worker_id for s in first} == {"w-a", "w-b"}
     assert all(s.deadline_s == 100.0 + 30.0 and s.timeout_s == 90.0 for s in first)
     assert bench.answer(first[1]) == []
@@ -128,7 +131,7 @@ def test_no_samples_is_done_at_once() -> None:
 
 
 def test_at_most_max_in_flight_per_worker_and_the_next_item_when_one_closes() -> None:
-    bench = Bench(workers=("w-a",))
+    bench = Bench(workers=("w-a",), max_samples_per_request=2)
     sends = bench.begin(8)
     assert [(s.first, s.count) for s in sends] == [(0, 2), (2, 2)]  # 2 in flight, 2 items waiting
     assert bench.at(101.0) == []
@@ -142,6 +145,34 @@ def test_equally_loaded_workers_are_taken_in_the_learners_own_order() -> None:
     bench = Bench(workers=workers)
     (send,) = bench.begin(1, iteration=7)
     assert send.worker_id == min(workers, key=lambda w: preference(f"learner-1/{JOB}/7", w))
+
+
+def test_a_generation_fills_the_least_loaded_workers_first_round_after_round() -> None:
+    workers = tuple(f"w-{i}" for i in range(5))
+    bench = Bench(workers=workers, max_samples_per_request=1, max_in_flight_per_worker=2)
+    sends = bench.begin(12, iteration=3)
+    order = sorted(workers, key=lambda w: preference(f"learner-1/{JOB}/3", w))
+    assert [s.worker_id for s in sends] == order + order  # one each, then a second each; 2 items wait
+    assert [s.first for s in sends] == list(range(10))
+    bench.answer(sends[7])
+    assert [(s.worker_id, s.first) for s in bench.at(100.5)] == [(sends[7].worker_id, 10)]
+
+
+def test_the_free_heap_pops_in_the_order_a_sort_before_every_send_gives() -> None:
+    rng = random.Random(5)
+    most = 3
+    workers = [WorkerState(f"w-{i}", open=set(range(rng.randrange(4))), suspect=rng.random() < 0.2) for i in range(40)]
+    heap, popped = free_heap(workers, most, lambda w: (preference("salt", w.worker_id),)), []
+    by_id = {w.worker_id: w for w in workers}
+    while heap:
+        load, rank, wid = heapq.heappop(heap)  # (open requests, preference, id)
+        free = [w for w in workers if not w.suspect and len(w.open) < most]
+        assert wid == min(free, key=lambda w: (len(w.open), preference("salt", w.worker_id), w.worker_id)).worker_id
+        by_id[wid].open.add(-len(popped) - 1)  # one more request in flight
+        popped.append(wid)
+        if load + 1 < most:
+            heapq.heappush(heap, (load + 1, rank, wid))
+    assert all(len(w.open) == most for w in workers if not w.suspect)  # every free slot was popped once
 
 
 def test_a_timeout_sends_the_item_elsewhere_and_a_late_first_answer_still_counts() -> None:
@@ -351,7 +382,7 @@ DIGEST = "d" * 64
 
 
 def test_the_problem_goes_with_the_first_request_to_each_worker_only() -> None:
-    bench = Bench(max_in_flight_per_worker=1)
+    bench = Bench(max_in_flight_per_worker=1, max_samples_per_request=2)
     first = bench.begin(8, digest=DIGEST)  # items of 2: one in flight per worker
     assert sorted((s.worker_id, s.with_problem) for s in first) == [("w-a", True), ("w-b", True)]
     for send in first:

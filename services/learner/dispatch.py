@@ -15,9 +15,13 @@ is usable the generation waits (by default as long as it takes); ``on_wait`` hea
 said (with its start as Unix time) and when it ends (None), ``should_abort`` is asked all along.
 
 Threads: zenoh calls back on its own threads; every callback here only puts one small event on a
-``queue.Queue`` (a blocking callback stalls the whole session). The state machine runs in the thread
-that called :meth:`Dispatcher.evaluate` (one call at a time). Events that arrive between calls (late
-replies, tokens) wait in the queue for the next call or :meth:`Dispatcher.settle`.
+``queue.Queue`` (a blocking callback stalls the whole session). A request's callbacks run directly on
+zenoh's network thread (``indirect=False``): zenoh-python's default starts a Python thread per query,
+which took about a third of the learner's CPU per request at 128-256 workers (benchmarks/README.md,
+bench_farm.py). The price: the network thread takes the GIL for each reply, so a busy learner thread
+can hold the next reply back by up to the interpreter's switch interval (5 ms). The state machine runs
+in the thread that called :meth:`Dispatcher.evaluate` (one call at a time). Events that arrive between
+calls (late replies, tokens) wait in the queue for the next call or :meth:`Dispatcher.settle`.
 """
 
 from __future__ import annotations
@@ -41,13 +45,13 @@ from placectl.learner.dispatch_events import (
     AbortedError,
     DispatchRules,
 )
-from placectl.learner.dispatch_state import DispatchStats, balanced_batch
+from placectl.learner.dispatch_state import DispatchStats, item_counts
 from placectl.schemas.keys import tokens_selector, worker_rollout_key
 from placectl.schemas.rollout import RolloutRequest, SampleResultModel
 from placectl.schemas.wire import encode_message
 from placectl.transport.request import classify_reply
 
-__all__ = ["AbortedError", "DispatchStats", "Dispatcher", "RequestFactory", "balanced_batch"]
+__all__ = ["AbortedError", "DispatchStats", "Dispatcher", "RequestFactory", "item_counts"]
 
 RequestFactory = Callable[[int, int, bool], RolloutRequest]
 """(first_sample, n_samples, with_problem) -> the RolloutRequest of samples first_sample .. first_sample +
@@ -70,7 +74,7 @@ class Dispatcher:
         max_in_flight_per_worker: int = 2,
         max_failures: int = 3,
         rest_s: float = 10.0,
-        max_samples_per_request: int = 2,
+        max_samples_per_request: int = 8,
         wait_for_workers_s: float | None = DEFAULT_WAIT_FOR_WORKERS_S,
         waiting_after_s: float = DEFAULT_WAITING_AFTER_S,
         late_window_s: float | None = None,
@@ -130,7 +134,7 @@ class Dispatcher:
         def on_close() -> None:
             events.put(ev.Closed(rid))
 
-        return zenoh.handlers.Callback(on_reply, on_close)
+        return zenoh.handlers.Callback(on_reply, on_close, indirect=False)
 
     def live_workers(self) -> list[str]:
         """Ids of the workers whose tokens are up now (sorted)."""

@@ -1,7 +1,7 @@
 """The dispatcher's rules as a state machine without I/O: events and the time in, actions out (docs/design.md, Zenoh).
 
-:class:`DispatchCore` follows the workers' tokens, splits a generation into items of B consecutive
-samples (dispatch_state.balanced_batch), gives each to a free worker (fewer than
+:class:`DispatchCore` follows the workers' tokens, splits a generation into items of consecutive
+samples (dispatch_state.item_counts: one or a few per live worker), gives each to a free worker (fewer than
 ``max_in_flight_per_worker`` open requests, not resting, not suspect; least loaded first, ties by
 dispatch_state.preference) and judges every answer. It never sends, sleeps, reads a clock or starts a
 thread: the Zenoh adapter (dispatch.py) executes its Send actions and feeds it what zenoh reports.
@@ -35,6 +35,8 @@ An error raised by :meth:`DispatchCore.handle` gives the generation up, as does 
 
 from __future__ import annotations
 
+import heapq
+import itertools
 from collections import deque
 
 from placectl.errors import PlaceError, WireCode
@@ -54,7 +56,7 @@ from placectl.learner.dispatch_events import (
 )
 from placectl.learner.dispatch_ledger import DispatchLedger
 from placectl.learner.dispatch_replies import error_of, item_results
-from placectl.learner.dispatch_state import Item, balanced_batch
+from placectl.learner.dispatch_state import Item, item_counts
 
 
 class DispatchCore(DispatchLedger):
@@ -72,8 +74,9 @@ class DispatchCore(DispatchLedger):
         self._last_gen += 1
         self._gen, self._iteration, self._digest = self._last_gen, iteration, problem_digest
         self._salt, self._ranks = f"{self.name}/{job_id}/{iteration}", {}
-        per = balanced_batch(n_samples, max(1, len(self.alive_workers())), self.rules.max_samples_per_request)
-        items = [Item(job_id, iteration, first, min(per, n_samples - first)) for first in range(0, n_samples, per)]
+        counts = item_counts(n_samples, max(1, len(self.alive_workers())), self.rules.max_samples_per_request)
+        firsts = itertools.accumulate(counts, initial=0)
+        items = [Item(job_id, iteration, first, count) for first, count in zip(firsts, counts)]
         self._pending, self._results, self._left = deque(items), [None] * n_samples, len(items)
         self._wait.reset()
         return self.handle(Tick(), now_s)
@@ -144,16 +147,17 @@ class DispatchCore(DispatchLedger):
                 self._request(item, worker, now_s, with_problem=True)
             else:
                 self._pending.appendleft(item)
-        while self._pending:
-            free = self._free(now_s)
-            if not free:
-                return
-            item, worker = self._pending.popleft(), free[0]
+        free = self._free(now_s) if self._pending else []
+        while self._pending and free:
+            item = self._pending.popleft()
             if item.done:
                 continue
+            worker = self._workers[heapq.heappop(free)[-1]]
             item.attempts += 1
             self._stats.redispatched += item.attempts > 1
             self._request(item, worker, now_s, with_problem=bool(self._digest) and self._digest not in worker.problems)
+            if len(worker.open) < self.rules.max_in_flight_per_worker:  # back in, with its new load (and problem)
+                heapq.heappush(free, (len(worker.open), *self._order(worker), worker.worker_id))
 
     def _send_failed(self, event: SendFailed, now_s: float) -> None:
         req = self._requests.pop(event.rid, None)

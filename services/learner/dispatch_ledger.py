@@ -15,7 +15,7 @@ from dataclasses import replace
 
 from placectl.errors import UnavailableError
 from placectl.learner.dispatch_events import Action, DispatchRules, Requeued, Rested
-from placectl.learner.dispatch_state import DispatchStats, Item, Request, WorkerState, preference
+from placectl.learner.dispatch_state import DispatchStats, Item, Request, WorkerState, free_heap, preference
 from placectl.learner.dispatch_wait import WorkerWait
 
 
@@ -72,18 +72,19 @@ class DispatchLedger:
     def _usable(self, now_s: float) -> list[WorkerState]:
         return [w for w in self._workers.values() if w.alive and now_s >= w.rest_until]
 
-    def _free(self, now_s: float) -> list[WorkerState]:
-        """Workers that may take an item now, least loaded first; among equally loaded ones those that were
-        sent the generation's problem first (a job keeps to the workers that hold it, and its problem is
-        sent once to each), then this learner's own order (preference)."""
-        most, digest = self.rules.max_in_flight_per_worker, self._digest
-        free = [w for w in self._usable(now_s) if not w.suspect and len(w.open) < most]
-        return sorted(
-            free, key=lambda w: (len(w.open), bool(digest) and digest not in w.problems, self._rank(w.worker_id))
-        )
+    def _free(self, now_s: float) -> list[tuple]:
+        """A heap of the workers that may take an item now (dispatch_state.free_heap): least loaded first;
+        among equally loaded ones those that were sent the generation's problem first (a job keeps to the
+        workers that hold it, and its problem is sent once to each), then this learner's own order."""
+        return free_heap(self._usable(now_s), self.rules.max_in_flight_per_worker, self._order)
+
+    def _order(self, worker: WorkerState) -> tuple[bool, int]:
+        """The tie-break among equally loaded workers: lacks the generation's problem, then preference."""
+        digest = self._digest
+        return bool(digest) and digest not in worker.problems, self._rank(worker.worker_id)
 
     def _rank(self, worker_id: str) -> int:
-        """preference(salt, worker), hashed once per worker and generation (_free sorts on every send)."""
+        """preference(salt, worker), hashed once per worker and generation."""
         if worker_id not in self._ranks:
             self._ranks[worker_id] = preference(self._salt, worker_id)
         return self._ranks[worker_id]
