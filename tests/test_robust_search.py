@@ -191,6 +191,7 @@ def test_every_optimiser_descends_the_bowl_on_the_cost_over_worlds(name: str) ->
 
     best, theta, rollouts, asked = run()
     assert np.linalg.norm(theta - TARGET) < 0.5 * np.linalg.norm(TARGET)
-    assert rollouts == 3 + 60 * (asked + 1) * 3  # the best evaluated again with every generation
+    # the best evaluated again with every generation, and a contender with the next one
+    assert 3 + 60 * (asked + 1) * 3 < rollouts <= 3 + 60 * (asked + 2) * 3
     again = run()
     assert again[0] == best and np.array_equal(again[1], theta)

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from placectl.schemas.options import DEFAULTS
+from placectl.search import race
 from placectl.search.params import ParamLayout
 
 Evaluate = Callable[[np.ndarray, np.ndarray], list]  # (weights, goals) -> [SampleResult]
@@ -109,6 +110,7 @@ class LearnRun:
         self.best_share: float | None = None  # the best sample's placed share of its worlds (robust.py)
         self.best_result: object | None = None  # the best sample's SampleResult (not checkpointed)
         self.placed = False
+        self.contender: np.ndarray | None = None  # robust search: the candidate to confirm next (race.py)
         self.first_placed: int | None = None
         self.stopped_because = ""
         self.wall_s = 0.0  # time spent in start() and step() so far, in every process that ran this search
@@ -119,7 +121,8 @@ class LearnRun:
         return state
 
     def __setstate__(self, state: dict) -> None:
-        self.__dict__.update({"best_placed": None, "best_reason": "", "best_share": None, **state, "best_result": None})
+        defaults = {"best_placed": None, "best_reason": "", "best_share": None, "contender": None}
+        self.__dict__.update({**defaults, **state, "best_result": None})
 
     def _keep_best(self, theta: np.ndarray, result) -> None:
         """``theta`` (n_theta,) and its SampleResult are the best so far."""
@@ -180,7 +183,8 @@ class LearnRun:
         """How many rollouts the next iteration runs (the optimiser's samples per ask, times the worlds)."""
         size = getattr(self.optimizer, "samples_per_ask", None)
         if size is not None:
-            size = (int(size) + self._recheck) * self.worlds_per_sample
+            extra = (1 + (getattr(self, "contender", None) is not None)) if self._recheck else 0  # race.py
+            size = (int(size) + extra) * self.worlds_per_sample
         elif len(self.history) > 1:
             size = self.history[-1].rollouts - self.history[-2].rollouts
         return max(1, int(size or 1))
@@ -206,23 +210,23 @@ class LearnRun:
     def step(self, evaluate: Evaluate, on_progress: Callable[[Progress], None] | None = None) -> Progress:
         """One iteration: ask, evaluate, tell, update the best.
 
-        With ``recheck_best`` (a robust search) the best so far is evaluated again with the generation, in
-        the same worlds, and a candidate replaces it only when it does better there: costs measured in
-        different worlds are never compared (otherwise the luckiest draw wins, and keeps winning). The
-        search counts as placed once the best placed again in worlds it was not chosen in."""
+        With ``recheck_best`` (a robust search) the best is chosen by race.py: the best so far evaluated
+        again with every generation, a candidate that beats it there a contender, promoted only if it beats
+        it again in the next generation's worlds; placed once the best places in worlds it was not chosen in."""
         if not self.started:
             raise RuntimeError("start() the LearnRun before step()")
         t0 = now()
         self.iteration += 1
         theta = self.optimizer.ask(self.rng)
-        asked = np.vstack([theta, self.best_theta[None]]) if self._recheck else theta
-        results = evaluate(*self.layout.unflatten(asked))
+        contender = getattr(self, "contender", None)
+        batch = race.asked(theta, self.best_theta, contender) if self._recheck else theta
+        results = evaluate(*self.layout.unflatten(batch))
         evaluated = len(results)
         confirmed = False
         if self._recheck:
-            results, incumbent = results[:-1], results[-1]
-            self._keep_best(self.best_theta, incumbent)  # re-scored in this generation's worlds
-            confirmed = bool(incumbent.placed)
+            results, settled = race.settle(theta, results, self.best_theta, contender)
+            self._keep_best(settled.best_theta, settled.best_result)  # scored in this generation's worlds
+            self.contender, confirmed = settled.contender, settled.confirmed
         costs = np.array([r.cost for r in results])
         segment_costs = np.stack([r.segment_costs for r in results])
         self.optimizer.tell(theta, costs, segment_costs)
@@ -232,7 +236,7 @@ class LearnRun:
         for i, r in enumerate(results):
             if r.placed and self.first_placed is None and not self._recheck:
                 self.first_placed = self.rollouts + (i + 1) * k
-            if costs[i] < self.best_cost or (r.placed and not self.placed):
+            if not self._recheck and (costs[i] < self.best_cost or (r.placed and not self.placed)):
                 self._keep_best(theta[i], r)
             self.placed = self.placed or (bool(r.placed) and not self._recheck)
         self.rollouts += evaluated * k
