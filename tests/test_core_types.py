@@ -85,10 +85,10 @@ def test_one_pose_convention() -> None:
     assert POSE_DOFS == ("x", "y", "z", "roll", "pitch", "yaw") and N_POSE_DOF == 6
     assert [POSE_DOFS[i] for i in np.flatnonzero(ANGLE_DOF_MASK)] == list(POSE_DOFS[ANGLE_DOFS])
     assert all(u == ("rad" if a else "m") for u, a in zip(POSE_UNITS, ANGLE_DOF_MASK))
-    from placectl.schemas import rollout
+    from placectl.schemas import problem
     from placectl.sim import evaluate, precheck
 
-    assert rollout.POSE_DOFS is POSE_DOFS and evaluate.POSE_DOFS is POSE_DOFS and precheck.POSE_DOFS is POSE_DOFS
+    assert problem.POSE_DOFS is POSE_DOFS and evaluate.POSE_DOFS is POSE_DOFS and precheck.POSE_DOFS is POSE_DOFS
 
 
 @pytest.mark.parametrize(

@@ -433,7 +433,10 @@ def test_the_router_sigkilled_and_restarted_on_the_same_port_every_service_recon
 ) -> None:
     session, tokens = observer
     services = [stack.gateway, *stack.workers.values()]
-    with processes(stack.stats_learner("ml-router", "--lease-s", f"{ROUTER_LEASE_S:g}")) as (learner,):
+    # items of 2 samples (5 a generation), as before the learner's default of 8: a worker resting after the
+    # outage still gets items once its rest ends, so every worker serves after the restart
+    learner_args = ("--lease-s", f"{ROUTER_LEASE_S:g}", "--samples-per-request", "2")
+    with processes(stack.stats_learner("ml-router", *learner_args)) as (learner,):
         wait_learners(session, ["ml-router"])
         baseline = submit(session, LONGER, "t-router-baseline")
         assert wait_finished(session, baseline) in (JobState.PLACED, JobState.NOT_PLACED)
