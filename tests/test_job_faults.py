@@ -207,17 +207,25 @@ def wait_iteration(session: zenoh.Session, job_id: str, iteration: int, timeout_
     )
 
 
-def catch_busy(session: zenoh.Session, worker_id: str, job_id: str, timeout_s: float = 15.0) -> None:
-    """Poll the worker until it is simulating."""
+def catch_busy(session: zenoh.Session, worker_ids: list[str], job_id: str, timeout_s: float = 15.0) -> str:
+    """Poll the workers until one of them is simulating; its id. (A job keeps to the workers that hold its
+    problem, so which of them gets a generation's items is the dispatcher's choice, not the test's.)"""
     from placectl.clients.workers import worker_info
 
+    busy: list[str] = []
+
+    def one_busy() -> bool:
+        busy[:] = [w for w in worker_ids if worker_info(session, w).busy]
+        return bool(busy)
+
     try:
-        wait_until(lambda: worker_info(session, worker_id).busy, f"worker {worker_id} simulating", timeout_s, 0.002)
+        wait_until(one_busy, f"one of {worker_ids} simulating", timeout_s, 0.002)
     except AssertionError:
         raise AssertionError(
-            f"worker {worker_id} was not seen simulating for job {job_id} within {timeout_s} s "
+            f"none of {worker_ids} was seen simulating for job {job_id} within {timeout_s} s "
             f"(job {gw.show_job(session, job_id).job.state.value})"
         ) from None
+    return busy[0]
 
 
 def first_worker_of(learner_id: str, job_id: str, worker_ids: list[str], iteration: int) -> str:
@@ -363,26 +371,28 @@ def test_one_worker_and_three_workers_give_the_result_of_run_job(stack: Stack, s
 def test_a_sim_worker_sigkilled_mid_job_leaves_the_result_unchanged(
     stack: Stack, session: zenoh.Session, local
 ) -> None:
-    """fw-0 is killed while it simulates (caught busy); its query
-    closes with no reply and the sample goes to another worker; the job ends as if nothing had happened."""
+    """A worker is killed while it simulates (caught busy); its query closes with no reply and the sample
+    goes to another worker; the job ends as if nothing had happened."""
     ids = ["fw-0", "fw-1", "fw-2"]
-    with processes(*(stack.worker(w) for w in ids), stack.learner("fl-2")) as (doomed, *_):
+    with processes(*(stack.worker(w) for w in ids), stack.learner("fl-2")) as procs:
+        workers = dict(zip(ids, procs))
         wait_workers(session, ids)
         job_id = submit(session, OPTIONS, "t-kill")
         wait_iteration(session, job_id, 2)
-        catch_busy(session, "fw-0", job_id)
+        victim = catch_busy(session, ids, job_id)
+        doomed = workers[victim]
         os.kill(doomed.pid, signal.SIGKILL)
         at_kill = gw.show_job(session, job_id).job
         assert doomed.wait(10) == -signal.SIGKILL
         assert wait_finished(session, job_id) in (JobState.PLACED, JobState.NOT_PLACED)
-    print(f"fw-0 SIGKILLed while simulating, after iteration {at_kill.iterations} ({at_kill.state.value})")
+    print(f"{victim} SIGKILLed while simulating, after iteration {at_kill.iterations} ({at_kill.state.value})")
     assert at_kill.state is JobState.RUNNING and at_kill.iterations < local.result.iterations
     assert_same_as_local(session, job_id, local)
     events = gw.job_events(session, job_id).events
     assert_one_claim(events, "fl-2")
     assert_contiguous(events, local)
     live = [p["live_workers"] for p in progress_of(events)]
-    assert live[0] == 3 and live[-1] == 2, f"live workers per iteration: {live}"  # went on without fw-0
+    assert live[0] == 3 and live[-1] == 2, f"live workers per iteration: {live}"  # went on without the victim
 
 
 # ---------------------------------------------------------------- 3. a worker SIGSTOPped, then SIGCONTed

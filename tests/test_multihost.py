@@ -390,7 +390,7 @@ def test_a_machine_cut_off_mid_job_its_rollout_goes_to_the_other_and_it_rejoins(
         t_submit = time.time()
         job_id = submit(hub, OPTIONS, "mh-cut")
         wait_iteration(hub.session, job_id, 2)
-        catch_busy(hub.session, "a-cut", job_id)
+        catch_busy(hub.session, ["a-cut"], job_id)
         t_cut = time.time()
         hosts.set_link(a, up=False)
         cut = True

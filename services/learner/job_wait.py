@@ -69,6 +69,8 @@ class JobWatch:
             WAITING_FIELD: since_unix,
             "waiting_iteration": self.iteration,
             "live_workers": len(self.dispatcher.live_workers()),
+            "learner_id": self.reports.link.learner_id,  # as every progress event says who ran the job
+            "claims": self.reports.claims,
         }
         if since_unix is None:
             data["waited_s"] = round(time.time() - self._since, 3) if self._since is not None else None
