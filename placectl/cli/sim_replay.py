@@ -17,7 +17,7 @@ import numpy as np
 
 from placectl.dmp.dmp import DmpSequence
 from placectl.dmp.plan import Planner
-from placectl.sim.compliance import Compliance
+from placectl.sim.compliance import compliance_of
 from placectl.sim.samples import SampleEvaluator
 from placectl.sim.scene import JigPose, SceneConfig
 from placectl.sim.worlds import WORLD_FIELDS, Uncertainty, describe_world, validation_worlds
@@ -37,8 +37,8 @@ class Replay:
 
     def scene(self) -> SceneConfig:
         """The nominal scene of the replay: the jig where the job had it, the job's compliance."""
-        compliance = None if self.compliant_s is None else Compliance(duration_s=self.compliant_s)
-        return SceneConfig(jig_pose=JigPose().moved(np.asarray(self.jig_offset_m)), compliance=compliance)
+        jig = JigPose().moved(np.asarray(self.jig_offset_m))
+        return SceneConfig(jig_pose=jig, compliance=compliance_of(self.compliant_s))
 
 
 def replay_of_result(path: Path, jig_offset_m: tuple[float, float, float] | None) -> Replay:

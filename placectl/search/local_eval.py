@@ -11,7 +11,7 @@ import multiprocessing as mp
 import numpy as np
 
 from placectl.search.problem import Problem
-from placectl.sim.samples import EvaluatorOptions, SampleEvaluator
+from placectl.sim.samples import SampleEvaluator, evaluator_options
 
 
 class LocalEvaluator:
@@ -19,8 +19,7 @@ class LocalEvaluator:
 
     def __init__(self, problem: Problem) -> None:
         self.problem = problem
-        options = EvaluatorOptions(shaping=problem.shaping, cost=problem.cost_weights())
-        self.evaluator = SampleEvaluator(problem.scene, options)
+        self.evaluator = SampleEvaluator(problem.scene, evaluator_options(problem))
 
     def __call__(self, weights: np.ndarray, goals: np.ndarray, worlds: np.ndarray | None = None) -> list:
         """weights (B, ...), goals (B, ...), worlds (B, 6) or None (nominal): B SampleResults in order."""

@@ -183,7 +183,7 @@ class LearnRun:
         """How many rollouts the next iteration runs (the optimiser's samples per ask, times the worlds)."""
         size = getattr(self.optimizer, "samples_per_ask", None)
         if size is not None:
-            extra = (1 + (getattr(self, "contender", None) is not None)) if self._recheck else 0  # race.py
+            extra = (1 + (self.contender is not None)) if self._recheck else 0  # race.py
             size = (int(size) + extra) * self.worlds_per_sample
         elif len(self.history) > 1:
             size = self.history[-1].rollouts - self.history[-2].rollouts
@@ -218,28 +218,20 @@ class LearnRun:
         t0 = now()
         self.iteration += 1
         theta = self.optimizer.ask(self.rng)
-        contender = getattr(self, "contender", None)
-        batch = race.asked(theta, self.best_theta, contender) if self._recheck else theta
+        batch = race.asked(theta, self.best_theta, self.contender) if self._recheck else theta
         results = evaluate(*self.layout.unflatten(batch))
         evaluated = len(results)
-        confirmed = False
         if self._recheck:
-            results, settled = race.settle(theta, results, self.best_theta, contender)
+            results, settled = race.settle(theta, results, self.best_theta, self.contender)
             self._keep_best(settled.best_theta, settled.best_result)  # scored in this generation's worlds
-            self.contender, confirmed = settled.contender, settled.confirmed
+            self.contender = settled.contender
+            if settled.confirmed and not self.placed:
+                self.placed, self.first_placed = True, self.rollouts + evaluated * self.worlds_per_sample
         costs = np.array([r.cost for r in results])
-        segment_costs = np.stack([r.segment_costs for r in results])
-        self.optimizer.tell(theta, costs, segment_costs)
-        k = self.worlds_per_sample
-        if confirmed and not self.placed:
-            self.placed, self.first_placed = True, self.rollouts + evaluated * k
-        for i, r in enumerate(results):
-            if r.placed and self.first_placed is None and not self._recheck:
-                self.first_placed = self.rollouts + (i + 1) * k
-            if not self._recheck and (costs[i] < self.best_cost or (r.placed and not self.placed)):
-                self._keep_best(theta[i], r)
-            self.placed = self.placed or (bool(r.placed) and not self._recheck)
-        self.rollouts += evaluated * k
+        self.optimizer.tell(theta, costs, np.stack([r.segment_costs for r in results]))
+        if not self._recheck:
+            self._update_best(theta, results, costs)
+        self.rollouts += evaluated * self.worlds_per_sample
         progress = Progress(
             self.iteration,
             self.rollouts,
@@ -251,6 +243,16 @@ class LearnRun:
             self.optimizer.sigma_norms(),
         )
         return self._record(progress, on_progress, t0)
+
+    def _update_best(self, theta: np.ndarray, results: list, costs: np.ndarray) -> None:
+        """The plain search's rule: the cheapest sample so far is the best, a first placement always is."""
+        k = self.worlds_per_sample
+        for i, r in enumerate(results):
+            if r.placed and self.first_placed is None:
+                self.first_placed = self.rollouts + (i + 1) * k
+            if costs[i] < self.best_cost or (r.placed and not self.placed):
+                self._keep_best(theta[i], r)
+            self.placed = self.placed or bool(r.placed)
 
     def result(self, stopped_because: str | None = None) -> LearnResult:
         if stopped_because is not None:

@@ -26,8 +26,7 @@ import numpy as np
 from placectl.dmp.dmp import DmpSequence
 from placectl.dmp.pose import ANGLE_DOFS, POSITION_DOFS
 from placectl.schemas.options import DEFAULTS
-from placectl.sim.compliance import Compliance
-from placectl.sim.cost import CostWeights
+from placectl.sim.compliance import compliance_of
 from placectl.sim.placement_path import placed_tool_pose
 from placectl.sim.scene import JigPose, SceneConfig
 
@@ -66,12 +65,6 @@ class Problem:
     force_limit_n: float = 60.0  # cost.CostWeights.force_limit_n [N]
     force_weight: float = 0.0  # cost.CostWeights.force_weight (0: no force term, the thesis's cost)
 
-    def cost_weights(self) -> CostWeights:
-        """The cost weights every evaluator of this problem costs with (local and sim workers alike)."""
-        return CostWeights(
-            jerk_weight=self.jerk_weight, force_limit_n=self.force_limit_n, force_weight=self.force_weight
-        )
-
 
 def prepare(
     seq: DmpSequence,
@@ -84,8 +77,7 @@ def prepare(
     for a jig now moved by ``jig_offset_m`` (3,) [m]."""
     demo_jig = JigPose() if demo_jig is None else demo_jig
     offset = np.asarray(jig_offset_m, dtype=float)
-    compliance = None if switches.compliant_s is None else Compliance(duration_s=switches.compliant_s)
-    scene = SceneConfig(jig_pose=demo_jig.moved(offset), compliance=compliance)
+    scene = SceneConfig(jig_pose=demo_jig.moved(offset), compliance=compliance_of(switches.compliant_s))
     demo_pose = np.asarray(demo_pose, dtype=float).copy()
     target = demo_pose[-1].copy()
     if switches.jig_frame and np.any(offset):

@@ -59,6 +59,12 @@ class Compliance:
         return 2.0 * self.damping_ratio * math.sqrt(self.stiffness_n_per_m * MOVING_MASS_KG)
 
 
+def compliance_of(duration_s: float | None) -> Compliance | None:
+    """The default compliance for a compliant phase of ``duration_s`` [s] (a job's ``--compliant-s``);
+    None (a rigid tool) for None."""
+    return None if duration_s is None else Compliance(duration_s=duration_s)
+
+
 def add_compliance(spec: mujoco.MjSpec, parent: mujoco.MjsBody, compliance: Compliance) -> mujoco.MjsBody:
     """A body under ``parent`` (tool0) on two sprung slide joints, each with its lock; returns the body
     the gripper and the part's weld attach to."""

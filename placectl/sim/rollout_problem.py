@@ -22,7 +22,7 @@ from placectl.dmp.dmp import DmpSequence
 from placectl.errors import ShapeError
 from placectl.frozen import frozen_array, shape_text
 from placectl.sim.cost import CostWeights
-from placectl.sim.samples import EvaluatorOptions
+from placectl.sim.samples import EvaluatorOptions, evaluator_options
 from placectl.sim.scene import SceneConfig
 
 
@@ -91,10 +91,7 @@ class RolloutProblem:
 
     def options(self) -> EvaluatorOptions:
         """The evaluator options every rollout of this problem is costed with."""
-        cost = CostWeights(
-            jerk_weight=self.jerk_weight, force_limit_n=self.force_limit_n, force_weight=self.force_weight
-        )
-        return EvaluatorOptions(shaping=self.shaping, cost=cost)
+        return evaluator_options(self)
 
     def expand(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """params (B, n_learned) -> weights (B, n_seg, n_dof, n_basis), goals (B, n_seg, n_dof): the base's

@@ -40,6 +40,16 @@ class EvaluatorOptions:
     shaping: float = 0.0
 
 
+def evaluator_options(problem) -> EvaluatorOptions:
+    """The options a problem is costed with, local or on a sim worker alike: anything with ``shaping``,
+    ``jerk_weight``, ``force_limit_n`` and ``force_weight`` (search/problem.py Problem,
+    rollout_problem.py RolloutProblem)."""
+    cost = CostWeights(
+        jerk_weight=problem.jerk_weight, force_limit_n=problem.force_limit_n, force_weight=problem.force_weight
+    )
+    return EvaluatorOptions(shaping=problem.shaping, cost=cost)
+
+
 class SampleEvaluator:
     """Holds one simulator (one compiled scene) and a planner per sequence. ``simulator``: one already
     compiled for ``scene`` with ``options.sim`` (a sim worker shares one per scene between problems)."""

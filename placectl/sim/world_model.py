@@ -15,7 +15,6 @@ No compile: applying a world costs microseconds (benchmarks/bench_worlds.py prin
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 
 import mujoco
@@ -73,7 +72,7 @@ class WorldModel:
         if not self.applied:
             return
         m, n = self.model, self._nominal
-        mass_changed = not math.isclose(float(m.body_mass[self._part]), n["body_mass"], rel_tol=0, abs_tol=0)
+        mass_changed = float(m.body_mass[self._part]) != n["body_mass"]
         m.body_pos[self._jig] = n["body_pos"]
         m.body_quat[self._jig] = n["body_quat"]
         m.geom_friction[:] = n["geom_friction"]

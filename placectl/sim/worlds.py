@@ -28,6 +28,7 @@ import numpy as np
 
 from placectl.errors import OptionError
 from placectl.frozen import frozen_array
+from placectl.schemas.options import MAX_RELATIVE  # friction and mass within 1 +- 0.9: never 0 or negative
 
 WORLD_FIELDS = ("jig_dx_m", "jig_dy_m", "jig_dz_m", "jig_dyaw_rad", "friction_scale", "mass_scale")
 N_WORLD = len(WORLD_FIELDS)
@@ -37,12 +38,7 @@ NOMINAL_WORLD.flags.writeable = False
 TRAINING_STREAM = 0  # index: the iteration
 VALIDATION_STREAM = 1  # index: the envelope's scale number (0 for the declared tolerance itself)
 
-# What a job may declare (schemas/options.py refuses more): a scene's features are a few mm, beyond this
-# the placement is another task. The robustness envelope looks up to twice as far.
-MAX_JIG_XY_M = 0.020
-MAX_JIG_Z_M = 0.020
-MAX_JIG_YAW_RAD = math.radians(10.0)
-MAX_RELATIVE = 0.9  # friction and mass scaled within 1 +- 0.9 at the most (never 0 or negative)
+# What a job may declare is schemas/options.py's (Tolerances); the robustness envelope looks further.
 
 
 @dataclass(frozen=True)
