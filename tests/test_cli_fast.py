@@ -3,6 +3,7 @@ nothing listens says so at once instead of after Zenoh's connect retries. No rou
 
 from __future__ import annotations
 
+import json
 import socket
 import subprocess
 import sys
@@ -80,3 +81,18 @@ def test_list_with_no_router_says_so_within_the_connect_timeout(monkeypatch: pyt
         timeout=60,
     )
     assert proc.returncode == ExitCode.UNAVAILABLE and "cannot reach the Zenoh router" in proc.stderr
+
+
+def test_the_cli_needs_no_package_it_does_not_declare() -> None:
+    """click comes with the test extras (check-jsonschema), not with placectl: the commands and their option
+    flags (a flag left out takes the model's default) work with it unimportable, as after ``setup.sh``."""
+    demo = "placectl/examples/demo_clean.csv"
+    code = (
+        "import sys\nsys.modules['click'] = None\nfrom placectl.cli.app import main\n"
+        f"rc = main(['encode', {demo!r}, '--format', 'ur', '--json'])\n"
+        "print('rc', rc)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.splitlines()[-1] == "rc 0", done.stderr[-2000:]
+    report = json.loads(done.stdout.rsplit("rc 0", 1)[0])
+    assert report["read"]["format"] == "ur" and len(report["segments"]) >= 1

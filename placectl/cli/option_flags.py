@@ -24,10 +24,8 @@ import typing
 from dataclasses import dataclass
 from typing import Any, Literal
 
-import click
 import typer
 import typer.core
-from click.core import ParameterSource
 from pydantic import BaseModel, ValidationError
 from pydantic.fields import FieldInfo
 
@@ -180,6 +178,16 @@ def options_from_flags(model: type[BaseModel], flags: dict[str, Flag], values: d
         raise _refusal(model, flags, exc) from None
 
 
+CONTEXT_PARAM = "_typer_context"
+
+
+def _not_given(ctx: typer.Context, name: str) -> bool:
+    """The flag ``name`` took its default (not given on the command line nor from an environment variable).
+    By the source's name: typer's parameter-source enum is not public API."""
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name in ("DEFAULT", "DEFAULT_MAP")
+
+
 def option_flags(model: type[BaseModel], *, param: str = "options", exclude: frozenset[str] = frozenset()):
     """Decorator: the command's ``param`` parameter becomes a flag per field of ``model``."""
 
@@ -191,18 +199,22 @@ def option_flags(model: type[BaseModel], *, param: str = "options", exclude: fro
         if clash := set(flags) & {p.name for p in own}:
             raise TypeError(f"{fn.__name__}: parameters named like fields of {model.__name__}: {sorted(clash)}")
         added = [_typer_param(flags[n], infos[n]) for n in flags]
+        # typer passes its Context to a parameter of that type (no flag): it says which flags were given
+        # (a command with two sets of option flags: the inner decorator declared it and reads it too)
+        inner_reads = any(p.name == CONTEXT_PARAM for p in own)
+        context = inspect.Parameter(CONTEXT_PARAM, inspect.Parameter.KEYWORD_ONLY, annotation=typer.Context)
 
         @functools.wraps(fn)
         def command(*args, **kwargs):
-            ctx = click.get_current_context(silent=True)
-            defaults = (ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP)
+            ctx = kwargs.get(CONTEXT_PARAM) if inner_reads else kwargs.pop(CONTEXT_PARAM, None)
             values = {n: kwargs.pop(n) for n in flags}
             if ctx is not None:  # a flag not given: the model's default, or its rule for a missing field
-                values = {n: None if ctx.get_parameter_source(n) in defaults else v for n, v in values.items()}
+                values = {n: None if _not_given(ctx, n) else v for n, v in values.items()}
             return fn(*args, **kwargs, **{param: options_from_flags(model, flags, values)})
 
-        command.__signature__ = sig.replace(parameters=own + added)
-        command.__annotations__ = {p.name: p.annotation for p in own + added}
+        params = [*(p for p in own if p.name != CONTEXT_PARAM), *added, context]  # one context, last
+        command.__signature__ = sig.replace(parameters=params)
+        command.__annotations__ = {p.name: p.annotation for p in params}
         return command
 
     return decorate
