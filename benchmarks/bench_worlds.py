@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_util import median_s  # noqa: E402 - benchmarks/ on the path first
 
-from placectl.sim.placement_path import hook_keyframes, part_poses_in_jig, sample_keyframes, tool_poses  # noqa: E402
+from placectl.sim.placement_path import operator_keyframes, part_poses_in_jig, sample_keyframes, tool_poses  # noqa: E402
 from placectl.sim.rollout import Simulator  # noqa: E402
 from placectl.sim.scene import SceneConfig, compile_scene  # noqa: E402
 from placectl.sim.world_model import moved_jig  # noqa: E402
@@ -44,8 +44,8 @@ def main() -> int:
     args = parser.parse_args()
 
     sim = Simulator()
-    geo = sim.config.geometry
-    keys = hook_keyframes(geo)
+    geo = sim.config.scene
+    keys = operator_keyframes(geo)
     traj = tool_poses(
         sim.config.jig_pose,
         part_poses_in_jig(geo, sample_keyframes(keys, np.arange(0.0, keys[-1].t_s + 1.0 + 1e-9, DT_S))),

@@ -174,3 +174,18 @@ def wire_code_of(err: BaseException) -> WireCode:
     if isinstance(err, PlaceError):
         return err.wire_code
     return WireCode.INTERNAL
+
+
+class SceneError(InputError):
+    """A scene file was refused: one line per problem (``problems``), each naming the file, the field, the
+    value and what was expected. ``str(err)`` is the first, with how many more there are."""
+
+    def __init__(self, problems: list[str] | tuple[str, ...]) -> None:
+        lines = tuple(" ".join(p.split()) for p in problems) or ("scene refused",)
+        more = f" (and {len(lines) - 1} more problem{'s' if len(lines) > 2 else ''})" if len(lines) > 1 else ""
+        super().__init__(lines[0] + more)
+        self.problems = lines
+
+
+class SceneTooLargeError(SceneError):
+    wire_code = WireCode.TOO_LARGE

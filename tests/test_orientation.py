@@ -275,7 +275,9 @@ def test_a_quat_job_with_a_tcp_places_the_cup_tips_demonstration() -> None:
     (sim/tool_poses.py tool0_transforms) and the job places at its first rollout, as its rpy twin does."""
     from scipy.spatial.transform import Rotation
 
-    from placectl.sim.scene import DEFAULT_CUP_TIP_M
+    from placectl.scenes.description import default_scene
+
+    DEFAULT_CUP_TIP_M = default_scene().gripper_tcp[2]
     from placectl.ur5.tcp import tcp_from_tool0
 
     cup_tip = (0.0, 0.0, DEFAULT_CUP_TIP_M, 0.0, 0.0, 0.0)

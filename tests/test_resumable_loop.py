@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from placectl.search.checkpoint import CheckpointError
+from placectl.search.checkpoint import VERSION, CheckpointError
 from placectl.search.loop import LearnConfig, LearnResult, LearnRun, learn
 from placectl.search.optimizers import make_optimizer
 from placectl.search.params import ParamLayout
@@ -173,7 +173,7 @@ def test_a_run_cannot_start_twice_or_step_before_starting() -> None:
     with pytest.raises(CheckpointError):
         LearnRun.from_bytes(run.to_bytes()[:-5])
     with pytest.raises(CheckpointError, match="refers to builtins.eval"):
-        LearnRun.from_bytes(b"PLCKPT\x01\x00" + b"\x80\x04cbuiltins\neval\n(S'1'\ntR.")
+        LearnRun.from_bytes(b"PLCKPT" + bytes([VERSION, 0]) + b"\x80\x04cbuiltins\neval\n(S'1'\ntR.")
 
 
 @pytest.mark.parametrize(("subspace", "popsize"), [("all", 10), ("goals", 4), ("last", 6)])

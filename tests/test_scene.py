@@ -18,7 +18,7 @@ from placectl.schemas.encode import EncodeOptions
 from placectl.sim.demo_gen import VARIANTS, generate
 from placectl.sim.kinematics import Ur5Kinematics
 from placectl.sim.placement_path import (
-    hook_keyframes,
+    operator_keyframes,
     part_poses_in_jig,
     sample_keyframes,
     straight_keyframes,
@@ -86,8 +86,8 @@ def _commanded(keys, geo, jig=DEFAULT_JIG):
 
 def test_hook_then_turn_places_and_a_straight_approach_does_not(evaluator):
     sim = evaluator.simulator
-    geo = sim.config.geometry
-    hook = sim.run(_commanded(hook_keyframes(geo), geo), DT)
+    geo = sim.config.scene
+    hook = sim.run(_commanded(operator_keyframes(geo), geo), DT)
     assert hook.placed, hook.evaluation.reason
     assert hook.evaluation.peak_force_n < 50 and hook.warnings == 0
     straight = sim.run(_commanded(straight_keyframes(geo), geo), DT)

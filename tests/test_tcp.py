@@ -27,6 +27,7 @@ from placectl.dmp.reach_check import ur5_reach_check
 from placectl.dmp.reading import load_demo
 from placectl.errors import OptionError
 from placectl.robot_program import ProgramInfo, trajectory_json, urscript_movel, urscript_servoj
+from placectl.scenes.description import default_scene
 from placectl.schemas.convert_dmp import sequence_from_model, sequence_to_model
 from placectl.schemas.convert_problem import problem_from_model, problem_to_model
 from placectl.schemas.convert_sim import scene_config_from_model, scene_to_model
@@ -34,16 +35,17 @@ from placectl.schemas.encode import EncodeOptions, ReadOptions
 from placectl.schemas.options import JobOptions
 from placectl.search.job import encode_options_of, problem_of, spec_from_options
 from placectl.search.problem import PRESS_M
-from placectl.sim.jig import JigGeometry
 from placectl.sim.joint_trajectory import joint_trajectory
 from placectl.sim.kinematics import Ur5Kinematics
 from placectl.sim.placement_path import placed_tool_pose
 from placectl.sim.poses import T_from_xyzrpy
 from placectl.sim.rollout import Simulator
 from placectl.sim.rollout_problem import RolloutProblem
-from placectl.sim.scene import DEFAULT_CUP_TIP_M, JigPose, SceneConfig, T_tool0_part, compile_scene
+from placectl.sim.scene import JigPose, SceneConfig, T_tool0_part, compile_scene
 from placectl.sim.tool_poses import tcp_of_tool0, tool0_transforms
 from placectl.ur5.tcp import T_tool0_tcp, tcp_from_tool0, tool0_from_tcp
+
+DEFAULT_CUP_TIP_M = default_scene().gripper_tcp[2]
 
 DEMO = Path(__file__).resolve().parents[1] / "placectl" / "examples" / "demo_clean.csv"
 CUP_TIP = (0.0, 0.0, DEFAULT_CUP_TIP_M, 0.0, 0.0, 0.0)  # the default gripper's cup tip: 0.0565 m below tool0
@@ -104,8 +106,10 @@ def test_tcp_transforms_are_inverse_and_the_flange_is_untouched() -> None:
 
 
 def test_the_gripper_follows_the_tcp_and_the_default_is_the_cup_tip() -> None:
-    np.testing.assert_allclose(T_tool0_part(CUP_TIP), T_tool0_part(), rtol=0, atol=1e-15)
-    T_tcp_part = np.linalg.inv(T_tool0_tcp(TILTED)) @ T_tool0_part(TILTED)  # the part hangs from the TCP as always
+    np.testing.assert_allclose(T_tool0_part(None, CUP_TIP), T_tool0_part(), rtol=0, atol=1e-15)
+    T_tcp_part = np.linalg.inv(T_tool0_tcp(TILTED)) @ T_tool0_part(
+        None, TILTED
+    )  # the part hangs from the TCP as always
     np.testing.assert_allclose(T_tcp_part, np.linalg.inv(T_tool0_tcp(CUP_TIP)) @ T_tool0_part(), atol=1e-15)
     model = compile_scene(SceneConfig(tcp=TILTED))
     cup = model.geom("gripper_cup")  # a cylinder: its axis is its frame's z, half its length size[1]
@@ -118,11 +122,11 @@ def test_the_gripper_follows_the_tcp_and_the_default_is_the_cup_tip() -> None:
 
 
 def test_the_known_target_is_the_tcps_pose_of_the_same_placed_part() -> None:
-    geo, jig = JigGeometry(), JigPose()
+    geo, jig = default_scene(), JigPose(default_scene().fixture_pos_m)
     part = T_from_xyzrpy(placed_tool_pose(geo, jig)) @ T_tool0_part()
     for tcp in TCPS.values():
         target = placed_tool_pose(geo, jig, tcp)
-        np.testing.assert_allclose(tool0_transforms(target, tcp) @ T_tool0_part(tcp), part, atol=1e-12)
+        np.testing.assert_allclose(tool0_transforms(target, tcp) @ T_tool0_part(None, tcp), part, atol=1e-12)
 
 
 def test_the_tcp_crosses_the_wire_with_the_sequence_and_the_scene(cup_tip_demo) -> None:
@@ -139,7 +143,7 @@ def test_a_job_learns_with_the_tcp_its_gripper_and_target(cup_tip_demo) -> None:
     spec = spec_from_options(JobOptions(tcp=TILTED))
     problem = problem_of(encode_demo(cup_tip_demo[0], encode_options_of(spec)), spec)
     assert problem.sequence.tcp == problem.scene.tcp == TILTED
-    target = placed_tool_pose(problem.scene.geometry, problem.scene.jig_pose, TILTED)
+    target = placed_tool_pose(problem.scene.scene, problem.scene.jig_pose, TILTED)
     np.testing.assert_allclose(problem.target_end_pose, target - [0, 0, PRESS_M, 0, 0, 0], atol=1e-12)
     np.testing.assert_allclose(problem.sequence.segments[-1].goal, problem.target_end_pose, atol=0)
     core = RolloutProblem(problem.sequence, problem.demo_pose, problem.target_end_pose, problem.scene)

@@ -11,7 +11,7 @@ import pytest
 
 from placectl.errors import OptionError
 from placectl.sim.cost import CostWeights, force_penalty
-from placectl.sim.placement_path import hook_keyframes, part_poses_in_jig, sample_keyframes, tool_poses
+from placectl.sim.placement_path import operator_keyframes, part_poses_in_jig, sample_keyframes, tool_poses
 from placectl.sim.rollout import Simulator
 from placectl.sim.scene import JigPose, SceneConfig
 from placectl.sim.world_model import moved_jig
@@ -33,7 +33,7 @@ def sim() -> Simulator:
 
 
 def _hook(jig: JigPose, geo) -> np.ndarray:
-    keys = hook_keyframes(geo)
+    keys = operator_keyframes(geo)
     t = np.arange(0.0, keys[-1].t_s + 1.0 + 1e-9, DT)
     return tool_poses(jig, part_poses_in_jig(geo, sample_keyframes(keys, t)))
 
@@ -75,14 +75,14 @@ def test_a_moved_jig_in_the_model_is_the_compiled_scene_of_that_cell(sim):
     world = np.array([0.0015, -0.001, 0.0003, math.radians(0.8), 1.0, 1.0])
     moved = moved_jig(sim.config.jig_pose, world)
     compiled = Simulator(SceneConfig(jig_pose=moved))
-    trajectory = _hook(moved, sim.config.geometry)  # the program that knows where the jig is
+    trajectory = _hook(moved, sim.config.scene)  # the program that knows where the jig is
     perturbed = sim.run(trajectory, DT, world)
     _same_outcome(perturbed, compiled.run(trajectory, DT))
     assert perturbed.placed and perturbed.warnings == 0
 
 
 def test_the_model_is_restored_bitwise_after_any_world(sim):
-    geo = sim.config.geometry
+    geo = sim.config.scene
     nominal_traj = _hook(sim.config.jig_pose, geo)
     before = sim.run(nominal_traj, DT)
     fields = ("body_pos", "body_quat", "geom_friction", "body_mass", "body_inertia", "body_invweight0")
@@ -97,7 +97,7 @@ def test_the_model_is_restored_bitwise_after_any_world(sim):
 
 
 def test_friction_and_mass_reach_the_physics(sim):
-    traj = _hook(sim.config.jig_pose, sim.config.geometry)
+    traj = _hook(sim.config.jig_pose, sim.config.scene)
     nominal = sim.run(traj, DT)
     for world in ([0, 0, 0, 0, 1.6, 1.0], [0, 0, 0, 0, 1.0, 1.8]):
         changed = sim.run(traj, DT, np.array(world, dtype=float))
@@ -105,7 +105,7 @@ def test_friction_and_mass_reach_the_physics(sim):
 
 
 def test_a_jig_the_program_does_not_know_about_is_missed(sim):
-    traj = _hook(sim.config.jig_pose, sim.config.geometry)
+    traj = _hook(sim.config.jig_pose, sim.config.scene)
     far = sim.run(traj, DT, np.array([0.0, 0.006, 0.0, 0.0, 1.0, 1.0]))
     assert not far.placed and far.evaluation.reason
 

@@ -45,7 +45,8 @@ def main(argv: list[str] | None = None) -> int:
         rv = app(args=argv, prog_name="placectl", standalone_mode=False)
         code = int(rv) if isinstance(rv, int) else 0
     except PlaceError as err:
-        print(f"placectl: error: {err}", file=sys.stderr)
+        for line in getattr(err, "problems", None) or (str(err),):  # a SceneError: one line per problem
+            print(f"placectl: error: {line}", file=sys.stderr)
         code = int(err.exit_code)
     except Abort:
         print("placectl: aborted", file=sys.stderr)

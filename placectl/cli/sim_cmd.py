@@ -3,6 +3,7 @@ learned results: sim_replay.py)."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import typer
@@ -11,6 +12,7 @@ from placectl.cli.app import app
 from placectl.cli.common import build_options, note, parse_floats, print_json, read_demo_files
 from placectl.cli.encode_cmd import max_demo_bytes
 from placectl.cli.option_flags import option_flags
+from placectl.cli.scene_option import SCENE_OPTION, load_scene_option
 from placectl.errors import OptionError
 from placectl.schemas.options import MAX_SEED, MAX_VALIDATION_WORLDS, Tolerances
 from placectl.schemas.orientation import ORIENTATION_HELP
@@ -50,6 +52,7 @@ def simulate(
     seed: int = typer.Option(0, "--seed", help="seed of the worlds (a job's seed and --worlds M: its validation's)"),
     as_json: bool = typer.Option(False, "--json", help="print JSON on stdout"),
     render: Path | None = typer.Option(None, "--render", help="write a PNG of the final state (nominal world)"),
+    scene: Path | None = SCENE_OPTION,
     read: ReadOptions | None = None,
     tolerances: Tolerances | None = None,
 ) -> None:
@@ -72,6 +75,9 @@ def simulate(
     if render is not None and not uncertainty.nominal:
         raise OptionError("--render draws the nominal world: leave out the tolerances to use it")
     replay = _replay(demo, result_path, jig_offset_m, split, read, orientation)
+    scene_file = load_scene_option(scene)
+    if scene_file is not None:
+        replay = dataclasses.replace(replay, scene_file=scene_file)
     evaluator = SampleEvaluator(replay.scene())
     if not uncertainty.nominal:
         out = world_rows(uncertainty, worlds, seed, evaluator, replay)
@@ -168,8 +174,10 @@ def demo_generate(
     fmt: str = typer.Option("ur", "--format", help="ur (timestamp,x,y,z,rx,ry,rz) | rtde"),
     out: Path = typer.Option(..., "-o", "--out", help="file to write"),
     as_json: bool = typer.Option(False, "--json", help="print what was written as JSON on stdout"),
+    scene: Path | None = SCENE_OPTION,
 ) -> None:
-    """Write a human-like teach-in recording of the placement, made by driving the simulated scene."""
+    """Write a human-like teach-in recording of the placement, made by driving the simulated scene (the scene
+    file's operator keyframes)."""
     import numpy as np
 
     from placectl.dmp.synthetic import write_demo
@@ -180,7 +188,10 @@ def demo_generate(
     if seed < 0:
         raise OptionError(f"--seed must be a non-negative integer; got {seed}")
     rng = np.random.default_rng(seed)
-    demo = generate(variant, rng)
+    from placectl.sim.scene import SceneConfig
+
+    scene_file = load_scene_option(scene)
+    demo = generate(variant, rng, None if scene_file is None else SceneConfig(scene=scene_file))
     quirks = {"flip"} if fmt == "ur" else {"duplicates", "rtde_extra_columns"}
     data = write_demo(demo.t_s, demo.pose, fmt=fmt, rng=rng, quirks=quirks)
     out.write_bytes(data)

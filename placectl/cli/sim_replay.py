@@ -17,6 +17,7 @@ import numpy as np
 
 from placectl.dmp.dmp import DmpSequence
 from placectl.dmp.plan import Planner
+from placectl.scenes.description import SceneDescription, default_scene
 from placectl.sim.compliance import compliance_of
 from placectl.sim.samples import SampleEvaluator
 from placectl.sim.scene import JigPose, SceneConfig
@@ -34,11 +35,13 @@ class Replay:
     jig_offset_m: tuple[float, float, float]
     source: str
     compliant_s: float | None = None  # the compliant final approach the result was learned with
+    scene_file: SceneDescription | None = None  # the scene (None: the cover and jig)
 
     def scene(self) -> SceneConfig:
         """The nominal scene of the replay: the jig where the job had it, the job's compliance, the sequence's TCP."""
-        jig = JigPose().moved(np.asarray(self.jig_offset_m))
-        return SceneConfig(jig_pose=jig, compliance=compliance_of(self.compliant_s), tcp=self.sequence.tcp)
+        scene = self.scene_file or default_scene()
+        jig = JigPose(scene.fixture_pos_m, scene.fixture_yaw_rad).moved(np.asarray(self.jig_offset_m))
+        return SceneConfig(jig_pose=jig, scene=scene, compliance=compliance_of(self.compliant_s), tcp=self.sequence.tcp)
 
 
 def replay_of_result(path: Path, jig_offset_m: tuple[float, float, float] | None) -> Replay:

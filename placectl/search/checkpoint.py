@@ -32,7 +32,7 @@ import pickle
 import types
 
 MAGIC = b"PLCKPT"
-VERSION = 1
+VERSION = 2  # 2: a SceneConfig holds its scene file (issue 14); 1: the cover built in code
 SIG_BYTES = 32
 PROTOCOL = 5
 
@@ -61,7 +61,11 @@ ALLOWED_GLOBALS: frozenset[tuple[str, str]] = frozenset(
         ("placectl.search.problem", "Problem"),
         ("placectl.dmp.dmp", "DmpSegment"),
         ("placectl.dmp.dmp", "DmpSequence"),
-        ("placectl.sim.jig", "JigGeometry"),
+        ("placectl.scenes.bundle", "SceneBundle"),
+        *(
+            ("placectl.scenes.description", n)
+            for n in ("SceneDescription", "Mesh", "JointCondition", "PointsCondition", "ContactCondition", "Operator")
+        ),
         ("placectl.sim.robot_model", "Ur5SimOptions"),
         ("placectl.sim.scene", "JigPose"),
         ("placectl.sim.scene", "SceneConfig"),

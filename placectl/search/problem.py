@@ -26,6 +26,7 @@ import numpy as np
 from placectl.dmp.dmp import DmpSequence
 from placectl.dmp.orientation import chart_of
 from placectl.dmp.pose import ANGLE_DOFS, POSITION_DOFS
+from placectl.scenes.description import SceneDescription, default_scene
 from placectl.schemas.options import DEFAULTS
 from placectl.sim.compliance import compliance_of
 from placectl.sim.placement_path import placed_tool_pose
@@ -78,12 +79,19 @@ def prepare(
     jig_offset_m=(0.0, 0.0, 0.0),
     demo_jig: JigPose | None = None,
     spread: np.ndarray | None = None,
+    scene: SceneDescription | None = None,
 ) -> Problem:
     """Apply the switches to an encoded demonstration recorded at ``demo_jig`` (default: the scene's JigPose()),
-    for a jig now moved by ``jig_offset_m`` (3,) [m]."""
-    demo_jig = JigPose() if demo_jig is None else demo_jig
+    for a jig now moved by ``jig_offset_m`` (3,) [m], in ``scene`` (default: the cover and jig)."""
+    scene_file = scene or default_scene()
+    demo_jig = JigPose(scene_file.fixture_pos_m, scene_file.fixture_yaw_rad) if demo_jig is None else demo_jig
     offset = np.asarray(jig_offset_m, dtype=float)
-    scene = SceneConfig(jig_pose=demo_jig.moved(offset), compliance=compliance_of(switches.compliant_s), tcp=seq.tcp)
+    scene = SceneConfig(
+        jig_pose=demo_jig.moved(offset),
+        scene=scene_file,
+        compliance=compliance_of(switches.compliant_s),
+        tcp=seq.tcp,
+    )
     demo_pose = np.asarray(demo_pose, dtype=float).copy()
     target = demo_pose[-1].copy()
     if switches.jig_frame and np.any(offset):
@@ -93,7 +101,7 @@ def prepare(
         demo_pose[:, POSITION_DOFS] += blend[:, None] * offset[None]
         target[POSITION_DOFS] += offset
     if switches.known_target:
-        target = placed_tool_pose(scene.geometry, scene.jig_pose, scene.tcp)  # of the sequence's TCP
+        target = placed_tool_pose(scene.scene, scene.jig_pose, scene.tcp)  # of the sequence's TCP
         target[2] -= PRESS_M  # the jig's z is the base frame's z (the jig only turns about z)
         if seq.orientation == "quat":  # into the chart: the rotation vector from q_ref, no branch to choose
             target = chart_of(seq).from_xyzrpy(target)

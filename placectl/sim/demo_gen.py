@@ -23,10 +23,12 @@ import numpy as np
 
 from placectl.dmp.rotations import quat_to_rpy
 from placectl.errors import OptionError, PlaceError
+from placectl.scenes.description import Keyframe
 from placectl.sim.placement_path import (
-    HookTiming,
-    Keyframe,
-    hook_keyframes,
+    Timing,
+    nominal_timing,
+    operator_keyframes,
+    operator_of,
     part_poses_in_jig,
     sample_keyframes,
     tool_poses,
@@ -40,7 +42,6 @@ NOISE_POS_M = 0.004  # sigma of the white noise of the noisy variant (vision-lik
 NOISE_ROT_RAD = 0.04
 PARTIAL_FRACTION = 0.55  # of the final turning movement recorded in the partial variant
 SHIFT_M = (0.02, 0.0, 0.0)
-PRESS_M = 0.0005  # the operator presses this far past the click
 
 
 @dataclass(frozen=True)
@@ -55,16 +56,16 @@ class GeneratedDemo:
     notes: tuple[str, ...]
 
 
-def human_timing(rng: np.random.Generator) -> HookTiming:
-    base = HookTiming()
-    scale = rng.uniform(0.85, 1.15, 4)
-    return HookTiming(
-        approach_s=base.approach_s * scale[0],
-        descend_s=base.descend_s * scale[1],
-        hook_s=base.hook_s * scale[2],
-        turn_s=base.turn_s * scale[3],
-        pauses_s=tuple(float(p) for p in np.asarray(base.pauses_s) * rng.uniform(0.6, 1.4, 3)),
-    )
+def human_timing(scene, rng: np.random.Generator) -> Timing:
+    """The scene's operator timing as a person varies it: each move 0.85-1.15x, each pause 0.6-1.4x as long."""
+    base = nominal_timing(operator_of(scene))
+    scale = rng.uniform(0.85, 1.15, len(base.durations_s))
+    paused = [k for k, p in enumerate(base.pauses_s) if p > 0]
+    pause_scale = rng.uniform(0.6, 1.4, len(paused))
+    pauses = list(base.pauses_s)
+    for k, f in zip(paused, np.asarray([base.pauses_s[k] for k in paused]) * pause_scale):
+        pauses[k] = float(f)
+    return Timing(tuple(d * f for d, f in zip(base.durations_s, scale)), tuple(pauses))
 
 
 def generate(
@@ -75,14 +76,17 @@ def generate(
         raise OptionError(f"--variant must be one of {', '.join(VARIANTS)}; got {variant!r}")
     scene = scene or SceneConfig()
     sim = simulator or Simulator(scene)
-    geo = scene.geometry
     still_start_s, still_tail_s = rng.uniform(0.8, 1.2), rng.uniform(1.2, 1.8)
-    keys = hook_keyframes(geo, human_timing(rng), start_s=still_start_s)
+    keys = operator_keyframes(scene.scene, human_timing(scene.scene, rng), start_s=still_start_s)
     last = keys[-1]
-    keys[-1] = Keyframe(last.t_s, last.hinge_y_m, last.hinge_z_m - PRESS_M, last.tilt_rad, last.yaw_rad)
+    pressed = list(last.values)
+    pressed[2] -= operator_of(scene.scene).press_m
+    keys[-1] = Keyframe(last.t_s, tuple(pressed))
     dt = 1.0 / RATE_HZ
     t_move = np.arange(0.0, keys[-1].t_s + 0.2 + 1e-9, dt)
-    commanded = tool_poses(scene.jig_pose, part_poses_in_jig(geo, sample_keyframes(keys, t_move)))
+    commanded = tool_poses(
+        scene.jig_pose, part_poses_in_jig(scene.scene, sample_keyframes(keys, t_move)), scene=scene.scene
+    )
     outcome = sim.run(commanded, dt)
     if not outcome.placed:
         raise PlaceError(

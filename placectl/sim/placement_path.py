@@ -1,17 +1,20 @@
-"""The placement movement an operator makes, as keyframes of the part in the jig frame.
+"""The placement movement an operator makes, as keyframes of the part in the fixture frame (the scene file's
+``operator``).
 
-The part's pose is written through its hinge (the rounded front edge): hinge position (y, z) in the
-jig frame J, tilt about x (positive lifts the back) and yaw about z. The successful movement, as the
-thesis's operator did it (8.2.1, Fig. 8-7: a yaw change, a roll change, then the turning click):
+A keyframe is the part's pivot (a point of the part, for the cover its hinge: the rounded front edge) at a
+position in the fixture frame F, and the part's roll, pitch, yaw in F (R = Rz(yaw) Ry(pitch) Rx(roll)): roll
+and pitch turn the part about the pivot, yaw about the vertical through the part frame's origin. Between
+keyframes each of the six values follows a minimum-jerk profile. The cover's movement, as the thesis's operator
+did it (8.2.1, Fig. 8-7: a yaw change, a roll change, then the turning click):
 
 1. approach with the part tilted and turned: the yaw change;
 2. bring the hinge down behind the lip, still tilted: the first roll change;
 3. slide the hinge forward under the lip (the hook);
 4. turn the part down about the hinge until the back clicks under the latch: the big roll change.
 
-``straight_keyframes`` goes from the same start directly to the placed pose (no hook); the tests and
-the demo generator use it to show that the placement depends on the movement. Poses of tool0 in UR's
-base frame follow from T_base_tool0 = T_base_jig T_jig_part T_part_tool0 (scene.py).
+``straight_keyframes`` goes from the same start directly to the last keyframe in one move; the tests use it to
+show that the placement depends on the movement. Poses of tool0 in UR's base frame follow from
+T_base_tool0 = T_base_jig T_jig_part T_part_tool0 (scene.py).
 """
 
 from __future__ import annotations
@@ -22,68 +25,57 @@ from dataclasses import dataclass
 import numpy as np
 
 from placectl.dmp.rotations import matrix_to_rpy
-from placectl.sim.jig import JigGeometry, hinge_to_part_centre
+from placectl.scenes.description import Keyframe, Operator, SceneDescription, default_scene
 from placectl.sim.scene import JigPose, T_tool0_part
 from placectl.ur5.tcp import T_tool0_tcp, Tcp
 
-
-@dataclass(frozen=True)
-class Keyframe:
-    """Part pose at time t_s: hinge (y, z) [m] in J, tilt and yaw [rad]."""
-
-    t_s: float
-    hinge_y_m: float
-    hinge_z_m: float
-    tilt_rad: float
-    yaw_rad: float
-
-    def values(self) -> np.ndarray:
-        return np.array([self.hinge_y_m, self.hinge_z_m, self.tilt_rad, self.yaw_rad])
+__all__ = ["Keyframe", "Timing", "operator_keyframes", "straight_keyframes", "sample_keyframes"]
 
 
 @dataclass(frozen=True)
-class HookTiming:
-    """Durations [s] of the four sub-movements and the pauses between them."""
+class Timing:
+    """Durations [s] of the operator's moves and the pauses after them (one per move)."""
 
-    approach_s: float = 2.2
-    descend_s: float = 1.0
-    hook_s: float = 1.0
-    turn_s: float = 1.8
-    pauses_s: tuple[float, float, float] = (0.35, 0.3, 0.35)
+    durations_s: tuple[float, ...]
+    pauses_s: tuple[float, ...]
 
 
-HOOK_TILT_RAD = math.radians(28.0)
-START_YAW_RAD = math.radians(15.0)
+def operator_of(scene: SceneDescription) -> Operator:
+    from placectl.errors import SceneError
+
+    if scene.operator is None:
+        raise SceneError(
+            [f"{scene.bundle.source}: field operator: missing; demo generation needs the operator's keyframes"]
+        )
+    return scene.operator
 
 
-def hook_keyframes(geo: JigGeometry, timing: HookTiming = HookTiming(), *, start_s: float = 0.0) -> list[Keyframe]:
-    """Keyframes of the successful hook-then-turn movement, starting at start_s."""
-    r = geo.hinge_radius_m
-    y_final = -0.5 * geo.part_length_m + r
-    y_pre = y_final + geo.lip_overhang_m + geo.front_clearance_m + 0.0015
-    z_rest = r + 0.0003  # just above the jig's face while sliding
-    th = HOOK_TILT_RAD
+def nominal_timing(operator: Operator) -> Timing:
+    return Timing(tuple(m[0] for m in operator.moves), tuple(m[1] for m in operator.moves))
+
+
+def operator_keyframes(
+    scene: SceneDescription, timing: Timing | None = None, *, start_s: float = 0.0
+) -> list[Keyframe]:
+    """Keyframes of the scene's operator movement, starting at start_s: the start, then each move's end and, after
+    a pause, the same pose again."""
+    op = operator_of(scene)
+    timing = timing or nominal_timing(op)
     t = start_s
-    keys = [Keyframe(t, y_pre + 0.012, r + 0.06, th, START_YAW_RAD)]
-    steps = [
-        (timing.approach_s, Keyframe(0, y_pre, r + 0.012, th, 0.0)),
-        (timing.descend_s, Keyframe(0, y_pre, z_rest, th, 0.0)),
-        (timing.hook_s, Keyframe(0, y_final, z_rest, th, 0.0)),
-        (timing.turn_s, Keyframe(0, y_final, r, 0.0, 0.0)),
-    ]
-    for k, (duration, key) in enumerate(steps):
+    keys = [Keyframe(t, op.start)]
+    for (_, _, values), duration, pause in zip(op.moves, timing.durations_s, timing.pauses_s):
         t += duration
-        keys.append(Keyframe(t, key.hinge_y_m, key.hinge_z_m, key.tilt_rad, key.yaw_rad))
-        if k < len(timing.pauses_s):
-            t += timing.pauses_s[k]
-            keys.append(Keyframe(t, key.hinge_y_m, key.hinge_z_m, key.tilt_rad, key.yaw_rad))
+        keys.append(Keyframe(t, values))
+        if pause > 0:
+            t += pause
+            keys.append(Keyframe(t, values))
     return keys
 
 
-def straight_keyframes(geo: JigGeometry, duration_s: float = 6.0) -> list[Keyframe]:
-    """From the hook movement's start straight to the placed pose, in one minimum-jerk move."""
-    first, last = hook_keyframes(geo)[0], hook_keyframes(geo)[-1]
-    return [first, Keyframe(duration_s, last.hinge_y_m, last.hinge_z_m, last.tilt_rad, last.yaw_rad)]
+def straight_keyframes(scene: SceneDescription, duration_s: float = 6.0) -> list[Keyframe]:
+    """From the operator's start straight to the last keyframe, in one minimum-jerk move."""
+    op = operator_of(scene)
+    return [Keyframe(0.0, op.start), Keyframe(duration_s, op.moves[-1][2])]
 
 
 def min_jerk(u: np.ndarray) -> np.ndarray:
@@ -92,32 +84,39 @@ def min_jerk(u: np.ndarray) -> np.ndarray:
 
 
 def sample_keyframes(keys: list[Keyframe], t_s: np.ndarray) -> np.ndarray:
-    """(T,) times -> (T, 4) hinge y, z, tilt, yaw; minimum-jerk between keyframes, held outside."""
-    out = np.repeat(keys[0].values()[None], t_s.size, axis=0)
+    """(T,) times -> (T, 6) pivot x, y, z [m], roll, pitch, yaw [rad]; minimum-jerk between keyframes, held outside."""
+    first = np.asarray(keys[0].values, dtype=float)
+    out = np.repeat(first[None], t_s.size, axis=0)
     for a, b in zip(keys, keys[1:]):
         u = min_jerk((t_s - a.t_s) / max(b.t_s - a.t_s, 1e-9))
-        out += u[:, None] * (b.values() - a.values())[None]
+        out += u[:, None] * (np.asarray(b.values) - np.asarray(a.values))[None]
     return out
 
 
-def part_poses_in_jig(geo: JigGeometry, hinge: np.ndarray) -> np.ndarray:
-    """(T, 4) hinge y, z, tilt, yaw -> (T, 4, 4) T_jig_part (yaw about the part's centre)."""
-    T = np.zeros((hinge.shape[0], 4, 4))
-    for i, (hy, hz, tilt, yaw) in enumerate(hinge):
-        cy, cz = hinge_to_part_centre(geo, hy, hz, tilt)
-        ct, st, cw, sw = math.cos(tilt), math.sin(tilt), math.cos(yaw), math.sin(yaw)
+def part_poses_in_jig(scene: SceneDescription, values: np.ndarray) -> np.ndarray:
+    """(T, 6) keyframe values -> (T, 4, 4) T_jig_part: R = Rz(yaw) Ry(pitch) Rx(roll), the part's origin at
+    pivot - Ry Rx p_pivot (roll and pitch about the pivot, yaw about the origin's vertical)."""
+    p = np.asarray(operator_of(scene).pivot_m, dtype=float)
+    T = np.zeros((values.shape[0], 4, 4))
+    for i, (x, y, z, roll, pitch, yaw) in enumerate(values):
+        cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+        cw, sw = math.cos(yaw), math.sin(yaw)
         Rz = np.array([[cw, -sw, 0.0], [sw, cw, 0.0], [0.0, 0.0, 1.0]])
-        Rx = np.array([[1.0, 0.0, 0.0], [0.0, ct, -st], [0.0, st, ct]])
-        T[i, :3, :3] = Rz @ Rx
-        T[i, :3, 3] = (0.0, cy, cz)
+        Ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+        Rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+        tilt = Ry @ Rx
+        T[i, :3, :3] = Rz @ tilt
+        T[i, :3, 3] = np.array([x, y, z]) - tilt @ p
         T[i, 3, 3] = 1.0
     return T
 
 
-def tool_poses(jig: JigPose, T_jig_part: np.ndarray, tcp: Tcp | None = None) -> np.ndarray:
+def tool_poses(
+    jig: JigPose, T_jig_part: np.ndarray, tcp: Tcp | None = None, scene: SceneDescription | None = None
+) -> np.ndarray:
     """(T, 4, 4) part poses in J -> (T, 6) tool0 x, y, z [m], roll, pitch, yaw [rad] in UR's base frame,
     angles unwrapped along the trajectory; with a TCP (scene.py), the TCP's poses instead."""
-    T_part_tool = np.linalg.inv(T_tool0_part(tcp))
+    T_part_tool = np.linalg.inv(T_tool0_part(scene, tcp))
     if tcp is not None:
         T_part_tool = T_part_tool @ T_tool0_tcp(tcp)
     T_base_tool = jig.T_base_jig()[None] @ T_jig_part @ T_part_tool[None]
@@ -125,7 +124,8 @@ def tool_poses(jig: JigPose, T_jig_part: np.ndarray, tcp: Tcp | None = None) -> 
     return np.column_stack([T_base_tool[:, :3, 3], rpy])
 
 
-def placed_tool_pose(geo: JigGeometry, jig: JigPose, tcp: Tcp | None = None) -> np.ndarray:
-    """(6,) tool0 pose (the TCP's, with one) when the part is placed: the target of the Table 7-1 pre-check."""
-    hinge = hook_keyframes(geo)[-1].values()[None]
-    return tool_poses(jig, part_poses_in_jig(geo, hinge), tcp)[0]
+def placed_tool_pose(scene: SceneDescription | None, jig: JigPose, tcp: Tcp | None = None) -> np.ndarray:
+    """(6,) tool0 pose (the TCP's, with one) when the part is at the scene's placed pose: the target of the
+    Table 7-1 pre-check."""
+    scene = scene or default_scene()
+    return tool_poses(jig, np.asarray(scene.T_fixture_placed)[None], tcp, scene)[0]

@@ -33,7 +33,6 @@ from placectl.sim.scene import (
     TOUCH_SENSOR,
     WELD,
     SceneConfig,
-    T_tool0_part,
     compile_scene,
 )
 from placectl.sim.tool_poses import tcp_of_tool0, tool0_transforms
@@ -47,7 +46,7 @@ CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE
 @dataclass(frozen=True)
 class SimOptions:
     settle_s: float = 0.6  # after release [s]
-    force_bound_n: float = 100.0  # peak contact force on the part for a placement to count [N]
+    force_bound_n: float | None = None  # peak contact force on the part for a placement to count [N]; None: the scene's
     ik: IkOptions = field(default_factory=IkOptions)
 
 
@@ -119,7 +118,8 @@ class Simulator:
         touch = sensordata[:, m.sensor(TOUCH_SENSOR).adr[0]]
         mujoco.mj_setState(m, self.data, state[-1], STATE_SPEC)
         mujoco.mj_forward(m, self.data)
-        evaluation = evaluate_final_state(m, self.data, config, float(touch.max()), self.options.force_bound_n)
+        bound = config.scene.force_bound_n if self.options.force_bound_n is None else self.options.force_bound_n
+        evaluation = evaluate_final_state(m, self.data, config, float(touch.max()), bound)
         warnings = int(sum(w.number for w in self.data.warning))
         executed = tcp_of_tool0(
             sensordata[rows, pos_adr : pos_adr + 3], sensordata[rows, quat_adr : quat_adr + 4], config.tcp
@@ -145,7 +145,7 @@ class Simulator:
         d.qpos[self._qpos_ids] = q_cmd[0]
         d.qvel[self._qpos_ids] = dq_cmd[0]
         mujoco.mj_kinematics(m, d)
-        T_base_part = _tool0_pose(m, d) @ T_tool0_part(self.config.tcp)
+        T_base_part = _tool0_pose(m, d) @ self.config.T_tool0_part()
         d.qpos[self._part_qpos : self._part_qpos + 3] = T_base_part[:3, 3]
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, T_base_part[:3, :3].ravel())

@@ -48,7 +48,7 @@ def evaluator_options(problem) -> EvaluatorOptions:
     cost = CostWeights(
         jerk_weight=problem.jerk_weight, force_limit_n=problem.force_limit_n, force_weight=problem.force_weight
     )
-    return EvaluatorOptions(shaping=problem.shaping, cost=cost)
+    return EvaluatorOptions(shaping=problem.shaping, cost=cost, margins=Margins(*problem.scene.scene.margins))
 
 
 class SampleEvaluator:
