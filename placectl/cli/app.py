@@ -35,7 +35,16 @@ def _root() -> None:
 
 
 def _register() -> None:
-    from placectl.cli import encode_cmd, export_cmd, jobs_cmd, learn_cmd, result_cmd, sim_cmd, up_cmd  # noqa: F401  (registers commands)
+    from placectl.cli import (  # noqa: F401  (registers commands)
+        encode_cmd,
+        export_cmd,
+        jobs_cmd,
+        learn_cmd,
+        result_cmd,
+        scene_cmd,
+        sim_cmd,
+        up_cmd,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

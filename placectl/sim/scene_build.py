@@ -4,7 +4,9 @@ An MJCF part or fixture is parsed from its bytes (``MjSpec.from_string`` with th
 path is opened) and its one top-level body attached under a prefix (``part:``, ``fixture:``), then renamed
 ``part`` and ``jig``; the names a scene file uses (capture joints and geoms) are the MJCF's own, looked up with
 :func:`element_name`. A part or fixture made of meshes becomes one body of mesh geoms with the scene's contact
-settings; a part's mass is spread over its meshes by volume (MuJoCo's density per geom), or its inertia given.
+settings; a part's mass is that of its meshes at one uniform density (MuJoCo's inertia of each mesh itself,
+``inertia="exact"``: a closed surface), or, with ``inertia`` given, those principal moments about the meshes'
+centroid along the part frame's axes (scene_meshes.py measures the volumes).
 
 Every geom of the part and of the fixture gets the collision bits of its role (below); everything else (solref,
 solimp, friction, masses, joints, springs) is the MJCF's own. MuJoCo collides a mesh by its convex hull.
@@ -15,11 +17,10 @@ from __future__ import annotations
 import posixpath
 
 import mujoco
-import numpy as np
 
 from placectl.errors import SceneError
 from placectl.scenes.description import SceneDescription
-from placectl.scenes.frames import rpy_matrix
+from placectl.sim.scene_meshes import CONVEX, EXACT, add_mesh_asset, part_solid, quat_wxyz
 
 # contype / conaffinity bits: arm and gripper touch the fixture only; the part touches fixture and floor;
 # the floor touches the part only (an infinite plane against every arm mesh costs ~5 us a step).
@@ -34,12 +35,6 @@ FIXTURE_PREFIX = "fixture:"
 def element_name(role_prefix: str, name: str) -> str:
     """The compiled model's name of an MJCF element ``name`` of the part (PART_PREFIX) or fixture."""
     return role_prefix + name
-
-
-def _quat(rpy_rad) -> list[float]:
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, rpy_matrix(rpy_rad).ravel())
-    return q.tolist()
 
 
 def _assets(desc: SceneDescription, owner: str) -> dict[str, bytes]:
@@ -76,15 +71,15 @@ def _one_line(err: BaseException) -> str:
 
 
 def _mesh_geoms(spec: mujoco.MjSpec, body: mujoco.MjsBody, desc: SceneDescription, meshes, prefix: str, rgba):
+    """One mesh geom per piece with the scene's contact settings (a part's meshes: inertia from the mesh itself)."""
     solref, solimp, friction = desc.contact
+    inertia = EXACT if prefix == PART_PREFIX else CONVEX
     geoms = []
     for k, m in enumerate(meshes):
         name = f"{prefix}mesh{k}"
-        spec.assets[m.file] = desc.bundle.file(m.file)
-        asset = spec.add_mesh(name=name, file=m.file)
-        asset.scale = [m.scale] * 3
+        add_mesh_asset(spec, desc, m, name, inertia)
         g = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name)
-        g.pos, g.quat = list(m.pos_m), _quat(m.rpy_rad)
+        g.pos, g.quat = list(m.pos_m), quat_wxyz(m.rpy_rad)
         g.solref, g.solimp, g.friction, g.condim, g.rgba = list(solref), list(solimp), list(friction), 3, rgba
         geoms.append(g)
     return geoms
@@ -101,12 +96,13 @@ def add_part(spec: mujoco.MjSpec, desc: SceneDescription, name: str) -> mujoco.M
         body.pos, body.quat = [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]
     else:
         body = spec.worldbody.add_body(name=name)
-        geoms = _mesh_geoms(spec, body, desc, desc.part_meshes, PART_PREFIX, [0.9, 0.8, 0.2, 1])
-        for g in geoms:
-            g.mass = float(desc.part_mass_kg) / len(geoms)  # refined by volume in check.py's report only
-        if desc.part_inertia is not None:
+        solid = part_solid(desc)
+        for g in _mesh_geoms(spec, body, desc, desc.part_meshes, PART_PREFIX, [0.9, 0.8, 0.2, 1]):
+            g.density = float(desc.part_mass_kg) / solid.volume_m3  # the mass at uniform density
+        if desc.part_inertia is not None:  # principal moments about the centroid, axes along the part frame's
             body.explicitinertial = True
             body.mass = float(desc.part_mass_kg)
+            body.ipos, body.iquat = list(solid.centre_m), [1.0, 0.0, 0.0, 0.0]
             body.inertia = list(desc.part_inertia)
     body.add_freejoint(name=name)
     _set_bits(body, PART_BITS)

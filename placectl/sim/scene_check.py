@@ -1,0 +1,223 @@
+"""Checking a scene before anything runs (issue 14, point 2): every problem found, one line each, and the figures.
+
+:func:`check_path` reads a scene file (every missing or oversized file, placectl/scenes/check.py) and
+:func:`check_scene` checks its description, in this order (a step that cannot go on without the one before
+stops there):
+
+1. meshes: each one compiled alone by MuJoCo (STL, OBJ: readable, a volume); a non-convex mesh refused unless
+   its entry says ``non_convex: hull`` (placectl/scenes/check.py);
+2. the whole scene compiles (scene.py: the UR5, the gripper, the part, the fixture);
+3. capture conditions name joints (slide or hinge) and geoms of the part or fixture (the names there are listed);
+4. the part at its placed pose, released, the arm at home: the clearance to the fixture (``mj_geomDistance``
+   between every part geom and every fixture geom, the stand's post included), penetration deeper than
+   PENETRATION_M refused; then :data:`STEP_S` of stepping, any MuJoCo warning refused;
+5. reach: the TCP holding the part at its placed pose and at the operator's start, through the grasp.
+
+About 0.1 s for the bundled cover scene once MuJoCo is imported.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from placectl.errors import SceneError
+from placectl.scenes.bundle import DEFAULT_MAX_SCENE_BYTES, read_bundle, scene_format
+from placectl.scenes.check import PENETRATION_M, SceneReport, file_problems, mesh_problem, reach_problems
+from placectl.scenes.description import ContactCondition, JointCondition, SceneDescription, describe
+from placectl.scenes.document import document_files, parse_document
+from placectl.sim.evaluate import element_id
+from placectl.sim.placement_path import part_poses_in_jig
+from placectl.sim.scene import JIG, PART, SceneConfig, compile_scene
+from placectl.sim.scene_build import FIXTURE_PREFIX, PART_PREFIX
+from placectl.sim.scene_meshes import measure_mesh
+from placectl.sim.scene_state import part_state, placed_part_pose
+
+STEP_S = 1.0
+DISTMAX_M = 0.05  # clearance is searched within this distance
+JOINT_TYPES = {0: "free", 1: "ball", 2: "slide", 3: "hinge"}
+JOINT_DOFS = {0: 6, 1: 3, 2: 1, 3: 1}
+
+
+def check_path(path: str | Path, max_bytes: int = DEFAULT_MAX_SCENE_BYTES) -> SceneReport:
+    """Read the scene file at ``path`` and its files, then :func:`check_scene`."""
+    path = Path(path)
+    try:
+        bundle = read_bundle(path, max_bytes)
+    except SceneError as err:
+        return SceneReport(str(path), tuple(_every_file_problem(path, max_bytes) or err.problems))
+    return check_scene(describe(bundle))
+
+
+def _every_file_problem(path: Path, max_bytes: int) -> list[str]:
+    """Every missing or oversized file the document names (read_bundle reports the first); [] if the document
+    itself cannot be read or parsed (read_bundle's error says why)."""
+    try:
+        document = path.read_bytes()
+        doc = parse_document(str(path), scene_format(str(path)), document)
+    except (OSError, SceneError):
+        return []
+    return file_problems(path, document_files(doc), max_bytes, len(document))
+
+
+def check_scene(desc: SceneDescription) -> SceneReport:
+    """Every problem of a described scene and its figures (module docstring)."""
+    src = desc.bundle.source
+    fixed = {"fixture_pos_m": desc.fixture_pos_m, "fixture_yaw_rad": desc.fixture_yaw_rad}
+    fixed["force_bound_n"] = desc.force_bound_n
+    problems, notes = _mesh_checks(desc)
+    if any("MuJoCo cannot use" in p or "expected a closed surface" in p for p in problems):
+        return SceneReport(src, tuple(problems), notes=tuple(notes), **fixed)
+    config = SceneConfig(scene=desc)
+    try:
+        model = compile_scene(config)
+    except SceneError as err:
+        return SceneReport(src, (*problems, *err.problems), notes=tuple(notes), **fixed)
+    except ValueError as err:  # MuJoCo's compiler
+        line = f"{src}: the scene's model does not compile ({' '.join(str(err).split())})"
+        return SceneReport(src, (*problems, line), notes=tuple(notes), **fixed)
+    problems += _capture_problems(model, desc)
+    joints = _fixture_joints(model)
+    data = part_state(model, config, placed_part_pose(config), hold=False)
+    clearance_m, pair = _clearance(model, data)
+    if clearance_m is not None and clearance_m < -PENETRATION_M:
+        problems.append(
+            f"{src}: field placed.pose: the part collides with the fixture there (part {pair[0]} "
+            f"{-clearance_m * 1e3:.2f} mm into fixture {pair[1]}); expected at most {PENETRATION_M * 1e3:g} mm"
+        )
+    problems += _step_problems(model, data, src, notes)
+    problems += reach_problems(src, _reach_poses(config), config.gripper_tcp)
+    return SceneReport(
+        src,
+        tuple(problems),
+        part_mass_kg=float(model.body_subtreemass[model.body(PART).id]),
+        fixture_joints=tuple((name, kind) for name, kind, _ in joints),
+        fixture_dof=sum(n for _, _, n in joints),
+        clearance_mm=None if clearance_m is None else clearance_m * 1e3,
+        clearance_geoms=pair,
+        notes=tuple(notes),
+        **fixed,
+    )
+
+
+def _mesh_checks(desc: SceneDescription) -> tuple[list[str], list[str]]:
+    problems, notes = [], []
+    for owner, meshes in (("part", desc.part_meshes), ("fixture", desc.fixture_meshes)):
+        for k, mesh in enumerate(meshes):
+            field = f"{owner}.meshes[{k}].file"
+            try:
+                measured = measure_mesh(desc, mesh, field)
+            except SceneError as err:
+                problems += err.problems
+                continue
+            problem, note = mesh_problem(desc.bundle.source, field, mesh, measured.volume_m3, measured.hull_m3)
+            problems += [problem] if problem else []
+            notes += [note] if note else []
+    return problems, notes
+
+
+def _user_name(model: mujoco.MjModel, objtype: mujoco.mjtObj, i: int) -> str:
+    name = mujoco.mj_id2name(model, objtype, i) or f"#{i}"
+    for prefix in (PART_PREFIX, FIXTURE_PREFIX):
+        if name.startswith(prefix):
+            return name[len(prefix) :]
+    return name
+
+
+def _named(model: mujoco.MjModel, objtype: mujoco.mjtObj, count: int) -> list[str]:
+    """The part's and fixture's element names of a type, as the scene file writes them."""
+    out = []
+    for i in range(count):
+        name = mujoco.mj_id2name(model, objtype, i) or ""
+        if name.startswith((PART_PREFIX, FIXTURE_PREFIX)):
+            out.append(_user_name(model, objtype, i))
+    return out
+
+
+def _capture_problems(model: mujoco.MjModel, desc: SceneDescription) -> list[str]:
+    src, problems = desc.bundle.source, []
+    joints = ", ".join(_named(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt)) or "none"
+    geoms = ", ".join(_named(model, mujoco.mjtObj.mjOBJ_GEOM, model.ngeom)) or "none"
+    for k, c in enumerate(desc.capture):
+        if isinstance(c, JointCondition):
+            jid = element_id(model, mujoco.mjtObj.mjOBJ_JOINT, c.joint)
+            where = f"{src}: field capture[{k}].joint: value {c.joint!r}"
+            if jid < 0:
+                problems.append(f"{where}: no such joint in the part or the fixture; expected one of: {joints}")
+            elif JOINT_TYPES[int(model.jnt_type[jid])] not in ("slide", "hinge"):
+                kind = JOINT_TYPES[int(model.jnt_type[jid])]
+                problems.append(f"{where}: a {kind} joint; expected a slide or hinge joint (one number at rest)")
+        elif isinstance(c, ContactCondition):
+            for i, g in enumerate(c.geoms):
+                if element_id(model, mujoco.mjtObj.mjOBJ_GEOM, g) < 0:
+                    problems.append(
+                        f"{src}: field capture[{k}].geoms[{i}]: value {g!r}: no such geom in the part or the "
+                        f"fixture; expected one of: {geoms}"
+                    )
+    return problems
+
+
+def _fixture_joints(model: mujoco.MjModel) -> list[tuple[str, str, int]]:
+    """(name, type, dofs) of every joint of the fixture's bodies."""
+    jig = model.body(JIG).id
+    out = []
+    for j in range(model.njnt):
+        if model.body_rootid[model.jnt_bodyid[j]] == jig:
+            t = int(model.jnt_type[j])
+            out.append((_user_name(model, mujoco.mjtObj.mjOBJ_JOINT, j), JOINT_TYPES[t], JOINT_DOFS[t]))
+    return out
+
+
+def _clearance(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[float | None, tuple[str, str] | None]:
+    """The smallest signed distance [m] between a part geom and a fixture geom (the post's too) and their names;
+    (None, None) when none is within DISTMAX_M."""
+    roots = model.body_rootid[model.geom_bodyid]
+    part = np.flatnonzero(roots == model.body(PART).id)
+    post = (
+        model.body(f"{JIG}_post").id if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{JIG}_post") >= 0 else -2
+    )
+    fixture = np.flatnonzero((roots == model.body(JIG).id) | (roots == post))
+    best, pair = DISTMAX_M, None
+    for a in part:
+        for b in fixture:
+            dist = mujoco.mj_geomDistance(model, data, int(a), int(b), DISTMAX_M, None)
+            if dist < best:
+                best, pair = dist, (int(a), int(b))
+    if pair is None:
+        return None, None
+    names = tuple(_user_name(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in pair)
+    return float(best), names
+
+
+def _step_problems(model: mujoco.MjModel, data: mujoco.MjData, src: str, notes: list[str]) -> list[str]:
+    """Step STEP_S with the part released at its placed pose: every MuJoCo warning is a problem."""
+    body = model.body(PART).id
+    start = data.xpos[body].copy()
+    for _ in range(round(STEP_S / model.opt.timestep)):
+        mujoco.mj_step(model, data)
+    problems = []
+    for i, w in enumerate(data.warning):
+        if w.number > 0:
+            problems.append(
+                f"{src}: the scene warns when stepped {STEP_S:g} s with the part released at its placed pose: "
+                f"MuJoCo {mujoco.mjtWarning(i).name} ({w.number} times, info {w.lastinfo}); expected no warning"
+            )
+    if not np.all(np.isfinite(data.qpos)):
+        problems.append(f"{src}: the scene's simulation diverges (NaN) within {STEP_S:g} s; expected a stable model")
+    else:
+        moved_mm = float(np.linalg.norm(data.xpos[body] - start)) * 1e3
+        notes.append(f"the part released at its placed pose moved {moved_mm:.2f} mm in {STEP_S:g} s")
+    return problems
+
+
+def _reach_poses(config: SceneConfig) -> list[tuple[str, np.ndarray]]:
+    """(label, T_base_tcp (4, 4) [m]) of the TCP holding the part at its placed pose and the operator's start."""
+    scene = config.scene
+    T_part_tcp = np.linalg.inv(np.asarray(scene.T_tcp_part))
+    poses = [("field placed.pose (with the grasp)", placed_part_pose(config) @ T_part_tcp)]
+    if scene.operator is not None:
+        T_jig_part = part_poses_in_jig(scene, np.asarray(scene.operator.start, dtype=float)[None])[0]
+        poses.append(("field operator.start (with the grasp)", config.jig_pose.T_base_jig() @ T_jig_part @ T_part_tcp))
+    return poses

@@ -1,0 +1,92 @@
+"""The meshes of a scene file, measured by MuJoCo: each one's volume and its convex hull's, and the part's solid.
+
+MuJoCo collides a mesh by its convex hull; its mass and inertia it computes from the mesh itself with
+``inertia="exact"`` (a closed, outward-facing surface) or from the hull with ``inertia="convex"``. A mesh is
+measured by compiling it alone, at density 1 kg/m^3, both ways: the body's mass is then the volume [m^3].
+The bytes come from the scene's bundle (no path is opened). A mesh MuJoCo cannot read or compile raises a
+SceneError naming the scene file, the field and MuJoCo's message.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from placectl.errors import SceneError
+from placectl.scenes.description import Mesh, SceneDescription
+from placectl.scenes.frames import rpy_matrix
+
+EXACT = mujoco.mjtMeshInertia.mjMESH_INERTIA_EXACT
+CONVEX = mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX
+
+
+@dataclass(frozen=True)
+class MeshVolume:
+    """volume_m3: the mesh's own volume (MuJoCo's exact inertia); hull_m3: its convex hull's [m^3]."""
+
+    file: str
+    volume_m3: float
+    hull_m3: float
+
+
+@dataclass(frozen=True)
+class Solid:
+    """A body of meshes at uniform density: volume_m3 [m^3] and centre_m (3,) its centroid in the body [m]."""
+
+    volume_m3: float
+    centre_m: tuple[float, float, float]
+
+
+def quat_wxyz(rpy_rad) -> list[float]:
+    """(3,) roll, pitch, yaw [rad] -> [w, x, y, z]."""
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, rpy_matrix(rpy_rad).ravel())
+    return q.tolist()
+
+
+def add_mesh_asset(spec: mujoco.MjSpec, desc: SceneDescription, mesh: Mesh, name: str, inertia) -> None:
+    """A mesh asset ``name`` of the bundle's file, scaled to metres, its inertia computed as ``inertia`` says."""
+    spec.assets[mesh.file] = desc.bundle.file(mesh.file)
+    asset = spec.add_mesh(name=name, file=mesh.file)
+    asset.scale = [mesh.scale] * 3
+    asset.inertia = inertia
+
+
+def _compile_unit_density(desc: SceneDescription, meshes: tuple[Mesh, ...], inertia) -> mujoco.MjModel:
+    spec = mujoco.MjSpec()
+    body = spec.worldbody.add_body(name="solid")
+    body.add_freejoint()
+    for k, m in enumerate(meshes):
+        add_mesh_asset(spec, desc, m, f"m{k}", inertia)
+        g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"m{k}", density=1.0)
+        g.pos, g.quat = list(m.pos_m), quat_wxyz(m.rpy_rad)
+    return spec.compile()
+
+
+def _one_line(err: BaseException) -> str:
+    return " ".join(str(err).split())
+
+
+def measure_mesh(desc: SceneDescription, mesh: Mesh, field: str) -> MeshVolume:
+    """The mesh's volume and its hull's; SceneError if MuJoCo cannot read or compile it (``field``: where the
+    scene file names it, e.g. part.meshes[0].file)."""
+    volumes = []
+    for inertia in (EXACT, CONVEX):
+        try:
+            model = _compile_unit_density(desc, (mesh,), inertia)
+        except ValueError as err:  # MuJoCo's decoder and compiler errors
+            raise SceneError(
+                [f"{desc.bundle.source}: field {field}: {mesh.file}: MuJoCo cannot use this mesh ({_one_line(err)})"]
+            ) from None
+        volumes.append(float(model.body_mass[1]))
+    return MeshVolume(mesh.file, volumes[0], volumes[1])
+
+
+@functools.lru_cache(maxsize=16)
+def part_solid(desc: SceneDescription) -> Solid:
+    """The part's meshes as one uniform solid (exact volumes): its volume and centroid in the part frame."""
+    model = _compile_unit_density(desc, desc.part_meshes, EXACT)
+    return Solid(float(model.body_mass[1]), tuple(float(v) for v in model.body_ipos[1]))
