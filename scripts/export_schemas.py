@@ -6,7 +6,8 @@
     schemas/json/envelope.json  the msgpack envelope: {"v": 1, "type": <type>, "body": <that type's body>}
                                 or the error envelope {"v": 1, "type": "error", "code": <WireCode>, "message"}
     schemas/json/files/<name>.json  documents users read as files, not messages (DOCUMENTS: the result
-                                of a job, schemas/result.py JobResult, as ``placectl learn --out`` writes it)
+                                of a job, schemas/result.py JobResult, as ``placectl learn --out`` writes it;
+                                a scene file, schemas/scene_file.py SceneFile, as ``--scene FILE`` reads it)
 
 Files are JSON with sorted keys, indent 2 and a trailing newline. A ``<type>.json`` whose type is no
 longer registered is deleted. Run after changing a message model or the registry:
@@ -25,13 +26,14 @@ from pathlib import Path
 from placectl.errors import WireCode
 from placectl.schemas.messages import MESSAGE_TYPES
 from placectl.schemas.result import JobResult
+from placectl.schemas.scene_file import SceneFile
 from placectl.schemas.wire import ERROR_TYPE, MAX_ERROR_CHARS, WIRE_VERSION, message_json_schemas
 
 JSON_DIR = Path(__file__).resolve().parents[1] / "schemas" / "json"
 ENVELOPE_FILE = "envelope.json"
 JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 FILES_DIR = "files"
-DOCUMENTS = {"job_result": JobResult}
+DOCUMENTS = {"job_result": JobResult, "scene_file": SceneFile}
 
 
 def render(schema: dict) -> str:
