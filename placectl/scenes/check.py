@@ -107,9 +107,10 @@ def file_problems(scene_path: Path, names: list[str], max_bytes: int, used_bytes
             if total + size > max_bytes:
                 problems.append(
                     f"{what}: {size} bytes would take the scene over its limit (PLACE_MAX_SCENE_BYTES, "
-                    f"{max(max_bytes - total, 0)} bytes left)"
+                    f"{max_bytes - total} bytes left)"
                 )
-            total += size
+            else:
+                total += size
     return problems
 
 

@@ -32,13 +32,15 @@ from placectl.sim.evaluate import element_id
 from placectl.sim.placement_path import part_poses_in_jig
 from placectl.sim.scene import JIG, PART, SceneConfig, compile_scene
 from placectl.sim.scene_build import FIXTURE_PREFIX, PART_PREFIX
-from placectl.sim.scene_meshes import measure_mesh
+from placectl.sim.scene_meshes import measure_mesh, one_line
 from placectl.sim.scene_state import part_state, placed_part_pose
 
 STEP_S = 1.0
 DISTMAX_M = 0.05  # clearance is searched within this distance
 JOINT_TYPES = {0: "free", 1: "ball", 2: "slide", 3: "hinge"}
 JOINT_DOFS = {0: 6, 1: 3, 2: 1, 3: 1}
+W = mujoco.mjtWarning
+DOF_WARNINGS = {int(W.mjWARN_INERTIA), int(W.mjWARN_BADQPOS), int(W.mjWARN_BADQVEL), int(W.mjWARN_BADQACC)}
 
 
 def check_path(path: str | Path, max_bytes: int = DEFAULT_MAX_SCENE_BYTES) -> SceneReport:
@@ -76,7 +78,7 @@ def check_scene(desc: SceneDescription) -> SceneReport:
     except SceneError as err:
         return SceneReport(src, (*problems, *err.problems), notes=tuple(notes), **fixed)
     except ValueError as err:  # MuJoCo's compiler
-        line = f"{src}: the scene's model does not compile ({' '.join(str(err).split())})"
+        line = f"{src}: the scene's model does not compile ({one_line(err)})"
         return SceneReport(src, (*problems, line), notes=tuple(notes), **fixed)
     problems += _capture_problems(model, desc)
     joints = _fixture_joints(model)
@@ -192,24 +194,37 @@ def _clearance(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[float | None
 
 
 def _step_problems(model: mujoco.MjModel, data: mujoco.MjData, src: str, notes: list[str]) -> list[str]:
-    """Step STEP_S with the part released at its placed pose: every MuJoCo warning is a problem."""
+    """Step STEP_S with the part released at its placed pose: every MuJoCo warning is a problem (stepping stops
+    at the first; MuJoCo's own printing and MUJOCO_LOG.TXT are held back meanwhile)."""
     body = model.body(PART).id
     start = data.xpos[body].copy()
-    for _ in range(round(STEP_S / model.opt.timestep)):
-        mujoco.mj_step(model, data)
-    problems = []
-    for i, w in enumerate(data.warning):
-        if w.number > 0:
-            problems.append(
-                f"{src}: the scene warns when stepped {STEP_S:g} s with the part released at its placed pose: "
-                f"MuJoCo {mujoco.mjtWarning(i).name} ({w.number} times, info {w.lastinfo}); expected no warning"
-            )
-    if not np.all(np.isfinite(data.qpos)):
-        problems.append(f"{src}: the scene's simulation diverges (NaN) within {STEP_S:g} s; expected a stable model")
-    else:
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda _message: None)
+    try:
+        for _ in range(round(STEP_S / model.opt.timestep)):
+            mujoco.mj_step(model, data)
+            if any(w.number for w in data.warning):
+                break
+    finally:
+        mujoco.set_mju_user_warning(previous)
+    problems = [
+        f"{src}: the scene warns when stepped {STEP_S:g} s with the part released at its placed pose, at "
+        f"{data.time:.3f} s: {_warning_text(model, i, w.lastinfo)}; expected no warning"
+        for i, w in enumerate(data.warning)
+        if w.number > 0
+    ]
+    if not problems:
         moved_mm = float(np.linalg.norm(data.xpos[body] - start)) * 1e3
         notes.append(f"the part released at its placed pose moved {moved_mm:.2f} mm in {STEP_S:g} s")
     return problems
+
+
+def _warning_text(model: mujoco.MjModel, kind: int, info: int) -> str:
+    """MuJoCo's warning text, and the joint when its info is a degree of freedom."""
+    text = " ".join(mujoco.mju_warningText(kind, info).split()).rstrip(".")
+    if kind in DOF_WARNINGS and 0 <= info < model.nv:
+        text += f" (joint {_user_name(model, mujoco.mjtObj.mjOBJ_JOINT, int(model.dof_jntid[info]))})"
+    return text
 
 
 def _reach_poses(config: SceneConfig) -> list[tuple[str, np.ndarray]]:

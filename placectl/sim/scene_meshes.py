@@ -66,8 +66,13 @@ def _compile_unit_density(desc: SceneDescription, meshes: tuple[Mesh, ...], iner
     return spec.compile()
 
 
-def _one_line(err: BaseException) -> str:
-    return " ".join(str(err).split())
+DISCARDED = "The visual elements of the spec were discarded before this error, and remain so."
+BINARY_STL = "; MuJoCo reads binary STL only: save it as binary STL or as OBJ"
+
+
+def one_line(err: BaseException) -> str:
+    """MuJoCo's error message on one line, without its note about discarded visual elements."""
+    return " ".join(str(err).replace(DISCARDED, "").split())
 
 
 def measure_mesh(desc: SceneDescription, mesh: Mesh, field: str) -> MeshVolume:
@@ -79,7 +84,10 @@ def measure_mesh(desc: SceneDescription, mesh: Mesh, field: str) -> MeshVolume:
             model = _compile_unit_density(desc, (mesh,), inertia)
         except ValueError as err:  # MuJoCo's decoder and compiler errors
             raise SceneError(
-                [f"{desc.bundle.source}: field {field}: {mesh.file}: MuJoCo cannot use this mesh ({_one_line(err)})"]
+                [
+                    f"{desc.bundle.source}: field {field}: {mesh.file}: MuJoCo cannot use this mesh ({one_line(err)})"
+                    + (BINARY_STL if "stl_decoder" in str(err) else "")
+                ]
             ) from None
         volumes.append(float(model.body_mass[1]))
     return MeshVolume(mesh.file, volumes[0], volumes[1])
