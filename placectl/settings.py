@@ -52,6 +52,17 @@ MaxDemoBytes = Annotated[
 ]
 """PLACE_MAX_DEMO_BYTES, a setting of the gateway and the encoder: ``max_demo_bytes: MaxDemoBytes = <default>``."""
 
+MaxSceneBytes = Annotated[
+    int,
+    Field(
+        ge=1,
+        le=64 * 1024**2,
+        description="largest scene accepted, the scene file and every file it names [bytes]",
+        json_schema_extra=env("PLACE_MAX_SCENE_BYTES"),
+    ),
+]
+"""PLACE_MAX_SCENE_BYTES, a setting of the gateway (the CLI reads the same variable: placectl/cli/scene_option.py)."""
+
 
 def checked_id(value: str, what: str) -> str:
     """``validate_id`` for a field validator: ``value`` if a safe key chunk, else the ValueError pydantic reports."""

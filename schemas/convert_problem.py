@@ -3,8 +3,8 @@ wire model (schemas/problem.py) and back.
 
 Arrays cross without a copy where they can and values bit for bit (as the DMP and sim converters do),
 so a problem that crossed the wire plans, simulates and costs as the one that was sent. The wire
-carries only the jig's pose, the compliance and the TCP of the scene: ``problem_to_model`` refuses a scene
-it cannot carry (another geometry or robot).
+carries the scene's jig pose, compliance, TCP and scene file (its bundle; none for the bundled cover), not the
+robot's simulation options: ``problem_to_model`` refuses a scene with other robot options.
 """
 
 from __future__ import annotations
@@ -20,13 +20,12 @@ COST_FIELDS = ("shaping", "jerk_weight", "force_limit_n", "force_weight")
 
 
 def problem_to_model(problem: RolloutProblem) -> RolloutProblemModel:
-    """The wire form; ValueError for a scene that differs from the default one in more than the jig's pose,
-    the compliance and the TCP."""
+    """The wire form; ValueError for a scene whose robot options are not the default ones."""
     scene = scene_to_model(problem.scene)
     if scene_config_from_model(scene) != problem.scene:
         raise ValueError(
-            "scene differs from the default one in more than the jig's pose, compliance and TCP, "
-            "which is all the wire carries of a scene"
+            "scene differs from what the wire carries of one (jig pose, compliance, TCP, scene file): "
+            "the robot's simulation options must be the defaults"
         )
     seq = sequence_to_model(problem.sequence)
     return RolloutProblemModel(

@@ -9,6 +9,7 @@ import numpy as np
 
 from placectl.dmp.dmp import DmpSequence
 from placectl.schemas.convert_dmp import sequence_to_model
+from placectl.schemas.convert_scene import scene_bundle_model
 from placectl.schemas.result import RESULT_FORMAT, EnvelopeRow, HistoryRow, JobResult, ResultSummary, Robustness
 from placectl.search.loop import LearnResult, Progress
 
@@ -62,6 +63,7 @@ def job_result(
     jig_offset_m: tuple[float, float, float] | None = None,
     compliant_s: float | None = None,
     fit=None,
+    scene=None,
     **service: int | str | None,
 ) -> JobResult:
     """The result document of a search that started from ``initial`` and learned ``learned`` (its best
@@ -69,7 +71,8 @@ def job_result(
     the cost's reference [m, rad]; ``robustness``: a robust job's search/validation.py Robustness;
     ``target_end_pose`` (n_dof,) and ``jig_offset_m`` (3,): what a replay needs (placectl simulate
     --result); ``compliant_s``: the compliant final approach it was learned with; ``fit``: the encoder's
-    FitReport of the demonstration. ``service``: the learner
+    FitReport of the demonstration; ``scene``: the SceneDescription (None or the bundled cover: not written).
+    ``service``: the learner
     service's own summary fields (claims, resumed_from, evaluator, learner_id)."""
     if unknown := set(service) - SERVICE_FIELDS:
         raise TypeError(f"not a summary field of the learner service: {', '.join(sorted(unknown))}")
@@ -99,4 +102,5 @@ def job_result(
         compliant_s=compliant_s,
         robustness=robustness_model(robustness),
         **({} if fit is None else {"fit": fit}),
+        **({} if scene is None or (bundle := scene_bundle_model(scene)) is None else {"scene": bundle}),
     )

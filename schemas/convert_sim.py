@@ -12,6 +12,7 @@ from dataclasses import fields
 
 import numpy as np
 
+from placectl.schemas.convert_scene import description_of, scene_bundle_model
 from placectl.schemas.rollout import MAX_REASON_CHARS, SampleResultModel
 from placectl.schemas.scene import ComplianceModel, JigPoseModel, SceneModel
 from placectl.sim.compliance import Compliance
@@ -32,20 +33,25 @@ def jig_pose_from_model(model: JigPoseModel) -> JigPose:
 
 
 def scene_config_from_model(scene: SceneModel) -> SceneConfig:
-    """The SceneConfig of a wire scene: the jig at ``jig_pose.pos_m + jig_offset_m``, its compliance and TCP,
-    default geometry and robot."""
+    """The SceneConfig of a wire scene: the jig at ``jig_pose.pos_m + jig_offset_m``, its compliance, TCP and
+    scene file (none: the bundled cover), the default robot options."""
     compliance = None if scene.compliance is None else Compliance(**scene.compliance.model_dump())
     jig = jig_pose_from_model(scene.jig_pose).moved(scene.jig_offset_m)
-    return SceneConfig(jig_pose=jig, compliance=compliance, tcp=scene.tcp)
+    return SceneConfig(jig_pose=jig, scene=description_of(scene.bundle), compliance=compliance, tcp=scene.tcp)
 
 
 def scene_to_model(config: SceneConfig) -> SceneModel:
-    """The wire scene of a SceneConfig: its jig pose (offset 0), compliance and TCP. The wire carries nothing
-    else, so the scene a worker simulates is the same only when ``scene_config_from_model(scene_to_model(
-    config)) == config`` (default geometry and robot): callers that may have others check that."""
+    """The wire scene of a SceneConfig: its jig pose (offset 0), compliance, TCP and scene file. The wire does not
+    carry the robot's options, so the scene a worker simulates is the same only when ``scene_config_from_model(
+    scene_to_model(config)) == config`` (the default robot): callers that may have others check that."""
     c = config.compliance
     compliance = None if c is None else ComplianceModel(**{f.name: getattr(c, f.name) for f in fields(c)})
-    return SceneModel(jig_pose=jig_pose_to_model(config.jig_pose), compliance=compliance, tcp=config.tcp)
+    return SceneModel(
+        jig_pose=jig_pose_to_model(config.jig_pose),
+        compliance=compliance,
+        tcp=config.tcp,
+        bundle=scene_bundle_model(config.scene),
+    )
 
 
 def result_to_model(result: SampleResult, include_trajectory: bool = False) -> SampleResultModel:

@@ -38,6 +38,7 @@ from placectl.schemas.read_options import (
     TcpOption,
     TimeUnit,
 )
+from placectl.schemas.scene_bundle import SceneBundleModel
 
 MAX_JIG_OFFSET_M = 0.2
 MAX_ITERATIONS = 100_000
@@ -152,6 +153,11 @@ class JobOptions(BaseModel):
         default=(0.0, 0.0, 0.0), description="DX,DY,DZ [m]: the jig moved since the demonstration"
     )
     jig_tolerance: JigTolerance = (0.0, 0.0, 0.0)
+    scene: SceneBundleModel | None = Field(
+        default=None,
+        description="FILE: the scene file (YAML or JSON) with the part, fixture, grasp and placed pose; "
+        "none: the bundled cover and jig",
+    )
     friction_tolerance: FrictionTolerance = 0.0
     mass_tolerance: MassTolerance = 0.0
     worlds: int = Field(

@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from placectl.schemas.arrays import NDArray
 from placectl.schemas.dmp import DmpSequenceModel
 from placectl.schemas.encode import FitReport
+from placectl.schemas.scene_bundle import SceneBundleModel
 
 RESULT_FORMAT = 1
 RESULT_FILE = "result.json"
@@ -118,6 +119,9 @@ class JobResult(_Document):
     )
     compliant_s: float | None = Field(
         default=None, gt=0, description="the compliant final approach it was learned with [s]; None: a rigid tool"
+    )
+    scene: SceneBundleModel | None = Field(
+        default=None, description="the scene file it was learned in, with its files; None: the bundled cover"
     )
     robustness: Robustness | None = Field(default=None, description="a robust job's validation; None: nominal")
     fit: FitReport | None = Field(

@@ -14,6 +14,7 @@ from typing import Annotated
 from pydantic import BaseModel, ConfigDict, Field
 
 from placectl.schemas.read_options import TcpOption
+from placectl.schemas.scene_bundle import SceneBundleModel
 
 DEFAULT_JIG_POS_M = (0.45, -0.15, 0.15)
 DEFAULT_JIG_YAW_RAD = 0.0
@@ -57,3 +58,6 @@ class SceneModel(BaseModel):
     )
     compliance: ComplianceModel | None = Field(default=None, description="a compliant final approach; none: rigid")
     tcp: TcpOption = None
+    bundle: SceneBundleModel | None = Field(
+        default=None, description="the scene file and its files (schemas/scene_bundle.py); none: the bundled cover"
+    )

@@ -144,6 +144,44 @@ def evaluate_in_thread(evaluator: RemoteEvaluator, samples) -> tuple[threading.T
     return thread, out
 
 
+def user_scene(tmp_dir: Path):
+    """The cover's scene files with the jig 4 mm further in x and turned 0.02 rad: a scene no worker holds."""
+    import shutil
+
+    from placectl.scenes.description import load_scene
+
+    cover = Path(__file__).resolve().parents[1] / "placectl" / "scenes" / "data" / "cover"
+    shutil.copytree(cover, tmp_dir / "scene")
+    path = tmp_dir / "scene" / "scene.yaml"
+    path.write_text(
+        path.read_text().replace("pos: [0.45, -0.15, 0.15], yaw: 0.0", "pos: [0.454, -0.15, 0.15], yaw: 0.02")
+    )
+    return load_scene(path)
+
+
+@pytest.mark.zenoh
+@pytest.mark.parametrize("second_worker", ["w-s"], indirect=True)
+def test_a_problem_in_a_users_scene_is_served_by_running_workers_as_locally(
+    session, second_worker, problem, samples, tmp_path: Path
+) -> None:
+    """The scene travels in the problem (by its digest): both workers, running since before the scene existed,
+    compile it and give the local evaluator's results, bit for bit."""
+    from dataclasses import replace
+
+    from placectl.search.local_eval import LocalEvaluator
+    from placectl.sim.scene import JigPose
+
+    scene = user_scene(tmp_path)
+    mine = replace(problem, scene=replace(problem.scene, scene=scene, jig_pose=JigPose(scene.fixture_pos_m, 0.02)))
+    local = LocalEvaluator(mine)(*samples)
+    assert packed(local) != packed(LocalEvaluator(problem)(*samples))  # the scene matters to these samples
+    with Dispatcher(session, request_timeout_s=30) as dispatcher:
+        wait_until(lambda: set(dispatcher.live_workers()) >= {"w-a", "w-s"}, "the dispatcher follows both workers")
+        remote = RemoteEvaluator(dispatcher, problem_models(mine), "job-scene", first_iteration=0)(*samples)
+        assert packed(remote) == packed(local)
+        assert {"w-a", "w-s"} <= set(dispatcher.stats.by_worker)
+
+
 @pytest.mark.zenoh
 @pytest.mark.parametrize("second_worker", ["w-b"], indirect=True)
 def test_dispatched_results_equal_the_local_ones_in_order(session, second_worker, problem, samples, local) -> None:

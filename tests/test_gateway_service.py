@@ -26,6 +26,7 @@ from placectl.transport.config import connect_session
 
 GATEWAY_READY = "place-gateway serving"
 MAX_DEMO_BYTES = 512 * 1024
+MAX_SCENE_BYTES = 64 * 1024
 DEMO = files("placectl").joinpath("examples/demo_clean.csv").read_bytes()
 QUERY_TIMEOUT_S = 10.0
 
@@ -67,7 +68,7 @@ def stack(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -> 
     """A router and a place-gateway (max demo 512 KiB) as processes; both must exit 0 on SIGTERM."""
     db = tmp_path_factory.mktemp("gateway") / "jobs.sqlite3"
     with running_router(zenoh_config_file) as endpoint:
-        env = {"PLACE_MAX_DEMO_BYTES": str(MAX_DEMO_BYTES)}
+        env = {"PLACE_MAX_DEMO_BYTES": str(MAX_DEMO_BYTES), "PLACE_MAX_SCENE_BYTES": str(MAX_SCENE_BYTES)}
         with running(gateway_args(endpoint, zenoh_config_file, db), GATEWAY_READY, env=env) as proc:
             yield endpoint, proc
 
@@ -131,10 +132,31 @@ def test_a_malformed_demo_is_bad_input_naming_the_line(session: zenoh.Session) -
         InputError, match=r"^mine\.csv:31: pose \(x, y, z, rx, ry, rz\) = \(1\.3, .* out of the UR5's reach"
     ):
         gw.submit_job(session, far, client="t-bad", filename="mine.csv")
-    with pytest.raises(RemoteError, match="larger than this gateway accepts") as too_big:
+    with pytest.raises(RemoteError, match="larger than this gateway accepts: demo files up to 524288") as too_big:
         gw.submit_job(session, b"x" * (MAX_DEMO_BYTES + 2 * 1024 * 1024), client="t-bad", filename="big.csv")
     assert too_big.value.code is WireCode.TOO_LARGE
     assert gw.list_jobs(session, client="t-bad") == []
+
+
+@pytest.mark.zenoh
+def test_a_broken_or_oversized_scene_is_refused_at_submission_and_no_job_is_kept(session: zenoh.Session) -> None:
+    from placectl.scenes.bundle import read_bundle
+    from placectl.scenes.description import bundled_path
+    from placectl.schemas.convert_scene import bundle_to_model
+
+    cover = bundle_to_model(read_bundle(bundled_path("cover")))
+    broken = cover.model_copy(update={"document": cover.document.replace(b"force_bound: 100", b"force_bound: -5")})
+    with pytest.raises(InputError, match=r"scene\.yaml: field force_bound: value -5: Input should be greater than 0"):
+        gw.submit_job(session, DEMO, client="t-scene", options=JobOptions(scene=broken))
+    files = [*cover.files, cover.files[0].model_copy(update={"name": "padding.xml", "data": b" " * MAX_SCENE_BYTES})]
+    with pytest.raises(RemoteError, match=r"over the gateway's limit of 65536 bytes \(PLACE_MAX_SCENE_BYTES\)") as big:
+        gw.submit_job(
+            session, DEMO, client="t-scene", options=JobOptions(scene=cover.model_copy(update={"files": files}))
+        )
+    assert big.value.code is WireCode.TOO_LARGE and big.value.exit_code == 3
+    assert gw.list_jobs(session, client="t-scene") == []
+    reply = gw.submit_job(session, DEMO, client="t-scene", options=JobOptions(scene=cover))  # the good one is kept
+    assert gw.show_job(session, reply.job_id).options.scene == cover
 
 
 @pytest.mark.zenoh

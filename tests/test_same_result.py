@@ -126,3 +126,31 @@ def test_a_job_of_three_demonstrations_gives_the_result_of_learn_with_the_three(
 
     clean_alone = encode_demo(Path(demos[0]).read_bytes(), EncodeOptions()).demo.positions
     assert len(theirs["demo_pose"]) != len(clean_alone)  # the job learned from the three, not from the first
+
+
+def test_a_job_in_a_users_scene_is_served_by_the_running_worker_and_gives_learns_result(
+    stack: list[str], tmp_path: Path
+) -> None:
+    """A scene the worker has never seen (the cover's files with the jig elsewhere, so another digest) travels
+    with the job's problem: the worker, started before the file existed, compiles it and serves the job, and the
+    result is learn's with the same --scene, bit for bit."""
+    import shutil
+
+    cover = Path(__file__).resolve().parents[1] / "placectl" / "scenes" / "data" / "cover"
+    scene_dir = tmp_path / "my_scene"
+    shutil.copytree(cover, scene_dir)
+    text = (scene_dir / "scene.yaml").read_text()
+    moved = text.replace("pos: [0.45, -0.15, 0.15], yaw: 0.0", "pos: [0.455, -0.15, 0.15], yaw: 0.02")
+    assert moved != text
+    (scene_dir / "scene.yaml").write_text(moved)
+    flags = [*FLAGS[:7], "--scene", str(scene_dir / "scene.yaml")]
+    mine, theirs, job_id = learn_and_submit(DEMO, flags, stack, tmp_path)
+    assert {k: mine[k] for k in SAME} == {k: theirs["summary"][k] for k in SAME}
+    local_doc = json.loads((tmp_path / "local" / "result.json").read_text())
+    assert local_doc["best_theta"] == theirs["best_theta"]
+    assert theirs["summary"]["evaluator"] != "local"
+    assert theirs["scene"]["source"].endswith("scene.yaml") and theirs["scene"] == local_doc["scene"]
+    default = placectl("learn", str(DEMO), *FLAGS[:7], "--json")  # the bundled scene: another result
+    assert json.loads(default.stdout)["best_cost"] != mine["best_cost"]
+    shown = placectl("status", job_id, "--json", *stack)
+    assert json.loads(shown.stdout)["options"]["scene"]["bytes"] > 1000  # its size, not its bytes

@@ -173,7 +173,9 @@ def status(job_id: JobIdArg, as_json: JsonFlag = False, connect: ConnectOpt = No
     shown, robustness = _ask_about_job(_show_with_robustness, job_id, connect, config)
     if as_json:
         robust = None if robustness is None else robustness.model_dump(mode="json")
-        print_json({**shown.model_dump(mode="json"), "robustness": robust})
+        out = shown.model_dump(mode="json")
+        out["options"]["scene"] = scene_summary(shown.options.scene)
+        print_json({**out, "robustness": robust})
         return
     j, o = shown.job, shown.options
     print(f"{j.job_id}  {j.state.value}  {j.filename} ({shown.demo_bytes} bytes, sha256 {shown.demo_sha256[:12]})")
@@ -195,10 +197,20 @@ def status(job_id: JobIdArg, as_json: JsonFlag = False, connect: ConnectOpt = No
         print(f"  {waiting_text(j.waiting_for_workers_since)}: start place-sim-worker processes (`placectl workers`)")
     if j.error:
         print(f"  error: {j.error}")
-    print(f"  options: {' '.join(f'{k}={v}' for k, v in o.model_dump(mode='json').items())}")
+    shown_options = {**o.model_dump(mode="json"), "scene": scene_summary(o.scene)}
+    print(f"  options: {' '.join(f'{k}={v}' for k, v in shown_options.items())}")
     print(f"  events 0-{shown.next_seq - 1} (`placectl watch {j.job_id}`)")
     if robustness is not None:
         print(f"  {robustness.describe()}")
+
+
+def scene_summary(scene) -> dict | None:
+    """A job's scene as status shows it: its file's name, digest and size (not the files' bytes)."""
+    if scene is None:
+        return None
+    from placectl.schemas.convert_scene import bundle_from_model
+
+    return {"source": scene.source, "sha256": bundle_from_model(scene).digest, "bytes": scene.size}
 
 
 def _show_with_robustness(session, job_id: str):

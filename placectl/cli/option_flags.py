@@ -18,6 +18,7 @@ refuses, a non-number included, is one OptionError line naming the flag and its 
 from __future__ import annotations
 
 import functools
+import importlib
 import inspect
 import types
 import typing
@@ -49,6 +50,7 @@ METAVARS = {
     "tcp": "X,Y,Z,RX,RY,RZ",
 }
 EXAMPLES = {"jig_tolerance": "2,1,0.5", "tcp": "0,0,0.1,0,0,0"}
+FILE_LOADERS = {"scene": "placectl.cli.scene_option:scene_model_of"}  # a field read from the file a flag names
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,8 @@ def flag_of(name: str, info: FieldInfo) -> Flag:
         return Flag(name, flag, kind, count=len(inner) if origin is tuple else None, range=str(extra.get("range", "")))
     if annotation in (bool, int, float, str):
         return Flag(name, flag, annotation.__name__)
+    if name in FILE_LOADERS:
+        return Flag(name, flag, "file")
     raise TypeError(f"no flag for field {name!r} of type {info.annotation!r}")
 
 
@@ -102,6 +106,8 @@ def _typer_param(f: Flag, info: FieldInfo) -> inspect.Parameter:
     if f.kind == "bool":
         decls = (f"{f.flag}/--no-{f.flag[2:]}",) if default else (f.flag,)
         return _param(f.field, bool, typer.Option(bool(default), *decls, help=help_text))
+    if f.kind == "file":
+        return _param(f.field, str | None, typer.Option(None, f.flag, help=help_text, metavar="FILE"))
     if f.kind in ("floats", "strings"):  # one comma-separated flag; absent: the model's default
         option = typer.Option(None, f.flag, help=help_text, metavar=METAVARS.get(f.field))
         return _param(f.field, str | None, option)
@@ -129,6 +135,9 @@ def _parse(f: Flag, value: Any) -> Any:
             raise OptionError(f"{err} ({f.range})" if f.range else str(err)) from None
     if f.kind == "strings":
         return [part.strip() for part in value.split(",")]
+    if f.kind == "file":
+        module, _, function = FILE_LOADERS[f.field].partition(":")
+        return getattr(importlib.import_module(module), function)(value)
     return value
 
 

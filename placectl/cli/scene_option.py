@@ -31,6 +31,17 @@ def max_scene_bytes() -> int:
     return value
 
 
+def scene_model_of(path: str | Path):
+    """``--scene FILE`` of learn and submit: the bundle (JobOptions.scene), its document validated here already."""
+    from placectl.scenes.bundle import read_bundle
+    from placectl.scenes.description import describe
+    from placectl.schemas.convert_scene import bundle_to_model
+
+    bundle = read_bundle(path, max_scene_bytes())
+    describe(bundle)
+    return bundle_to_model(bundle)
+
+
 def load_scene_option(path: Path | None):
     """The SceneDescription of ``--scene`` (None when not given)."""
     if path is None:

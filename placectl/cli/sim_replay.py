@@ -56,7 +56,10 @@ def replay_of_result(path: Path, jig_offset_m: tuple[float, float, float] | None
     if jig_offset_m is None:
         jig_offset_m = tuple(doc.jig_offset_m) if doc.jig_offset_m is not None else (0.0, 0.0, 0.0)
     target = None if target is None else np.asarray(target)
-    return Replay(seq, np.asarray(demo_pose), target, jig_offset_m, str(path), doc.compliant_s)
+    from placectl.schemas.convert_scene import description_of
+
+    scene = None if doc.scene is None else description_of(doc.scene)
+    return Replay(seq, np.asarray(demo_pose), target, jig_offset_m, str(path), doc.compliant_s, scene)
 
 
 def run_in_worlds(evaluator: SampleEvaluator, replay: Replay, worlds: np.ndarray | None) -> list:

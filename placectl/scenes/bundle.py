@@ -18,8 +18,6 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
-import msgpack
-
 from placectl.errors import SceneError, SceneTooLargeError
 
 DEFAULT_MAX_SCENE_BYTES = 16 * 1024 * 1024
@@ -41,6 +39,8 @@ class SceneBundle:
         object.__setattr__(self, "files", tuple(sorted((str(n), bytes(b)) for n, b in self.files)))
 
     def canonical(self) -> bytes:
+        import msgpack  # not at import: the CLI's --help imports this module and stays light
+
         return msgpack.packb([self.format, self.document, [list(f) for f in self.files]], use_bin_type=True)
 
     @property

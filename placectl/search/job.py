@@ -13,14 +13,16 @@ through :func:`robust.robust_evaluator` and is then validated (validation.py) wi
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from placectl.dmp.dmp import DmpSequence
 from placectl.dmp.pipeline import encode_demos
+from placectl.scenes.description import SceneDescription, default_scene
 from placectl.schemas.convert_dmp import sequence_from_model
 from placectl.schemas.convert_result import job_result
+from placectl.schemas.convert_scene import description_of
 from placectl.schemas.encode import EncodeOptions, EncodeResult, FitReport
 from placectl.schemas.options import DEFAULTS, JobOptions
 from placectl.schemas.result import JobResult
@@ -46,6 +48,7 @@ class JobSpec:
     seed: int = DEFAULTS.seed
     workers: int = 1
     robust: RobustSpec = RobustSpec()
+    scene: SceneDescription = field(default_factory=default_scene)
 
 
 THESIS_SPEC = JobSpec(switches=SWITCHES_OFF, config=LearnConfig(optimizer="thesis", max_rollouts=None), subspace="all")
@@ -110,6 +113,7 @@ def spec_from_options(options: JobOptions, *, workers: int = 1) -> JobSpec:
         seed=options.seed,
         workers=workers,
         robust=robust,
+        scene=description_of(options.scene),
     )
 
 
@@ -126,7 +130,9 @@ def problem_of(encoded: EncodeResult, spec: JobSpec) -> Problem:
     spread = None
     if encoded.spread is not None:  # several demonstrations: their spread is the search's initial sigma
         spread = ParamLayout.of(seq0).flatten(encoded.spread.weights_std, encoded.spread.goal_std)
-    return prepare(seq0, np.asarray(encoded.demo.positions), spec.switches, spec.jig_offset_m, spread=spread)
+    return prepare(
+        seq0, np.asarray(encoded.demo.positions), spec.switches, spec.jig_offset_m, spread=spread, scene=spec.scene
+    )
 
 
 def new_run(problem: Problem, spec: JobSpec) -> LearnRun:
@@ -197,6 +203,7 @@ def result_of(outcome: JobOutcome, spec: JobSpec, job_id: str | None = None) -> 
         jig_offset_m=spec.jig_offset_m,
         compliant_s=spec.switches.compliant_s,
         fit=outcome.fit,
+        scene=spec.scene,
     )
 
 

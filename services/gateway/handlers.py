@@ -20,6 +20,7 @@ from placectl.dmp.submit_check import check_demos
 from placectl.errors import BadMessageError, DemoTooLargeError, RefusedError, RemoteError, UnavailableError
 from placectl.gateway.settings import PROG, GatewaySettings
 from placectl.gateway.store import JobStore
+from placectl.scenes.submit_check import check_submitted_scene
 from placectl.schemas.jobs import (
     GATEWAY_OPS,
     MAX_STATE_BYTES,
@@ -40,7 +41,7 @@ BLOB_OPS = ("checkpoint", "finish")
 def max_request_bytes(op: str, settings: GatewaySettings) -> int:
     """The largest request accepted for ``op``: a demo, a checkpoint or result, or a small request."""
     if op == "submit":
-        return settings.max_demo_bytes + ENVELOPE_OVERHEAD_BYTES
+        return settings.max_demo_bytes + settings.max_scene_bytes + ENVELOPE_OVERHEAD_BYTES
     if op in BLOB_OPS:
         return MAX_STATE_BYTES + ENVELOPE_OVERHEAD_BYTES
     return SMALL_REQUEST_BYTES
@@ -52,7 +53,8 @@ def decode_request(op: str, payload: bytes, settings: GatewaySettings) -> Messag
     limit_bytes = max_request_bytes(op, settings)
     if len(payload) > limit_bytes:
         what = (
-            f"demo files up to {settings.max_demo_bytes} bytes (PLACE_MAX_DEMO_BYTES)"
+            f"demo files up to {settings.max_demo_bytes} bytes (PLACE_MAX_DEMO_BYTES) and a scene up to "
+            f"{settings.max_scene_bytes} bytes (PLACE_MAX_SCENE_BYTES)"
             if op == "submit"
             else f"up to {limit_bytes} bytes"
         )
@@ -75,6 +77,8 @@ def decode_request(op: str, payload: bytes, settings: GatewaySettings) -> Messag
             )
         request = request.model_copy(update={"options": within_limits(request.options, settings)})
         check_demos(files, request.options.read_options(), max_bytes=settings.max_demo_bytes)
+        if request.options.scene is not None:
+            check_submitted_scene(request.options.scene, settings.max_scene_bytes)
     return request
 
 

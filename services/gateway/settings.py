@@ -13,8 +13,9 @@ from typing import ClassVar
 from pydantic import Field
 
 from placectl.gateway.store import DEFAULT_MAX_JOBS_PER_CLIENT, StoreLimits
+from placectl.scenes.bundle import DEFAULT_MAX_SCENE_BYTES
 from placectl.schemas.jobs import MAX_BUDGET, MAX_ITERATIONS, MAX_LEASE_S, MAX_WALL_S, MAX_WORLDS
-from placectl.settings import MaxDemoBytes, ZenohClientSettings, env
+from placectl.settings import MaxDemoBytes, MaxSceneBytes, ZenohClientSettings, env
 from placectl.settings_util import DEFAULT_MAX_DEMO_BYTES
 
 PROG = "place-gateway"
@@ -35,6 +36,7 @@ class GatewaySettings(ZenohClientSettings):
 
     db: Path = Field(default=DEFAULT_DB, description="the SQLite job database (created if missing)")
     max_demo_bytes: MaxDemoBytes = DEFAULT_MAX_DEMO_BYTES
+    max_scene_bytes: MaxSceneBytes = DEFAULT_MAX_SCENE_BYTES
     max_jobs_per_client: int = Field(
         default=DEFAULT_MAX_JOBS_PER_CLIENT,
         ge=1,

@@ -138,6 +138,7 @@ class JobRunner:
             jig_offset_m=spec.jig_offset_m,
             compliant_s=spec.switches.compliant_s,
             fit=state.fit,
+            scene=spec.scene,
             claims=claimed.claims,
             resumed_from=state.resumed_from,
             evaluator=where,
