@@ -46,18 +46,25 @@ def _tolerance(text: str) -> tuple[float, float, float]:
 
 
 def one_run(args: tuple) -> dict:
-    variant, config, tolerance, seed, k, budget_per_world, m, compliant_s = args
+    variant, config, tolerance, seed, k, budget_per_world, m, compliant_s, *rest = args
+    scene_name = rest[0] if rest else None  # a bundled scene (placectl/scenes/data/<name>); None: the cover
     from placectl.dmp.synthetic import write_demo
+    from placectl.scenes.description import bundled_scene
+    from placectl.schemas.convert_scene import scene_bundle_model
     from placectl.schemas.options import JobOptions, Tolerances
     from placectl.search.job import run_job, spec_from_options
     from placectl.search.local_eval import LocalEvaluator
     from placectl.search.robust import evaluate_in_worlds, uncertainty_of
     from placectl.sim.demo_gen import generate
+    from placectl.sim.scene import SceneConfig
     from placectl.sim.worlds import validation_worlds
 
-    demo = generate(variant, np.random.default_rng(seed))
+    scene = bundled_scene(scene_name) if scene_name else None
+    demo = generate(variant, np.random.default_rng(seed), None if scene is None else SceneConfig(scene=scene))
     data = write_demo(demo.t_s, demo.pose, fmt="ur", rng=np.random.default_rng(seed), quirks={"flip"})
     fields = {"seed": seed, "jig_offset_m": tuple(float(v) for v in demo.jig_offset_m)}
+    if scene is not None:
+        fields["scene"] = scene_bundle_model(scene)
     if "compliant" in config:
         fields["compliant_s"] = compliant_s
     if config.startswith("robust"):
@@ -75,12 +82,14 @@ def one_run(args: tuple) -> dict:
     results = evaluate_in_worlds(inner, W, G, validation_worlds(u, m, seed, 0))  # validation.py's worlds at 1x
     peaks = [r.peak_force_n for r in results]
     return {
+        "scene": scene_name or "cover",
         "variant": variant,
         "config": config,
         "tolerance": tolerance,
         "seed": seed,
         "placed_nominal": bool(job.learned_rollout.placed),
         "rollouts": job.result.rollouts,
+        "first_placed_rollout": job.result.first_placed_rollout,
         "train_share": job.result.best_share,
         "validation_share": sum(r.placed for r in results) / m,
         "peak_force_n_p95": float(np.percentile(peaks, 95)),
@@ -121,11 +130,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--validation-worlds", type=int, default=50)
     parser.add_argument("--compliant-s", type=float, default=3.5)
     parser.add_argument("--processes", type=int, default=2)
+    parser.add_argument("--scene", default=None, help="a bundled scene: cover (default), peg, clip")
     parser.add_argument("--out", type=Path, default=Path("out/experiments/robust"))
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     jobs = [
-        (v, c, t, s, args.worlds, args.budget_per_world, args.validation_worlds, args.compliant_s)
+        (v, c, t, s, args.worlds, args.budget_per_world, args.validation_worlds, args.compliant_s, args.scene)
         for c in args.configs
         for t in args.tolerances
         for v in args.variants

@@ -1,0 +1,108 @@
+"""The learner on every bundled scene: the cover and jig (the thesis's), the peg in a hole, the clip on a rail.
+
+For each scene, demonstration variant (``placectl demo generate --scene``: clean, noisy, shifted) and seed i
+(the recording's seed and the job's), two jobs run as ``placectl learn`` runs them (robust.py's ``one_run``):
+
+- ``nominal``: the user defaults, no declared uncertainty; "placed before learning" is its first rollout (the
+  encoded demonstration as it is) placing; then how many rollouts it took to place;
+- ``robust``: ``--jig-tolerance 2,0.5,1 --worlds K`` (budget ``--budget-per-world`` x K);
+
+and both learned programs are replayed in ``--validation-worlds`` fresh worlds at that tolerance.
+
+    python benchmarks/experiments/scenes.py --seeds 3 --processes 2          # the docs/experiments.md table
+    python benchmarks/experiments/scenes.py --scenes peg --variants noisy --seeds 1 --configs nominal   # quick
+
+Writes ``--out`` (default out/experiments/scenes): ``runs.jsonl`` and ``scenes.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np  # noqa: E402
+from robust import one_run  # noqa: E402  (this directory's robust.py)
+
+TOLERANCE = "2,0.5,1"
+
+
+def table(runs: list[dict], m: int) -> str:
+    lines = [
+        "| scene | variant | runs | placed before learning | nominal: placed, rollouts to place (median, max) | "
+        f"placed in {m} fresh worlds at +-2 mm, 0.5 mm, 1 deg: nominal | robust (rollouts, median) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for scene in dict.fromkeys(r["scene"] for r in runs):
+        for variant in dict.fromkeys(r["variant"] for r in runs if r["scene"] == scene):
+            nominal = [r for r in runs if (r["scene"], r["variant"], r["config"]) == (scene, variant, "nominal")]
+            robust = [r for r in runs if (r["scene"], r["variant"], r["config"]) == (scene, variant, "robust")]
+            if not nominal:
+                continue
+            before = sum(r["first_placed_rollout"] == 1 for r in nominal)
+            placed = [r for r in nominal if r["placed_nominal"]]
+            to_place = [r["first_placed_rollout"] for r in placed if r["first_placed_rollout"] is not None]
+            rollouts = f"{np.median(to_place):.0f}, {max(to_place)}" if to_place else "-"
+            nom_share = f"{np.mean([r['validation_share'] for r in nominal]):.0%}"
+            rob = (
+                f"{np.mean([r['validation_share'] for r in robust]):.0%} "
+                f"({np.median([r['rollouts'] for r in robust]):.0f})"
+                if robust
+                else "-"
+            )
+            lines.append(
+                f"| {scene} | {variant} | {len(nominal)} | {before} of {len(nominal)} | "
+                f"{len(placed)} of {len(nominal)}; {rollouts} | {nom_share} | {rob} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", nargs="+", default=["cover", "peg", "clip"])
+    parser.add_argument("--variants", nargs="+", default=["clean", "noisy", "shifted"])
+    parser.add_argument("--configs", nargs="+", default=["nominal", "robust"], choices=["nominal", "robust"])
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--worlds", type=int, default=6)
+    parser.add_argument("--budget-per-world", type=int, default=80)
+    parser.add_argument("--validation-worlds", type=int, default=50)
+    parser.add_argument("--processes", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=Path("out/experiments/scenes"))
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    jobs = [
+        (v, c, TOLERANCE, s, args.worlds, args.budget_per_world, args.validation_worlds, 3.5, scene)
+        for scene in args.scenes
+        for c in args.configs
+        for v in args.variants
+        for s in range(args.seeds)
+    ]
+    runs = []
+    with (args.out / "runs.jsonl").open("w") as log, mp.get_context("spawn").Pool(args.processes) as pool:
+        for run in pool.imap_unordered(one_run, jobs):
+            runs.append(run)
+            log.write(json.dumps(run) + "\n")
+            log.flush()
+            print(
+                f"{run['scene']:<6} {run['config']:<8} {run['variant']:<8} seed {run['seed']}: "
+                f"first placed at rollout {run['first_placed_rollout']}, learned placed {run['placed_nominal']}, "
+                f"{run['validation_share']:.0%} of {args.validation_worlds} fresh worlds "
+                f"({run['rollouts']} rollouts, {run['seconds']:.0f} s)",
+                flush=True,
+            )
+    runs.sort(key=lambda r: (args.scenes.index(r["scene"]), r["variant"], r["config"], r["seed"]))
+    text = table(runs, args.validation_worlds)
+    (args.out / "scenes.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
