@@ -32,7 +32,7 @@ from placectl.sim.evaluate import element_id
 from placectl.sim.placement_path import part_poses_in_jig
 from placectl.sim.scene import JIG, PART, SceneConfig, compile_scene
 from placectl.sim.scene_build import FIXTURE_PREFIX, PART_PREFIX
-from placectl.sim.scene_meshes import measure_mesh, one_line
+from placectl.sim.scene_meshes import measure, one_line
 from placectl.sim.scene_state import part_state, placed_part_pose
 
 STEP_S = 1.0
@@ -110,7 +110,7 @@ def _mesh_checks(desc: SceneDescription) -> tuple[list[str], list[str]]:
         for k, mesh in enumerate(meshes):
             field = f"{owner}.meshes[{k}].file"
             try:
-                measured = measure_mesh(desc, mesh, field)
+                measured = measure(desc, (mesh,), field)
             except SceneError as err:
                 problems += err.problems
                 continue

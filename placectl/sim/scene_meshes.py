@@ -24,19 +24,12 @@ CONVEX = mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX
 
 
 @dataclass(frozen=True)
-class MeshVolume:
-    """volume_m3: the mesh's own volume (MuJoCo's exact inertia); hull_m3: its convex hull's [m^3]."""
+class Solid:
+    """Meshes as one body at uniform density: volume_m3, the meshes' own volume (MuJoCo's exact inertia), and
+    hull_m3, their convex hulls' [m^3]; centre_m (3,) the centroid in the body's frame [m]."""
 
-    file: str
     volume_m3: float
     hull_m3: float
-
-
-@dataclass(frozen=True)
-class Solid:
-    """A body of meshes at uniform density: volume_m3 [m^3] and centre_m (3,) its centroid in the body [m]."""
-
-    volume_m3: float
     centre_m: tuple[float, float, float]
 
 
@@ -75,26 +68,26 @@ def one_line(err: BaseException) -> str:
     return " ".join(str(err).replace(DISCARDED, "").split())
 
 
-def measure_mesh(desc: SceneDescription, mesh: Mesh, field: str) -> MeshVolume:
-    """The mesh's volume and its hull's; SceneError if MuJoCo cannot read or compile it (``field``: where the
-    scene file names it, e.g. part.meshes[0].file)."""
-    volumes = []
+@functools.lru_cache(maxsize=64)
+def measure(desc: SceneDescription, meshes: tuple[Mesh, ...], field: str) -> Solid:
+    """The meshes' volume, their hulls' and their centroid; SceneError if MuJoCo cannot read or compile them
+    (``field``: where the scene file names them, e.g. part.meshes[0].file)."""
+    models = []
     for inertia in (EXACT, CONVEX):
         try:
-            model = _compile_unit_density(desc, (mesh,), inertia)
+            models.append(_compile_unit_density(desc, meshes, inertia))
         except ValueError as err:  # MuJoCo's decoder and compiler errors
+            files = ", ".join(m.file for m in meshes)
             raise SceneError(
                 [
-                    f"{desc.bundle.source}: field {field}: {mesh.file}: MuJoCo cannot use this mesh ({one_line(err)})"
+                    f"{desc.bundle.source}: field {field}: {files}: MuJoCo cannot use this mesh ({one_line(err)})"
                     + (BINARY_STL if "stl_decoder" in str(err) else "")
                 ]
             ) from None
-        volumes.append(float(model.body_mass[1]))
-    return MeshVolume(mesh.file, volumes[0], volumes[1])
+    exact, convex = models
+    return Solid(float(exact.body_mass[1]), float(convex.body_mass[1]), tuple(float(v) for v in exact.body_ipos[1]))
 
 
-@functools.lru_cache(maxsize=16)
 def part_solid(desc: SceneDescription) -> Solid:
-    """The part's meshes as one uniform solid (exact volumes): its volume and centroid in the part frame."""
-    model = _compile_unit_density(desc, desc.part_meshes, EXACT)
-    return Solid(float(model.body_mass[1]), tuple(float(v) for v in model.body_ipos[1]))
+    """The part's meshes as one uniform solid."""
+    return measure(desc, desc.part_meshes, "part.meshes")
