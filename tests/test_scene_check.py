@@ -130,6 +130,12 @@ def test_a_placed_pose_out_of_reach_is_refused_naming_pose_and_distance(tmp_path
     assert all("out of the UR5's reach" in p and "from the shoulder" in p and "beyond" in p for p in problems)
 
 
+def test_a_gripper_that_hits_the_fixture_holding_the_part_placed_is_refused(tmp_path):
+    path = cover(tmp_path, ("radius: 0.012, mass: 0.3", "radius: 0.04, mass: 0.3"))  # a cup wider than the pocket
+    one_problem(path, "field grasp", "holding the part at its placed pose", "gripper_cup", "mm into fixture")
+    assert any("gripper holding the part placed: +6.50 mm" in n for n in check_path(bundled_path("cover")).notes)
+
+
 def test_mesh_parts_from_stl_and_obj_build_with_their_mass(tmp_path):
     report = check_path(SCENES / "box_on_plate.yaml")
     assert report.ok, report.problems

@@ -9,7 +9,7 @@ import typer
 from placectl.cli.app import app
 from placectl.cli.common import note, print_json
 from placectl.cli.scene_option import max_scene_bytes
-from placectl.errors import ExitCode, SceneError
+from placectl.errors import ExitCode
 
 scene_app = typer.Typer(help="Scene files: your part and your fixture (README 'Your part, your fixture').")
 app.add_typer(scene_app, name="scene", no_args_is_help=True)
@@ -29,8 +29,7 @@ def check(
         if not report.ok:
             raise typer.Exit(int(ExitCode.BAD_INPUT))
         return
-    if not report.ok:
-        raise SceneError(report.problems)
+    report.raise_if_refused()
     for line in report.lines():
         print(line)
     print("ok")

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from placectl.errors import SceneError
 from placectl.scenes.description import Mesh
 from placectl.ur5.reach import REACH_M, first_unreachable
 
@@ -50,6 +51,11 @@ class SceneReport:
     @property
     def ok(self) -> bool:
         return not self.problems
+
+    def raise_if_refused(self) -> None:
+        """SceneError with every problem (one line each; the CLI's exit 3, the gateway's bad_input)."""
+        if self.problems:
+            raise SceneError(self.problems)
 
     def figures(self) -> dict:
         """The figures as JSON values (lengths in mm, angles in deg, as a user reads them)."""

@@ -31,9 +31,9 @@ from placectl.scenes.document import document_files, parse_document
 from placectl.sim.evaluate import element_id
 from placectl.sim.placement_path import part_poses_in_jig
 from placectl.sim.scene import JIG, PART, SceneConfig, compile_scene
-from placectl.sim.scene_build import FIXTURE_PREFIX, PART_PREFIX
+from placectl.sim.scene_build import ARM_BITS, FIXTURE_PREFIX, PART_PREFIX
 from placectl.sim.scene_meshes import measure, one_line
-from placectl.sim.scene_state import part_state, placed_part_pose
+from placectl.sim.scene_state import holding_q, part_state, placed_part_pose
 
 STEP_S = 1.0
 DISTMAX_M = 0.05  # clearance is searched within this distance
@@ -82,8 +82,10 @@ def check_scene(desc: SceneDescription) -> SceneReport:
         return SceneReport(src, (*problems, line), notes=tuple(notes), **fixed)
     problems += _capture_problems(model, desc)
     joints = _fixture_joints(model)
+    groups = _geom_groups(model)
+    problems += _held_problems(model, config, groups, notes)
     data = part_state(model, config, placed_part_pose(config), hold=False)
-    clearance_m, pair = _clearance(model, data)
+    clearance_m, pair = _clearance(model, data, groups[0], groups[1])
     if clearance_m is not None and clearance_m < -PENETRATION_M:
         problems.append(
             f"{src}: field placed.pose: the part collides with the fixture there (part {pair[0]} "
@@ -172,25 +174,57 @@ def _fixture_joints(model: mujoco.MjModel) -> list[tuple[str, str, int]]:
     return out
 
 
-def _clearance(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[float | None, tuple[str, str] | None]:
-    """The smallest signed distance [m] between a part geom and a fixture geom (the post's too) and their names;
-    (None, None) when none is within DISTMAX_M."""
+def _geom_groups(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Geom ids of the part; of the fixture (its stand's post too); of the arm and gripper (ARM_BITS)."""
     roots = model.body_rootid[model.geom_bodyid]
-    part = np.flatnonzero(roots == model.body(PART).id)
-    post = (
-        model.body(f"{JIG}_post").id if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{JIG}_post") >= 0 else -2
-    )
-    fixture = np.flatnonzero((roots == model.body(JIG).id) | (roots == post))
+    has_post = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{JIG}_post") >= 0
+    post = model.body(f"{JIG}_post").id if has_post else -2
+    part = roots == model.body(PART).id
+    fixture = (roots == model.body(JIG).id) | (roots == post)
+    arm = (model.geom_contype == ARM_BITS[0]) & ~part & ~fixture
+    return np.flatnonzero(part), np.flatnonzero(fixture), np.flatnonzero(arm)
+
+
+def _geom_label(model: mujoco.MjModel, g: int) -> str:
+    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
+    return _user_name(model, mujoco.mjtObj.mjOBJ_GEOM, g) if name else model.body(model.geom_bodyid[g]).name
+
+
+def _clearance(model: mujoco.MjModel, data: mujoco.MjData, ours, theirs) -> tuple[float | None, tuple[str, str] | None]:
+    """The smallest signed distance [m] between a geom of ``ours`` and one of ``theirs`` (ids) and their names;
+    (None, None) when none is within DISTMAX_M."""
     best, pair = DISTMAX_M, None
-    for a in part:
-        for b in fixture:
+    for a in ours:
+        for b in theirs:
             dist = mujoco.mj_geomDistance(model, data, int(a), int(b), DISTMAX_M, None)
             if dist < best:
                 best, pair = dist, (int(a), int(b))
     if pair is None:
         return None, None
-    names = tuple(_user_name(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in pair)
-    return float(best), names
+    return float(best), (_geom_label(model, pair[0]), _geom_label(model, pair[1]))
+
+
+def _held_problems(model: mujoco.MjModel, config: SceneConfig, groups, notes: list[str]) -> list[str]:
+    """The arm and gripper holding the part at its placed pose (when the UR5 reaches it) must not be sunk into
+    the fixture; their clearance is a note."""
+    src = config.scene.bundle.source
+    if holding_q(config, placed_part_pose(config)) is None:
+        return []  # not reached: reach_problems says so
+    data = part_state(model, config, placed_part_pose(config), hold=True)
+    _, fixture, arm = groups
+    gap_m, pair = _clearance(model, data, arm, fixture)
+    if gap_m is None:
+        return []
+    notes.append(
+        f"the gripper holding the part placed: {gap_m * 1e3:+.2f} mm from the fixture ({pair[0]} to {pair[1]})"
+    )
+    if gap_m >= -PENETRATION_M:
+        return []
+    return [
+        f"{src}: field grasp: holding the part at its placed pose, the arm's {pair[0]} is {-gap_m * 1e3:.2f} mm into "
+        f"fixture {pair[1]}; expected at most {PENETRATION_M * 1e3:g} mm (a grasp, or a gripper shape, that clears "
+        "the fixture)"
+    ]
 
 
 def _step_problems(model: mujoco.MjModel, data: mujoco.MjData, src: str, notes: list[str]) -> list[str]:

@@ -20,6 +20,14 @@ def placed_part_pose(config: SceneConfig) -> np.ndarray:
     return config.jig_pose.T_base_jig() @ np.asarray(config.scene.T_fixture_placed)
 
 
+def holding_q(config: SceneConfig, T_base_part: np.ndarray) -> np.ndarray | None:
+    """(6,) the arm's joints [rad] whose gripper holds the part at T_base_part (4, 4) [m] through the grasp: the
+    closed-form IK branch nearest the rollout's seed; None when the UR5 cannot reach it."""
+    T_base_tool0 = T_base_part @ np.linalg.inv(config.T_tool0_part())
+    q = solve_trajectory(T_base_tool0[None], Q_SEED_RAD).q_rad[0]
+    return q if np.all(np.isfinite(q)) else None
+
+
 def part_state(model: mujoco.MjModel, config: SceneConfig, T_base_part: np.ndarray, *, hold: bool) -> mujoco.MjData:
     """The arm at home and the part's free joint at T_base_part (4, 4) [m], released (the gripper's weld off),
     forward-computed. hold: the arm's joints instead at the IK solution nearest the rollout's seed whose gripper
@@ -32,10 +40,8 @@ def part_state(model: mujoco.MjModel, config: SceneConfig, T_base_part: np.ndarr
     mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T_base_part[:3, :3]).ravel())
     data.qpos[adr : adr + 3] = T_base_part[:3, 3]
     data.qpos[adr + 3 : adr + 7] = quat
-    if hold:
-        T_base_tool0 = T_base_part @ np.linalg.inv(config.T_tool0_part())
-        q = solve_trajectory(T_base_tool0[None], Q_SEED_RAD).q_rad[0]
-        if np.all(np.isfinite(q)):
-            data.qpos[arm_qpos_ids(model)] = q
+    q = holding_q(config, T_base_part) if hold else None
+    if q is not None:
+        data.qpos[arm_qpos_ids(model)] = q
     mujoco.mj_forward(model, data)
     return data
