@@ -8,12 +8,14 @@ stops there):
    its entry says ``non_convex: hull`` (placectl/scenes/check.py);
 2. the whole scene compiles (scene.py: the UR5, the gripper, the part, the fixture);
 3. capture conditions name joints (slide or hinge) and geoms of the part or fixture (the names there are listed);
-4. the part at its placed pose, released, the arm at home: the clearance to the fixture (``mj_geomDistance``
+4. the arm holding the part at its placed pose (closed-form IK): the arm and gripper sunk into the fixture
+   deeper than PENETRATION_M refused (``field grasp``), their clearance a note;
+5. the part at its placed pose, released, the arm at home: the clearance to the fixture (``mj_geomDistance``
    between every part geom and every fixture geom, the stand's post included), penetration deeper than
    PENETRATION_M refused; then :data:`STEP_S` of stepping, any MuJoCo warning refused;
-5. reach: the TCP holding the part at its placed pose and at the operator's start, through the grasp.
+6. reach: the TCP holding the part at its placed pose and at the operator's start, through the grasp.
 
-About 0.1 s for the bundled cover scene once MuJoCo is imported.
+About 0.2 s for the bundled cover scene once MuJoCo is imported.
 """
 
 from __future__ import annotations
