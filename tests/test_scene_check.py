@@ -94,6 +94,17 @@ def test_an_unknown_capture_joint_is_refused_listing_the_joints_there(tmp_path):
     one_problem(path, "field capture[0].joint", "'latches'", "no such joint", "expected one of: latch")
 
 
+def test_a_capture_joint_of_the_wrong_type_is_refused(tmp_path):
+    path = cover(tmp_path)
+    xml = tmp_path / "fixture.xml"
+    slide = (
+        'type="slide" axis="0 1 0" range="0 0.008" limited="true" stiffness="1000"\n               springref="-0.003"'
+    )
+    assert slide in xml.read_text()
+    xml.write_text(xml.read_text().replace(slide, 'type="ball"'))
+    one_problem(path, "field capture[0].joint", "'latch'", "a ball joint", "expected a slide or hinge")
+
+
 def test_an_unknown_contact_geom_is_refused_listing_the_geoms_there(tmp_path):
     path = cover(tmp_path, ("capture:\n", "capture:\n  - {kind: contact, geoms: [plate, lid]}\n"))
     line = one_problem(path, "field capture[0].geoms[1]", "'lid'", "no such geom")

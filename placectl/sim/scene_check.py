@@ -59,6 +59,8 @@ def _every_file_problem(path: Path, max_bytes: int) -> list[str]:
     """Every missing or oversized file the document names (read_bundle reports the first); [] if the document
     itself cannot be read or parsed (read_bundle's error says why)."""
     try:
+        if path.stat().st_size > max_bytes:
+            return []
         document = path.read_bytes()
         doc = parse_document(str(path), scene_format(str(path)), document)
     except (OSError, SceneError):
