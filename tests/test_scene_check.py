@@ -66,6 +66,7 @@ def test_the_bundled_cover_passes_with_its_figures():
     assert report.fixture_dof == 1 and report.fixture_joints == (("latch", "slide"),)
     assert report.clearance_mm == pytest.approx(0.0, abs=0.01) and report.clearance_geoms == ("plate", "base")
     assert report.fixture_pos_m == (0.45, -0.15, 0.15) and report.force_bound_n == 100.0
+    assert any("gripper holding the part placed: +6.50 mm from the fixture" in n for n in report.notes)
     figures = report.figures()
     assert figures["fixture_pos_mm"] == [450.0, -150.0, 150.0] and figures["fixture_joints"] == [["latch", "slide"]]
 
@@ -144,7 +145,6 @@ def test_a_placed_pose_out_of_reach_is_refused_naming_pose_and_distance(tmp_path
 def test_a_gripper_that_hits_the_fixture_holding_the_part_placed_is_refused(tmp_path):
     path = cover(tmp_path, ("radius: 0.012, mass: 0.3", "radius: 0.04, mass: 0.3"))  # a cup wider than the pocket
     one_problem(path, "field grasp", "holding the part at its placed pose", "gripper_cup", "mm into fixture")
-    assert any("gripper holding the part placed: +6.50 mm" in n for n in check_path(bundled_path("cover")).notes)
 
 
 def test_mesh_parts_from_stl_and_obj_build_with_their_mass(tmp_path):
