@@ -179,17 +179,21 @@ def test_a_non_convex_mesh_is_refused_then_accepted_as_its_hull(tmp_path):
 
 def test_meshes_mujoco_cannot_use_are_refused(tmp_path):
     (tmp_path / "ascii.stl").write_text("solid box\nendsolid box\n")
+    plate = (SCENES / "plate.obj").read_text()
+    (tmp_path / "open.obj").write_text(plate.replace("f 1 2 4\n", ""))  # a triangle short of closed
     (tmp_path / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n")
     path = scene_copy(
         tmp_path,
         SCENES / "box_on_plate.yaml",
-        ("{file: box_part.stl}", "{file: ascii.stl}"),
+        ("{file: box_part.stl}", "{file: ascii.stl}, {file: open.obj}"),
         ("{file: plate.obj}", "{file: flat.obj}"),
     )
     problems = check_path(path).problems
-    assert len(problems) == 2, problems
+    assert len(problems) == 3, problems
     assert "part.meshes[0].file: ascii.stl: MuJoCo cannot use this mesh" in problems[0]
-    assert "fixture.meshes[0].file: flat.obj" in problems[1]
+    assert "binary STL" in problems[0]
+    assert "part.meshes[1].file: open.obj: not a closed surface (3 edges" in problems[1]
+    assert "fixture.meshes[0].file: flat.obj: MuJoCo cannot use this mesh" in problems[2]
 
 
 def test_scene_check_cli_prints_figures_and_ok_or_one_line_per_problem(tmp_path, capsys, monkeypatch):

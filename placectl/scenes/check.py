@@ -120,11 +120,28 @@ def file_problems(scene_path: Path, names: list[str], max_bytes: int, used_bytes
     return problems
 
 
+def open_edges(vert: np.ndarray, face: np.ndarray) -> int:
+    """How many edges of a triangle mesh (vert (n, 3), face (m, 3) vertex indices) do not belong to exactly two
+    triangles (vertices at the same place, to 1e-9 of the unit, are one): 0 for a closed surface."""
+    _, same = np.unique(np.round(np.asarray(vert, dtype=float), 9), axis=0, return_inverse=True)
+    f = same.reshape(-1)[np.asarray(face, dtype=np.int64)]
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return int(np.count_nonzero(counts != 2))
+
+
 def mesh_problem(
-    source: str, field: str, mesh: Mesh, volume_m3: float, hull_m3: float
+    source: str, field: str, mesh: Mesh, volume_m3: float, hull_m3: float, n_open_edges: int = 0
 ) -> tuple[str | None, str | None]:
-    """(problem, note) of one mesh measured by MuJoCo: its own volume and its convex hull's [m^3]."""
+    """(problem, note) of one mesh measured by MuJoCo: its own volume and its convex hull's [m^3], and how many
+    of its edges are open (:func:`open_edges`)."""
     where = f"{source}: field {field}: {mesh.file}"
+    if n_open_edges:
+        return (
+            f"{where}: not a closed surface ({n_open_edges} edges not shared by exactly two triangles): expected a "
+            "watertight mesh (MuJoCo computes its volume, mass and inertia from it)",
+            None,
+        )
     if volume_m3 < MIN_VOLUME_M3 or hull_m3 < MIN_VOLUME_M3:
         return (
             f"{where}: volume {volume_m3:.3g} m^3 (hull {hull_m3:.3g} m^3): expected a closed surface around a "

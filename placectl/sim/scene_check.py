@@ -74,7 +74,7 @@ def check_scene(desc: SceneDescription) -> SceneReport:
     fixed = {"fixture_pos_m": desc.fixture_pos_m, "fixture_yaw_rad": desc.fixture_yaw_rad}
     fixed["force_bound_n"] = desc.force_bound_n
     problems, notes = _mesh_checks(desc)
-    if any("MuJoCo cannot use" in p or "expected a closed surface" in p for p in problems):
+    if any("MuJoCo cannot use" in p or "closed surface" in p for p in problems):
         return SceneReport(src, tuple(problems), notes=tuple(notes), **fixed)
     config = SceneConfig(scene=desc)
     try:
@@ -120,7 +120,9 @@ def _mesh_checks(desc: SceneDescription) -> tuple[list[str], list[str]]:
             except SceneError as err:
                 problems += err.problems
                 continue
-            problem, note = mesh_problem(desc.bundle.source, field, mesh, measured.volume_m3, measured.hull_m3)
+            problem, note = mesh_problem(
+                desc.bundle.source, field, mesh, measured.volume_m3, measured.hull_m3, measured.open_edges
+            )
             problems += [problem] if problem else []
             notes += [note] if note else []
     return problems, notes

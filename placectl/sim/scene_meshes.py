@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from placectl.errors import SceneError
+from placectl.scenes.check import open_edges
 from placectl.scenes.description import Mesh, SceneDescription
 from placectl.scenes.frames import rpy_matrix
 
@@ -26,11 +27,13 @@ CONVEX = mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX
 @dataclass(frozen=True)
 class Solid:
     """Meshes as one body at uniform density: volume_m3, the meshes' own volume (MuJoCo's exact inertia), and
-    hull_m3, their convex hulls' [m^3]; centre_m (3,) the centroid in the body's frame [m]."""
+    hull_m3, their convex hulls' [m^3]; centre_m (3,) the centroid in the body's frame [m]; open_edges: edges
+    of the meshes not shared by exactly two triangles (0: closed surfaces)."""
 
     volume_m3: float
     hull_m3: float
     centre_m: tuple[float, float, float]
+    open_edges: int
 
 
 def quat_wxyz(rpy_rad) -> list[float]:
@@ -85,7 +88,17 @@ def measure(desc: SceneDescription, meshes: tuple[Mesh, ...], field: str) -> Sol
                 ]
             ) from None
     exact, convex = models
-    return Solid(float(exact.body_mass[1]), float(convex.body_mass[1]), tuple(float(v) for v in exact.body_ipos[1]))
+    centre = tuple(float(v) for v in exact.body_ipos[1])
+    return Solid(float(exact.body_mass[1]), float(convex.body_mass[1]), centre, _open_edges(exact))
+
+
+def _open_edges(model: mujoco.MjModel) -> int:
+    total = 0
+    for k in range(model.nmesh):
+        v0, nv = model.mesh_vertadr[k], model.mesh_vertnum[k]
+        f0, nf = model.mesh_faceadr[k], model.mesh_facenum[k]
+        total += open_edges(model.mesh_vert[v0 : v0 + nv], model.mesh_face[f0 : f0 + nf])
+    return total
 
 
 def part_solid(desc: SceneDescription) -> Solid:
