@@ -21,3 +21,10 @@ capture:
   - kind: points                                   # the box's bottom corners on the plate
     points: [[-20, -10, -5], [20, 10, -5]]
     max: [null, null, 0.5]
+operator:                                          # down from 60 mm above, turned 10 deg, onto the plate
+  pivot: [0, 0, -5]
+  start: {duration: 1, pos: [0, 0, 60], rpy: [0, 0, 10]}
+  moves:
+    - {duration: 2, pause: 0.3, pos: [0, 0, 10], rpy: [0, 0, 0]}
+    - {duration: 1, pos: [0, 0, 0], rpy: [0, 0, 0]}
+  press: 0.5
