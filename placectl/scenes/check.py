@@ -5,8 +5,9 @@ these. Every problem is one line: the scene file, the field, the value, what was
 
 - files: every file the document names that is missing or takes the bundle over ``PLACE_MAX_SCENE_BYTES``,
   all of them (placectl/scenes/bundle.py stops at the first);
-- meshes: MuJoCo collides a mesh by its convex hull, so a mesh whose hull is over :data:`HULL_EXCESS` larger
-  than the mesh is refused unless its entry says ``non_convex: hull``;
+- meshes: a closed surface with a volume (MuJoCo computes mass and inertia from it); MuJoCo collides a mesh by
+  its convex hull, so a mesh whose hull is over :data:`HULL_EXCESS` larger than the mesh is refused unless its
+  entry says ``non_convex: hull``;
 - reach: the TCP poses that hold the part at its placed pose (and at the operator's start) through the grasp,
   each solved by the UR5's closed-form IK (placectl/ur5/reach.py): no branch is a problem.
 """
@@ -130,24 +131,26 @@ def open_edges(vert: np.ndarray, face: np.ndarray) -> int:
     return int(np.count_nonzero(counts != 2))
 
 
-def mesh_problem(
-    source: str, field: str, mesh: Mesh, volume_m3: float, hull_m3: float, n_open_edges: int = 0
-) -> tuple[str | None, str | None]:
-    """(problem, note) of one mesh measured by MuJoCo: its own volume and its convex hull's [m^3], and how many
-    of its edges are open (:func:`open_edges`)."""
+def solid_problem(
+    source: str, field: str, mesh: Mesh, volume_m3: float, hull_m3: float, n_open_edges: int
+) -> str | None:
+    """Why MuJoCo cannot give a mesh a mass (None: it can): open edges (:func:`open_edges`), or no volume [m^3]."""
     where = f"{source}: field {field}: {mesh.file}"
     if n_open_edges:
         return (
             f"{where}: not a closed surface ({n_open_edges} edges not shared by exactly two triangles): expected a "
-            "watertight mesh (MuJoCo computes its volume, mass and inertia from it)",
-            None,
+            "watertight mesh (MuJoCo computes its volume, mass and inertia from it)"
         )
     if volume_m3 < MIN_VOLUME_M3 or hull_m3 < MIN_VOLUME_M3:
         return (
             f"{where}: volume {volume_m3:.3g} m^3 (hull {hull_m3:.3g} m^3): expected a closed surface around a "
-            "solid (faces facing out)",
-            None,
+            "solid (faces facing out)"
         )
+    return None
+
+
+def convexity(source: str, field: str, mesh: Mesh, volume_m3: float, hull_m3: float) -> tuple[str | None, str | None]:
+    """(problem, note) of a solid mesh whose convex hull is over HULL_EXCESS larger than it ([m^3] both)."""
     excess = hull_m3 / volume_m3 - 1.0
     if excess <= HULL_EXCESS:
         return None, None
@@ -155,9 +158,9 @@ def mesh_problem(
     if mesh.non_convex == "hull":
         return None, f"{mesh.file}: {said}; collided by its hull, as its entry says (non_convex: hull)"
     return (
-        f"{where}: not convex: {said}, over {HULL_EXCESS:.0%}: split it into convex pieces listed as several "
-        "'meshes' (a convex decomposition tool such as CoACD or V-HACD makes them), or accept the hull with "
-        "non_convex: hull",
+        f"{source}: field {field}: {mesh.file}: not convex: {said}, over {HULL_EXCESS:.0%}: split it into convex "
+        "pieces listed as several 'meshes' (a convex decomposition tool such as CoACD or V-HACD makes them), or "
+        "accept the hull with non_convex: hull",
         None,
     )
 

@@ -27,7 +27,14 @@ import numpy as np
 
 from placectl.errors import SceneError
 from placectl.scenes.bundle import DEFAULT_MAX_SCENE_BYTES, read_bundle, scene_format
-from placectl.scenes.check import PENETRATION_M, SceneReport, file_problems, mesh_problem, reach_problems
+from placectl.scenes.check import (
+    PENETRATION_M,
+    SceneReport,
+    convexity,
+    file_problems,
+    reach_problems,
+    solid_problem,
+)
 from placectl.scenes.description import ContactCondition, JointCondition, SceneDescription, describe
 from placectl.scenes.document import document_files, parse_document
 from placectl.sim.evaluate import element_id
@@ -73,8 +80,8 @@ def check_scene(desc: SceneDescription) -> SceneReport:
     src = desc.bundle.source
     fixed = {"fixture_pos_m": desc.fixture_pos_m, "fixture_yaw_rad": desc.fixture_yaw_rad}
     fixed["force_bound_n"] = desc.force_bound_n
-    problems, notes = _mesh_checks(desc)
-    if any("MuJoCo cannot use" in p or "closed surface" in p for p in problems):
+    problems, notes, usable = _mesh_checks(desc)
+    if not usable:  # the scene cannot be built from them
         return SceneReport(src, tuple(problems), notes=tuple(notes), **fixed)
     config = SceneConfig(scene=desc)
     try:
@@ -110,22 +117,26 @@ def check_scene(desc: SceneDescription) -> SceneReport:
     )
 
 
-def _mesh_checks(desc: SceneDescription) -> tuple[list[str], list[str]]:
-    problems, notes = [], []
+def _mesh_checks(desc: SceneDescription) -> tuple[list[str], list[str], bool]:
+    """Problems and notes of every mesh the scene file names, and whether MuJoCo can build them all."""
+    problems, notes, usable = [], [], True
     for owner, meshes in (("part", desc.part_meshes), ("fixture", desc.fixture_meshes)):
         for k, mesh in enumerate(meshes):
             field = f"{owner}.meshes[{k}].file"
             try:
                 measured = measure(desc, (mesh,), field)
             except SceneError as err:
-                problems += err.problems
+                problems, usable = problems + list(err.problems), False
                 continue
-            problem, note = mesh_problem(
-                desc.bundle.source, field, mesh, measured.volume_m3, measured.hull_m3, measured.open_edges
+            volume_m3, hull_m3 = measured.volume_m3, measured.hull_m3
+            unsolid = solid_problem(desc.bundle.source, field, mesh, volume_m3, hull_m3, measured.open_edges)
+            problem, note = (
+                (unsolid, None) if unsolid else convexity(desc.bundle.source, field, mesh, volume_m3, hull_m3)
             )
+            usable = usable and unsolid is None
             problems += [problem] if problem else []
             notes += [note] if note else []
-    return problems, notes
+    return problems, notes, usable
 
 
 def _user_name(model: mujoco.MjModel, objtype: mujoco.mjtObj, i: int) -> str:
