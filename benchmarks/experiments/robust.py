@@ -65,6 +65,8 @@ def one_run(args: tuple) -> dict:
     fields = {"seed": seed, "jig_offset_m": tuple(float(v) for v in demo.jig_offset_m)}
     if scene is not None:
         fields["scene"] = scene_bundle_model(scene)
+    if config == "raw":  # the demonstration as recorded: no denoising, no smoothing, no jig frame, no known target
+        fields.update(denoise=False, smooth_s=0.0, jig_frame=False, known_target=False)
     if "compliant" in config:
         fields["compliant_s"] = compliant_s
     if config.startswith("robust"):

@@ -6,6 +6,9 @@ For each scene, demonstration variant (``placectl demo generate --scene``: clean
 - ``nominal``: the user defaults, no declared uncertainty; "placed before learning" is its first rollout (the
   encoded demonstration as it is) placing; then how many rollouts it took to place;
 - ``robust``: ``--jig-tolerance 2,0.5,1 --worlds K`` (budget ``--budget-per-world`` x K);
+- ``raw``: the nominal job with the encoder's and the problem's switches off (``--no-denoise --smooth 0
+  --no-jig-frame --no-known-target``): the demonstration as recorded, which is what "does not place without
+  learning" is about (the defaults' denoising and known target often place a noisy or shifted one at once);
 
 and both learned programs are replayed in ``--validation-worlds`` fresh worlds at that tolerance.
 
@@ -34,22 +37,31 @@ from robust import one_run  # noqa: E402  (this directory's robust.py)
 TOLERANCE = "2,0.5,1"
 
 
+def _learning(rows: list[dict]) -> str:
+    """'B of N; P of N, median, max': placed at the first rollout, placed when learned, rollouts to place."""
+    if not rows:
+        return "-"
+    before = sum(r["first_placed_rollout"] == 1 for r in rows)
+    to_place = [r["first_placed_rollout"] for r in rows if r["placed_nominal"] and r["first_placed_rollout"]]
+    rollouts = f"{np.median(to_place):.0f}, {max(to_place)}" if to_place else "-"
+    placed = sum(r["placed_nominal"] for r in rows)
+    return f"{before} of {len(rows)}; {placed} of {len(rows)}, {rollouts}"
+
+
 def table(runs: list[dict], m: int) -> str:
     lines = [
-        "| scene | variant | runs | placed before learning | nominal: placed, rollouts to place (median, max) | "
-        f"placed in {m} fresh worlds at +-2 mm, 0.5 mm, 1 deg: nominal | robust (rollouts, median) |",
+        "| scene | variant | runs | raw: placed before learning; placed after, rollouts to place (median, max) | "
+        "defaults: placed before learning; placed after, rollouts to place | "
+        f"placed in {m} fresh worlds at +-2 mm, 0.5 mm, 1 deg: defaults | robust (rollouts, median) |",
         "|---|---|---|---|---|---|---|",
     ]
     for scene in dict.fromkeys(r["scene"] for r in runs):
         for variant in dict.fromkeys(r["variant"] for r in runs if r["scene"] == scene):
             nominal = [r for r in runs if (r["scene"], r["variant"], r["config"]) == (scene, variant, "nominal")]
             robust = [r for r in runs if (r["scene"], r["variant"], r["config"]) == (scene, variant, "robust")]
+            raw = [r for r in runs if (r["scene"], r["variant"], r["config"]) == (scene, variant, "raw")]
             if not nominal:
                 continue
-            before = sum(r["first_placed_rollout"] == 1 for r in nominal)
-            placed = [r for r in nominal if r["placed_nominal"]]
-            to_place = [r["first_placed_rollout"] for r in placed if r["first_placed_rollout"] is not None]
-            rollouts = f"{np.median(to_place):.0f}, {max(to_place)}" if to_place else "-"
             nom_share = f"{np.mean([r['validation_share'] for r in nominal]):.0%}"
             rob = (
                 f"{np.mean([r['validation_share'] for r in robust]):.0%} "
@@ -58,8 +70,8 @@ def table(runs: list[dict], m: int) -> str:
                 else "-"
             )
             lines.append(
-                f"| {scene} | {variant} | {len(nominal)} | {before} of {len(nominal)} | "
-                f"{len(placed)} of {len(nominal)}; {rollouts} | {nom_share} | {rob} |"
+                f"| {scene} | {variant} | {len(nominal)} | {_learning(raw)} | {_learning(nominal)} | "
+                f"{nom_share} | {rob} |"
             )
     return "\n".join(lines) + "\n"
 
@@ -68,7 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", nargs="+", default=["cover", "peg", "clip"])
     parser.add_argument("--variants", nargs="+", default=["clean", "noisy", "shifted"])
-    parser.add_argument("--configs", nargs="+", default=["nominal", "robust"], choices=["nominal", "robust"])
+    parser.add_argument(
+        "--configs", nargs="+", default=["raw", "nominal", "robust"], choices=["nominal", "robust", "raw"]
+    )
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--worlds", type=int, default=6)
     parser.add_argument("--budget-per-world", type=int, default=80)
