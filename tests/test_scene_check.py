@@ -222,11 +222,13 @@ def test_scene_render_writes_pngs_placed_and_at_a_demonstration_start(tmp_path):
     script = (
         "import sys; from placectl.cli.app import main; "
         f"sys.exit(main(['scene', 'render', {str(scene)!r}, '-o', {str(placed)!r}]) "
-        f"or main(['scene', 'render', {str(scene)!r}, '-o', {str(start)!r}, '--demo', {str(demo)!r}]))"
+        f"or main(['scene', 'render', {str(scene)!r}, '-o', {str(start)!r}, '--demo', {str(demo)!r}, '--json']))"
     )
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert f"wrote {placed}" in proc.stderr and f"wrote {start}" in proc.stderr
+    drawn = json.loads(proc.stdout)
+    assert drawn["pose"] == "demo start" and drawn["held"] is True and drawn["part_pos_mm"][2] > 150 + 30
     for png in (placed, start):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert placed.read_bytes() != start.read_bytes()

@@ -42,10 +42,13 @@ def render(
     demo: Path | None = typer.Option(
         None, "--demo", help="a demonstration CSV: draw the part where its first pose holds it, through the grasp"
     ),
+    as_json: bool = typer.Option(False, "--json", help="print what was drawn as JSON on stdout"),
 ) -> None:
     """A PNG of the part placed in the fixture, the arm holding it (or, with --demo, at the demonstration's
     start). MUJOCO_GL=egl (default) or osmesa."""
     from placectl.cli.scene_render import render_scene
 
-    render_scene(file, out, demo, max_scene_bytes())
-    note(f"wrote {out}")
+    drawn = render_scene(file, out, demo, max_scene_bytes())
+    if as_json:
+        print_json(drawn)
+    note(f"wrote {out}" + ("" if drawn["held"] else " (the UR5 cannot reach the part there: the arm is at home)"))

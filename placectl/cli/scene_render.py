@@ -25,11 +25,13 @@ def demo_start_pose(path: Path) -> np.ndarray:
     return T
 
 
-def render_scene(file: Path, out: Path, demo: Path | None, max_bytes: int) -> None:
+def render_scene(file: Path, out: Path, demo: Path | None, max_bytes: int) -> dict:
+    """Write the PNG; what was drawn: {png, pose: placed | demo start, part_pos_mm (3,) in the UR5's base frame,
+    held: whether the arm holds the part there (else it stands at home)}."""
     from placectl.render import render_png
     from placectl.scenes.description import load_scene
     from placectl.sim.scene import SceneConfig, compile_scene
-    from placectl.sim.scene_state import part_state, placed_part_pose
+    from placectl.sim.scene_state import holding_q, part_state, placed_part_pose
 
     config = SceneConfig(scene=load_scene(file, max_bytes))
     model = compile_scene(config)
@@ -40,3 +42,9 @@ def render_scene(file: Path, out: Path, demo: Path | None, max_bytes: int) -> No
     data = part_state(model, config, T_base_part, hold=True)
     lookat = (np.asarray(config.jig_pose.pos_m) + T_base_part[:3, 3]) / 2
     render_png(model, data, out, lookat_m=lookat, distance_m=distance_m)
+    return {
+        "png": str(out),
+        "pose": "placed" if demo is None else "demo start",
+        "part_pos_mm": [round(float(v) * 1e3, 3) for v in T_base_part[:3, 3]],
+        "held": holding_q(config, T_base_part) is not None,
+    }
