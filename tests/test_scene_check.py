@@ -1,6 +1,7 @@
 """Scenes checked before anything runs (issue 14, points 2 and 3): the bundled scenes pass with their figures; each
 refusal is caused for real by a small broken scene written in tmp_path; mesh parts (STL, OBJ) build as MuJoCo
-bodies of the given mass; ``placectl scene check`` and ``scene render`` as a user runs them (in-process)."""
+bodies of the given mass; ``placectl scene check`` (in-process) and ``scene render`` (in a process of its own,
+for MUJOCO_GL) as a user runs them."""
 
 from __future__ import annotations
 
@@ -10,7 +11,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -19,6 +19,7 @@ from placectl.errors import ExitCode
 from placectl.scenes.description import DATA_DIR, bundled_path, load_scene
 from placectl.sim.scene import PART, SceneConfig, compile_scene
 from placectl.sim.scene_check import check_path
+from placectl.sim.scene_state import part_state, placed_part_pose
 
 SCENES = Path(__file__).resolve().parent / "data" / "scenes"
 BUNDLED_DIRS = sorted(p.parent.name for p in DATA_DIR.glob("*/scene.yaml"))
@@ -235,8 +236,6 @@ def test_scene_render_writes_pngs_placed_and_at_a_demonstration_start(tmp_path):
 
 
 def test_part_state_holds_the_part_with_the_gripper():
-    from placectl.sim.scene_state import part_state, placed_part_pose
-
     config = SceneConfig()
     model = compile_scene(config)
     T = placed_part_pose(config)
@@ -246,4 +245,3 @@ def test_part_state_holds_the_part_with_the_gripper():
     T_tool0[:3, :3], T_tool0[:3, 3] = data.xmat[tool].reshape(3, 3), data.xpos[tool]
     assert T_tool0 @ config.T_tool0_part() == pytest.approx(T, abs=1e-9)
     assert data.xpos[model.body(PART).id] == pytest.approx(T[:3, 3])
-    assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "tool0") == tool
