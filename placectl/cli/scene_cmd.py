@@ -20,7 +20,7 @@ def check(
     file: Path = typer.Argument(..., help="scene file (YAML or JSON)"),
     as_json: bool = typer.Option(False, "--json", help="print {ok, problems, figures} as JSON on stdout"),
 ) -> None:
-    """Check a scene file as a job would, and more: every problem one line (exit 3), else its figures and ok."""
+    """Check a scene file before anything runs in it: every problem one line (exit 3), else its figures and ok."""
     from placectl.sim.scene_check import check_path
 
     report = check_path(file, max_scene_bytes())
@@ -40,7 +40,10 @@ def render(
     file: Path = typer.Argument(..., help="scene file (YAML or JSON)"),
     out: Path = typer.Option(..., "-o", "--out", help="PNG to write"),
     demo: Path | None = typer.Option(
-        None, "--demo", help="a demonstration CSV: draw the part where its first pose holds it, through the grasp"
+        None,
+        "--demo",
+        help="a demonstration CSV of flange poses (as demo generate writes): draw the part where its first pose "
+        "holds it, through the grasp",
     ),
     as_json: bool = typer.Option(False, "--json", help="print what was drawn as JSON on stdout"),
 ) -> None:
