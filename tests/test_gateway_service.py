@@ -148,6 +148,10 @@ def test_a_broken_or_oversized_scene_is_refused_at_submission_and_no_job_is_kept
     broken = cover.model_copy(update={"document": cover.document.replace(b"force_bound: 100", b"force_bound: -5")})
     with pytest.raises(InputError, match=r"scene\.yaml: field force_bound: value -5: Input should be greater than 0"):
         gw.submit_job(session, DEMO, client="t-scene", options=JobOptions(scene=broken))
+    sunk = cover.model_copy(update={"document": cover.document.replace(b"pos: [0, 0, 0.003]", b"pos: [0, 0, 0.0015]")})
+    with pytest.raises(InputError, match=r"field placed\.pose: .*into the fixture") as into:  # the full check runs
+        gw.submit_job(session, DEMO, client="t-scene", options=JobOptions(scene=sunk))
+    assert into.value.exit_code == 3
     files = [*cover.files, cover.files[0].model_copy(update={"name": "padding.xml", "data": b" " * MAX_SCENE_BYTES})]
     with pytest.raises(RemoteError, match=r"over the gateway's limit of 65536 bytes \(PLACE_MAX_SCENE_BYTES\)") as big:
         gw.submit_job(

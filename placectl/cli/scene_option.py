@@ -32,20 +32,26 @@ def max_scene_bytes() -> int:
 
 
 def scene_model_of(path: str | Path):
-    """``--scene FILE`` of learn and submit: the bundle (JobOptions.scene), its document validated here already."""
-    from placectl.scenes.bundle import read_bundle
-    from placectl.scenes.description import describe
+    """``--scene FILE`` of learn and submit: the bundle (JobOptions.scene), checked here first (the gateway checks
+    it again: it trusts no client)."""
     from placectl.schemas.convert_scene import bundle_to_model
 
-    bundle = read_bundle(path, max_scene_bytes())
-    describe(bundle)
-    return bundle_to_model(bundle)
+    return bundle_to_model(load_scene_option(Path(path)).bundle)
 
 
 def load_scene_option(path: Path | None):
-    """The SceneDescription of ``--scene`` (None when not given)."""
+    """The SceneDescription of ``--scene`` (None when not given), checked as ``placectl scene check`` checks it
+    (SceneError: every problem, one line each)."""
     if path is None:
         return None
+    from placectl.errors import SceneError
     from placectl.scenes.description import load_scene
+    from placectl.sim.scene_check import check_path, check_scene
 
-    return load_scene(path, max_scene_bytes())
+    try:
+        desc = load_scene(path, max_scene_bytes())
+    except SceneError:
+        check_path(path, max_scene_bytes()).raise_if_refused()  # every missing or oversized file, if that was it
+        raise
+    check_scene(desc).raise_if_refused()
+    return desc

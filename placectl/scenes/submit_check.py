@@ -1,8 +1,10 @@
-"""The gateway's check of a submitted scene, before a job is accepted: its size, then its document.
+"""The gateway's check of a submitted scene, before a job is accepted: its size, its document, then all of
+``placectl scene check`` (placectl/sim/scene_check.py: meshes, compiling, stepping, clearance, reach).
 
-A scene over ``max_bytes`` (PLACE_MAX_SCENE_BYTES) is ``too_large``; one whose document does not validate is
-``bad_input`` with one line per problem joined (the CLI's exit 3 either way). Nothing is lost by refusing here:
-a job is stored only once its scene passed.
+A scene over ``max_bytes`` (PLACE_MAX_SCENE_BYTES) is ``too_large``; any other problem is ``bad_input`` with the
+problems' lines joined by "; " (the CLI's exit 3 either way). Nothing is lost by refusing here: a job is stored
+only once its scene passed. MuJoCo is imported only when a job brings a scene (about 0.2 s per check after that),
+so a gateway serving the bundled scene never loads it; the bundled cover is never checked again.
 """
 
 from __future__ import annotations
@@ -20,9 +22,13 @@ def check_submitted_scene(model: SceneBundleModel, max_bytes: int) -> None:
                 "(PLACE_MAX_SCENE_BYTES)"
             ]
         )
-    from placectl.scenes.description import describe
+    from placectl.scenes.description import default_scene, describe
 
     try:
-        describe(bundle_from_model(model))
+        desc = describe(bundle_from_model(model))
+        if desc != default_scene():
+            from placectl.sim.scene_check import check_scene
+
+            check_scene(desc).raise_if_refused()
     except SceneError as err:
         raise SceneError(["; ".join(err.problems)]) if len(err.problems) > 1 else err from None
