@@ -149,7 +149,9 @@ def test_a_broken_or_oversized_scene_is_refused_at_submission_and_no_job_is_kept
     with pytest.raises(InputError, match=r"scene\.yaml: field force_bound: value -5: Input should be greater than 0"):
         gw.submit_job(session, DEMO, client="t-scene", options=JobOptions(scene=broken))
     sunk = cover.model_copy(update={"document": cover.document.replace(b"pos: [0, 0, 0.003]", b"pos: [0, 0, 0.0015]")})
-    with pytest.raises(InputError, match=r"field placed\.pose: .*into the fixture") as into:  # the full check runs
+    with pytest.raises(
+        InputError, match=r"field placed\.pose: the part collides with the fixture there \(part plate 1\.50 mm into"
+    ) as into:  # the full check runs
         gw.submit_job(session, DEMO, client="t-scene", options=JobOptions(scene=sunk))
     assert into.value.exit_code == 3
     files = [*cover.files, cover.files[0].model_copy(update={"name": "padding.xml", "data": b" " * MAX_SCENE_BYTES})]
