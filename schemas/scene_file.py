@@ -5,7 +5,7 @@ Schema (schemas/json/files/scene_file.json). Lengths are in ``units.length`` (m 
 ``units.angle`` (rad or deg) everywhere in the document; MJCF files keep MuJoCo's own units (metres, and
 angles as their ``<compiler angle=...>`` says). Files are named relative to the scene file and read with it
 (placectl/scenes/bundle.py). Resolved to SI units by placectl/scenes/description.py; checked as a whole
-(compiling, stepping, reach, clearance) by placectl/scenes/check.py.
+(compiling, stepping, reach, clearance) by placectl/sim/scene_check.py (``placectl scene check``).
 
 Frames: the **fixture frame** F (the fixture body's frame, standing upright on its post: z up) is placed
 in the UR5's base frame by ``fixture.pose``; the **part frame** P is the part body's frame; the **TCP**
@@ -57,11 +57,12 @@ class MeshPiece(_Strict):
 
 
 class Part(_Strict):
-    """The part: an MJCF body, or meshes with a mass (and a density or an inertia, else a uniform solid)."""
+    """The part: an MJCF body, or meshes with a mass or a density (a uniform solid), and optionally its inertia."""
 
     mjcf: FileName | None = Field(default=None, description="MuJoCo XML whose worldbody holds one body: the part")
     meshes: list[MeshPiece] | None = Field(default=None, min_length=1, max_length=64)
-    mass: Positive | None = Field(default=None, description="[kg], with meshes")
+    mass: Positive | None = Field(default=None, description="[kg], with meshes (or a density)")
+    density: Positive | None = Field(default=None, description="[kg/m^3], with meshes (or a mass): its mass follows")
     inertia: Vec3 | None = Field(
         default=None, description="principal moments about the centre of mass [kg m^2] (not in file units)"
     )
@@ -70,10 +71,10 @@ class Part(_Strict):
     def _one_source(self) -> Part:
         if (self.mjcf is None) == (self.meshes is None):
             raise ValueError("the part is either 'mjcf' (an MJCF body) or 'meshes' (with 'mass'), exactly one")
-        if self.meshes is not None and self.mass is None:
-            raise ValueError("a part made of meshes needs its 'mass' [kg]")
-        if self.mjcf is not None and (self.mass is not None or self.inertia is not None):
-            raise ValueError("an MJCF part carries its own masses: give 'mass' and 'inertia' only with 'meshes'")
+        if self.meshes is not None and (self.mass is None) == (self.density is None):
+            raise ValueError("a part made of meshes needs its 'mass' [kg] or its 'density' [kg/m^3], one of the two")
+        if self.mjcf is not None and not (self.mass is None and self.density is None and self.inertia is None):
+            raise ValueError("an MJCF part carries its own masses: 'mass', 'density', 'inertia' go with 'meshes'")
         return self
 
 

@@ -245,3 +245,15 @@ def test_part_state_holds_the_part_with_the_gripper():
     T_tool0[:3, :3], T_tool0[:3, 3] = data.xmat[tool].reshape(3, 3), data.xpos[tool]
     assert T_tool0 @ config.T_tool0_part() == pytest.approx(T, abs=1e-9)
     assert data.xpos[model.body(PART).id] == pytest.approx(T[:3, 3])
+
+
+def test_a_mesh_part_given_its_density_has_the_mass_of_its_volume(tmp_path):
+    """2700 kg/m^3 (aluminium) over the 40 x 20 x 10 mm box: 21.6 g; a mass and a density together are refused."""
+    dense = scene_copy(tmp_path, SCENES / "box_on_plate.yaml", ("mass: 0.03", "density: 2700"))
+    report = check_path(dense)
+    assert report.ok, report.problems
+    assert report.part_mass_kg == pytest.approx(2700 * 0.04 * 0.02 * 0.01)
+    both = scene_copy(
+        tmp_path, SCENES / "box_on_plate.yaml", ("mass: 0.03", "mass: 0.03\n  density: 2700"), name="b.yaml"
+    )
+    assert "its 'mass' [kg] or its 'density' [kg/m^3], one of the two" in one_problem(both)

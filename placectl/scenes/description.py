@@ -94,6 +94,7 @@ class SceneDescription:
     part_mjcf: str | None
     part_meshes: tuple[Mesh, ...]
     part_mass_kg: float | None
+    part_density_kg_m3: float | None
     part_inertia: tuple[float, float, float] | None
     fixture_mjcf: str | None
     fixture_meshes: tuple[Mesh, ...]
@@ -173,6 +174,7 @@ def describe_document(bundle: SceneBundle, doc: SceneFile) -> SceneDescription:
         part_mjcf=doc.part.mjcf,
         part_meshes=tuple(mesh(m) for m in doc.part.meshes or ()),
         part_mass_kg=doc.part.mass,
+        part_density_kg_m3=doc.part.density,
         part_inertia=doc.part.inertia,
         fixture_mjcf=doc.fixture.mjcf,
         fixture_meshes=tuple(mesh(m) for m in doc.fixture.meshes or ()),

@@ -85,6 +85,13 @@ def _mesh_geoms(spec: mujoco.MjSpec, body: mujoco.MjsBody, desc: SceneDescriptio
     return geoms
 
 
+def part_density(desc: SceneDescription, volume_m3: float) -> float:
+    """[kg/m^3] of a part made of meshes: its own, or its mass over its volume."""
+    if desc.part_density_kg_m3 is not None:
+        return float(desc.part_density_kg_m3)
+    return float(desc.part_mass_kg) / volume_m3
+
+
 def add_part(spec: mujoco.MjSpec, desc: SceneDescription, name: str) -> mujoco.MjsBody:
     """The part as a free body named ``name`` (its frame = the part frame P); place it by qpos / the weld."""
     if desc.part_mjcf is not None:
@@ -98,10 +105,10 @@ def add_part(spec: mujoco.MjSpec, desc: SceneDescription, name: str) -> mujoco.M
         body = spec.worldbody.add_body(name=name)
         solid = part_solid(desc)
         for g in _mesh_geoms(spec, body, desc, desc.part_meshes, PART_PREFIX, [0.9, 0.8, 0.2, 1]):
-            g.density = float(desc.part_mass_kg) / solid.volume_m3  # the mass at uniform density
+            g.density = part_density(desc, solid.volume_m3)  # the mass at uniform density
         if desc.part_inertia is not None:  # principal moments about the centroid, axes along the part frame's
             body.explicitinertial = True
-            body.mass = float(desc.part_mass_kg)
+            body.mass = part_density(desc, solid.volume_m3) * solid.volume_m3
             body.ipos, body.iquat = list(solid.centre_m), [1.0, 0.0, 0.0, 0.0]
             body.inertia = list(desc.part_inertia)
     body.add_freejoint(name=name)
