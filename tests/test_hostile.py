@@ -30,6 +30,7 @@ from placectl.transport.config import connect_session
 DEMO = files("placectl").joinpath("examples/demo_clean.csv").read_bytes()
 LINES = DEMO.split(b"\n")
 MAX_DEMO_BYTES = 256 * 1024
+MAX_SCENE_BYTES = 64 * 1024
 MAX_JOBS_PER_CLIENT = 4
 REPLY_TIMEOUT_S = 10.0
 BAD_IDS = [
@@ -93,7 +94,11 @@ def refused(session: zenoh.Session, op: str, payload: bytes | None, code: str, *
 def gateway(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, object]]:
     """A router and a place-gateway with small limits (demo 256 KiB, 4 jobs per client)."""
     db = tmp_path_factory.mktemp("hostile") / "jobs.sqlite3"
-    env = {"PLACE_MAX_DEMO_BYTES": str(MAX_DEMO_BYTES), "PLACE_MAX_JOBS_PER_CLIENT": str(MAX_JOBS_PER_CLIENT)}
+    env = {
+        "PLACE_MAX_DEMO_BYTES": str(MAX_DEMO_BYTES),
+        "PLACE_MAX_SCENE_BYTES": str(MAX_SCENE_BYTES),
+        "PLACE_MAX_JOBS_PER_CLIENT": str(MAX_JOBS_PER_CLIENT),
+    }
     with (
         running_router(zenoh_config_file) as endpoint,
         running(gateway_args(endpoint, zenoh_config_file, db), GATEWAY_READY, env=env) as proc,
@@ -183,11 +188,11 @@ def test_an_oversized_demonstration_is_too_large_at_the_settings_limit(session: 
         f"{MAX_DEMO_BYTES + 1} bytes",
         f"limit of {MAX_DEMO_BYTES} bytes (PLACE_MAX_DEMO_BYTES)",
     )
-    t0 = time.monotonic()  # beyond demo + envelope allowance: refused by its size, before unpacking
+    t0 = time.monotonic()  # beyond demo + scene + envelope allowance: refused by its size, before unpacking
     refused(
         session,
         "submit",
-        b"\x00" * (MAX_DEMO_BYTES + 2 * 1024 * 1024),
+        b"\x00" * (MAX_DEMO_BYTES + MAX_SCENE_BYTES + 2 * 1024 * 1024),
         "too_large",
         "larger than this gateway accepts",
         f"demo files up to {MAX_DEMO_BYTES} bytes (PLACE_MAX_DEMO_BYTES)",
