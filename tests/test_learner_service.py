@@ -290,7 +290,7 @@ def test_learner_module_limits_blas_threads_before_numpy_loads() -> None:
 def test_checkpoints_are_versioned_and_signed_when_a_key_is_set() -> None:
     import pickle
 
-    from placectl.search.checkpoint import CheckpointError, dumps, loads
+    from placectl.search.checkpoint import VERSION, CheckpointError, dumps, loads
 
     state = {"format": 1, "x": [1.5, 2]}
     assert loads(dumps(state)) == state
@@ -308,4 +308,4 @@ def test_checkpoints_are_versioned_and_signed_when_a_key_is_set() -> None:
             return (os.system, ("true",))
 
     with pytest.raises(CheckpointError, match="refers to posix.system"):
-        loads(b"PLCKPT\x01\x00" + pickle.dumps(Evil()))
+        loads(b"PLCKPT" + bytes([VERSION, 0]) + pickle.dumps(Evil()))
