@@ -204,6 +204,16 @@ class Operator(_Strict):
     )
 
 
+class Search(_Strict):
+    """How the policy search explores this scene at first (its sigma_0 of the goals; appendix E's g_sigma is 10
+    mm and 0.01 rad). A tight capture window wants a smaller step: a peg with 0.25 mm of play each side is not
+    found by steps of 10 mm."""
+
+    goal_step: tuple[Positive, Positive] = Field(
+        description="the first exploration of every goal: positions [length unit], angles [angle unit]"
+    )
+
+
 class SceneFile(_Strict):
     """A scene (module docstring)."""
 
@@ -219,3 +229,4 @@ class SceneFile(_Strict):
     force_bound: Positive = Field(default=100.0, description="peak contact force on the part [N] a placement allows")
     contact: Contact = Field(default_factory=Contact)
     operator: Operator | None = Field(default=None, description="keyframes for placectl demo generate")
+    search: Search | None = Field(default=None, description="the policy search's first step (default: appendix E's)")

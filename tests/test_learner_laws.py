@@ -167,3 +167,17 @@ def test_the_loop_stops_at_the_first_placement_and_at_the_budget():
     )
     assert res.stopped_because == "rollout budget" and res.rollouts == 21
     assert [p.rollouts for p in res.history] == list(range(1, 22, 2))
+
+
+def test_a_scenes_goal_step_sets_the_searchs_first_goal_sigma_and_nothing_else() -> None:
+    """search.goal_step (1 mm, 0.5 deg) replaces appendix E's g_sigma for the goals' positions and angles; the
+    weights keep t_sigma."""
+    from placectl.search.params import SIGMA_WEIGHTS, ParamLayout, initial_sigma
+
+    layout = ParamLayout(n_segments=2, n_dof=6, n_basis=3)
+    step = (0.001, np.radians(0.5))
+    sigma = initial_sigma(layout, goal_step=step)
+    for k in range(2):
+        np.testing.assert_array_equal(sigma[layout.goals_slice(k)], [0.001] * 3 + [np.radians(0.5)] * 3)
+        np.testing.assert_array_equal(sigma[layout.weights_slice(k)], SIGMA_WEIGHTS)
+    assert np.array_equal(initial_sigma(layout, goal_step=None), layout.sigma(SIGMA_WEIGHTS, 0.01))

@@ -111,6 +111,7 @@ class SceneDescription:
     force_bound_n: float
     contact: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]  # solref, solimp, friction
     operator: Operator | None
+    goal_step: tuple[float, float] | None = None  # the search's first goal step: positions [m], angles [rad]
 
     @property
     def digest(self) -> str:
@@ -191,6 +192,7 @@ def describe_document(bundle: SceneBundle, doc: SceneFile) -> SceneDescription:
         force_bound_n=float(doc.force_bound),
         contact=(tuple(doc.contact.solref), tuple(doc.contact.solimp), tuple(doc.contact.friction)),
         operator=operator,
+        goal_step=None if doc.search is None else (doc.search.goal_step[0] * ls, doc.search.goal_step[1] * ang),
     )
 
 

@@ -147,6 +147,7 @@ def new_run(problem: Problem, spec: JobSpec) -> LearnRun:
         popsize=spec.config.popsize,
         subspace=spec.subspace,
         spread=problem.spread,
+        goal_step=problem.scene.scene.goal_step,
     )
     return LearnRun(layout, theta0, optimizer, spec.config, np.random.default_rng(spec.seed))
 

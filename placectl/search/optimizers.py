@@ -275,10 +275,12 @@ def make_optimizer(
     subspace: str = "all",
     sigma0: float = 1.0,
     spread: np.ndarray | None = None,
+    goal_step: tuple[float, float] | None = None,
 ):
     """sigma0: the modern optimisers' initial exploration in units of their per-parameter scale, which is
-    :func:`params.initial_sigma` of ``spread`` ((size,) std across several demonstrations; None: appendix E's)."""
-    scale = initial_sigma(layout, spread)
+    :func:`params.initial_sigma` of ``spread`` ((size,) std across several demonstrations; None: appendix E's)
+    and of a scene's ``goal_step`` (position [m], angle [rad]; None: appendix E's g_sigma)."""
+    scale = initial_sigma(layout, spread, goal_step)
     if name == "thesis":
         return ThesisPgpe(layout, theta0, symmetric=True, scale=scale)
     if name == "thesis-basic":

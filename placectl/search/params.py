@@ -73,13 +73,21 @@ class ParamLayout:
         return s
 
 
-def initial_sigma(layout: ParamLayout, spread: np.ndarray | None = None) -> np.ndarray:
+def initial_sigma(
+    layout: ParamLayout, spread: np.ndarray | None = None, goal_step: tuple[float, float] | None = None
+) -> np.ndarray:
     """(size,) the search's initial per-parameter sigma_0: appendix E's t_sigma / g_sigma, or, from several
     demonstrations, the std of each parameter across them (multi_demo.py, as a ProMP's prior: Paraschos et
     al., NeurIPS 2013) clipped to [SPREAD_FLOOR, SPREAD_CAP] times appendix E's value. The optimisers search
     z = (theta - theta_0) / sigma_0, so CMA-ES gets it as cma's ScaleCoordinates would give it (cma 4.6's
-    ``CMA_stds`` option, the other way, multiplies sigma0 per coordinate outside its covariance C)."""
+    ``CMA_stds`` option, the other way, multiplies sigma0 per coordinate outside its covariance C).
+    ``goal_step`` (position [m], angle [rad]): a scene's own first goal step instead of g_sigma (the scene
+    file's ``search.goal_step``: a tight capture window), for the three position and the angle DoFs of a pose."""
     default = layout.sigma(SIGMA_WEIGHTS, SIGMA_GOALS)
+    if goal_step is not None:
+        per_dof = np.where(np.arange(layout.n_dof) < 3, float(goal_step[0]), float(goal_step[1]))
+        for k in range(layout.n_segments):
+            default[layout.goals_slice(k)] = per_dof
     if spread is None:
         return default
     return np.clip(np.asarray(spread, dtype=float), SPREAD_FLOOR * default, SPREAD_CAP * default)
