@@ -38,3 +38,5 @@ operator:
     - {duration: 1.0, pause: 0.4, pos: [0, 0, 22], rpy: [0, 0, 0]}         # align 2 mm over the hole
     - {duration: 1.6, pause: 0.2, pos: [0, 0, 0], rpy: [0, 0, 0]}          # straight down to the bottom
   press: 0.5
+search:                    # the search's first goal step: the capture window is +-0.75 mm, appendix E's 10 mm too coarse
+  goal_step: [1, 0.5]
