@@ -30,10 +30,10 @@ from placectl.sim.kinematics import Ur5Kinematics
 from placectl.sim.robot_model import TOOL_POS_SENSOR, TOOL_QUAT_SENSOR, arm_qpos_ids, servo_actuator_ids
 from placectl.sim.scene import (
     PART,
-    TOUCH_SENSOR,
     WELD,
     SceneConfig,
     compile_scene,
+    touch_sensor_adrs,
 )
 from placectl.sim.tool_poses import tcp_of_tool0, tool0_transforms
 from placectl.sim.tracking import servo_controls
@@ -115,7 +115,7 @@ class Simulator:
         m = self.model
         rows = np.arange(0, q_plan.shape[0] * r, r)
         pos_adr, quat_adr = m.sensor(TOOL_POS_SENSOR).adr[0], m.sensor(TOOL_QUAT_SENSOR).adr[0]
-        touch = sensordata[:, m.sensor(TOUCH_SENSOR).adr[0]]
+        touch = sensordata[:, touch_sensor_adrs(m)].sum(axis=1)
         mujoco.mj_setState(m, self.data, state[-1], STATE_SPEC)
         mujoco.mj_forward(m, self.data)
         bound = config.scene.force_bound_n if self.options.force_bound_n is None else self.options.force_bound_n

@@ -10,7 +10,7 @@ moved it), upright and turned about z.
 
 Sensors (all read after the rollout, docs/design.md, MuJoCo): tool0 pose (robot_model), a touch sensor on a
 box site around the part (sum of contact normal forces on the part [N]: the part's bounding box grown by
-``TOUCH_MARGIN_M``), the part's pose.
+``TOUCH_MARGIN_M``; one more on each moving child body of the part, summed), the part's pose.
 """
 
 from __future__ import annotations
@@ -136,7 +136,7 @@ def scene_spec(config: SceneConfig) -> mujoco.MjSpec:
     cup.rgba = [0.2, 0.2, 0.25, 1]
 
     part = add_part(spec, config.scene, PART)
-    _add_touch_site(spec, part, config.scene)
+    touch_sites = _add_touch_sites(spec, part, config.scene)
     add_fixture(spec, config.scene, JIG, config.jig_pose.pos_m, config.jig_pose.quat_wxyz())
 
     floor = spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2, 2, 0.1])
@@ -153,7 +153,7 @@ def scene_spec(config: SceneConfig) -> mujoco.MjSpec:
     weld.solref = [0.004, 1.0]
 
     for stype, name, objtype, obj in (
-        (mujoco.mjtSensor.mjSENS_TOUCH, TOUCH_SENSOR, mujoco.mjtObj.mjOBJ_SITE, "part_volume"),
+        *((mujoco.mjtSensor.mjSENS_TOUCH, sensor, mujoco.mjtObj.mjOBJ_SITE, site) for sensor, site in touch_sites),
         (mujoco.mjtSensor.mjSENS_FRAMEPOS, PART_POS_SENSOR, mujoco.mjtObj.mjOBJ_BODY, PART),
         (mujoco.mjtSensor.mjSENS_FRAMEQUAT, PART_QUAT_SENSOR, mujoco.mjtObj.mjOBJ_BODY, PART),
     ):
@@ -163,13 +163,36 @@ def scene_spec(config: SceneConfig) -> mujoco.MjSpec:
     return spec
 
 
-def _add_touch_site(spec: mujoco.MjSpec, part: mujoco.MjsBody, scene: SceneDescription) -> None:
-    """The touch sensor's box: the part's bounding box (from a model of the part alone) grown by TOUCH_MARGIN_M."""
+def _add_touch_sites(spec: mujoco.MjSpec, part: mujoco.MjsBody, scene: SceneDescription) -> list[tuple[str, str]]:
+    """The touch sensors' boxes, as (sensor, site) names: the part's bounding box (from a model of the part alone)
+    grown by TOUCH_MARGIN_M; and, as a touch sensor counts only its site's body, for each moving child body of an
+    MJCF part (a clip's spring arm) a cube about its origin that its geoms cannot leave (half the bounding box's
+    diagonal each way and the margin). The rollout sums them (:func:`touch_sensor_adrs`)."""
     lo, hi = part_bounds(scene)
     site = part.add_site(name="part_volume", type=mujoco.mjtGeom.mjGEOM_BOX)
     site.pos = ((lo + hi) / 2).tolist()
     site.size = ((hi - lo) / 2 + TOUCH_MARGIN_M).tolist()
     site.rgba = [0, 0, 0, 0]
+    sites = [(TOUCH_SENSOR, "part_volume")]
+    reach_m = float(np.linalg.norm(hi - lo)) + TOUCH_MARGIN_M
+    for k, child in enumerate(part.find_all(mujoco.mjtObj.mjOBJ_BODY)):
+        if child.name == part.name:
+            continue
+        site = child.add_site(name=f"part_volume_{k}", type=mujoco.mjtGeom.mjGEOM_BOX)
+        site.size = [reach_m] * 3
+        site.rgba = [0, 0, 0, 0]
+        sites.append((f"{TOUCH_SENSOR}_{k}", f"part_volume_{k}"))
+    return sites
+
+
+def touch_sensor_adrs(m: mujoco.MjModel) -> list[int]:
+    """The sensordata addresses of the part's touch sensors (one per body of the part): their sum is the contact
+    normal force on the part [N]."""
+    return [
+        int(m.sensor_adr[i])
+        for i in range(m.nsensor)
+        if m.sensor_type[i] == mujoco.mjtSensor.mjSENS_TOUCH and m.sensor(i).name.startswith(TOUCH_SENSOR)
+    ]
 
 
 def part_bounds(scene: SceneDescription) -> tuple[np.ndarray, np.ndarray]:
