@@ -4,15 +4,18 @@
      bridge is 36 mm across the rail (x), 30 mm along it and 6 mm thick (20 g). Two arms (3.5 g each, with
      their hooks) hang from hinges at the bridge's top outer edges (x = +-19 mm, z = 6 mm), axes along the
      rail, turned so that a positive angle opens either arm. Each arm is a 2 mm plate, 20 mm along the rail,
-     down to z = -4.8 mm, ending in a hook that points inwards: a flat top at z = -1.8 mm (0.3 mm under the
-     rail's flanges when seated), its tip at |x| = 16 mm (1.5 mm under the flange), a 1 mm vertical land at
-     the tip, then a 45 degree chamfer on the underside down to the arm's outer face. The chamfers ride over
-     the rail's edges and spread the arms; past the edges the springs snap them back: the click. A press that
-     stops short leaves the hooks' lands against the edges, the arms held open.
+     down to z = -5.8 mm, ending in a hook that points inwards: a flat top at z = -1.8 mm (0.3 mm under the
+     rail's flanges when seated: the click comes 0.3 mm before the seat), its tip at |x| = 16 mm (1.5 mm under
+     the flange), a 2 mm vertical land at the tip, then a 45 degree chamfer on the underside down to the arm's
+     inner face. The chamfers ride over the rail's edges and spread the arms (by about 10 degrees); past the
+     edges the springs snap them back onto their stops: the click. A press that stops short leaves the lands
+     against the edges: the arms held open, the clip held by their friction.
 
-     Spring of each hinge: stiffness 0.17 N m/rad, springref -0.12 rad (a preload of 0.02 N m against the
-     range stop at 0: the arm's rest), damping 0.001 N m s/rad, armature 5e-6 kg m^2 (it keeps the light
-     arm's spring well inside the 2 ms timestep's stability). Units: metres, radians. -->
+     Spring of each hinge: stiffness 0.06 N m/rad, springref -0.155 rad (a preload of 0.0093 N m, about 1 N at the
+     hook, against the range stop at 0: the arm's rest), damping 0.0005 N m s/rad (about half critical),
+     armature 5e-6 kg m^2 (keeps the light arm's spring, about 110 rad/s, well inside the 2 ms timestep).
+     Pressed by the simulated UR5 the snap takes about 12 N; with stiffer springs (0.17 N m/rad, about 30 N)
+     the UR5 lagged its command by 2 mm and the clip tipped. Units: metres, radians. -->
 <mujoco model="clip">
   <compiler angle="radian"/>
   <default>
