@@ -11,15 +11,8 @@ import numpy as np
 import pytest
 
 from placectl.scenes.description import JointCondition, Keyframe, PointsCondition, bundled_scene
+from placectl.sim import placement_path as path
 from placectl.sim.demo_gen import generate
-from placectl.sim.placement_path import (
-    nominal_timing,
-    operator_keyframes,
-    operator_of,
-    part_poses_in_jig,
-    sample_keyframes,
-    tool_poses,
-)
 from placectl.sim.rollout import Outcome, Simulator
 from placectl.sim.scene import SceneConfig
 
@@ -48,21 +41,25 @@ def _operator_run(sim: Simulator, end_above_seat_m: float | None = None) -> Outc
     """The operator's keyframes at their nominal timing, executed; the last keyframe pressed by the scene's
     ``press`` (None), or ending ``end_above_seat_m`` above the seat instead."""
     scene = sim.config.scene
-    keys = operator_keyframes(scene, nominal_timing(operator_of(scene)), start_s=0.5)
+    keys = path.operator_keyframes(scene, path.nominal_timing(path.operator_of(scene)), start_s=0.5)
     last = list(keys[-1].values)
-    last[2] += -operator_of(scene).press_m if end_above_seat_m is None else end_above_seat_m
+    last[2] += -path.operator_of(scene).press_m if end_above_seat_m is None else end_above_seat_m
     keys[-1] = Keyframe(keys[-1].t_s, tuple(last))
     t_s = np.arange(0.0, keys[-1].t_s + 0.2 + 1e-9, DT_S)
-    poses = tool_poses(sim.config.jig_pose, part_poses_in_jig(scene, sample_keyframes(keys, t_s)), scene=scene)
+    poses = path.tool_poses(
+        sim.config.jig_pose, path.part_poses_in_jig(scene, path.sample_keyframes(keys, t_s)), scene=scene
+    )
     return sim.run(poses, DT_S)
 
 
 def test_clip_compiles_and_steps_1_s_without_warnings_arms_on_their_stops(sim):
     scene = sim.config.scene
     assert sorted(c.joint for c in scene.capture if isinstance(c, JointCondition)) == ["arm_left", "arm_right"]
-    start = operator_keyframes(scene)[0]
+    start = path.operator_keyframes(scene)[0]
     t_s = np.arange(0.0, 1.0 + 1e-9, DT_S)
-    held = tool_poses(sim.config.jig_pose, part_poses_in_jig(scene, sample_keyframes([start], t_s)), scene=scene)
+    held = path.tool_poses(
+        sim.config.jig_pose, path.part_poses_in_jig(scene, path.sample_keyframes([start], t_s)), scene=scene
+    )
     out = sim.run(held, DT_S)  # 1 s held in the gripper above the rail, then released onto it (0.6 s)
     assert out.warnings == 0
     # preloaded against their stops: the arms stay at rest (within the stop's softness)
