@@ -33,12 +33,12 @@ capture:
     reason: right arm held open (its hook not past the rail's edge)
   - kind: points                                 # the hooks' tips (top inner corners) under the flanges, at the clip's place
     points: [[-16, -10, -1.8], [-16, 10, -1.8], [16, -10, -1.8], [16, 10, -1.8]]
-    min: [-17, -10.5, null]                      # at least 0.5 mm inside the edges (|x| = 17.5); along the rail
-    max: [17, 10.5, -1.5]                        # within 0.5 mm of its place (y = 0); below the flanges' underside
+    min: [-17, -10.5, null]                      # x: at least 0.5 mm inside the edges (|x| = 17.5 mm)
+    max: [17, 10.5, -1.5]                        # y: the clip within 0.5 mm of its place (y = 0); z: under the flanges
     reason: hooks not under the rail's edges at the clip's place
 force_bound: 100
 operator:                                        # start above, approach with a small yaw and tilt, align, press
-  pivot: [0, 0, -2]                              # the clip's centre between the hooks
+  pivot: [0, 0, -2]                              # the clip's centre between the hooks, near their tops' height
   start: {duration: 1, pos: [10, -15, 60], rpy: [4, -3, 12]}
   moves:
     - {duration: 2.0, pause: 0.3, pos: [1, -3, 12], rpy: [1.5, -1, 4]}    # approach, still turned and tilted a little
