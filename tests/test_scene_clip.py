@@ -1,7 +1,7 @@
 """The bundled clip-on-rail scene (placectl/scenes/data/clip/): it compiles and steps without MuJoCo warnings,
 the operator's straight press snaps both spring arms under the rail's edges with a push of tens of newtons, a
-generated clean demonstration places, and a press that stops 1.5 mm short of the click leaves the arms held
-open on the edges (the joint condition fails)."""
+generated clean demonstration places (and its encoded DMPs do), and a press that stops 1.5 mm short of the click
+leaves the arms held open on the edges (the joint condition fails)."""
 
 from __future__ import annotations
 
@@ -10,10 +10,15 @@ import math
 import numpy as np
 import pytest
 
+from placectl.dmp.pipeline import encode_demo
+from placectl.dmp.synthetic import write_demo
 from placectl.scenes.description import JointCondition, Keyframe, PointsCondition, bundled_scene
+from placectl.schemas.convert_dmp import sequence_from_model
+from placectl.schemas.encode import EncodeOptions
 from placectl.sim import placement_path as path
 from placectl.sim.demo_gen import generate
 from placectl.sim.rollout import Outcome, Simulator
+from placectl.sim.samples import SampleEvaluator
 from placectl.sim.scene import SceneConfig
 
 DT_S = 0.008  # the recordings' 125 Hz
@@ -60,7 +65,7 @@ def test_clip_compiles_and_steps_1_s_without_warnings_arms_on_their_stops(sim):
     held = path.tool_poses(
         sim.config.jig_pose, path.part_poses_in_jig(scene, path.sample_keyframes([start], t_s)), scene=scene
     )
-    out = sim.run(held, DT_S)  # 1 s held in the gripper above the rail, then released onto it (0.6 s)
+    out = sim.run(held, DT_S)  # 1 s held in the gripper 60 mm over the rail, then let go of (0.6 s more)
     assert out.warnings == 0
     # preloaded against their stops: the arms stay at rest (within the stop's softness)
     assert np.all(np.abs(_arm_angles_rad(sim)) < math.radians(0.2))
@@ -75,13 +80,17 @@ def test_operator_press_snaps_both_arms_under_the_edges(sim):
     assert 10.0 < out.evaluation.peak_force_n < 40.0  # the snap takes a push of tens of newtons
 
 
-def test_generated_clean_demonstration_places(sim):
+def test_generated_clean_demonstration_places_encoded(sim):
     demo = generate("clean", np.random.default_rng(3), sim.config, sim)  # refuses a recording that does not place
-    assert demo.pose.shape[1] == 6 and demo.t_s[-1] > 5.0
     # the recording (of the flange) ends with the clip seated: 56.5 mm (the TCP) + 6.5 mm (the grasp) over the
     # rail's top face, pointing down
     assert demo.pose[-1, 2] - sim.config.jig_pose.pos_m[2] == pytest.approx(0.063, abs=5e-4)
     assert abs(abs(demo.pose[-1, 3]) - math.pi) < 0.02
+    encoded = encode_demo(write_demo(demo.t_s, demo.pose, fmt="ur"), EncodeOptions())
+    seq = sequence_from_model(encoded.sequence)
+    evaluator = SampleEvaluator(sim.config, simulator=sim)
+    (result,) = evaluator.evaluate(seq, np.asarray(encoded.demo.positions), seq.weights()[None], seq.goals()[None])
+    assert result.placed, result.reason
 
 
 def test_press_short_of_the_click_leaves_the_arms_held_open(sim):
