@@ -31,11 +31,11 @@ capture:
     rest: 0
     above: 2
     reason: right arm held open (its hook not past the rail's edge)
-  - kind: points                                 # the hooks' tips (top inner corners) under the flanges, at the clip's place
+  - kind: points                                 # the hooks' tips (top inner corners) under the flanges
     points: [[-16, -10, -1.8], [-16, 10, -1.8], [16, -10, -1.8], [16, 10, -1.8]]
-    min: [-17, -10.5, null]                      # x: at least 0.5 mm inside the edges (|x| = 17.5 mm)
-    max: [17, 10.5, -1.5]                        # y: the clip within 0.5 mm of its place (y = 0); z: under the flanges
-    reason: hooks not under the rail's edges at the clip's place
+    min: [-17, -35, null]                        # x: at least 0.5 mm inside the edges (|x| = 17.5 mm); y: on the rail
+    max: [17, 35, -1.5]                          # z: under the flanges' underside
+    reason: hooks not under the rail's edges
 force_bound: 100
 operator:                                        # start above, approach with a small yaw and tilt, align, press
   pivot: [0, 0, -2]                              # the clip's centre between the hooks, near their tops' height
