@@ -5,7 +5,9 @@ For each scene, demonstration variant (``placectl demo generate --scene``: clean
 
 - ``nominal``: the user defaults, no declared uncertainty; "placed before learning" is its first rollout (the
   encoded demonstration as it is) placing; then how many rollouts it took to place;
-- ``robust``: ``--jig-tolerance 2,0.5,1 --worlds K`` (budget ``--budget-per-world`` x K);
+- ``robust``: ``--jig-tolerance`` (``--tolerance``, default 2,0.5,1) ``--worlds K`` (budget
+  ``--budget-per-world`` x K); ``compliant`` and ``robust + compliant``: the same with the compliant final
+  approach (``--compliant-s 3.5``), as robust.py's configurations;
 - ``raw``: the nominal job with the encoder's and the problem's switches off (``--no-denoise --smooth 0
   --no-jig-frame --no-known-target``): the demonstration as recorded, which is what "does not place without
   learning" is about (the defaults' denoising and known target often place a noisy or shifted one at once);
@@ -35,6 +37,7 @@ import numpy as np  # noqa: E402
 from robust import one_run  # noqa: E402  (this directory's robust.py)
 
 TOLERANCE = "2,0.5,1"
+CONFIGS = ("raw", "nominal", "compliant", "robust", "robust + compliant")
 
 
 def _learning(rows: list[dict]) -> str:
@@ -48,30 +51,36 @@ def _learning(rows: list[dict]) -> str:
     return f"{before} of {len(rows)}; {placed} of {len(rows)}, {rollouts}"
 
 
-def table(runs: list[dict], m: int) -> str:
+def _share(rows: list[dict]) -> str:
+    """'S% (R)': the mean share of fresh worlds placed, the median rollouts; '-' without runs."""
+    if not rows:
+        return "-"
+    return f"{np.mean([r['validation_share'] for r in rows]):.0%} ({np.median([r['rollouts'] for r in rows]):.0f})"
+
+
+def table(runs: list[dict], m: int, tolerance: str) -> str:
+    """One row per scene and variant: the raw and the defaults' learning, then each configuration's share of
+    the ``m`` fresh worlds at ``tolerance`` (mean over seeds) and its rollouts (median)."""
+    configs = [c for c in CONFIGS if c != "raw" and any(r["config"] == c for r in runs)]
+    xy, z, yaw = tolerance.split(",")
     lines = [
         "| scene | variant | runs | raw: placed before learning; placed after, rollouts to place (median, max) | "
         "defaults: placed before learning; placed after, rollouts to place | "
-        f"placed in {m} fresh worlds at +-2 mm, 0.5 mm, 1 deg: defaults | robust (rollouts, median) |",
-        "|---|---|---|---|---|---|---|",
+        + " | ".join(f"{c}: placed in {m} fresh worlds at +-{xy} mm, {z} mm, {yaw} deg (rollouts)" for c in configs)
+        + " |",
+        "|---|---|---|---|---|" + "---|" * len(configs),
     ]
     for scene in dict.fromkeys(r["scene"] for r in runs):
         for variant in dict.fromkeys(r["variant"] for r in runs if r["scene"] == scene):
-            nominal = [r for r in runs if (r["scene"], r["variant"], r["config"]) == (scene, variant, "nominal")]
-            robust = [r for r in runs if (r["scene"], r["variant"], r["config"]) == (scene, variant, "robust")]
-            raw = [r for r in runs if (r["scene"], r["variant"], r["config"]) == (scene, variant, "raw")]
-            if not nominal:
-                continue
-            nom_share = f"{np.mean([r['validation_share'] for r in nominal]):.0%}"
-            rob = (
-                f"{np.mean([r['validation_share'] for r in robust]):.0%} "
-                f"({np.median([r['rollouts'] for r in robust]):.0f})"
-                if robust
-                else "-"
-            )
+            of = {
+                c: [r for r in runs if (r["scene"], r["variant"], r["config"]) == (scene, variant, c)] for c in CONFIGS
+            }
+            n = max(len(rows) for rows in of.values())
+            shares = [_share(of[c]) for c in configs]
             lines.append(
-                f"| {scene} | {variant} | {len(nominal)} | {_learning(raw)} | {_learning(nominal)} | "
-                f"{nom_share} | {rob} |"
+                f"| {scene} | {variant} | {n} | {_learning(of['raw'])} | {_learning(of['nominal'])} | "
+                + " | ".join(shares)
+                + " |"
             )
     return "\n".join(lines) + "\n"
 
@@ -80,9 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", nargs="+", default=["cover", "peg", "clip"])
     parser.add_argument("--variants", nargs="+", default=["clean", "noisy", "shifted"])
-    parser.add_argument(
-        "--configs", nargs="+", default=["raw", "nominal", "robust"], choices=["nominal", "robust", "raw"]
-    )
+    parser.add_argument("--configs", nargs="+", default=["raw", "nominal", "robust"], choices=CONFIGS)
+    parser.add_argument("--tolerance", default=TOLERANCE, help="XY_MM,Z_MM,YAW_DEG of the jig (robust and validation)")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--worlds", type=int, default=6)
     parser.add_argument("--budget-per-world", type=int, default=80)
@@ -92,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     jobs = [
-        (v, c, TOLERANCE, s, args.worlds, args.budget_per_world, args.validation_worlds, 3.5, scene)
+        (v, c, args.tolerance, s, args.worlds, args.budget_per_world, args.validation_worlds, 3.5, scene)
         for scene in args.scenes
         for c in args.configs
         for v in args.variants
@@ -112,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
     runs.sort(key=lambda r: (args.scenes.index(r["scene"]), r["variant"], r["config"], r["seed"]))
-    text = table(runs, args.validation_worlds)
+    text = table(runs, args.validation_worlds, args.tolerance)
     (args.out / "scenes.md").write_text(text)
     print(text)
     return 0
