@@ -39,7 +39,7 @@ READY_ROLES = ("gateway", "encoder", "learner")  # services whose readiness is a
 
 
 class LocalStack:
-    """The services of ``placectl up``: :meth:`start`, then :meth:`serve_until` a stop event, :meth:`stop`."""
+    """The services of ``placectl up``: :meth:`start`, then placectl.supervisor watches them, :meth:`stop`."""
 
     def __init__(
         self, config: UpConfig, *, say: Callable[[str], None] | None = None, environ: Mapping[str, str] | None = None
@@ -52,11 +52,19 @@ class LocalStack:
         self._env = child_env(os.environ if environ is None else environ, self.endpoint)
         self.want_learner = learner_available() if config.learner is None else config.learner
         self.ready_s: float | None = None
+        self.session: zenoh.Session | None = None
+        self.watch: TokenWatch | None = None
 
     def _spawn(self, svc: Service) -> None:
-        """Start ``svc`` (no preexec_fn: safe while up's zenoh session runs its threads)."""
+        """Start ``svc`` for the first time (its log truncated) and add it to :attr:`services`."""
+        self.launch(svc)
+        self.services.append(svc)
+
+    def launch(self, svc: Service, *, append: bool = False) -> None:
+        """Start ``svc``'s command (no preexec_fn: safe while up's zenoh session runs its threads); its output
+        to its log, appended to what is there if ``append`` (a restart)."""
         svc.log.parent.mkdir(parents=True, exist_ok=True)
-        with open(svc.log, "wb") as log:
+        with open(svc.log, "ab" if append else "wb") as log:
             svc.proc = subprocess.Popen(
                 child_command(svc.module, svc.args),
                 stdin=subprocess.DEVNULL,
@@ -67,11 +75,11 @@ class LocalStack:
                 close_fds=True,
             )
         svc.started_at = time.monotonic()
+        svc.exit_reported = False
         if svc.kind == "worker":
             svc.token = token_key("worker", default_worker_id(pid=svc.proc.pid))  # the child's default id
         else:
             svc.token = tokens_selector(svc.kind) if svc.kind in READY_ROLES else None
-        self.services.append(svc)
 
     def _failed(self, svc: Service) -> PlaceError:
         code = svc.proc.returncode if svc.proc is not None else None
@@ -112,15 +120,10 @@ class LocalStack:
         session = self._connect(router, deadline, stop)
         if session is None:
             return self._interrupted()
-        try:
-            watch = TokenWatch(session, alive_selector())
-            try:
-                if not self._start_services(router, rest, watch, deadline, stop):
-                    return self._interrupted()
-            finally:
-                watch.close()
-        finally:
-            session.close()
+        self.session = session  # kept until stop: the supervisor follows the tokens on it
+        self.watch = TokenWatch(session, alive_selector())
+        if not self._start_services(router, rest, self.watch, deadline, stop):
+            return self._interrupted()
         self.ready_s = time.monotonic() - t0
         return True
 
@@ -214,28 +217,6 @@ class LocalStack:
                 f"(last: {svc.last_line()}); going on"
             )
 
-    def check_children(self) -> Service | None:
-        """Report services that exited on their own; the router or gateway if one of them did (fatal)."""
-        fatal = None
-        for svc in self.services:
-            if svc.proc is None or svc.exit_reported or svc.alive():
-                continue
-            svc.exit_reported = True
-            self._say(
-                f"{svc.name} (PID {svc.pid}) exited with code {svc.proc.returncode}: {svc.last_line()} (log {svc.log})"
-            )
-            if svc.kind in ("router", "gateway"):
-                fatal = svc
-        return fatal
-
-    def serve_until(self, stop: threading.Event) -> Service | None:
-        """Block until ``stop`` is set (None) or the router / gateway exits (that service)."""
-        while not stop.wait(0.5):
-            fatal = self.check_children()
-            if fatal is not None:
-                return fatal
-        return None
-
     def stop(self) -> list[tuple[Service, int | None]]:
         """Stop every child by PID, in the reverse order of the start, by kind: SIGTERM, SIGKILL after the timeout."""
         order = ["learner", "worker", "encoder", "gateway", "router"]
@@ -259,7 +240,18 @@ class LocalStack:
                         os.kill(svc.proc.pid, signal.SIGKILL)
                     svc.proc.wait()
                 stopped.append((svc, svc.proc.returncode))
+        self._close_session()
         return stopped
+
+    def _close_session(self) -> None:
+        if self.watch is not None:
+            with contextlib.suppress(Exception):  # noqa: BLE001 - closing on the way out; zenoh's errors vary
+                self.watch.close()
+            self.watch = None
+        if self.session is not None:
+            with contextlib.suppress(Exception):  # noqa: BLE001 - as above
+                self.session.close()
+            self.session = None
 
     def describe(self) -> list[dict]:
         """One entry per service, for the ready lines and --json."""

@@ -28,17 +28,18 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import signal
 import sys
 import threading
 from collections.abc import Iterator
-from pathlib import Path
 
 from placectl.errors import UnavailableError
 from placectl.local_processes import check_port_free
 from placectl.local_stack import LocalStack
+from placectl.restart_policy import exit_text
+from placectl.supervisor import StackSupervisor
 from placectl.up_config import DEFAULT_DB, DEFAULT_RUN_DIR, MAX_WORKERS, UpConfig, default_workers
+from placectl.up_state import clear_state, write_state
 
 __all__ = ["DEFAULT_DB", "DEFAULT_RUN_DIR", "MAX_WORKERS", "LocalStack", "UpConfig", "default_workers", "run_up"]
 
@@ -66,7 +67,8 @@ def ready_lines(stack: LocalStack) -> list[str]:
 
 
 def run_up(config: UpConfig, *, as_json: bool = False) -> int:
-    """``placectl up``: start everything, print it, stay until SIGINT/SIGTERM, stop everything; the exit code."""
+    """``placectl up``: start everything, print it, look after it until SIGINT/SIGTERM, stop everything; the
+    exit code."""
     stack = LocalStack(config)
     say = stack._say
     check_port_free(config.listen)  # before any message: a busy port is one line, exit 4
@@ -84,11 +86,13 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
             "run_dir": str(config.run_dir),
             "ready_s": round(stack.ready_s or 0.0, 3),
             "learner": stack.want_learner,
-            "services": stack.describe(),
         }
-        _write_state(config.run_dir, info)
+        supervisor = StackSupervisor(
+            stack, config.restart, on_change=lambda: write_state(config.run_dir, state(supervisor, info))
+        )
+        write_state(config.run_dir, state(supervisor, info))
         if as_json:
-            json.dump(info, sys.stdout)
+            json.dump({**info, "services": stack.describe()}, sys.stdout)
             sys.stdout.write("\n")
         else:
             for line in ready_lines(stack):
@@ -96,28 +100,34 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
         sys.stdout.flush()
         say(
             f"ready in {stack.ready_s:.1f} s; clients connect to {stack.endpoint} (--connect / PLACE_ZENOH_CONNECT); "
-            "Ctrl-C or SIGTERM stops everything"
+            f"a service that exits is restarted ({restart_text(config)}); Ctrl-C or SIGTERM stops everything"
         )
-        fatal = stack.serve_until(stop)
-        say("stopping" if fatal is None else f"{fatal.name} is gone; stopping everything")
+        fatal = supervisor.run(stop)
+        say("stopping" if fatal is None else f"gave up on {fatal.name}; stopping everything")
         for svc, code in stack.stop():
             if code not in (0, None) and not svc.exit_reported:
                 say(f"{svc.name} (PID {svc.pid}) exited with code {code} on stop (log {svc.log})")
-        _clear_state(config.run_dir)
+        clear_state(config.run_dir)
     say("stopped")
     if fatal is not None:
         raise UnavailableError(
-            f"{fatal.name} (PID {fatal.pid}) exited with code {fatal.proc.returncode}: {fatal.last_line()}; "
-            f"everything was stopped (log {fatal.log})"
+            f"{fatal.name} kept exiting (last: {exit_text(fatal.proc.returncode)}, {fatal.last_line()}): "
+            f"given up on after {supervisor.supervision[fatal.name].restarts} restart(s); everything was stopped "
+            f"(log {fatal.log})"
         )
     return 0
 
 
-def _write_state(run_dir: Path, info: dict) -> None:
-    with contextlib.suppress(OSError):
-        (run_dir / "up.json").write_text(json.dumps({**info, "up_pid": os.getpid()}, indent=1))
+def state(supervisor: StackSupervisor, info: dict) -> dict:
+    """What the state file holds (placectl.up_state)."""
+    return {**info, "services": supervisor.describe()}
 
 
-def _clear_state(run_dir: Path) -> None:
-    with contextlib.suppress(OSError):
-        (run_dir / "up.json").unlink()
+def restart_text(config: UpConfig) -> str:
+    p = config.restart
+    if p.burst == 0:
+        return "no: --restart-burst 0"
+    return (
+        f"after {p.backoff_s:g} s, doubling to {p.max_backoff_s:g} s; given up on after {p.burst} restarts "
+        f"within {p.window_s:g} s"
+    )

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from placectl.errors import OptionError
 from placectl.local_processes import Service, connect_endpoint
+from placectl.restart_policy import RestartPolicy
 
 DEFAULT_RUN_DIR = Path(".placectl/run")
 DEFAULT_DB = Path(".placectl/jobs.sqlite3")
@@ -51,11 +52,42 @@ class UpConfig:
     learner: bool | None = None  # None: if installed
     ready_timeout_s: float = READY_TIMEOUT_S
     stop_timeout_s: float = STOP_TIMEOUT_S
+    restart: RestartPolicy = field(default_factory=RestartPolicy)
 
     def check(self) -> None:
         if not 0 <= self.workers <= MAX_WORKERS:
             raise OptionError(f"--workers must be between 0 and {MAX_WORKERS}; got {self.workers}")
         connect_endpoint(self.listen)
+
+
+def restart_policy(
+    backoff_s: float | None = None,
+    max_backoff_s: float | None = None,
+    burst: int | None = None,
+    window_s: float | None = None,
+) -> RestartPolicy:
+    """The restart policy of up's ``--restart-*`` options (None: the default); OptionError naming the bad one."""
+    d = RestartPolicy
+    values = {
+        "--restart-backoff-s": (d.DEFAULT_BACKOFF_S if backoff_s is None else backoff_s, 0.0, 3600.0),
+        "--restart-max-backoff-s": (d.DEFAULT_MAX_BACKOFF_S if max_backoff_s is None else max_backoff_s, 0.0, 3600.0),
+        "--restart-burst": (d.DEFAULT_BURST if burst is None else burst, 0, 1000),
+        "--restart-window-s": (d.DEFAULT_WINDOW_S if window_s is None else window_s, 0.0, 86400.0),
+    }
+    for flag, (value, low, high) in values.items():
+        if not low <= value <= high:  # NaN fails too
+            raise OptionError(f"{flag} must be between {low:g} and {high:g}; got {value}")
+    backoff, max_backoff = values["--restart-backoff-s"][0], values["--restart-max-backoff-s"][0]
+    if backoff > max_backoff:
+        raise OptionError(
+            f"--restart-backoff-s ({backoff:g}) must not exceed --restart-max-backoff-s ({max_backoff:g})"
+        )
+    return RestartPolicy(
+        backoff_s=backoff,
+        max_backoff_s=max_backoff,
+        burst=values["--restart-burst"][0],
+        window_s=values["--restart-window-s"][0],
+    )
 
 
 def child_env(environ: Mapping[str, str], endpoint: str) -> dict[str, str]:

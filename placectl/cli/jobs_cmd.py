@@ -26,6 +26,7 @@ from placectl.cli.connection import ConfigOpt, ConnectOpt, JobIdArg, JsonFlag, c
 from placectl.cli.encode_cmd import max_demo_bytes
 from placectl.cli.option_flags import job_option_flags
 from placectl.cli.progress_view import fmt_cost, waiting_text, watch_and_report, yes_no
+from placectl.cli.stack_notes import print_down_lines, stack_down_lines, unreachable_with_down_lines
 from placectl.errors import OptionError
 from placectl.schemas.jobs import JobState
 from placectl.schemas.keys import validate_id
@@ -169,8 +170,10 @@ def _age(at: float) -> str:
 
 @app.command()
 def status(job_id: JobIdArg, as_json: JsonFlag = False, connect: ConnectOpt = None, config: ConfigOpt = None) -> None:
-    """Everything the gateway knows about one job."""
-    shown, robustness = _ask_about_job(_show_with_robustness, job_id, connect, config)
+    """Everything the gateway knows about one job (and what of the local stack is down, if it runs here)."""
+    with unreachable_with_down_lines(connect):
+        shown, robustness = _ask_about_job(_show_with_robustness, job_id, connect, config)
+    print_down_lines(stack_down_lines(connect), to_stdout=not as_json)
     if as_json:
         robust = None if robustness is None else robustness.model_dump(mode="json")
         out = shown.model_dump(mode="json")
@@ -244,10 +247,10 @@ def workers(
     connect: ConnectOpt = None,
     config: ConfigOpt = None,
 ) -> None:
-    """The live sim workers, with their host and load."""
+    """The live sim workers, with their host and load (and what of the local stack is down, if it runs here)."""
     from placectl.clients.workers import live_workers, workers_info
 
-    with connected(connect, config, need_gateway=False) as session:
+    with unreachable_with_down_lines(connect), connected(connect, config, need_gateway=False) as session:
         ids = live_workers(session)
         infos = {i.worker_id: i for i in workers_info(session)} if ids else {}
     rows = []
@@ -260,11 +263,14 @@ def workers(
                 **({} if info is None else info.model_dump(mode="json", exclude={"worker_id"})),
             }
         )
+    down = stack_down_lines(connect)
     if as_json:
         print_json(rows)
+        print_down_lines(down, to_stdout=False)
         return
     if not rows:
         note("no live sim workers (start some with `placectl up` or place-sim-worker)")
+        print_down_lines(down, to_stdout=True)
         return
     print(
         f"{'WORKER':<32} {'HOST':<20} {'PID':>7} {'BUSY':>4} {'SERVED':>6} {'FAILED':>6} {'QUEUED':>6} "
@@ -280,3 +286,4 @@ def workers(
             f"{r['failed']:>6} "
             f"{r['queued']:>3}/{r['max_queued']:<2} {load:>5} {_age(r['started_at']):>6}"
         )
+    print_down_lines(down, to_stdout=True)
