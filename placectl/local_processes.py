@@ -27,6 +27,7 @@ from placectl.errors import OptionError, UnavailableError
 
 _ENDPOINT = re.compile(r"^(?P<proto>[a-z0-9]+)/(?P<host>\[[0-9a-fA-F:.]+\]|[^:/\[\]]+):(?P<port>\d{1,5})$")
 _PR_SET_PDEATHSIG = 1
+UP_MARK = "placectl up: "  # how the lines up appends to a service's log begin
 LAUNCHER = "placectl.local_processes"  # python -m LAUNCHER <parent pid> <module> [args]
 
 
@@ -116,7 +117,8 @@ class Service:
             return ""
 
     def last_line(self) -> str:
-        lines = [line.strip() for line in self.log_text().splitlines() if line.strip()]
+        """The last line the service wrote (not the ``placectl up:`` lines up appends to its log)."""
+        lines = [t for line in self.log_text().splitlines() if (t := line.strip()) and not t.startswith(UP_MARK)]
         return lines[-1] if lines else "(no output)"
 
     def alive(self) -> bool:

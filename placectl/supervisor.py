@@ -23,7 +23,7 @@ import threading
 import time
 from collections.abc import Callable
 
-from placectl.local_processes import Service
+from placectl.local_processes import UP_MARK, Service
 from placectl.local_stack import LocalStack
 from placectl.restart_policy import (
     Exited,
@@ -168,7 +168,7 @@ class StackSupervisor:
         """On up's stderr and at the end of the service's log."""
         self._say(text)
         with contextlib.suppress(OSError), open(svc.log, "a", encoding="utf-8") as log:
-            log.write(f"placectl up: {text}\n")
+            log.write(f"{UP_MARK}{text}\n")
 
     def _connected(self) -> bool:
         session = self.stack.session

@@ -110,10 +110,11 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
         clear_state(config.run_dir)
     say("stopped")
     if fatal is not None:
+        policy = config.restart
         raise UnavailableError(
-            f"{fatal.name} kept exiting (last: {exit_text(fatal.proc.returncode)}, {fatal.last_line()}): "
-            f"given up on after {supervisor.supervision[fatal.name].restarts} restart(s); everything was stopped "
-            f"(log {fatal.log})"
+            f"gave up on {fatal.name}: it exited ({exit_text(fatal.proc.returncode)}) again after {policy.burst} "
+            f"restart(s) within {policy.window_s:g} s (its last output: {fatal.last_line()}); "
+            f"everything was stopped (log {fatal.log})"
         )
     return 0
 

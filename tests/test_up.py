@@ -137,7 +137,13 @@ def test_up_starts_every_service_serves_clients_and_stops_them_all_on_sigterm(tm
 
 
 def test_up_refuses_bad_options() -> None:
-    for args, message in ((("--workers", "-1"), "--workers must be"), (("--listen", "nonsense"), "--listen")):
+    cases = (
+        (("--workers", "-1"), "--workers must be"),
+        (("--listen", "nonsense"), "--listen"),
+        (("--restart-burst", "-1"), "--restart-burst must be between 0 and 1000"),
+        (("--restart-backoff-s", "40"), "--restart-backoff-s (40) must not exceed --restart-max-backoff-s (30)"),
+    )
+    for args, message in cases:
         proc = cli("up", *args)
         lines = [line for line in proc.stderr.splitlines() if line.strip()]
         assert proc.returncode == ExitCode.BAD_INPUT and len(lines) == 1 and message in lines[0], proc.stderr
