@@ -39,9 +39,9 @@ from placectl.restart_policy import (
     exit_text,
 )
 from placectl.token_watchdog import TokenWatchdog
+from placectl.up_config import TOKEN_GRACE_S
 
 POLL_S = 0.1
-TOKEN_GRACE_S = 15.0  # a running service's token missing this long (up connected): its session is gone
 FATAL_KINDS = ("router", "gateway")
 
 

@@ -88,7 +88,10 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
             "learner": stack.want_learner,
         }
         supervisor = StackSupervisor(
-            stack, config.restart, on_change=lambda: write_state(config.run_dir, state(supervisor, info))
+            stack,
+            config.restart,
+            on_change=lambda: write_state(config.run_dir, state(supervisor, info)),
+            token_grace_s=config.token_grace_s,
         )
         write_state(config.run_dir, state(supervisor, info))
         if as_json:
@@ -129,6 +132,6 @@ def restart_text(config: UpConfig) -> str:
     if p.burst == 0:
         return "no: --restart-burst 0"
     return (
-        f"after {p.backoff_s:g} s, doubling to {p.max_backoff_s:g} s; given up on after {p.burst} restarts "
+        f"after {p.backoff_s:g} s, doubling to {p.max_backoff_s:g} s; given up on after {p.burst} restart(s) "
         f"within {p.window_s:g} s"
     )

@@ -18,6 +18,7 @@ DEFAULT_DB = Path(".placectl/jobs.sqlite3")
 MAX_WORKERS = 256
 READY_TIMEOUT_S = 90.0
 STOP_TIMEOUT_S = 10.0
+TOKEN_GRACE_S = 15.0  # a running service's token missing this long (up connected): its session is gone
 LEARNER_MODULE = "placectl.learner.service"
 # Settings of the user's shell that must not reach the children: up chooses these itself.
 CHILD_ENV_DROP = (
@@ -53,11 +54,14 @@ class UpConfig:
     ready_timeout_s: float = READY_TIMEOUT_S
     stop_timeout_s: float = STOP_TIMEOUT_S
     restart: RestartPolicy = field(default_factory=RestartPolicy)
+    token_grace_s: float = TOKEN_GRACE_S
 
     def check(self) -> None:
         if not 0 <= self.workers <= MAX_WORKERS:
             raise OptionError(f"--workers must be between 0 and {MAX_WORKERS}; got {self.workers}")
         connect_endpoint(self.listen)
+        if not 0 < self.token_grace_s <= 3600:  # NaN fails too
+            raise OptionError(f"--token-grace-s must be more than 0 and at most 3600; got {self.token_grace_s}")
 
 
 def restart_policy(

@@ -8,8 +8,10 @@
    and ``up`` restarted the killed service: it says so (``worker-1 (PID n) exited (SIGKILL); restart 1 in
    0.5 s``), its log holds both runs, and its state file shows it running again under a new PID with one
    restart more. The router's restart restarts nothing else: every service reconnects by itself.
-2. A service that keeps dying is given up on: a second ``up`` (1 worker, ``--restart-burst 1``) whose worker
-   is SIGKILLed, restarted, SIGKILLed again: ``up`` gives up on it and runs on; ``placectl workers`` and
+2. A service that keeps dying is given up on: a second ``up`` (1 worker, ``--restart-burst 1``,
+   ``--token-grace-s 2``). Its worker is SIGSTOPped and the router SIGKILLed: the router is restarted, the
+   other services reconnect, the stopped worker cannot, and 2 s later ``up`` SIGKILLs it (token watchdog)
+   and restarts it; SIGKILLed again, it is given up on and ``up`` runs on; ``placectl workers`` and
    ``placectl status`` of a job (waiting: there is no worker left) say that worker-1 is down; then the
    gateway, given up on the same way, takes everything down: exit 4 and one line saying why.
 
@@ -185,7 +187,10 @@ def result_of(session: zenoh.Session, job_id: str) -> dict:
 
 @pytest.fixture(scope="module")
 def undisturbed(up: Up, session: zenoh.Session) -> dict:
-    return result_of(session, run_job(session, "t-calm"))
+    t0 = time.monotonic()
+    job_id = run_job(session, "t-calm")
+    print(f"the undisturbed job took {time.monotonic() - t0:.1f} s")
+    return result_of(session, job_id)
 
 
 def kill_at(kind: str, pid: int) -> Callable[[ProgressEvent], bool]:
@@ -235,11 +240,19 @@ def test_a_service_sigkilled_during_a_job_is_restarted_and_the_job_ends_as_an_un
     events = gw.job_events(session, job_id).events
     claims = [e for e in events if e.kind == "claimed"]
     assert len(claims) == (2 if name == "learner" else 1), [(e.kind, e.data) for e in events]
-    print(f"{name} SIGKILLed during job {job_id}: the job took {job_s:.1f} s; {name} back as PID {back['pid']}")
+    if name == "encoder":  # the job above may have been encoded before the kill: a new job needs the new encoder
+        assert result_of(session, run_job(session, "t-after-encoder")) == undisturbed
+    ready = re.search(rf"{name} \(PID {back['pid']}\) is ready again, ([0-9.]+) s after its start", up.err())
+    print(
+        f"{name} SIGKILLed during job {job_id}: the job took {job_s:.1f} s; {name} back as PID {back['pid']}, "
+        f"ready {ready[1] if ready else '?'} s after its restart"
+    )
 
 
 def test_a_service_that_keeps_dying_is_given_up_on_and_workers_and_status_say_so(tmp_path: Path) -> None:
-    flags = ["--restart-backoff-s", "1", "--restart-burst", "1", "--restart-window-s", "600"]
+    """Its first death is the token watchdog's: the worker SIGSTOPped, the router SIGKILLed and restarted,
+    every other service reconnects, the stopped one cannot: 2 s later up SIGKILLs it, and restarts it."""
+    flags = ["--restart-backoff-s", "1", "--restart-burst", "1", "--restart-window-s", "600", "--token-grace-s", "2"]
     with placectl_up(tmp_path, "--workers", "1", *flags) as up:
 
         def kill_twice(name: str) -> None:
@@ -254,7 +267,24 @@ def test_a_service_that_keeps_dying_is_given_up_on_and_workers_and_status_say_so
             )
             os.kill(second["pid"], signal.SIGKILL)
 
-        kill_twice("worker-1")
+        before = up.state()
+        stopped = before["worker-1"]["pid"]
+        os.kill(stopped, signal.SIGSTOP)
+        os.kill(before["router"]["pid"], signal.SIGKILL)
+        said = f"worker-1 (PID {stopped}) runs but its liveliness token has been gone for 2 s while the router is up"
+        wait_until(lambda: said in up.err(), "the stopped worker killed by up", 30, every_s=0.05)
+        after = wait_until(
+            lambda: (s := up.state())["worker-1"]["pid"] != stopped and s["router"]["state"] == "running" and s,
+            "worker-1 restarted",
+            10,
+            every_s=0.05,
+        )
+        assert (after["worker-1"]["restarts"], after["router"]["restarts"]) == (1, 1), after
+        assert f"worker-1 (PID {stopped}) exited (SIGKILL); restart 1 in 1 s" in up.err()
+        assert {n: after[n]["pid"] for n in ("gateway", "encoder", "learner")} == {
+            n: before[n]["pid"] for n in ("gateway", "encoder", "learner")
+        }, "the others reconnected by themselves"
+        os.kill(after["worker-1"]["pid"], signal.SIGKILL)
         wait_until(lambda: up.state()["worker-1"]["state"] == "gave up", "worker-1 given up on", 10, every_s=0.05)
         assert "giving up on worker-1 (running without it" in up.err(), up.err()
         workers = up.cli("workers")

@@ -7,7 +7,15 @@ from pathlib import Path
 import typer
 
 from placectl.cli.app import app
-from placectl.up_config import DEFAULT_DB, DEFAULT_RUN_DIR, MAX_WORKERS, UpConfig, default_workers, restart_policy
+from placectl.up_config import (
+    DEFAULT_DB,
+    DEFAULT_RUN_DIR,
+    MAX_WORKERS,
+    TOKEN_GRACE_S,
+    UpConfig,
+    default_workers,
+    restart_policy,
+)
 
 
 @app.command()
@@ -45,6 +53,12 @@ def up(
     restart_window_s: float | None = typer.Option(
         None, "--restart-window-s", envvar="PLACE_UP_RESTART_WINDOW_S", help="the window of --restart-burst [s] (120)"
     ),
+    token_grace_s: float = typer.Option(
+        TOKEN_GRACE_S,
+        "--token-grace-s",
+        envvar="PLACE_UP_TOKEN_GRACE_S",
+        help="a running service whose liveliness token is gone this long (the router up) is restarted [s]",
+    ),
 ) -> int:
     """Run every service locally as separate processes until Ctrl-C or SIGTERM (then stop them all); restart
     a service that exits, with a growing delay, and give up on one that keeps exiting."""
@@ -52,6 +66,11 @@ def up(
 
     policy = restart_policy(restart_backoff_s, restart_max_backoff_s, restart_burst, restart_window_s)
     config = UpConfig(
-        workers=default_workers() if workers is None else workers, listen=listen, db=db, run_dir=run_dir, restart=policy
+        workers=default_workers() if workers is None else workers,
+        listen=listen,
+        db=db,
+        run_dir=run_dir,
+        restart=policy,
+        token_grace_s=token_grace_s,
     )
     return run_up(config, as_json=as_json)
