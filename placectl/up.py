@@ -15,8 +15,11 @@ Every service connects to the router (``--connect``, and PLACE_ZENOH_CONNECT for
 scouting stays off (placectl's config builder). Ready means (placectl.local_stack): the router accepts
 up's own zenoh session; the gateway's, the encoder's, each worker's and the learner's liveliness token is
 visible on it (no log is read for that). Then one line per service with its PID,
-and ``up`` stays in the foreground. SIGINT (Ctrl-C) or SIGTERM stops the services by PID in the reverse
-order of their start (learner, workers, encoder, gateway, router): SIGTERM, then SIGKILL after
+and ``up`` stays in the foreground, restarting a service that exits (placectl.supervisor, by the policy of
+placectl.restart_policy: 0.5 s doubling to 30 s, given up on after 5 restarts within 120 s; the router or
+the gateway given up on stops everything, exit 4) and keeping ``<run-dir>/up.json`` (placectl.up_state)
+up to date for ``placectl workers`` / ``status``. SIGINT (Ctrl-C) or SIGTERM stops the services by PID in
+the reverse order of their start (learner, workers, encoder, gateway, router): SIGTERM, then SIGKILL after
 ``stop_timeout_s``; exit 0. The children also get SIGTERM if ``up`` itself is killed (Linux
 PR_SET_PDEATHSIG). A busy router port: :class:`~placectl.errors.UnavailableError` (exit 4) before anything
 starts.
