@@ -29,6 +29,7 @@ class ExitCode(enum.IntEnum):
     NOT_PLACED = 10
     JOB_FAILED = 11
     JOB_CANCELLED = 12
+    STORE_UNWRITABLE = 13  # the gateway's job database takes no writes (disk full, read-only): nothing was stored
 
 
 class WireCode(str, enum.Enum):
@@ -42,6 +43,7 @@ class WireCode(str, enum.Enum):
     REFUSED = "refused"
     BAD_MESSAGE = "bad_message"
     NEEDS_PROBLEM = "needs_problem"
+    STORE_UNWRITABLE = "store_unwritable"
     INTERNAL = "internal"
 
 
@@ -54,6 +56,7 @@ EXIT_FOR_WIRE: dict[WireCode, ExitCode] = {
     WireCode.REFUSED: ExitCode.REFUSED,
     WireCode.BAD_MESSAGE: ExitCode.BAD_MESSAGE,
     WireCode.NEEDS_PROBLEM: ExitCode.UNAVAILABLE,
+    WireCode.STORE_UNWRITABLE: ExitCode.STORE_UNWRITABLE,
     WireCode.INTERNAL: ExitCode.INTERNAL,
 }
 
@@ -116,6 +119,14 @@ class OptionError(InputError):
 
 class UnavailableError(PlaceError):
     wire_code = WireCode.UNAVAILABLE
+
+
+class StoreUnwritableError(UnavailableError):
+    """The gateway's job database refused a write: the disk (or PLACE_GATEWAY_MAX_DB_BYTES) is full, or the
+    file is read-only. Nothing of the request was stored; what was stored before is kept and still served.
+    An UnavailableError, so a learner retries its reports until the store takes writes again."""
+
+    wire_code = WireCode.STORE_UNWRITABLE
 
 
 class TimeoutError_(PlaceError):  # noqa: N818 - the builtin name TimeoutError is taken; the trailing _ keeps it apart

@@ -43,6 +43,7 @@ def _register() -> None:
         result_cmd,
         scene_cmd,
         sim_cmd,
+        store_cmd,
         up_cmd,
     )
 

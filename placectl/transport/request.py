@@ -37,6 +37,7 @@ from placectl.errors import (
     PlaceError,
     RefusedError,
     RemoteError,
+    StoreUnwritableError,
     TimeoutError_,
     UnavailableError,
     WireCode,
@@ -55,6 +56,7 @@ ERROR_CLASSES: dict[WireCode, type[PlaceError]] = {
     WireCode.NOT_FOUND: NotFoundError,
     WireCode.REFUSED: RefusedError,
     WireCode.UNAVAILABLE: UnavailableError,
+    WireCode.STORE_UNWRITABLE: StoreUnwritableError,
     WireCode.TIMEOUT: TimeoutError_,
     WireCode.BAD_MESSAGE: BadMessageError,
 }

@@ -17,9 +17,17 @@ from collections.abc import Callable
 from pydantic import BaseModel
 
 from placectl.dmp.submit_check import check_demos
-from placectl.errors import BadMessageError, DemoTooLargeError, RefusedError, RemoteError, UnavailableError
+from placectl.errors import (
+    BadMessageError,
+    DemoTooLargeError,
+    RefusedError,
+    RemoteError,
+    StoreUnwritableError,
+    UnavailableError,
+)
 from placectl.gateway.settings import PROG, GatewaySettings
 from placectl.gateway.store import JobStore
+from placectl.gateway.store_schema import unwritable_reason
 from placectl.scenes.submit_check import check_submitted_scene
 from placectl.schemas.jobs import (
     GATEWAY_OPS,
@@ -145,7 +153,14 @@ def run_op(op: str, req, store: JobStore, settings: GatewaySettings) -> BaseMode
 def failure_reply(op: str, err: BaseException) -> bytes:
     """The error reply for ``err``: refusals keep their code; database trouble is ``unavailable``; anything
     else is ``internal`` and its traceback goes to stderr."""
-    if isinstance(err, sqlite3.OperationalError):  # locked, disk full, I/O: the store, not the request
+    if (unwritable := unwritable_reason(err)) is not None:  # disk full, read-only: nothing was stored
+        why, hint = unwritable
+        print(f"{PROG}: job database {why}: {op} refused ({err})", file=sys.stderr, flush=True)
+        err = StoreUnwritableError(
+            f"the gateway's job database {why} ({err}): {op} refused and nothing of it stored; "
+            f"the jobs already accepted are kept and served; {hint}"
+        )
+    elif isinstance(err, sqlite3.OperationalError):  # locked, I/O: the store, not the request
         print(f"{PROG}: job database error during {op}: {err}", file=sys.stderr, flush=True)
         err = UnavailableError(f"the gateway's job database failed during {op} ({err}); retry later")
     return error_reply(err, f"{PROG}: unexpected error during {op}:")

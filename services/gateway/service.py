@@ -14,7 +14,11 @@ malformed file is refused at once) and one (two threads) for every other operati
 demonstrations never delays the learners' renewals and progress or the users' small requests; both hand
 the valid requests to the store thread, which owns the SQLite connection, runs the operation and
 publishes the new events before the server thread replies (events first: a client that subscribes once
-answered gets only later events); every second it also requeues jobs whose learner's lease expired.
+answered gets only later events); every second it also requeues jobs whose learner's lease expired, and
+with PLACE_GATEWAY_RETENTION every ``prune_every_s`` (60 s) it removes the finished jobs that ended
+longer ago (placectl.gateway.prune).
+A database that takes no writes (full: SQLITE_FULL from the disk or PLACE_GATEWAY_MAX_DB_BYTES;
+read-only: opened so) answers every write with ``store_unwritable`` and keeps serving every read.
 Replies are sent after COMMIT, so an acknowledged job survives a SIGKILL of the gateway. On start,
 running jobs get one more lease (their learners could not renew while no gateway ran). Beyond
 ``max_queued`` requests in progress or waiting, or ``max_queued_submits`` submissions (each holds its
@@ -85,6 +89,7 @@ class GatewayService:
         self._opened = threading.Event()
         self._open_error: BaseException | None = None
         self.job_counts: dict[str, int] = {}
+        self.read_only = False
         self._store_thread = threading.Thread(target=self._store_loop, name="gateway-store", daemon=True)
         self._entities: list = []
 
@@ -120,8 +125,9 @@ class GatewayService:
     def _store_loop(self) -> None:
         try:
             store = JobStore(self._settings.db, limits=self._settings.limits(), clock=self._clock)
-            store.extend_leases(self._settings.lease_s)
-            self.job_counts = store.counts()
+            if not store.read_only:
+                store.extend_leases(self._settings.lease_s)
+            self.job_counts, self.read_only = store.counts(), store.read_only
         except BaseException as err:  # noqa: BLE001 - reported by start() in the main thread
             self._open_error = err
             self._opened.set()
@@ -133,8 +139,11 @@ class GatewayService:
             store.close()
 
     def _serve(self, store: JobStore) -> None:
-        next_sweep_s = time.monotonic()
+        next_sweep_s = next_prune_s = time.monotonic()
         while True:
+            if time.monotonic() >= next_prune_s and self._settings.retention_s is not None and not store.read_only:
+                self._retain(store)
+                next_prune_s = time.monotonic() + self._settings.prune_every_s
             if time.monotonic() >= next_sweep_s:
                 self._sweep(store)
                 next_sweep_s = time.monotonic() + SWEEP_INTERVAL_S
@@ -150,12 +159,28 @@ class GatewayService:
             done.set_result((ok, reply))
 
     def _sweep(self, store: JobStore) -> None:
-        """Requeue the jobs whose learner's lease expired; publish the events."""
+        """Requeue the jobs whose learner's lease expired; publish the events (not on a read-only store)."""
+        if store.read_only:
+            return
         try:
             store.requeue_expired()
         except Exception as err:  # noqa: BLE001 - logged; the next sweep tries again
             failure_reply("requeue", err)
         self._publish(store)
+
+    def _retain(self, store: JobStore) -> None:
+        """PLACE_GATEWAY_RETENTION: remove the jobs that ended longer ago, logging what went."""
+        try:
+            removed = store.prune(self._settings.retention_s)
+        except Exception as err:  # noqa: BLE001 - logged; the next prune tries again
+            failure_reply("prune", err)
+            return
+        if removed.jobs:
+            print(
+                f"{PROG}: retention {self._settings.retention}: removed {removed.text()} of jobs ended before then",
+                file=sys.stderr,
+                flush=True,
+            )
 
     def _publish(self, store: JobStore) -> None:
         for event in store.drain_events():
@@ -166,7 +191,9 @@ class GatewayService:
 
     def serving_line(self) -> str:
         counts = ", ".join(f"{self.job_counts[s.value]} {s.value}" for s in JobState if s.value in self.job_counts)
-        return f"serving {gateway_selector()} with {self._settings.db} ({counts or 'no jobs'})"
+        kept = "" if self._settings.retention is None else f"; retention {self._settings.retention}"
+        ro = "; READ-ONLY: every write is refused (store_unwritable)" if self.read_only else ""
+        return f"serving {gateway_selector()} with {self._settings.db} ({counts or 'no jobs'}{kept}){ro}"
 
     def stop(self, grace_s: float = SHUTDOWN_GRACE_S) -> None:
         """Stop taking queries (token first), answer the queued ones, close the store (bounded)."""

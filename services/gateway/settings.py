@@ -8,10 +8,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import ClassVar
+from typing import Annotated, ClassVar
 
-from pydantic import Field
+from pydantic import AfterValidator, Field
 
+from placectl.durations import format_duration, parse_duration_s
+from placectl.errors import OptionError
 from placectl.gateway.store import DEFAULT_MAX_JOBS_PER_CLIENT, StoreLimits
 from placectl.scenes.bundle import DEFAULT_MAX_SCENE_BYTES
 from placectl.schemas.jobs import MAX_BUDGET, MAX_ITERATIONS, MAX_LEASE_S, MAX_WALL_S, MAX_WORLDS
@@ -27,6 +29,17 @@ DEFAULT_MAX_ITERATIONS = 10_000
 DEFAULT_MAX_WALL_S = 86_400.0
 DEFAULT_MAX_QUEUED_SUBMITS = 8
 DEFAULT_MAX_WORLDS = 64
+DEFAULT_PRUNE_EVERY_S = 60.0
+
+
+def _duration_text(value: str | None) -> str | None:
+    """A duration's canonical text (``"720h"`` -> ``"30d"``); a ValueError with the valid forms otherwise."""
+    if value is None:
+        return None
+    try:
+        return format_duration(parse_duration_s(value, "duration"))
+    except OptionError as err:
+        raise ValueError(str(err)) from None
 
 
 class GatewaySettings(ZenohClientSettings):
@@ -77,8 +90,33 @@ class GatewaySettings(ZenohClientSettings):
         default=DEFAULT_MAX_WORLDS, ge=1, le=MAX_WORLDS, description="most training worlds a job may ask for"
     )
 
+    retention: Annotated[str | None, AfterValidator(_duration_text)] = Field(
+        default=None,
+        description="remove finished jobs (and all of theirs) this long after they ended, e.g. 30d, 12h, 0s;"
+        " unset: keep them",
+    )
+    prune_every_s: float = Field(
+        default=DEFAULT_PRUNE_EVERY_S, gt=0, le=86_400, description="how often the retention prunes [s]"
+    )
+    max_db_bytes: int | None = Field(
+        default=None,
+        ge=64 * 1024,
+        le=1 << 44,
+        description="the job database grows to at most about this size; past it writes are refused as on a full"
+        " disk [bytes]; unset: the disk's space",
+    )
+
+    @property
+    def retention_s(self) -> int | None:
+        """PLACE_GATEWAY_RETENTION in seconds (None: off)."""
+        return None if self.retention is None else parse_duration_s(self.retention, "PLACE_GATEWAY_RETENTION")
+
     def limits(self) -> StoreLimits:
-        return StoreLimits(max_demo_bytes=self.max_demo_bytes, max_jobs_per_client=self.max_jobs_per_client)
+        return StoreLimits(
+            max_demo_bytes=self.max_demo_bytes,
+            max_jobs_per_client=self.max_jobs_per_client,
+            max_db_bytes=self.max_db_bytes,
+        )
 
 
 ENV_NAMES = GatewaySettings.env_names()

@@ -16,11 +16,13 @@ import json
 import secrets
 import sqlite3
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from placectl.errors import DemoTooLargeError, OptionError, RefusedError
 from placectl.gateway.leases import LeaseOps
+from placectl.gateway.prune import PRUNABLE_STATES, PruneCounts, delete_finished
 from placectl.gateway.store_connection import Clock
 from placectl.schemas.demo_files import DemoFile
 from placectl.schemas.jobs import (
@@ -50,6 +52,7 @@ class StoreLimits:
 
     max_demo_bytes: int = DEFAULT_MAX_DEMO_BYTES
     max_jobs_per_client: int = DEFAULT_MAX_JOBS_PER_CLIENT
+    max_db_bytes: int | None = None  # the database file grows to at most about this size (None: the disk's)
 
 
 def new_job_id() -> str:
@@ -91,7 +94,7 @@ class JobStore(LeaseOps):
     """
 
     def __init__(self, path: str | Path, *, limits: StoreLimits = StoreLimits(), clock: Clock = time.time) -> None:
-        super().__init__(path, clock=clock)
+        super().__init__(path, clock=clock, max_bytes=limits.max_db_bytes)
         self.limits = limits
 
     def submit(
@@ -246,6 +249,12 @@ class JobStore(LeaseOps):
         """The demonstration file of a job, as submitted."""
         self.row(job_id)
         return bytes(self._conn.execute("SELECT demo FROM job_blobs WHERE job_id = ?", (job_id,)).fetchone()["demo"])
+
+    def prune(self, older_than_s: float, states: Sequence[JobState] = PRUNABLE_STATES) -> PruneCounts:
+        """Remove the jobs in ``states`` (finished ones only) that ended over ``older_than_s`` ago, with
+        everything that belongs to them, in one transaction (:mod:`placectl.gateway.prune`)."""
+        with self.transaction() as conn:
+            return delete_finished(conn, cutoff_s=self.now() - older_than_s, states=states)
 
     def counts(self) -> dict[str, int]:
         """Jobs per state (for the gateway's start line)."""

@@ -24,7 +24,7 @@ from typing import Self
 from pydantic import ValidationError
 
 from placectl.errors import InputError, NotFoundError
-from placectl.gateway.store_schema import open_database
+from placectl.gateway.store_schema import is_read_only, open_database
 from placectl.schemas.jobs import ProgressEvent
 from placectl.schemas.keys import validate_id
 from placectl.settings_util import first_error_line
@@ -40,9 +40,10 @@ def no_such_job(job_id: str) -> NotFoundError:
 class StoreConnection:
     """The open database of a store, its clock, and the events of its committed transactions."""
 
-    def __init__(self, path: str | Path, *, clock: Clock = time.time) -> None:
+    def __init__(self, path: str | Path, *, clock: Clock = time.time, max_bytes: int | None = None) -> None:
         self.path, self._clock = Path(path), clock
-        self._conn = open_database(self.path)
+        self._conn = open_database(self.path, max_bytes=max_bytes)
+        self.read_only = is_read_only(self._conn)
         self._txn_events: list[ProgressEvent] = []
         self._committed_events: list[ProgressEvent] = []
 

@@ -11,6 +11,9 @@ and of the machine. Tables:
                     ...; the first is job_blobs.demo), none for a job of one
     events          (job_id, seq) -> kind, time, JSON data: every job's numbered progress events
 
+A file that cannot be written (read-only file system or file) is opened read-only: a gateway on it
+serves every job and refuses every write (``store_unwritable``, exit 13).
+
 A file written by a newer placectl (higher version) is refused rather than misread; one of version 1
 gets the column version 2 added (``jobs.waiting_since``: since when a running job's learner waits for
 sim workers, Unix time) when it is opened, and one of version 1 or 2 the table of version 3 (``job_demos``).
@@ -93,8 +96,13 @@ def _refuse(path: Path, why: str) -> InputError:
     )
 
 
-def open_database(path: str | Path) -> sqlite3.Connection:
-    """Open (creating if needed) a job database; the connection is in autocommit mode (explicit BEGIN)."""
+def open_database(path: str | Path, *, max_bytes: int | None = None) -> sqlite3.Connection:
+    """Open (creating if needed) a job database; the connection is in autocommit mode (explicit BEGIN).
+
+    ``max_bytes``: the file may grow to about this many bytes (``PRAGMA max_page_count``; never below
+    its size now); a write past it fails with SQLITE_FULL, as on a full disk. A file that cannot be
+    written (a read-only file system, a read-only file) is opened read-only (:func:`is_read_only`): every
+    read works, every write fails with SQLITE_READONLY."""
     path = Path(path)
     if path.is_dir():
         raise _refuse(path, "is a directory")
@@ -103,6 +111,8 @@ def open_database(path: str | Path) -> sqlite3.Connection:
     try:
         conn = sqlite3.connect(str(path), timeout=BUSY_TIMEOUT_S, isolation_level=None)
     except sqlite3.Error as exc:
+        if path.is_file():
+            return _open_read_only(path)
         raise _refuse(path, f"cannot be opened ({exc})") from None
     try:
         conn.row_factory = sqlite3.Row
@@ -111,13 +121,78 @@ def open_database(path: str | Path) -> sqlite3.Connection:
         conn.execute("PRAGMA synchronous=FULL")
         conn.execute("PRAGMA foreign_keys=ON")
         _create_or_check(conn, path)
+        if max_bytes is not None:
+            page_bytes = conn.execute("PRAGMA page_size").fetchone()[0]
+            conn.execute(f"PRAGMA max_page_count = {max(1, int(max_bytes) // page_bytes)}")
     except sqlite3.DatabaseError as exc:
         conn.close()
+        if _unwritable(exc) and path.is_file():
+            return _open_read_only(path)
         raise _refuse(path, f"is not a usable SQLite database ({exc})") from None
     except BaseException:
         conn.close()
         raise
     return conn
+
+
+def _unwritable(exc: sqlite3.Error) -> bool:
+    return getattr(exc, "sqlite_errorcode", 0) & 0xFF in (sqlite3.SQLITE_READONLY, sqlite3.SQLITE_CANTOPEN)
+
+
+UNWRITABLE = {
+    sqlite3.SQLITE_FULL: (
+        "is full",
+        "retry once space is freed (placectl prune, PLACE_GATEWAY_RETENTION, more disk)",
+    ),
+    sqlite3.SQLITE_READONLY: ("is read-only", "retry once the database is writable again"),
+}
+
+
+def unwritable_reason(exc: BaseException) -> tuple[str, str] | None:
+    """(why, what to do) if a write failed because the store takes no writes at all: SQLITE_FULL (the
+    disk, or the ``max_bytes`` limit) or SQLITE_READONLY; None for any other error."""
+    code = getattr(exc, "sqlite_errorcode", 0) & 0xFF if isinstance(exc, sqlite3.Error) else 0
+    return UNWRITABLE.get(code)
+
+
+def _open_read_only(path: Path) -> sqlite3.Connection:
+    """An existing database nobody may write (read-only file system or file): ``mode=ro``; ``immutable=1``
+    when its WAL index cannot be created either (nobody can change the file, so nothing is missed)."""
+    for flags in ("mode=ro", "immutable=1"):
+        try:
+            conn = sqlite3.connect(f"{path.resolve().as_uri()}?{flags}", uri=True, timeout=BUSY_TIMEOUT_S)
+        except sqlite3.Error:
+            continue
+        try:
+            conn.isolation_level, conn.row_factory = None, sqlite3.Row
+            row = conn.execute("SELECT version FROM schema_version").fetchone()
+        except sqlite3.DatabaseError as exc:
+            conn.close()
+            if flags == "mode=ro" and _unwritable(exc):
+                continue
+            raise _refuse(path, f"is read-only and not a usable job database ({exc})") from None
+        if row is None or row[0] != SCHEMA_VERSION:
+            conn.close()
+            found = "no version" if row is None else f"schema version {row[0]}"
+            raise _refuse(path, f"is read-only and has {found}; this placectl reads version {SCHEMA_VERSION}")
+        return conn
+    raise _refuse(path, "cannot be opened, not even read-only")
+
+
+def is_read_only(conn: sqlite3.Connection) -> bool:
+    """Whether the connection cannot write its database (a read-only file system or file): a write that
+    changes nothing, rolled back, is refused with SQLITE_READONLY."""
+    try:
+        conn.execute("BEGIN IMMEDIATE")
+        conn.execute("UPDATE schema_version SET version = version")
+    except sqlite3.OperationalError as exc:
+        if not _unwritable(exc):
+            raise
+        return True
+    finally:
+        if conn.in_transaction:
+            conn.execute("ROLLBACK")
+    return False
 
 
 def _create_or_check(conn: sqlite3.Connection, path: Path) -> None:
