@@ -27,7 +27,11 @@ Measured (every latency from the gateway's events, one clock):
 - per process, VmRSS (/proc/<pid>/status) sampled every --sample-s: start / peak / end and the growth
   per 100 jobs, overall and after the first 10 % of the jobs (warm); CPU seconds per job; the gateway's
   open file descriptors (start / peak / end); the database size (with WAL) and per job; the requests
-  each worker served.
+  each worker served;
+- then (--growth-jobs N, default 1000; 0: off) the database's growth per 1000 jobs without and with
+  the gateway's retention (--retention, default 10s), side by side: N jobs of the shape of this soak's
+  median job (its stored checkpoints, progress events and result size) through a real gateway each
+  (benchmarks/store_growth.py).
 
 Baselines, side by side:
 - local: run_job of the 5 options one after the other in this process (--local-repeats times each):
@@ -39,7 +43,8 @@ Nothing is asserted; lost / duplicated / failed / mismatched are printed as PASS
 Only 127.0.0.1; every loop is bounded (deadlines).
 
 Usage: python benchmarks/soak.py [--jobs N] [--clients C] [--learners L] [--workers W] [--duration-s S]
-       [--window K] [--budget B] [--grace-s G] [--sample-s T] [--one-learner-jobs K] [--local-repeats R] [--json]
+       [--window K] [--budget B] [--grace-s G] [--sample-s T] [--one-learner-jobs K] [--local-repeats R]
+       [--growth-jobs N] [--retention D] [--json]
 With --json, stdout carries one JSON object with every figure and the table goes to stderr.
 """
 
@@ -67,9 +72,12 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 import load_driver as ld
+import store_growth
 from zenoh_helpers import write_zenoh_config
 
 from placectl.clients import gateway as gw
+from placectl.durations import parse_duration_s
+from placectl.errors import OptionError
 from placectl.schemas.jobs import JobState
 from placectl.transport.config import connect_session
 
@@ -258,6 +266,12 @@ def _run_phase(
     return phase
 
 
+def typical_shape(records: list[ld.JobRecord]) -> store_growth.JobShape:
+    """The stored reports of the soak's job with the median number of events (one that ended with a result)."""
+    ended = sorted((r for r in records if r.doc is not None), key=lambda r: (len(r.events), r.job_id))
+    return store_growth.shape_of(ended[len(ended) // 2]) if ended else store_growth.DEFAULT_SHAPE
+
+
 def fmt_s(s: dict) -> str:
     return f"{s['p50']:7.2f} {s['p95']:7.2f} {s['max']:7.2f}"
 
@@ -302,6 +316,14 @@ def main(argv: list[str] | None = None) -> int:
         type=Path,
         help="append every process's stderr to this file (default: shown only if one exits non-zero)",
     )
+    ap.add_argument(
+        "--growth-jobs",
+        type=int,
+        default=1000,
+        help="then: database growth per 1000 jobs without / with retention, this many jobs of the soak's shape"
+        " a run (benchmarks/store_growth.py; default 1000, 0: off)",
+    )
+    ap.add_argument("--retention", default="10s", help="the growth run's PLACE_GATEWAY_RETENTION (default 10s)")
     ap.add_argument("--json", action="store_true", help="JSON with every figure on stdout, the table on stderr")
     args = ap.parse_args(argv)
     if (
@@ -315,6 +337,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--jobs, --clients, --learners, --workers, --window, --budget at least 1; times > 0; counts >= 0")
     if math.ceil(max(args.jobs, args.one_learner_jobs) / args.clients) > MAX_JOBS_PER_CLIENT_LISTED:
         ap.error(f"at most {MAX_JOBS_PER_CLIENT_LISTED} jobs per client (the gateway lists 1000 a query)")
+    try:
+        parse_duration_s(args.retention, "--retention")
+    except OptionError as err:
+        ap.error(str(err))
     out = sys.stderr if args.json else sys.stdout
 
     def say(line: str = "") -> None:
@@ -357,6 +383,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.one_learner_jobs:
                 phases.append(run_phase("one", config, tmp, args, 1, args.one_learner_jobs, say))
             phases.append(run_phase("soak", config, tmp, args, args.learners, args.jobs, say))
+        soak_records = phases[-1]["_records"]
         for phase in phases:
             records = phase.pop("_records")
             mism = []
@@ -372,6 +399,11 @@ def main(argv: list[str] | None = None) -> int:
                 phase["problems"].append(f"{len(mism)} results differ from run_job's: {mism[:3]}")
         report["phases"] = phases
         show(report, say)
+        if args.growth_jobs:
+            say()
+            report["store_growth"] = store_growth.run(
+                args.growth_jobs, args.retention, 1.0, typical_shape(soak_records), 100, say
+            )
     except (KeyboardInterrupt, TerminatedError) as why:
         say(f"soak: interrupted ({type(why).__name__}); every process was stopped")
         return 130
@@ -450,7 +482,7 @@ def show(report: dict, say) -> None:
         say(
             f"gateway fds: start {f.get('start')}, peak {f.get('peak')}, end {f.get('end')}; database "
             f"{p['db_bytes'] / 1e6:.1f} MB "
-            f"({p['db_bytes_per_job'] / 1e3:.0f} kB a job)"
+            f"({p['db_bytes_per_job'] / 1e3:.0f} kB a job, {p['db_bytes_per_job'] / 1e3:.0f} MB per 1000 jobs)"
         )
         if p["problems"]:
             say("problems: " + " | ".join(p["problems"][:10]))
