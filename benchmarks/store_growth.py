@@ -12,7 +12,9 @@ what a real job leaves; the rollouts are not run, so 1000 jobs take a minute, no
 runs real ones and passes the shape of its own jobs here). The figures: the file with its WAL and
 shared-memory files after every ``--every`` jobs; growth per 1000 jobs over the whole run and over its
 second half (with retention that is the steady state: the jobs pruned free the pages the new ones
-take); jobs kept at the end.
+take); jobs kept at the end. After the run without retention, beside its gateway: the time of a
+backup of that database and of a prune of all its jobs, and the longest a submission through the
+gateway waited while the prune held the write lock.
 
 Usage: python benchmarks/store_growth.py [--jobs 1000] [--retention 10s] [--prune-every-s 1] [--json]
 """
@@ -24,6 +26,7 @@ import contextlib
 import json
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,14 +61,19 @@ class JobShape:
         )
 
 
-# One real soak job (seed 18, budget 7: 1 + 3 iterations x 2 rollouts), measured on 2026-12-18 with
-# `python benchmarks/soak.py --jobs 20` (the shape it printed); used when no soak passes its own.
+# The median job of `python benchmarks/soak.py --jobs 40 --local-repeats 0` on 2026-12-18 (budget 7: 1 + 3
+# iterations x 2 rollouts; the shape that run printed): 4 checkpoints of 73.6 kB, 4 progress events, a 128.1 kB
+# result. Used when no soak passes its own.
 DEFAULT_SHAPE = JobShape(
     reports=tuple(
-        [("checkpoint", {"iteration": i, "state_bytes": 9_000, "rollouts": 1 + 2 * i}) for i in range(4)]
-        + [("progress", {"iteration": i, "rollouts": 1 + 2 * i, "best_cost": 1.0}) for i in range(4)]
+        report
+        for i in range(4)
+        for report in (
+            ("checkpoint", {"iteration": i, "state_bytes": 73_600, "rollouts": 1 + 2 * i, "best_cost": 1.0}),
+            ("progress", {"iteration": i, "rollouts": 1 + 2 * i, "best_cost": 1.0, "evaluator": "remote"}),
+        )
     ),
-    result_bytes=60_000,
+    result_bytes=128_100,
 )
 
 
@@ -99,8 +107,55 @@ def db_bytes(db: Path) -> int:
     return sum(p.stat().st_size for p in (db, Path(f"{db}-wal"), Path(f"{db}-shm")) if p.exists())
 
 
+def time_store_ops(session, db: Path) -> dict:
+    """Beside the running gateway: ``placectl backup``'s copy of ``db`` and a prune of every ended job (one
+    transaction), timed; meanwhile a thread submits jobs through the gateway (writes that must wait for the
+    prune's lock): the longest a submission waited."""
+    from placectl.gateway.backup import backup_database
+    from placectl.gateway.store import JobStore
+
+    info = backup_database(db, db.with_name(f"{db.stem}-backup.sqlite3"))
+    waits_s: list[float] = []
+    stop = threading.Event()
+
+    def submitter() -> None:
+        while not stop.is_set():
+            t0 = time.monotonic()
+            gw.submit_job(session, ld.DEMO, client="growth-ops", filename=ld.DEMO_NAME, options=ld.small_options(7))
+            waits_s.append(time.monotonic() - t0)
+
+    thread = threading.Thread(target=submitter, daemon=True)
+    thread.start()
+    time.sleep(0.5)
+    before = len(waits_s)
+    t0 = time.monotonic()
+    with JobStore(db) as store:
+        removed = store.prune(0)
+    prune_s = time.monotonic() - t0
+    time.sleep(0.5)
+    stop.set()
+    thread.join(timeout=60)
+    return {
+        "backup_s": info.took_s,
+        "backup_bytes": info.size_bytes,
+        "backup_jobs": info.jobs,
+        "prune_s": prune_s,
+        "pruned_jobs": removed.jobs,
+        "submit_s_before_prune_max": max(waits_s[:before], default=float("nan")),
+        "submit_s_during_prune_max": max(waits_s[before:], default=float("nan")),
+        "submissions": len(waits_s),
+    }
+
+
 def measure(
-    config: Path, db: Path, jobs: int, shape: JobShape, every: int, retention: str | None, prune_every_s: float
+    config: Path,
+    db: Path,
+    jobs: int,
+    shape: JobShape,
+    every: int,
+    retention: str | None,
+    prune_every_s: float,
+    time_ops: bool = False,
 ) -> dict:
     """One gateway, ``jobs`` jobs; the database's size every ``every`` jobs and the growth figures."""
     env = {} if retention is None else {"PLACE_GATEWAY_RETENTION": retention}
@@ -118,6 +173,7 @@ def measure(
                         sizes.append((i + 1, db_bytes(db)))
                 took_s = time.monotonic() - t0
                 kept = len(gw.list_jobs(session, limit=1000))
+                ops = time_store_ops(session, db) if time_ops else None
             finally:
                 session.close()
             pruned_lines = sum(1 for line in ld.stderr_text(proc).splitlines() if ": removed " in line)
@@ -132,6 +188,7 @@ def measure(
         "per_1000_jobs_second_half_bytes": (sizes[-1][1] - half) / (jobs - jobs // 2) * 1000,
         "jobs_kept": kept,
         "prunes_logged": pruned_lines,
+        "ops": ops,
     }
 
 
@@ -144,7 +201,8 @@ def run(jobs: int, retention: str, prune_every_s: float, shape: JobShape, every:
         runs = []
         for label, keep in (("off", None), ("on", retention)):
             with contextlib.redirect_stdout(sys.stderr):  # stop_process prints each process's stderr
-                runs.append(measure(config, tmp / f"{label}.sqlite3", jobs, shape, every, keep, prune_every_s))
+                db = tmp / f"{label}.sqlite3"
+                runs.append(measure(config, db, jobs, shape, every, keep, prune_every_s, time_ops=keep is None))
     off, on = runs
     title = f"retention {retention} (pruned every {prune_every_s:g} s)"
     say(f"{'database (file + WAL + shm)':38s} {'no retention':>14s} {title:>34s}")
@@ -162,6 +220,13 @@ def run(jobs: int, retention: str, prune_every_s: float, shape: JobShape, every:
     ]
     for label, a, b, fmt in rows:
         say(f"{label:38s} {fmt.format(a)} {fmt.format(b):>34s}")
+    ops = off["ops"]
+    say(
+        f"beside the gateway, on the {jobs}-job database: backup {ops['backup_bytes'] / 1e6:.1f} MB "
+        f"({ops['backup_jobs']} jobs) in {ops['backup_s']:.2f} s; prune of {ops['pruned_jobs']} ended jobs in "
+        f"{ops['prune_s']:.2f} s (one transaction); a submission waited at most "
+        f"{ops['submit_s_during_prune_max']:.2f} s during it, {ops['submit_s_before_prune_max']:.2f} s before"
+    )
     return {"shape": shape.describe(), "off": off, "on": on}
 
 

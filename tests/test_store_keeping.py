@@ -281,3 +281,17 @@ def test_a_full_database_refuses_new_jobs_keeps_the_accepted_ones_and_takes_writ
         assert store.prune(DAY_S).jobs == 1
         accepted.append(submit(store, demo=big))  # the freed pages take the next job
         assert [j.job_id for j in store.list()] == accepted[:0:-1]
+
+
+def test_a_limited_prune_removes_the_jobs_that_ended_first(tmp_path: Path) -> None:
+    """The gateway's retention prunes in batches (RETENTION_BATCH_JOBS) so that requests are answered between."""
+    db, clock = tmp_path / "jobs.sqlite3", FakeClock()
+    with JobStore(db, clock=clock) as store:
+        ended = []
+        for _ in range(5):
+            submit(store)
+            ended.append(run_to(store, "placed"))
+            clock.now_s += 1
+        assert store.prune(0, limit=2).jobs == 2
+        assert sorted(j.job_id for j in store.list()) == sorted(ended[2:])
+        assert store.prune(0, limit=10).jobs == 3

@@ -59,16 +59,19 @@ def prunable_states(names: Sequence[str] | None) -> tuple[JobState, ...]:
     return tuple(dict.fromkeys(states))
 
 
-def delete_finished(conn: sqlite3.Connection, *, cutoff_s: float, states: Sequence[JobState]) -> PruneCounts:
+def delete_finished(
+    conn: sqlite3.Connection, *, cutoff_s: float, states: Sequence[JobState], limit: int | None = None
+) -> PruneCounts:
     """Inside a write transaction: delete the jobs in ``states`` (finished ones only) whose last change is
-    before ``cutoff_s`` [Unix s], and every row of theirs; the counts."""
+    before ``cutoff_s`` [Unix s] (at most ``limit`` of them, those that ended first), and every row of
+    theirs; the counts."""
     if not states or any(s not in PRUNABLE_STATES for s in states):
         raise OptionError(f"prune states {[s.value for s in states]}: expected finished states only")
     if not conn.in_transaction:
         raise RuntimeError("delete_finished runs inside the caller's write transaction")
     marks = ",".join("?" * len(states))
-    doomed = f"SELECT job_id FROM jobs WHERE state IN ({marks}) AND updated_at < ?"
-    args = (*(s.value for s in states), cutoff_s)
+    doomed = f"SELECT job_id FROM jobs WHERE state IN ({marks}) AND updated_at < ? ORDER BY updated_at LIMIT ?"
+    args = (*(s.value for s in states), cutoff_s, -1 if limit is None else int(limit))
     counted = conn.execute(
         "SELECT COUNT(*), COUNT(b.checkpoint), COUNT(b.result), COUNT(b.demo), COUNT(j.key) FROM jobs j"
         f" LEFT JOIN job_blobs b ON b.job_id = j.job_id WHERE j.job_id IN ({doomed})",

@@ -53,6 +53,7 @@ from placectl.transport.runner import serve, undeclare_all
 from placectl.transport.server import Handler, QueuedServer, busy_error, unavailable_error
 
 SWEEP_INTERVAL_S = 1.0
+RETENTION_BATCH_JOBS = 200  # jobs one retention transaction removes at most (the store thread waits for it)
 OPEN_TIMEOUT_S = 60.0
 SHUTDOWN_GRACE_S = 30.0
 OPS_THREADS = 2  # one decodes the next request while the other waits for the store
@@ -142,8 +143,8 @@ class GatewayService:
         next_sweep_s = next_prune_s = time.monotonic()
         while True:
             if time.monotonic() >= next_prune_s and self._settings.retention_s is not None and not store.read_only:
-                self._retain(store)
-                next_prune_s = time.monotonic() + self._settings.prune_every_s
+                more = self._retain(store)  # a full batch: the next one after the requests waiting now
+                next_prune_s = time.monotonic() + (0.0 if more else self._settings.prune_every_s)
             if time.monotonic() >= next_sweep_s:
                 self._sweep(store)
                 next_sweep_s = time.monotonic() + SWEEP_INTERVAL_S
@@ -168,19 +169,21 @@ class GatewayService:
             failure_reply("requeue", err)
         self._publish(store)
 
-    def _retain(self, store: JobStore) -> None:
-        """PLACE_GATEWAY_RETENTION: remove the jobs that ended longer ago, logging what went."""
+    def _retain(self, store: JobStore) -> bool:
+        """PLACE_GATEWAY_RETENTION: remove the jobs that ended longer ago (RETENTION_BATCH_JOBS at most, so
+        that the requests waiting meanwhile are answered soon), logging what went; whether more may be due."""
         try:
-            removed = store.prune(self._settings.retention_s)
+            removed = store.prune(self._settings.retention_s, limit=RETENTION_BATCH_JOBS)
         except Exception as err:  # noqa: BLE001 - logged; the next prune tries again
             failure_reply("prune", err)
-            return
+            return False
         if removed.jobs:
             print(
                 f"{PROG}: retention {self._settings.retention}: removed {removed.text()} of jobs ended before then",
                 file=sys.stderr,
                 flush=True,
             )
+        return removed.jobs == RETENTION_BATCH_JOBS
 
     def _publish(self, store: JobStore) -> None:
         for event in store.drain_events():

@@ -250,11 +250,14 @@ class JobStore(LeaseOps):
         self.row(job_id)
         return bytes(self._conn.execute("SELECT demo FROM job_blobs WHERE job_id = ?", (job_id,)).fetchone()["demo"])
 
-    def prune(self, older_than_s: float, states: Sequence[JobState] = PRUNABLE_STATES) -> PruneCounts:
-        """Remove the jobs in ``states`` (finished ones only) that ended over ``older_than_s`` ago, with
-        everything that belongs to them, in one transaction (:mod:`placectl.gateway.prune`)."""
+    def prune(
+        self, older_than_s: float, states: Sequence[JobState] = PRUNABLE_STATES, limit: int | None = None
+    ) -> PruneCounts:
+        """Remove the jobs in ``states`` (finished ones only) that ended over ``older_than_s`` ago (at most
+        ``limit``, the first ended), with everything that belongs to them, in one transaction
+        (:mod:`placectl.gateway.prune`)."""
         with self.transaction() as conn:
-            return delete_finished(conn, cutoff_s=self.now() - older_than_s, states=states)
+            return delete_finished(conn, cutoff_s=self.now() - older_than_s, states=states, limit=limit)
 
     def counts(self) -> dict[str, int]:
         """Jobs per state (for the gateway's start line)."""
