@@ -104,7 +104,13 @@ def run_job(session, shape: JobShape, rng: np.random.Generator, index: int) -> N
 
 
 def db_bytes(db: Path) -> int:
+    """The database with its WAL and shared-memory files."""
     return sum(p.stat().st_size for p in (db, Path(f"{db}-wal"), Path(f"{db}-shm")) if p.exists())
+
+
+def wal_bytes(db: Path) -> int:
+    wal = Path(f"{db}-wal")
+    return wal.stat().st_size if wal.exists() else 0
 
 
 def time_store_ops(session, db: Path) -> dict:
@@ -119,9 +125,9 @@ def time_store_ops(session, db: Path) -> dict:
     stop = threading.Event()
 
     def submitter() -> None:
-        while not stop.is_set():
-            t0 = time.monotonic()
-            gw.submit_job(session, ld.DEMO, client="growth-ops", filename=ld.DEMO_NAME, options=ld.small_options(7))
+        while not stop.is_set():  # a client each: the per-client limit (20 queued) never refuses
+            t0, client = time.monotonic(), f"growth-ops-{len(waits_s)}"
+            gw.submit_job(session, ld.DEMO, client=client, filename=ld.DEMO_NAME, options=ld.small_options(7))
             waits_s.append(time.monotonic() - t0)
 
     thread = threading.Thread(target=submitter, daemon=True)
@@ -171,7 +177,7 @@ def measure(
                     run_job(session, shape, rng, i)
                     if (i + 1) % every == 0 or i + 1 == jobs:
                         sizes.append((i + 1, db_bytes(db)))
-                took_s = time.monotonic() - t0
+                took_s, wal_end = time.monotonic() - t0, wal_bytes(db)
                 kept = len(gw.list_jobs(session, limit=1000))
                 ops = time_store_ops(session, db) if time_ops else None
             finally:
@@ -186,6 +192,7 @@ def measure(
         "end_bytes": sizes[-1][1],
         "per_1000_jobs_bytes": (sizes[-1][1] - sizes[0][1]) / jobs * 1000,
         "per_1000_jobs_second_half_bytes": (sizes[-1][1] - half) / (jobs - jobs // 2) * 1000,
+        "wal_end_bytes": wal_end,
         "jobs_kept": kept,
         "prunes_logged": pruned_lines,
         "ops": ops,
@@ -215,6 +222,7 @@ def run(jobs: int, retention: str, prune_every_s: float, shape: JobShape, every:
             on["per_1000_jobs_second_half_bytes"] / 1e6,
             "{:14.1f}",
         ),
+        ("of it the WAL [MB]", off["wal_end_bytes"] / 1e6, on["wal_end_bytes"] / 1e6, "{:14.1f}"),
         ("jobs kept at the end (listed, <= 1000)", off["jobs_kept"], on["jobs_kept"], "{:14d}"),
         ("jobs per second", jobs / off["took_s"], jobs / on["took_s"], "{:14.1f}"),
     ]
