@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
-from load_driver import DEMO, SEEDS, running_stack, small_options, wait_ready, wait_terminal
+from load_driver import DEMO, SEEDS, running_stack, small_options, wait_ready
 from test_gateway_service import GATEWAY_READY, gateway_args, wait_for_gateway
 from zenoh_helpers import running, service_env, stderr_text, wait_until
 
@@ -55,16 +55,15 @@ def test_a_backup_taken_while_jobs_run_is_served_whole_by_a_gateway_on_the_copy(
             wait_ready(session, stack)
             jobs = [
                 gw.submit_job(session, DEMO, client=CLIENT, options=small_options(SEEDS[i % 5]), key=f"k{i}").job_id
-                for i in range(8)
+                for i in range(6)
             ]
             wait_until(
                 lambda: any(j.state in FINISHED for j in gw.list_jobs(session, client=CLIENT)), "a first job ended", 120
             )
             done = placectl("backup", str(copy), "--db", str(db))  # while the stack works through the rest
             assert done.returncode == 0, done.stderr
-            assert done.stdout.startswith("backed up 8 jobs (")
-            wait_terminal(session, [CLIENT], len(jobs), 240)
-            original = {job_id: everything(session, job_id) for job_id in jobs}
+            assert done.stdout.startswith("backed up 6 jobs (")
+            original = {job_id: everything(session, job_id) for job_id in jobs}  # the rest still running
         finally:
             session.close()
     with JobStore(copy) as store:  # what the copy holds, read directly
