@@ -1,7 +1,8 @@
 """Messages of the gateway (``place-gateway``): job submission, the job list, progress events, learners' leases.
 
-    place/gateway/<op>              one queryable per operation, request -> reply (table GATEWAY_OPS)
-    place/job/<job_id>/progress     every ProgressEvent of a job, published as it is stored
+    place/gateway/<user>/<op>           a user's operations (USER_OPS), request -> reply (table GATEWAY_OPS)
+    place/gateway/<op>                  the learners' operations (LEARNER_OPS)
+    place/job/<user>/<job_id>/progress  every ProgressEvent of a job, published as it is stored
 
 Users submit, list, show, cancel, read events and results; learners claim a job for a lease, renew it,
 report progress and checkpoints, and finish it. Events are numbered 0, 1, 2, ... per job ("submitted" is
@@ -72,7 +73,11 @@ class SubmitRequest(Message):
     more_demos: MoreDemos
     options: JobOptions = JobOptions()
     key: JobKey | None = Field(default=None, description="client-chosen idempotency key, unique per client")
-    client: ClientId = Field(description="who submits: the per-client limit and the key's namespace")
+    client: ClientId | None = Field(
+        default=None,
+        description="ignored as identity: the submitter is the user in the key place/gateway/<user>/submit; "
+        "kept for older clients, a value other than that user is refused",
+    )
 
 
 class SubmitReply(Message):
@@ -140,7 +145,7 @@ class CancelReply(Message):
 
 
 class ProgressEvent(Message):
-    """One numbered event of a job; published on ``place/job/<job_id>/progress`` and replayable."""
+    """One numbered event of a job; published on ``place/job/<user>/<job_id>/progress`` and replayable."""
 
     job_id: JobId
     seq: int = Field(ge=0, le=MAX_INT)
@@ -261,4 +266,9 @@ GATEWAY_OPS: dict[str, tuple[type[Message], type[Message]]] = {
     "checkpoint": (CheckpointRequest, JobAck),
     "finish": (FinishRequest, JobAck),
 }
-"""operation (the last chunk of ``place/gateway/<op>``) -> (request, reply) message classes."""
+"""operation (the last chunk of its key) -> (request, reply) message classes."""
+
+USER_OPS = ("submit", "list", "show", "cancel", "events", "result")
+"""Asked on ``place/gateway/<user>/<op>``: the user is the key's, a user sees only its own jobs."""
+LEARNER_OPS = tuple(op for op in GATEWAY_OPS if op not in USER_OPS)
+"""Asked on ``place/gateway/<op>`` by the learners."""

@@ -7,11 +7,16 @@ Queryables (request -> one reply):
                                           does not load-balance queries, docs/design.md, Zenoh)
     place/worker/<worker_id>/info         one sim worker's self-report: (any payload) -> WorkerInfo;
                                           ``place/worker/*/info`` gets one reply per worker
-    place/gateway/<op>                    gateway operations (submit, status, cancel, ...)
+    place/gateway/<user>/<op>             a user's gateway operations (submit, list, show, cancel, events,
+                                          result): the gateway takes the user from this key, never from
+                                          the payload; user ``operator`` sees every job (docs: README, Security)
+    place/gateway/<op>                    the learners' gateway operations (claim, renew, progress, ...)
 
 Publications:
 
-    place/job/<job_id>/progress           sequence-numbered progress events of one job
+    place/job/<user>/<job_id>/progress    sequence-numbered progress events of one job of ``user``
+                                          (its submitter): the router's access control lets a user
+                                          subscribe to its own jobs only (deploy/zenoh/router.json5)
 
 Liveliness tokens (``place/alive/**`` lists every live process):
 
@@ -33,6 +38,9 @@ from typing import Literal
 from placectl.errors import InputError
 
 PREFIX = "place"
+OPERATOR = "operator"
+"""The user whose gateway key sees and cancels every job (on the production router only the ``operator``
+login may use it; on the open local router anyone can)."""
 MAX_ID_CHARS = 64
 ALLOWED_ID = "1-64 characters of A-Z a-z 0-9 _ - . (not starting with '.', no '..')"
 _ID = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]{0,63}")
@@ -99,21 +107,45 @@ def workers_info_selector() -> str:
     return f"{PREFIX}/worker/*/info"
 
 
-def job_progress_key(job_id: str) -> str:
-    """Publication key of one job's progress events."""
-    return f"{PREFIX}/job/{validate_id(job_id, what='job id')}/progress"
+def job_progress_key(user: str, job_id: str) -> str:
+    """Publication key of the progress events of ``user``'s job ``job_id``."""
+    return f"{PREFIX}/job/{validate_id(user, what='user')}/{validate_id(job_id, what='job id')}/progress"
+
+
+def job_progress_selector(job_id: str) -> str:
+    """Matches the progress publications of job ``job_id`` whoever submitted it (the operator's view)."""
+    return f"{PREFIX}/job/*/{validate_id(job_id, what='job id')}/progress"
 
 
 def jobs_progress_selector() -> str:
     """Matches the progress publications of every job."""
-    return f"{PREFIX}/job/*/progress"
+    return f"{PREFIX}/job/*/*/progress"
 
 
 def gateway_key(op: str) -> str:
-    """Queryable of one gateway operation."""
+    """Queryable of one learner operation of the gateway (claim, renew, progress, checkpoint, finish)."""
     return f"{PREFIX}/gateway/{validate_id(op, what='gateway operation')}"
 
 
+def gateway_user_key(user: str, op: str) -> str:
+    """Key of one user operation (submit, list, ...) asked as ``user``."""
+    return f"{PREFIX}/gateway/{validate_id(user, what='user')}/{validate_id(op, what='gateway operation')}"
+
+
+def gateway_users_selector(op: str) -> str:
+    """The gateway's queryable of user operation ``op``, for every user."""
+    return f"{PREFIX}/gateway/*/{validate_id(op, what='gateway operation')}"
+
+
+def user_of_gateway_key(key: str, op: str) -> str:
+    """The user named by ``key`` = ``place/gateway/<user>/<op>``; InputError for any other key (a wildcard
+    or a selector in the user's place, another operation, more or fewer chunks)."""
+    chunks = str(key).split("/")
+    if len(chunks) != 4 or chunks[:2] != [PREFIX, "gateway"] or chunks[3] != op:
+        raise InputError(f"ask the gateway on {PREFIX}/gateway/<user>/{op}, one user and no wildcard; got {key!r}")
+    return validate_id(chunks[2], what=f"user in key {key!r}")
+
+
 def gateway_selector() -> str:
-    """Matches every gateway operation's queryable."""
-    return f"{PREFIX}/gateway/*"
+    """Matches every gateway operation's queryable (the learners' and every user's)."""
+    return f"{PREFIX}/gateway/**"

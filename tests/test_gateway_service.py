@@ -320,13 +320,16 @@ def test_settings_flags_over_environment_over_defaults() -> None:
 
 def test_gateway_keys() -> None:
     assert keys.token_key("gateway", "abc") == "place/alive/gateway/abc"
-    assert keys.gateway_selector() == "place/gateway/*" and keys.jobs_progress_selector() == "place/job/*/progress"
+    assert keys.gateway_selector() == "place/gateway/**" and keys.jobs_progress_selector() == "place/job/*/*/progress"
+    assert keys.gateway_users_selector("list") == "place/gateway/*/list"
     with pytest.raises(InputError):
         keys.token_key("gateway", "**")
     for key in (
         keys.gateway_selector(),
         keys.tokens_selector("gateway"),
         keys.jobs_progress_selector(),
+        keys.gateway_users_selector("show"),
+        keys.job_progress_selector("job-1"),
         keys.token_key("gateway", "z.1"),
     ):
         assert str(zenoh.KeyExpr(key)) == key

@@ -54,19 +54,43 @@ def test_layout() -> None:
     assert keys.encoder_key() == "place/encoder/encode"
     assert keys.worker_rollout_key("w1") == "place/worker/w1/rollout"
     assert keys.token_key("worker", "w1") == "place/alive/worker/w1"
-    assert keys.job_progress_key("j-1") == "place/job/j-1/progress"
-    assert keys.gateway_key("submit") == "place/gateway/submit"
+    assert keys.job_progress_key("alice", "j-1") == "place/job/alice/j-1/progress"
+    assert keys.job_progress_selector("j-1") == "place/job/*/j-1/progress"
+    assert keys.gateway_key("claim") == "place/gateway/claim"
+    assert keys.gateway_user_key("alice", "submit") == "place/gateway/alice/submit"
     assert keys.token_key("encoder", "abc") == "place/alive/encoder/abc"
 
 
 def test_every_key_function_validates_its_identifier() -> None:
     for fn in (
         keys.worker_rollout_key,
-        keys.job_progress_key,
+        keys.job_progress_selector,
         keys.gateway_key,
+        keys.gateway_users_selector,
     ):
         with pytest.raises(InputError):
             fn("**")
+    for fn in (keys.job_progress_key, keys.gateway_user_key):
+        for bad in (("*", "x"), ("x", "**"), ("a/b", "x")):
+            with pytest.raises(InputError):
+                fn(*bad)
+
+
+def test_the_user_of_a_gateway_key_is_its_third_chunk_and_nothing_else() -> None:
+    assert keys.user_of_gateway_key("place/gateway/alice/list", "list") == "alice"
+    assert keys.user_of_gateway_key(keys.gateway_user_key("b.o-b_1", "show"), "show") == "b.o-b_1"
+    for key in (
+        "place/gateway/*/list",
+        "place/gateway/**/list",
+        "place/gateway/$*/list",
+        "place/gateway/list",
+        "place/gateway/alice/x/list",
+        "place/gateway/alice/show",
+        "place/job/alice/list",
+        "other/gateway/alice/list",
+    ):
+        with pytest.raises(InputError, match="ask the gateway on place/gateway/<user>/list|user in key"):
+            keys.user_of_gateway_key(key, "list")
     for role in keys.ROLES:
         with pytest.raises(InputError, match="id"):
             keys.token_key(role, "**")
@@ -86,7 +110,8 @@ def test_keys_are_valid_zenoh_key_expressions() -> None:
         keys.encoder_key(),
         keys.worker_rollout_key("w.1"),
         keys.tokens_selector("encoder"),
-        keys.job_progress_key("j_1"),
+        keys.job_progress_key("u.1", "j_1"),
         keys.gateway_key("status"),
+        keys.gateway_user_key("u-1", "list"),
     ):
         assert str(zenoh.KeyExpr(key)) == key

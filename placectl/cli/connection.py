@@ -1,5 +1,6 @@
-"""How the job commands reach the system: the shared ``--connect`` / ``--config`` / ``--json`` options, the
-client id, and :func:`connected` (a session to the router, checked for a live gateway, closed after)."""
+"""How the job commands reach the system: the shared ``--connect`` / ``--config`` / ``--user`` / ``--json``
+options, the user the gateway knows this CLI as (:func:`cli_user`), and :func:`connected` (a session to the
+router, checked for a live gateway, closed after)."""
 
 from __future__ import annotations
 
@@ -13,12 +14,16 @@ from typing import Annotated
 
 import typer
 
-from placectl.errors import UnavailableError
+from placectl.errors import OptionError, UnavailableError
 from placectl.schemas.keys import validate_id
 from placectl.settings_util import split_list
 
 CONNECT_HELP = "router endpoints, comma separated (default tcp/127.0.0.1:7447)"
 CONFIG_HELP = "json5 zenoh config file"
+USER_HELP = (
+    "who you are to the gateway on an open router (default: PLACE_CLIENT_ID, else your user name); "
+    "logged in to Zenoh, always your login"
+)
 _NOT_ID_CHAR = re.compile(r"[^A-Za-z0-9_.\-]+")
 
 
@@ -27,6 +32,7 @@ JobIdArg = Annotated[str, typer.Argument(help="job id (from submit or list)")]
 JsonFlag = Annotated[bool, typer.Option("--json", help="print JSON on stdout")]
 ConnectOpt = Annotated[str | None, typer.Option("--connect", envvar="PLACE_ZENOH_CONNECT", help=CONNECT_HELP)]
 ConfigOpt = Annotated[Path | None, typer.Option("--config", envvar="PLACE_ZENOH_CONFIG", help=CONFIG_HELP)]
+UserOpt = Annotated[str | None, typer.Option("--user", envvar="PLACE_USER", help=USER_HELP)]
 
 
 def default_client_id() -> str:
@@ -40,6 +46,27 @@ def default_client_id() -> str:
         user = "user"
     user = re.sub(r"\.{2,}", ".", _NOT_ID_CHAR.sub("-", user)).strip(".-")[:64] or "user"
     return validate_id(user, what="client id")
+
+
+def cli_user(user: str | None, config: Path | None) -> str:
+    """The user this CLI asks the gateway as (the ``<user>`` of ``place/gateway/<user>/<op>``): its Zenoh
+    login (PLACE_ZENOH_USER, else the config file's user), which the production router lets it use and no
+    other; without a login (the open local router) ``user`` (``--user`` / PLACE_USER), else
+    :func:`default_client_id`. OptionError if ``user`` differs from the login or the login is no valid id."""
+    from placectl.transport.config import login_from_env
+
+    login = login_from_env()["user"] or _config_user(config)
+    if login:
+        validate_id(login, what="Zenoh login user (the gateway knows you by it)")
+        if user is not None and user != login:
+            raise OptionError(
+                f"--user / PLACE_USER {user!r} is not your Zenoh login {login!r}: logged in, the gateway knows you "
+                "by your login only; leave --user out or log in as that user"
+            )
+        return login
+    if user is not None:
+        return validate_id(user, what="user (--user / PLACE_USER)")
+    return default_client_id()
 
 
 @contextlib.contextmanager

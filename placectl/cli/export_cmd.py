@@ -18,6 +18,7 @@ import typer
 
 from placectl.cli.app import app
 from placectl.cli.common import note, print_json
+from placectl.cli.connection import USER_HELP
 from placectl.errors import InputError, NotFoundError, OptionError
 from placectl.schemas.keys import validate_id
 
@@ -71,17 +72,20 @@ def _check_options(
         raise OptionError(f"--blend must be between 0 and 0.05 m; got {blend}")
 
 
-def _from_gateway(job_id: str, connect: str | None, config: Path | None) -> tuple[JobResult, str | None]:
+def _from_gateway(
+    job_id: str, connect: str | None, config: Path | None, user: str | None
+) -> tuple[JobResult, str | None]:
     """The job's result document (its summary completed by the gateway's) and its state; NotFoundError when
     it is unfinished or has none."""
-    from placectl.cli.connection import connected
+    from placectl.cli.connection import cli_user, connected
     from placectl.cli.progress_view import TERMINAL
     from placectl.cli.result_files import parse_json, result_model
     from placectl.clients.gateway import job_result
     from placectl.schemas.result import ResultSummary
 
+    who = cli_user(user, config)
     with connected(connect, config) as session:
-        reply = job_result(session, job_id)
+        reply = job_result(session, job_id, user=who)
     state = reply.state.value
     if reply.state not in TERMINAL:
         raise NotFoundError(
@@ -151,6 +155,7 @@ def export(
         None, "--connect", envvar="PLACE_ZENOH_CONNECT", help="router endpoints, comma separated"
     ),
     config: Path | None = typer.Option(None, "--config", envvar="PLACE_ZENOH_CONFIG", help="json5 zenoh config file"),
+    user: str | None = typer.Option(None, "--user", envvar="PLACE_USER", help=USER_HELP),
     as_json: bool = typer.Option(
         False, "--json", help="print what was exported as JSON on stdout (needs -o FILE: stdout carries the JSON)"
     ),
@@ -167,7 +172,7 @@ def export(
         raise OptionError("--json prints a summary on stdout: give -o FILE for the exported text")
     if job_id is not None:
         validate_id(job_id, what="job id")
-        doc, state = _from_gateway(job_id, connect, config)
+        doc, state = _from_gateway(job_id, connect, config, user)
         name = job_id
     else:
         doc, state = read_result_file(result_path), None

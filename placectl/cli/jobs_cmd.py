@@ -16,13 +16,13 @@ import math
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TypeVar
 
 import typer
 
 from placectl.cli.app import app
 from placectl.cli.common import note, print_json, read_demo_files
-from placectl.cli.connection import ConfigOpt, ConnectOpt, JobIdArg, JsonFlag, connected, default_client_id
+from placectl.cli.connection import ConfigOpt, ConnectOpt, JobIdArg, JsonFlag, UserOpt, cli_user, connected
 from placectl.cli.encode_cmd import max_demo_bytes
 from placectl.cli.option_flags import job_option_flags
 from placectl.cli.progress_view import fmt_cost, waiting_text, watch_and_report, yes_no
@@ -43,11 +43,12 @@ def _check_job_id(job_id: str) -> str:
     return validate_id(job_id, what="job id")
 
 
-def _ask_about_job(ask: Callable[[Any, str], T], job_id: str, connect: str | None, config: Path | None) -> T:
-    """``ask(session, job_id)`` on a session connected to the gateway, the job id checked first."""
+def _ask_about_job(ask: Callable[..., T], job_id: str, connect: str | None, config: Path | None, user: str | None) -> T:
+    """``ask(session, job_id, user=...)`` on a session connected to the gateway, the job id checked first."""
     _check_job_id(job_id)
+    who = cli_user(user, config)
     with connected(connect, config) as session:
-        return ask(session, job_id)
+        return ask(session, job_id, user=who)
 
 
 @app.command()
@@ -58,7 +59,7 @@ def submit(
     as_json: JsonFlag = False,
     key: str | None = typer.Option(None, "--key", help="your job key: submitting again with it re-attaches to the job"),
     client: str | None = typer.Option(
-        None, "--client", envvar="PLACE_CLIENT_ID", help="client id (default: your user name)"
+        None, "--user", "--client", envvar=["PLACE_USER", "PLACE_CLIENT_ID"], help="user: see --user of list"
     ),
     timeout: float | None = typer.Option(
         None, "--timeout", help="with --wait: stop waiting after this many seconds (exit 5)"
@@ -71,7 +72,7 @@ def submit(
     from placectl.clients.gateway import submit_job
 
     _check_timeout(timeout)
-    client_id = validate_id(client, what="client id (--client)") if client else default_client_id()
+    client_id = cli_user(client, config)
     if key is not None:
         validate_id(key, what="job key (--key)")
     (data, filename), *more = read_demo_files(demo, max_demo_bytes())
@@ -90,7 +91,13 @@ def submit(
         if not as_json:
             print(reply.job_id, flush=True)
         return watch_and_report(
-            session, reply.job_id, from_seq=0, timeout_s=timeout, as_json=as_json, extra={"created": reply.created}
+            session,
+            reply.job_id,
+            from_seq=0,
+            timeout_s=timeout,
+            as_json=as_json,
+            extra={"created": reply.created},
+            user=client_id,
         )
 
 
@@ -102,14 +109,18 @@ def watch(
     as_json: JsonFlag = False,
     connect: ConnectOpt = None,
     config: ConfigOpt = None,
+    user: UserOpt = None,
 ) -> int:
     """Replay a job's events, follow it live until it ends, exit with its outcome (0 placed, 10, 11, 12)."""
     _check_job_id(job_id)
     _check_timeout(timeout)
     if from_seq < 0:
         raise OptionError(f"--from must be an event number >= 0; got {from_seq}")
+    who = cli_user(user, config)
     with connected(connect, config) as session:
-        return watch_and_report(session, job_id, from_seq=from_seq, timeout_s=timeout, as_json=as_json, extra={})
+        return watch_and_report(
+            session, job_id, from_seq=from_seq, timeout_s=timeout, as_json=as_json, extra={}, user=who
+        )
 
 
 @app.command("list")
@@ -117,13 +128,14 @@ def list_cmd(
     state: str | None = typer.Option(
         None, "--state", help="only jobs in this state: " + " | ".join(s.value for s in JobState)
     ),
-    client: str | None = typer.Option(None, "--client", help="only this client's jobs"),
+    client: str | None = typer.Option(None, "--client", help="the operator: only this user's jobs"),
     limit: int = typer.Option(50, "--limit", help="at most this many jobs (newest first)"),
     as_json: JsonFlag = False,
     connect: ConnectOpt = None,
     config: ConfigOpt = None,
+    user: UserOpt = None,
 ) -> None:
-    """The gateway's jobs, newest first."""
+    """Your jobs on the gateway (user operator: everyone's), newest first."""
     from placectl.clients.gateway import list_jobs
     from placectl.schemas.jobs import MAX_LIST_JOBS
 
@@ -133,8 +145,9 @@ def list_cmd(
         raise OptionError(f"--limit must be between 1 and {MAX_LIST_JOBS}; got {limit}")
     if client is not None:
         validate_id(client, what="client id (--client)")
+    who = cli_user(user, config)
     with connected(connect, config) as session:
-        jobs = list_jobs(session, state=state, client=client, limit=limit)
+        jobs = list_jobs(session, state=state, client=client, limit=limit, user=who)
     if as_json:
         print_json([j.model_dump(mode="json") for j in jobs])
         return
@@ -168,9 +181,15 @@ def _age(at: float) -> str:
 
 
 @app.command()
-def status(job_id: JobIdArg, as_json: JsonFlag = False, connect: ConnectOpt = None, config: ConfigOpt = None) -> None:
+def status(
+    job_id: JobIdArg,
+    as_json: JsonFlag = False,
+    connect: ConnectOpt = None,
+    config: ConfigOpt = None,
+    user: UserOpt = None,
+) -> None:
     """Everything the gateway knows about one job."""
-    shown, robustness = _ask_about_job(_show_with_robustness, job_id, connect, config)
+    shown, robustness = _ask_about_job(_show_with_robustness, job_id, connect, config, user)
     if as_json:
         robust = None if robustness is None else robustness.model_dump(mode="json")
         out = shown.model_dump(mode="json")
@@ -213,25 +232,31 @@ def scene_summary(scene) -> dict | None:
     return {"source": scene.source, "sha256": bundle_from_model(scene).digest, "bytes": scene.size}
 
 
-def _show_with_robustness(session, job_id: str):
+def _show_with_robustness(session, job_id: str, *, user: str):
     """The gateway's ShowReply and, for a finished robust job, its result's robustness (None otherwise)."""
     from placectl.cli.progress_view import TERMINAL
     from placectl.cli.result_cmd import result_doc
     from placectl.clients.gateway import job_result, show_job
 
-    shown = show_job(session, job_id)
+    shown = show_job(session, job_id, user=user)
     if shown.job.state not in TERMINAL or not shown.options.robust:
         return shown, None
-    doc = result_doc(job_result(session, job_id))
+    doc = result_doc(job_result(session, job_id, user=user))
     return shown, None if doc is None else doc.robustness
 
 
 @app.command()
-def cancel(job_id: JobIdArg, as_json: JsonFlag = False, connect: ConnectOpt = None, config: ConfigOpt = None) -> None:
+def cancel(
+    job_id: JobIdArg,
+    as_json: JsonFlag = False,
+    connect: ConnectOpt = None,
+    config: ConfigOpt = None,
+    user: UserOpt = None,
+) -> None:
     """Cancel a queued or running job (a finished job stays as it is)."""
     from placectl.clients.gateway import cancel_job
 
-    reply = _ask_about_job(cancel_job, job_id, connect, config)
+    reply = _ask_about_job(cancel_job, job_id, connect, config, user)
     if as_json:
         print_json(reply.model_dump(mode="json"))
     else:

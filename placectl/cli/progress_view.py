@@ -174,13 +174,18 @@ class ProgressView:
             self._drawn = False
 
 
-def follow(session, job_id: str, view: ProgressView, *, from_seq: int = 0, timeout_s: float | None = None) -> JobState:
-    """Show the job's events from ``from_seq`` until it ends; its final state. TimeoutError_ after ``timeout_s``."""
+def follow(
+    session, job_id: str, view: ProgressView, *, from_seq: int = 0, timeout_s: float | None = None, user: str
+) -> JobState:
+    """Show the job's events from ``from_seq`` until it ends, asked as ``user`` (its owner, or the operator);
+    its final state. TimeoutError_ after ``timeout_s``."""
     from placectl.clients import gateway as gw
     from placectl.clients.workers import live_workers
+    from placectl.schemas.keys import OPERATOR
 
     live: queue.SimpleQueue[ProgressEvent] = queue.SimpleQueue()
-    subscriber = gw.subscribe_progress(session, job_id, live.put)  # first: nothing published from now on is lost
+    owner = None if user == OPERATOR else user  # a user may subscribe to its own jobs' key only
+    subscriber = gw.subscribe_progress(session, job_id, live.put, owner=owner)  # first: nothing later is lost
     next_seq, server_next, state = from_seq, from_seq, None
     last_contact = time.monotonic()
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
@@ -190,7 +195,7 @@ def follow(session, job_id: str, view: ProgressView, *, from_seq: int = 0, timeo
         nonlocal next_seq, server_next, state, last_contact
         while True:
             try:
-                reply = gw.job_events(session, job_id, next_seq)
+                reply = gw.job_events(session, job_id, next_seq, user=user)
             except UnavailableError:
                 if not tolerant:
                     raise
@@ -274,21 +279,21 @@ def outcome_line(job: JobSummary) -> str:
 
 
 def watch_and_report(
-    session, job_id: str, *, from_seq: int, timeout_s: float | None, as_json: bool, extra: dict
+    session, job_id: str, *, from_seq: int, timeout_s: float | None, as_json: bool, extra: dict, user: str
 ) -> int:
     """Follow the job to its end, print its outcome (stdout), return the outcome's exit code."""
     from placectl.clients.gateway import show_job
 
     view = ProgressView(job_id)
     try:
-        state = follow(session, job_id, view, from_seq=from_seq, timeout_s=timeout_s)
+        state = follow(session, job_id, view, from_seq=from_seq, timeout_s=timeout_s, user=user)
     except KeyboardInterrupt:
         view.close()
         note(f"stopped watching; job {job_id} goes on (`placectl watch {job_id}`, `placectl cancel {job_id}`)")
         return 130
     finally:
         view.close()
-    job = show_job(session, job_id).job
+    job = show_job(session, job_id, user=user).job
     if as_json:
         print_json(outcome_dict(job, **extra))
     else:

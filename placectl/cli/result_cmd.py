@@ -13,7 +13,7 @@ from pydantic import ValidationError
 
 from placectl.cli.app import app
 from placectl.cli.common import note, print_json
-from placectl.cli.connection import ConfigOpt, ConnectOpt, JsonFlag, connected
+from placectl.cli.connection import ConfigOpt, ConnectOpt, JsonFlag, UserOpt, cli_user, connected
 from placectl.cli.progress_view import TERMINAL, fmt_cost
 from placectl.errors import InputError, NotFoundError
 from placectl.schemas.jobs import ProgressEvent
@@ -29,6 +29,7 @@ def result(
     as_json: JsonFlag = False,
     connect: ConnectOpt = None,
     config: ConfigOpt = None,
+    user: UserOpt = None,
 ) -> None:
     """A finished job's result: its summary, and with --out its files."""
     from placectl.cli.result_files import write_result
@@ -36,13 +37,14 @@ def result(
     from placectl.schemas.result import ResultSummary
 
     validate_id(job_id, what="job id")
+    who = cli_user(user, config)
     with connected(connect, config) as session:
-        reply = job_result(session, job_id)
+        reply = job_result(session, job_id, user=who)
         if reply.state not in TERMINAL:
             raise NotFoundError(
                 f"job {job_id} is {reply.state.value}: no result yet; `placectl watch {job_id}` waits for it"
             )
-        events = _all_events(session, job_id) if out is not None else []
+        events = _all_events(session, job_id, who) if out is not None else []
     doc = result_doc(reply)
     written: list[str] = []
     if out is not None:
@@ -98,12 +100,12 @@ def result_doc(reply):
         return None
 
 
-def _all_events(session, job_id: str) -> list[ProgressEvent]:
+def _all_events(session, job_id: str, user: str) -> list[ProgressEvent]:
     from placectl.clients.gateway import job_events
 
     events: list[ProgressEvent] = []
     while True:
-        reply = job_events(session, job_id, len(events) and events[-1].seq + 1)
+        reply = job_events(session, job_id, len(events) and events[-1].seq + 1, user=user)
         events += reply.events
         if not reply.events or events[-1].seq + 1 >= reply.next_seq:
             return events

@@ -1,4 +1,10 @@
-"""Client side of the gateway: one function per operation (a query on ``place/gateway/<op>``), and watching.
+"""Client side of the gateway: one function per operation, and watching.
+
+A user operation (submit, list, show, cancel, events, result) is a query on ``place/gateway/<user>/<op>``:
+the gateway answers it as that user, who sees only its own jobs (another's is ``not_found``). ``user``
+defaults to ``operator`` (keys.OPERATOR), the view of every job, which on the production router only the
+``operator`` login may use; a submission's ``client`` is its user. The learners' operations are queries on
+``place/gateway/<op>``.
 
 Identifiers are checked here first (``validate_id``: InputError before anything is sent). The gateway's
 error replies are raised as the matching PlaceError class (``bad_input`` InputError, ``not_found``
@@ -20,6 +26,7 @@ from placectl.errors import InputError, PlaceError
 from placectl.schemas.jobs import (
     GATEWAY_OPS,
     MAX_STATE_BYTES,
+    USER_OPS,
     CancelReply,
     ClaimedJob,
     EventsReply,
@@ -34,7 +41,15 @@ from placectl.schemas.jobs import (
     ShowReply,
     SubmitReply,
 )
-from placectl.schemas.keys import gateway_key, job_progress_key, tokens_selector, validate_id
+from placectl.schemas.keys import (
+    OPERATOR,
+    gateway_key,
+    gateway_user_key,
+    job_progress_key,
+    job_progress_selector,
+    tokens_selector,
+    validate_id,
+)
 from placectl.schemas.wire import decode_message, encode_message
 from placectl.settings_util import first_error_line
 from placectl.transport.request import request
@@ -56,9 +71,12 @@ def call(
     op: str,
     request_msg: Message,
     timeout_s: float = DEFAULT_TIMEOUT_S,
+    *,
+    user: str = OPERATOR,
 ) -> Message:
-    """Send ``request_msg`` to the gateway's ``op`` queryable; its reply model, or the PlaceError it answered."""
-    key = gateway_key(op)
+    """Send ``request_msg`` to the gateway's ``op`` queryable (a user operation: asked as ``user``); its reply
+    model, or the PlaceError it answered."""
+    key = gateway_user_key(user, op) if op in USER_OPS else gateway_key(op)
     return request(
         session,
         key,
@@ -83,16 +101,15 @@ def submit_job(
     more_demos: Sequence[tuple[bytes, str]] = (),
     timeout_s: float = DEFAULT_TIMEOUT_S,
 ) -> SubmitReply:
-    """Submit a job; with ``key``, the same client's resubmission re-attaches (``created`` False).
-    ``more_demos``: further demonstrations (file bytes, name) of the same task, learned with the first as one."""
+    """Submit a job as user ``client``; with ``key``, the same client's resubmission re-attaches (``created``
+    False). ``more_demos``: further demonstrations (file bytes, name) of the same task, learned with the first
+    as one."""
     validate_id(client, what="client id")
     if key is not None:
         validate_id(key, what="job key")
     more = [{"data": data, "filename": name} for data, name in more_demos]
-    req = _request(
-        "submit", demo=demo, filename=filename, more_demos=more, options=options or JobOptions(), key=key, client=client
-    )
-    return call(session, "submit", req, timeout_s)  # type: ignore[return-value]
+    req = _request("submit", demo=demo, filename=filename, more_demos=more, options=options or JobOptions(), key=key)
+    return call(session, "submit", req, timeout_s, user=client)  # type: ignore[return-value]
 
 
 def list_jobs(
@@ -102,16 +119,20 @@ def list_jobs(
     client: str | None = None,
     limit: int = 100,
     timeout_s: float = DEFAULT_TIMEOUT_S,
+    user: str = OPERATOR,
 ) -> list[JobSummary]:
-    """Jobs, newest first."""
+    """``user``'s jobs (the operator's: everyone's, or ``client``'s), newest first."""
     if client is not None:
         validate_id(client, what="client id")
-    return call(session, "list", _request("list", state=state, client=client, limit=limit), timeout_s).jobs  # type: ignore[attr-defined]
+    request_msg = _request("list", state=state, client=client, limit=limit)
+    return call(session, "list", request_msg, timeout_s, user=user).jobs  # type: ignore[attr-defined]
 
 
-def _job_call(session: zenoh.Session, op: str, job_id: str, timeout_s: float, **fields: object) -> Message:
+def _job_call(
+    session: zenoh.Session, op: str, job_id: str, timeout_s: float, user: str = OPERATOR, **fields: object
+) -> Message:
     validate_id(job_id, what="job id")
-    return call(session, op, _request(op, job_id=job_id, **fields), timeout_s)
+    return call(session, op, _request(op, job_id=job_id, **fields), timeout_s, user=user)
 
 
 def _learner_call(
@@ -122,31 +143,43 @@ def _learner_call(
     return _job_call(session, op, job_id, timeout_s, learner_id=learner_id, **fields)
 
 
-def show_job(session: zenoh.Session, job_id: str, timeout_s: float = DEFAULT_TIMEOUT_S) -> ShowReply:
-    return _job_call(session, "show", job_id, timeout_s)  # type: ignore[return-value]
+def show_job(
+    session: zenoh.Session, job_id: str, timeout_s: float = DEFAULT_TIMEOUT_S, *, user: str = OPERATOR
+) -> ShowReply:
+    return _job_call(session, "show", job_id, timeout_s, user)  # type: ignore[return-value]
 
 
-def cancel_job(session: zenoh.Session, job_id: str, timeout_s: float = DEFAULT_TIMEOUT_S) -> CancelReply:
+def cancel_job(
+    session: zenoh.Session, job_id: str, timeout_s: float = DEFAULT_TIMEOUT_S, *, user: str = OPERATOR
+) -> CancelReply:
     """Cancel a queued or running job; a finished one stays as it is (``cancelled`` False says so)."""
-    return _job_call(session, "cancel", job_id, timeout_s)  # type: ignore[return-value]
+    return _job_call(session, "cancel", job_id, timeout_s, user)  # type: ignore[return-value]
 
 
 def job_events(
-    session: zenoh.Session, job_id: str, from_seq: int = 0, max_events: int = 1000, timeout_s: float = DEFAULT_TIMEOUT_S
+    session: zenoh.Session,
+    job_id: str,
+    from_seq: int = 0,
+    max_events: int = 1000,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+    *,
+    user: str = OPERATOR,
 ) -> EventsReply:
     """The job's stored events numbered ``from_seq`` and up (replay)."""
-    return _job_call(session, "events", job_id, timeout_s, from_seq=from_seq, max_events=max_events)  # type: ignore[return-value]
+    return _job_call(session, "events", job_id, timeout_s, user, from_seq=from_seq, max_events=max_events)  # type: ignore[return-value]
 
 
-def job_result(session: zenoh.Session, job_id: str, timeout_s: float = 30.0) -> ResultReply:
-    return _job_call(session, "result", job_id, timeout_s)  # type: ignore[return-value]
+def job_result(session: zenoh.Session, job_id: str, timeout_s: float = 30.0, *, user: str = OPERATOR) -> ResultReply:
+    return _job_call(session, "result", job_id, timeout_s, user)  # type: ignore[return-value]
 
 
 def subscribe_progress(
-    session: zenoh.Session, job_id: str, on_event: Callable[[ProgressEvent], None]
+    session: zenoh.Session, job_id: str, on_event: Callable[[ProgressEvent], None], *, owner: str | None = None
 ) -> zenoh.Subscriber:
     """Call ``on_event`` (on a zenoh thread: keep it short) with each live event of the job; undeclare when done.
-    Malformed publications are skipped. Replay what came before with :func:`job_events`."""
+    Malformed publications are skipped. Replay what came before with :func:`job_events`. ``owner``: the
+    job's submitter, whose key ``place/job/<owner>/<job_id>/progress`` the production router lets that user
+    subscribe to; None subscribes for any owner (the operator's view, or the open router)."""
 
     def handler(sample: zenoh.Sample) -> None:
         try:
@@ -158,7 +191,8 @@ def subscribe_progress(
         except Exception:  # noqa: BLE001 - the caller's bug must not reach zenoh's thread
             traceback.print_exc(file=sys.stderr)
 
-    return session.declare_subscriber(job_progress_key(job_id), handler)
+    key = job_progress_selector(job_id) if owner is None else job_progress_key(owner, job_id)
+    return session.declare_subscriber(key, handler)
 
 
 def gateways_alive(session: zenoh.Session, timeout_s: float = 2.0) -> list[str]:

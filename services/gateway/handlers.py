@@ -4,7 +4,8 @@
 gateway's per-job limits, :func:`within_limits`, and the demonstration itself, read with the encoder's
 reader so a malformed file is refused at once with the reader's one-line ``file:line:`` error, code
 ``bad_input``; several files of one job: their sum within the size limit, each read, and checked to be one
-task, submit_check.check_demos). :func:`run_op` calls the store.
+task, submit_check.check_demos). :func:`run_op` calls the store, as the user the request's key named
+(identity.py: a user sees only its own jobs).
 :func:`answer` turns any outcome into reply bytes and never raises.
 """
 
@@ -18,12 +19,14 @@ from pydantic import BaseModel
 
 from placectl.dmp.submit_check import check_demos
 from placectl.errors import BadMessageError, DemoTooLargeError, RefusedError, RemoteError, UnavailableError
+from placectl.gateway import identity
 from placectl.gateway.settings import PROG, GatewaySettings
 from placectl.gateway.store import JobStore
 from placectl.scenes.submit_check import check_submitted_scene
 from placectl.schemas.jobs import (
     GATEWAY_OPS,
     MAX_STATE_BYTES,
+    USER_OPS,
     ClaimReply,
     JobOptions,
     ListReply,
@@ -113,14 +116,22 @@ def within_limits(options: JobOptions, settings: GatewaySettings) -> JobOptions:
     return options.model_copy(update=filled)
 
 
-def run_op(op: str, req, store: JobStore, settings: GatewaySettings) -> BaseModel:
-    """Perform one decoded request on the store; the reply model."""
+def run_op(op: str, req, store: JobStore, settings: GatewaySettings, user: str | None = None) -> BaseModel:
+    """Perform one decoded request on the store; the reply model. ``user``: who asked a user operation (the
+    user in its key, identity.py), None for the learners' operations."""
     lease_s = getattr(req, "lease_s", None) or settings.lease_s
+    if op in USER_OPS:
+        if user is None:
+            raise AssertionError(f"user operation {op!r} without its user")  # service.py passes it: a bug
+        if op not in ("submit", "list"):
+            identity.check_visible(store, req.job_id, user)
     if op == "submit":
-        fields = ("client", "demo", "filename", "options", "key", "more_demos")
-        return store.submit(**{name: getattr(req, name) for name in fields})
+        fields = ("demo", "filename", "options", "key", "more_demos")
+        return store.submit(client=identity.submitter(req, user), **{name: getattr(req, name) for name in fields})
     if op == "list":
-        return ListReply(jobs=store.list(state=req.state, client=req.client, limit=req.limit))
+        if not identity.may_list(req, user):
+            return ListReply(jobs=[])
+        return ListReply(jobs=store.list(state=req.state, client=identity.list_client(req, user), limit=req.limit))
     if op == "show":
         return store.get(req.job_id)
     if op == "cancel":

@@ -1,11 +1,13 @@
-"""``place-gateway``: the job system's front door and memory, one queryable per operation ``place/gateway/<op>``.
+"""``place-gateway``: the job system's front door and memory, one queryable per operation.
 
     place-gateway [--connect tcp/...] [--db ./placectl-jobs.sqlite3] [--lease-s 30] ...
 
-Operations (schemas/jobs.py:GATEWAY_OPS): submit, list, show, cancel, events, result for users; claim,
-renew, progress, checkpoint, finish for learners. Every event the store appends is published on
-``place/job/<job_id>/progress`` after it is committed; watchers that missed some read them again with
-``events`` from any number. Liveliness token ``place/alive/gateway/<zid>``.
+Operations (schemas/jobs.py:GATEWAY_OPS): submit, list, show, cancel, events, result for users, each
+on ``place/gateway/*/<op>``: the user is the key's middle chunk, never the payload's, and sees only its
+own jobs (identity.py); claim, renew, progress, checkpoint, finish for learners on ``place/gateway/<op>``.
+Every event the store appends is published on ``place/job/<user>/<job_id>/progress`` (``user``: the
+job's submitter) after it is committed; watchers that missed some read them again with ``events`` from
+any number. Liveliness token ``place/alive/gateway/<zid>``.
 
 Threads: zenoh callbacks only queue the query (placectl.transport.server: a blocking callback stalls the
 whole session, docs/design.md, Zenoh). Two queued servers decode and check the requests, one (one thread)
@@ -37,12 +39,20 @@ from concurrent.futures import Future
 
 import zenoh
 
-from placectl.errors import UnavailableError
+from placectl.errors import NotFoundError, PlaceError, UnavailableError
 from placectl.gateway.handlers import answer, decode_request, failure_reply, run_op
+from placectl.gateway.identity import owner
 from placectl.gateway.settings import PROG, GatewaySettings, parse_settings
 from placectl.gateway.store import Clock, JobStore
-from placectl.schemas.jobs import GATEWAY_OPS, JobState, Message
-from placectl.schemas.keys import gateway_key, gateway_selector, job_progress_key, token_key
+from placectl.schemas.jobs import LEARNER_OPS, USER_OPS, JobState, Message
+from placectl.schemas.keys import (
+    gateway_key,
+    gateway_selector,
+    gateway_users_selector,
+    job_progress_key,
+    token_key,
+    user_of_gateway_key,
+)
 from placectl.schemas.wire import encode_message
 from placectl.settings_util import run_main
 from placectl.transport.runner import serve, undeclare_all
@@ -53,7 +63,7 @@ OPEN_TIMEOUT_S = 60.0
 SHUTDOWN_GRACE_S = 30.0
 OPS_THREADS = 2  # one decodes the next request while the other waits for the store
 
-Work = tuple[str, Message, "Future[tuple[bool, bytes]]"] | None
+Work = tuple[str, Message, str | None, "Future[tuple[bool, bytes]]"] | None
 
 
 class GatewayService:
@@ -99,12 +109,28 @@ class GatewayService:
             raise self._open_error
         self._ops.start()
         self._submits.start()
-        for op in GATEWAY_OPS:
+        for op in LEARNER_OPS:
+            self._entities.append(self._ops.declare(self._session, gateway_key(op), self._handler(op)))
+        for op in USER_OPS:
             server = self._submits if op == "submit" else self._ops
-            self._entities.append(server.declare(self._session, gateway_key(op), self._handler(op)))
+            self._entities.append(self._declare_user_op(server, op))
         self._entities.append(self._session.liveliness().declare_token(token_key("gateway", str(self._session.zid()))))
 
-    def _handler(self, op: str) -> Handler:
+    def _declare_user_op(self, server: QueuedServer, op: str) -> zenoh.Queryable:
+        """The queryable of user operation ``op`` for every user; each query is answered as the user its key
+        names (a key that names none, e.g. a wildcard there: ``bad_input``), its reply sent on that key."""
+
+        def offer(query: zenoh.Query) -> None:
+            key = str(query.key_expr)
+            try:
+                handler = self._handler(op, user_of_gateway_key(key, op))
+            except PlaceError as err:
+                handler = functools.partial(_refuse, op, err)
+            server.offer(query, key, handler)
+
+        return self._session.declare_queryable(gateway_users_selector(op), offer)
+
+    def _handler(self, op: str, user: str | None = None) -> Handler:
         def handle(payload: bytes) -> tuple[bool, bytes]:
             """On a server thread: decode and check, then let the store thread run it; (ok, reply)."""
             try:
@@ -112,7 +138,7 @@ class GatewayService:
             except Exception as err:  # noqa: BLE001 - answered, never raised
                 return False, failure_reply(op, err)
             done: Future[tuple[bool, bytes]] = Future()
-            self._work.put((op, request, done))
+            self._work.put((op, request, user, done))
             return done.result()
 
         return handle
@@ -144,8 +170,8 @@ class GatewayService:
                 continue
             if item is None:  # both servers have stopped: nothing more will come
                 return
-            op, request, done = item
-            ok, reply = answer(op, functools.partial(run_op, op, request, store, self._settings))
+            op, request, user, done = item
+            ok, reply = answer(op, functools.partial(run_op, op, request, store, self._settings, user))
             self._publish(store)  # before the reply: whoever subscribes once answered gets only later events
             done.set_result((ok, reply))
 
@@ -160,7 +186,11 @@ class GatewayService:
     def _publish(self, store: JobStore) -> None:
         for event in store.drain_events():
             try:
-                self._session.put(job_progress_key(event.job_id), encode_message(event))
+                key = job_progress_key(owner(store, event.job_id), event.job_id)
+            except NotFoundError:  # the job was removed since: nobody may watch it any more
+                continue
+            try:
+                self._session.put(key, encode_message(event))
             except Exception:  # noqa: BLE001 - the event is stored; watchers can replay it
                 traceback.print_exc(file=sys.stderr)
 
@@ -178,6 +208,11 @@ class GatewayService:
         self._work.put(None)
         if self._store_thread.is_alive():
             self._store_thread.join(timeout=grace_s)
+
+
+def _refuse(op: str, err: PlaceError, payload: bytes) -> tuple[bool, bytes]:
+    """The answer to a user operation asked on a key that names no user."""
+    return False, failure_reply(op, err)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
