@@ -141,9 +141,13 @@ def user_of_gateway_key(key: str, op: str) -> str:
     """The user named by ``key`` = ``place/gateway/<user>/<op>``; InputError for any other key (a wildcard
     or a selector in the user's place, another operation, more or fewer chunks)."""
     chunks = str(key).split("/")
-    if len(chunks) != 4 or chunks[:2] != [PREFIX, "gateway"] or chunks[3] != op:
-        raise InputError(f"ask the gateway on {PREFIX}/gateway/<user>/{op}, one user and no wildcard; got {key!r}")
-    return validate_id(chunks[2], what=f"user in key {key!r}")
+    shape_ok = len(chunks) == 4 and chunks[:2] == [PREFIX, "gateway"] and chunks[3] == op
+    if not shape_ok or not _ID.fullmatch(chunks[2]) or ".." in chunks[2]:
+        shown = key if len(key) <= 120 else key[:117] + "..."
+        raise InputError(
+            f"ask the gateway on {PREFIX}/gateway/<user>/{op}, the user {ALLOWED_ID} (no wildcard); got {shown!r}"
+        )
+    return chunks[2]
 
 
 def gateway_selector() -> str:

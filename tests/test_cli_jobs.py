@@ -134,6 +134,29 @@ def test_a_resubmission_with_the_same_key_re_attaches(stack: Stack) -> None:
     assert other.returncode == ExitCode.REFUSED and "same-key" in one_line(other.stderr)
 
 
+def test_on_the_open_router_each_user_sees_its_own_jobs_and_the_operator_all(
+    stack: Stack, session: zenoh.Session
+) -> None:
+    """No logins (the local default): the CLI asks as PLACE_CLIENT_ID (t-cli here) or ``--user``; the gateway
+    answers each user about its own jobs only, ``--user operator`` about all. Nothing stops anyone from
+    naming any user here: that is what the production router's access control adds (test_access.py)."""
+    job_id = stack.cli("submit", str(EXAMPLES / "demo_clean.csv"), "--iterations", "3").stdout.strip()
+    assert JOB_ID.match(job_id) and gw.show_job(session, job_id).job.client == CLIENT
+    listed = stack.cli("list", "--json", "--user", "t-other")
+    assert listed.returncode == 0 and job_id not in listed.stdout, listed.stdout
+    for command in ("status", "cancel", "result", "watch"):
+        other = stack.cli(command, job_id, "--user", "t-other")
+        assert other.returncode == ExitCode.NOT_FOUND, (command, other.stderr)
+        assert f"no job {job_id!r}" in one_line(other.stderr), other.stderr
+    assert gw.show_job(session, job_id).job.state is JobState.QUEUED, "nothing changed for its owner"
+    assert job_id in stack.cli("list", "--json").stdout
+    everyone = json.loads(stack.cli("list", "--json", "--user", "operator").stdout)
+    assert job_id in {j["job_id"] for j in everyone}
+    cancelled = stack.cli("cancel", job_id, "--user", "operator", "--json")
+    assert cancelled.returncode == 0 and json.loads(cancelled.stdout)["cancelled"] is True, cancelled.stderr
+    assert gw.show_job(session, job_id).job.state is JobState.CANCELLED
+
+
 def test_list_and_status_in_json(stack: Stack, session: zenoh.Session) -> None:
     job_id = gw.submit_job(
         session, (EXAMPLES / "demo_clean.csv").read_bytes(), client=CLIENT, filename="demo_clean.csv"

@@ -19,8 +19,8 @@ from placectl.clients import gateway as gw
 from placectl.errors import InputError, NotFoundError, RefusedError, RemoteError, UnavailableError, WireCode
 from placectl.gateway.settings import parse_settings
 from placectl.schemas import keys
-from placectl.schemas.jobs import JobOptions, JobState, ProgressEvent, ShowReply, ShowRequest
-from placectl.schemas.keys import gateway_key
+from placectl.schemas.jobs import USER_OPS, JobOptions, JobState, ProgressEvent, ShowReply, ShowRequest
+from placectl.schemas.keys import OPERATOR, gateway_key, gateway_user_key
 from placectl.schemas.wire import decode_message, encode_message
 from placectl.transport.config import connect_session
 
@@ -55,7 +55,8 @@ def wait_for_gateway(session: zenoh.Session, timeout_s: float = 10.0) -> None:
 
 def raw_query(session: zenoh.Session, op: str, payload: bytes | None) -> bytes:
     """Send raw bytes to one gateway operation; the ok payload, or raise what its error reply says."""
-    replies = list(session.get(gateway_key(op), payload=payload, timeout=QUERY_TIMEOUT_S))
+    key = gateway_user_key(OPERATOR, op) if op in USER_OPS else gateway_key(op)
+    replies = list(session.get(key, payload=payload, timeout=QUERY_TIMEOUT_S))
     assert len(replies) == 1, f"expected one reply, got {len(replies)}"
     if replies[0].ok is not None:
         return replies[0].ok.payload.to_bytes()
@@ -260,7 +261,7 @@ def test_no_gateway_is_unavailable(router: str, zenoh_config_file: Path) -> None
         t0 = time.monotonic()
         with pytest.raises(
             UnavailableError,
-            match=r"^no gateway answered on place/gateway/submit within 1 s: is `placectl up` running\?$",
+            match=r"^no gateway answered on place/gateway/nobody/submit within 1 s: is `placectl up` running\?$",
         ):
             gw.submit_job(s, DEMO, client="nobody", timeout_s=1)
         assert time.monotonic() - t0 < 3.0

@@ -23,8 +23,8 @@ from zenoh_helpers import running, running_router
 
 from placectl.clients import gateway as gw
 from placectl.gateway.settings import GatewaySettings, parse_settings
-from placectl.schemas.jobs import JobState
-from placectl.schemas.keys import gateway_key
+from placectl.schemas.jobs import USER_OPS, JobState
+from placectl.schemas.keys import gateway_key, gateway_user_key
 from placectl.transport.config import connect_session
 
 DEMO = files("placectl").joinpath("examples/demo_clean.csv").read_bytes()
@@ -63,12 +63,17 @@ def submission(demo: bytes = DEMO, client: str = "hostile", **fields: object) ->
     return envelope("job_submit_request", {"demo": demo, "client": client, "filename": "hostile.csv", **fields})
 
 
+def op_key(op: str, user: str = "hostile") -> str:
+    """The key of ``op``: a user operation asked as ``user`` (the client of :func:`submission`)."""
+    return gateway_user_key(user, op) if op in USER_OPS else gateway_key(op)
+
+
 def ask(
     session: zenoh.Session, op: str, payload: bytes | None, selector: str | None = None
 ) -> list[tuple[str, object]]:
     """Every reply to one raw query: ("ok", decoded envelope) or (wire code, message)."""
     out: list[tuple[str, object]] = []
-    for reply in session.get(selector or gateway_key(op), payload=payload, timeout=REPLY_TIMEOUT_S):
+    for reply in session.get(selector or op_key(op), payload=payload, timeout=REPLY_TIMEOUT_S):
         if reply.ok is not None:
             out.append(("ok", msgpack.unpackb(reply.ok.payload.to_bytes())))
         else:
@@ -78,9 +83,12 @@ def ask(
     return out
 
 
-def refused(session: zenoh.Session, op: str, payload: bytes | None, code: str, *needles: str) -> str:
-    """The one error reply to ``payload``: it has ``code``, is one line and contains every needle."""
-    replies = ask(session, op, payload)
+def refused(
+    session: zenoh.Session, op: str, payload: bytes | None, code: str, *needles: str, user: str = "hostile"
+) -> str:
+    """The one error reply to ``payload`` (asked as ``user``): it has ``code``, is one line and contains every
+    needle."""
+    replies = ask(session, op, payload, op_key(op, user))
     assert len(replies) == 1, replies
     got_code, message = replies[0]
     assert got_code == code, replies
@@ -287,12 +295,20 @@ def test_wildcard_selectors_and_another_clients_key_reach_no_job(session: zenoh.
         "place/gateway/*",
         "place/gateway/**",
         "place/**",
-        "place/gateway/cancel?job_id=*",
-        "place/*/cancel",
+        "place/gateway/*/cancel",
+        "place/gateway/*/cancel?job_id=*",
+        "place/*/*/cancel",
+        "place/gateway/hostile/*",
     ):
         replies = ask(session, "cancel", envelope("job_cancel_request", {"job_id": "*"}), selector)
         assert replies and all(code == "bad_message" for code, _ in replies), replies
-        assert any("invalid job id '*'" in str(message) for _, message in replies), replies
+    for selector in ("place/gateway/**", "place/gateway/*/cancel", "place/gateway/hostile/*", "place/gateway/**/x"):
+        replies = ask(session, "cancel", envelope("job_cancel_request", {"job_id": victim["job_id"]}), selector)
+        assert all(code == "bad_message" for code, _ in replies), replies  # a wildcard names no user: refused
+        if selector != "place/gateway/**/x":
+            assert any("ask the gateway on place/gateway/<user>/cancel" in str(m) for _, m in replies), replies
+    replies = ask(session, "cancel", envelope("job_cancel_request", {"job_id": "*"}), "place/gateway/hostile/cancel")
+    assert [code for code, _ in replies] == ["bad_message"] and "invalid job id '*'" in str(replies[0][1])
     for selector in ("place/gateway/$*", "place/gateway/#", "place/gateway/", "place//gateway"):
         with pytest.raises(zenoh.ZError):  # not even a key expression: zenoh refuses it before sending
             ask(session, "cancel", envelope("job_cancel_request", {"job_id": victim["job_id"]}), selector)
@@ -384,7 +400,9 @@ def test_a_payload_that_is_not_a_request_is_bad_message(
 def test_a_flood_from_one_client_is_refused_past_its_limit_and_others_still_submit(
     session: zenoh.Session, victim: dict
 ) -> None:
-    burst = [session.get(gateway_key("submit"), payload=submission(client="flood"), timeout=30.0) for _ in range(30)]
+    burst = [
+        session.get(op_key("submit", "flood"), payload=submission(client="flood"), timeout=30.0) for _ in range(30)
+    ]
     codes: dict[str, int] = {}
     for receiver in burst:  # 30 submissions in flight at once: the store counts them one at a time
         replies = list(receiver)
@@ -409,6 +427,7 @@ def test_a_flood_from_one_client_is_refused_past_its_limit_and_others_still_subm
         "refused",
         "client flood has 4 jobs queued or running",
         "the limit is 4 (PLACE_MAX_JOBS_PER_CLIENT)",
+        user="flood",
     )
     assert len(gw.list_jobs(session, client="flood")) == MAX_JOBS_PER_CLIENT
     assert gw.submit_job(session, DEMO, client="bystander").created  # another client is not affected

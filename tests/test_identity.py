@@ -120,3 +120,29 @@ def test_a_user_cancels_its_own_job(store: JobStore) -> None:
         op(store, "cancel", CancelRequest(job_id=job_id), "bob")
     assert store.get(job_id).job.state is JobState.QUEUED
     assert op(store, "cancel", CancelRequest(job_id=job_id), "alice").cancelled
+
+
+def test_the_cli_asks_as_its_zenoh_login_else_as_user_or_client_id(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    from placectl.cli.connection import cli_user
+    from placectl.errors import InputError, OptionError
+
+    for name in ("PLACE_ZENOH_USER", "PLACE_CLIENT_ID"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("PLACE_CLIENT_ID", "from-env")
+    assert cli_user(None, None) == "from-env"
+    assert cli_user("bob", None) == "bob"
+    with pytest.raises(InputError, match="invalid user"):
+        cli_user("*", None)
+    config = tmp_path / "client.json5"
+    config.write_text('{ mode: "client", transport: { auth: { usrpwd: { user: "alice", password: "" } } } }')
+    assert cli_user(None, config) == "alice", "the config file's login"
+    assert cli_user("alice", config) == "alice"
+    with pytest.raises(OptionError, match="'bob' is not your Zenoh login 'alice'"):
+        cli_user("bob", config)
+    monkeypatch.setenv("PLACE_ZENOH_USER", "carol")
+    assert cli_user(None, config) == "carol", "PLACE_ZENOH_USER overrides the file's user"
+    monkeypatch.setenv("PLACE_ZENOH_USER", "ca@rol")
+    with pytest.raises(InputError, match="Zenoh login user"):
+        cli_user(None, None)

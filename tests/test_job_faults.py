@@ -607,11 +607,11 @@ def test_a_job_without_sim_workers_waits_shows_it_and_completes_when_one_starts(
         )
         job = gw.show_job(session, job_id).job
         assert job.state is JobState.RUNNING and job.iterations == 0 and job.claimed_by == "fl-wait"
-        status = placectl(stack, "status", job_id)
+        status = placectl(stack, "status", job_id, "--user", "t-wait")
         assert status.returncode == 0 and "waiting for sim workers since" in status.stdout, status
-        watched = placectl(stack, "watch", job_id, "--timeout", "1")
+        watched = placectl(stack, "watch", job_id, "--timeout", "1", "--user", "t-wait")
         assert watched.returncode == 5 and "iteration 0 waiting for sim workers since" in watched.stderr, watched
-        listed = placectl(stack, "list", "--client", "t-wait")
+        listed = placectl(stack, "list", "--user", "t-wait")
         assert f"{job_id} waiting" in " ".join(listed.stdout.split()), listed.stdout
         with processes(stack.worker("fw-late")):
             assert wait_finished(session, job_id) in (JobState.PLACED, JobState.NOT_PLACED)

@@ -89,7 +89,7 @@ def test_the_user_of_a_gateway_key_is_its_third_chunk_and_nothing_else() -> None
         "place/job/alice/list",
         "other/gateway/alice/list",
     ):
-        with pytest.raises(InputError, match="ask the gateway on place/gateway/<user>/list|user in key"):
+        with pytest.raises(InputError, match="ask the gateway on place/gateway/<user>/list"):
             keys.user_of_gateway_key(key, "list")
     for role in keys.ROLES:
         with pytest.raises(InputError, match="id"):

@@ -39,7 +39,7 @@ from concurrent.futures import Future
 
 import zenoh
 
-from placectl.errors import NotFoundError, PlaceError, UnavailableError
+from placectl.errors import BadMessageError, NotFoundError, PlaceError, UnavailableError
 from placectl.gateway.handlers import answer, decode_request, failure_reply, run_op
 from placectl.gateway.identity import owner
 from placectl.gateway.settings import PROG, GatewaySettings, parse_settings
@@ -118,14 +118,14 @@ class GatewayService:
 
     def _declare_user_op(self, server: QueuedServer, op: str) -> zenoh.Queryable:
         """The queryable of user operation ``op`` for every user; each query is answered as the user its key
-        names (a key that names none, e.g. a wildcard there: ``bad_input``), its reply sent on that key."""
+        names (a key that names none, e.g. a wildcard there: ``bad_message``), its reply sent on that key."""
 
         def offer(query: zenoh.Query) -> None:
             key = str(query.key_expr)
             try:
                 handler = self._handler(op, user_of_gateway_key(key, op))
-            except PlaceError as err:
-                handler = functools.partial(_refuse, op, err)
+            except PlaceError as err:  # a wildcard or selector where the user goes: not a request to serve
+                handler = functools.partial(_refuse, op, BadMessageError(str(err)))
             server.offer(query, key, handler)
 
         return self._session.declare_queryable(gateway_users_selector(op), offer)
