@@ -42,6 +42,7 @@ from placectl.transport.config import build_config, check_users_file, connect_se
 ROOT = Path(__file__).resolve().parents[1]
 DEPLOY = ROOT / "deploy" / "zenoh"
 MAKE_CERTS = DEPLOY / "make-dev-certs.sh"
+USERS_SCRIPT = DEPLOY / "users.py"
 ROLES = ("gateway", "encoder", "learner", "worker", "operator")
 ROUTER_READY = "place-router listening on"
 WORKER_READY = "place-sim-worker serving"
@@ -111,9 +112,19 @@ class Deployment:
             **kwargs,
         )
 
+    def user_client(self, name: str) -> zenoh.Session:
+        """A person's session: the operator's client file with the person's own login (PLACE_ZENOH_USER's way)."""
+        return connect_session(
+            config_path=self.config("client-operator"),
+            password_file=self.password_file(name),
+            user=name,
+            connect_timeout_s=5.0,
+        )
 
-def write_deployment(dir: Path, tls: Path, port: int) -> Deployment:
-    """The production files with /etc/placectl paths and the port replaced (checked to be there)."""
+
+def write_deployment(dir: Path, tls: Path, port: int, users: tuple[str, ...] = ()) -> Deployment:
+    """The production files with /etc/placectl paths and the port replaced (checked to be there); each of
+    ``users`` (people) added with deploy/zenoh/users.py, its password in ``<name>-password``."""
     dir.mkdir(parents=True, exist_ok=True)
     passwords = {role: secrets.token_urlsafe(18) for role in ROLES}
     (dir / "users.txt").write_text("".join(f"{role}:{pw}\n" for role, pw in passwords.items()))
@@ -132,6 +143,12 @@ def write_deployment(dir: Path, tls: Path, port: int) -> Deployment:
         code = "\n".join(line for line in text.splitlines() if not line.strip().startswith("//"))
         assert "/etc/placectl" not in code, f"{source.name}: a path outside the contract"
         (dir / source.name).write_text(text)
+    for name in users:
+        users_file, password_file = dir / "users.txt", dir / f"{name}-password"
+        args = ["add", name, "--router", str(dir / "router.json5")]
+        args += ["--users-file", str(users_file), "--password-file", str(password_file)]
+        subprocess.run([sys.executable, str(USERS_SCRIPT), *args], check=True, capture_output=True, timeout=30)
+        passwords[name] = read_password_file(password_file)
     return Deployment(dir, tls, port, passwords)
 
 
@@ -143,9 +160,15 @@ def tls(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def deployment(tmp_path_factory: pytest.TempPathFactory, tls: Path) -> Iterator[Deployment]:
     """A place-router from the production router.json5 (its own listen endpoint, no --listen)."""
-    base = tmp_path_factory.mktemp("deploy")
+    with running_deployment(tmp_path_factory.mktemp("deploy"), tls) as dep:
+        yield dep
+
+
+@contextlib.contextmanager
+def running_deployment(base: Path, tls: Path, users: tuple[str, ...] = ()) -> Iterator[Deployment]:
+    """The production files (with ``users`` added) under ``base`` and a place-router running them."""
     for attempt in range(5):
-        dep = write_deployment(base / f"try{attempt}", tls, free_tcp_port())
+        dep = write_deployment(base / f"try{attempt}", tls, free_tcp_port(), users)
         proc = start_service(["-m", "placectl.router", "--config", str(dep.config("router"))])
         try:
             wait_for_line(proc, f"{ROUTER_READY} {dep.endpoint}")
@@ -372,7 +395,7 @@ def test_worker_user_may_do_nothing_else(deployment: Deployment, worker: str) ->
             q.drop()
 
         # A stand-in gateway (user gateway) serves two operations; the worker user impersonates a third.
-        entities += [gateway.declare_queryable(f"place/gateway/{op}", answer) for op in ("claim", "list")]
+        entities += [gateway.declare_queryable(key, answer) for key in ("place/gateway/claim", "place/gateway/*/list")]
         entities.append(impostor.declare_queryable("place/gateway/finish", answer))
         entities.append(impostor.declare_queryable("place/encoder/encode", answer))
         received: list[bytes] = []
@@ -382,14 +405,15 @@ def test_worker_user_may_do_nothing_else(deployment: Deployment, worker: str) ->
             with lock:
                 received.append(sample.payload.to_bytes())
 
-        entities.append(operator.declare_subscriber("place/job/x/progress", on_progress))
+        entities.append(operator.declare_subscriber("place/job/ops/x/progress", on_progress))
         # Allowed (the controls): the learner claims, the operator lists, the gateway's progress arrives.
         wait_until(
             lambda: replies(learner, "place/gateway/claim") == ["place/gateway/claim"], "the learner's claim answered"
         )
-        assert replies(operator, "place/gateway/list") == ["place/gateway/list"]
+        assert replies(operator, "place/gateway/operator/list") == ["place/gateway/operator/list"]
         wait_until(
-            lambda: (gateway.put("place/job/x/progress", b"from-gateway"), received)[1] != [], "the gateway's progress"
+            lambda: (gateway.put("place/job/ops/x/progress", b"from-gateway"), received)[1] != [],
+            "the gateway's progress",
         )
         # Denied: the worker user asks the gateway, publishes progress, serves what is not its own, looks around.
         assert replies(intruder, "place/gateway/**") == []
@@ -398,14 +422,17 @@ def test_worker_user_may_do_nothing_else(deployment: Deployment, worker: str) ->
         assert [r for r in intruder.liveliness().get("place/alive/**", timeout=DENIED_WAIT_S) if r.ok is not None] == []
         assert replies(learner, "place/gateway/finish") == [], "a worker cannot pose as the gateway"
         assert replies(learner, "place/encoder/encode") == [], "nor as the encoder"
-        assert replies(learner, "place/gateway/list") == [], "the learner may not use the user operations"
+        assert replies(learner, "place/gateway/operator/list") == [], "the learner may not use the user operations"
+        assert replies(learner, "place/gateway/learner/list") == [], "not even on a key of its own name"
+        assert replies(intruder, "place/gateway/worker/list") == []
+        assert replies(operator, "place/gateway/alice/list") == [], "the operator asks on its own key only"
         assert replies(operator, "place/gateway/claim") == [], "the operator may not claim jobs"
         with lock:
             received.clear()
-        intruder.put("place/job/x/progress", b"from-worker")
-        learner.put("place/job/x/progress", b"from-learner")
+        intruder.put("place/job/ops/x/progress", b"from-worker")
+        learner.put("place/job/ops/x/progress", b"from-learner")
         time.sleep(DENIED_WAIT_S)
-        gateway.put("place/job/x/progress", b"after")
+        gateway.put("place/job/ops/x/progress", b"after")
         wait_until(lambda: b"after" in received, "the gateway's later progress")
         with lock:
             assert received == [b"after"], received
