@@ -245,6 +245,41 @@ def test_every_deploy_config_parses_and_keeps_the_path_contract() -> None:
         assert _json(client, "transport/link/tls/verify_name_on_connect") is True
 
 
+def test_users_script_adds_and_removes_a_person_and_refuses_what_it_must(tmp_path: Path) -> None:
+    """deploy/zenoh/users.py on a copy of router.json5: a person's rules, subject and policy in, and out again
+    to the byte; its login in the users file, its password in a 0600 file; one line (exit 2) for a refusal."""
+    router, users, password = tmp_path / "router.json5", tmp_path / "users.txt", tmp_path / "carol-password"
+    router.write_text((DEPLOY / "router.json5").read_text())
+    users.write_text("operator:x\n")
+
+    def run(*args: str) -> subprocess.CompletedProcess:
+        argv = [sys.executable, str(USERS_SCRIPT), *args, "--router", str(router)]
+        return subprocess.run(argv, capture_output=True, text=True, timeout=30)
+
+    assert run("add", "carol", "--users-file", str(users), "--password-file", str(password)).returncode == 0
+    acl = _json(zenoh.Config.from_file(str(router)), "access_control")
+    rules = {r["id"]: r for r in acl["rules"]}
+    assert rules["user-carol-ask"]["key_exprs"] == ["place/gateway/carol/*", "place/job/carol/*/progress"]
+    assert rules["user-carol-ask"]["flows"] == ["ingress"] and rules["user-carol-receive"]["flows"] == ["egress"]
+    assert [s["usernames"] for s in acl["subjects"] if s["id"] == "user-carol"] == [["carol"]]
+    policy = next(p for p in acl["policies"] if p["id"] == "user-carol")
+    assert set(policy["rules"]) <= set(rules) and policy["subjects"] == ["user-carol"]
+    assert run("list").stdout.split() == ["carol"]
+    assert check_users_file(users) == ["operator", "carol"]
+    assert (password.stat().st_mode & 0o777) == 0o600 and read_password_file(password) in users.read_text()
+    for args, message in (
+        (("add", "carol"), "already in the router config"),
+        (("add", "operator"), "operator's login"),
+        (("add", "a/b"), "invalid user name"),
+        (("add", "dave", "--users-file", str(users)), "together"),
+        (("remove", "erin"), "not in the router config"),
+    ):
+        proc = run(*args)
+        assert proc.returncode == 2 and proc.stderr.startswith("users.py: error: ") and message in proc.stderr, proc
+    assert run("remove", "carol", "--users-file", str(users)).returncode == 0
+    assert router.read_text() == (DEPLOY / "router.json5").read_text() and check_users_file(users) == ["operator"]
+
+
 def test_build_config_keeps_the_files_tls_login_and_endpoints(tmp_path: Path, tls: Path) -> None:
     dep = write_deployment(tmp_path, tls, 7447)
     config = build_config(config_path=dep.config("client-worker"), password_file=dep.password_file("worker"))

@@ -19,7 +19,7 @@ from placectl.settings import MaxDemoBytes, MaxSceneBytes, ZenohClientSettings, 
 from placectl.settings_util import DEFAULT_MAX_DEMO_BYTES
 
 PROG = "place-gateway"
-DESCRIPTION = "Job gateway: submission, job store, progress (queryables place/gateway/<op>)."
+DESCRIPTION = "Job gateway: submission, job store, progress (queryables place/gateway/<user>/<op>, place/gateway/<op>)."
 DEFAULT_DB = Path("placectl-jobs.sqlite3")
 DEFAULT_LEASE_S = 30.0
 DEFAULT_MAX_BUDGET = 100_000
