@@ -22,7 +22,7 @@ import typer
 
 from placectl.cli.app import app
 from placectl.cli.common import note, print_json, read_demo_files
-from placectl.cli.connection import ConfigOpt, ConnectOpt, JobIdArg, JsonFlag, UserOpt, cli_user, connected
+from placectl.cli.connection import USER_HELP, ConfigOpt, ConnectOpt, JobIdArg, JsonFlag, UserOpt, cli_user, connected
 from placectl.cli.encode_cmd import max_demo_bytes
 from placectl.cli.option_flags import job_option_flags
 from placectl.cli.progress_view import fmt_cost, waiting_text, watch_and_report, yes_no
@@ -59,7 +59,7 @@ def submit(
     as_json: JsonFlag = False,
     key: str | None = typer.Option(None, "--key", help="your job key: submitting again with it re-attaches to the job"),
     client: str | None = typer.Option(
-        None, "--user", "--client", envvar=["PLACE_USER", "PLACE_CLIENT_ID"], help="user: see --user of list"
+        None, "--user", "--client", envvar="PLACE_USER", help=USER_HELP + "; --client: the same"
     ),
     timeout: float | None = typer.Option(
         None, "--timeout", help="with --wait: stop waiting after this many seconds (exit 5)"
