@@ -485,15 +485,16 @@ def test_export_fetches_the_result_from_the_gateway(job, capsys, tmp_path, zenoh
     demo = (EXAMPLES / "demo_clean.csv").read_bytes()
     with running_router(zenoh_config_file) as endpoint:
         flags = ["--connect", endpoint, "--config", str(zenoh_config_file)]
+        owner = ["--user", "t-export"]  # the CLI asks as the job's submitter (another user is told not_found)
         gateway = ["-m", "placectl.gateway.service", *flags, "--db", str(tmp_path / "jobs.sqlite3")]
         with running(gateway, "place-gateway serving"):
             session = connect_session([endpoint], config_path=zenoh_config_file)
             try:
                 queued = gw.submit_job(session, demo, client="t-export", filename="demo_clean.csv").job_id
-                code, out, err = export(capsys, queued, "--format", "json", *flags)
+                code, out, err = export(capsys, queued, "--format", "json", *flags, *owner)
                 assert code == ExitCode.NOT_FOUND and f"job {queued} is queued: not finished" in one_error_line(err)
                 gw.cancel_job(session, queued)
-                code, out, err = export(capsys, queued, "--format", "json", *flags)
+                code, out, err = export(capsys, queued, "--format", "json", *flags, *owner)
                 assert code == ExitCode.NOT_FOUND and "is cancelled and has no result" in one_error_line(err)
                 done = gw.submit_job(session, demo, client="t-export", filename="demo_clean.csv").job_id
                 assert gw.claim_job(session, "stand-in").job_id == done
@@ -502,7 +503,7 @@ def test_export_fetches_the_result_from_the_gateway(job, capsys, tmp_path, zenoh
                     session, done, "stand-in", "placed", result=json.dumps(doc).encode(), summary=doc["summary"]
                 )
                 via_gateway = tmp_path / "via-gateway.script"
-                code, out, err = export(capsys, done, "--format", "urscript", "-o", str(via_gateway), *flags)
+                code, out, err = export(capsys, done, "--format", "urscript", "-o", str(via_gateway), *flags, *owner)
                 assert code == 0, err
             finally:
                 session.close()
