@@ -187,10 +187,9 @@ class GatewayService:
         for event in store.drain_events():
             try:
                 key = job_progress_key(owner(store, event.job_id), event.job_id)
+                self._session.put(key, encode_message(event))
             except NotFoundError:  # the job was removed since: nobody may watch it any more
                 continue
-            try:
-                self._session.put(key, encode_message(event))
             except Exception:  # noqa: BLE001 - the event is stored; watchers can replay it
                 traceback.print_exc(file=sys.stderr)
 
