@@ -11,7 +11,9 @@
 #   kubectl -n placectl create secret generic placectl-learner --from-file=checkpoint-key   # optional
 #
 # zenoh-users.txt has one `user:password` line per role (gateway, encoder, learner, worker,
-# operator); each zenoh-<role>-password file holds that role's password alone. See deploy/README.md.
+# operator) and one per person using the CLI (deploy/zenoh/users.py writes both the line and the
+# person's rules in router.json5); each zenoh-<role>-password file holds that role's password alone.
+# See deploy/README.md.
 apiVersion: v1
 kind: Secret
 metadata:
