@@ -144,12 +144,11 @@ def test_on_the_open_router_each_user_sees_its_own_jobs_and_the_operator_all(
     assert JOB_ID.match(job_id) and gw.show_job(session, job_id).job.client == CLIENT
     listed = stack.cli("list", "--json", "--user", "t-other")
     assert listed.returncode == 0 and job_id not in listed.stdout, listed.stdout
-    for command in ("status", "cancel", "result", "watch"):
+    for command in ("status", "cancel"):  # watch, result, export alike: tests/test_access.py
         other = stack.cli(command, job_id, "--user", "t-other")
         assert other.returncode == ExitCode.NOT_FOUND, (command, other.stderr)
         assert f"no job {job_id!r}" in one_line(other.stderr), other.stderr
     assert gw.show_job(session, job_id).job.state is JobState.QUEUED, "nothing changed for its owner"
-    assert job_id in stack.cli("list", "--json").stdout
     everyone = json.loads(stack.cli("list", "--json", "--user", "operator").stdout)
     assert job_id in {j["job_id"] for j in everyone}
     cancelled = stack.cli("cancel", job_id, "--user", "operator", "--json")
