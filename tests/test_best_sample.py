@@ -52,14 +52,9 @@ def test_a_checkpoint_keeps_the_best_outcome_but_not_its_sample_result() -> None
     assert np.array_equal(restored.best_theta, run.best_theta)
 
 
-def test_a_run_pickled_before_the_best_outcome_was_kept_says_it_does_not_know() -> None:
-    run = new_run("thesis")
-    run.start(bowl_evaluate)
-    state = run.__getstate__()
-    del state["best_placed"], state["best_reason"]
-    old = LearnRun.__new__(LearnRun)
-    old.__setstate__(state)
-    assert old.result().best_placed is None and old.result().best_reason == ""
+def test_a_run_checkpointed_before_its_first_rollout_says_it_does_not_know_the_best_outcome() -> None:
+    old = LearnRun.from_bytes(new_run("thesis").to_bytes())
+    assert not old.started and old.result().best_placed is None and old.result().best_reason == ""
 
 
 def test_run_job_reports_the_search_s_own_rollout_of_the_learned_parameters() -> None:

@@ -172,8 +172,9 @@ def test_a_run_cannot_start_twice_or_step_before_starting() -> None:
         run.start(bowl_evaluate)
     with pytest.raises(CheckpointError):
         LearnRun.from_bytes(run.to_bytes()[:-5])
-    with pytest.raises(CheckpointError, match="refers to builtins.eval"):
-        LearnRun.from_bytes(b"PLCKPT" + bytes([VERSION, 0]) + b"\x80\x04cbuiltins\neval\n(S'1'\ntR.")
+    with pytest.raises(CheckpointError, match="format version 2, this learner reads version 3"):
+        LearnRun.from_bytes(b"PLCKPT" + bytes([2, 0]) + b"\x80\x04cbuiltins\neval\n(S'1'\ntR.")  # an old pickle
+    assert VERSION == 3
 
 
 @pytest.mark.parametrize(("subspace", "popsize"), [("all", 10), ("goals", 4), ("last", 6)])

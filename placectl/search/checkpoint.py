@@ -1,134 +1,96 @@
-"""A learner's checkpoint as bytes: a versioned pickle, optionally signed, read back by a restricted unpickler.
+"""A learner's checkpoint as bytes: versioned msgpack of typed fields, with a digest always and a signature when keyed.
 
-    b"PLCKPT" | version (1 byte) | signed (1 byte) | HMAC-SHA256 (32 bytes, only if signed) | pickle
+    b"PLCKPT" | version (1 byte) | signed (1 byte) | SHA-256 (32 bytes) | HMAC-SHA256 (32 bytes, if signed) | body
 
-What goes in is the learner's whole state (``loop.LearnRun``: optimiser, random generator, counters,
-history; the service adds the prepared ``Problem``), pickled in one call so that objects shared inside
-it stay shared (CmaEs keeps a reference to the run's generator).
+The body is one msgpack map of plain values and typed arrays (state_fields.py), written field by field
+by the code that knows each piece of the state (run_state.py: the LearnRun with its counters, history,
+configuration, generator and optimiser, cma_state.py for CMA-ES, problem_state.py for the prepared
+Problem; the learner service adds the job's id and fit, services/learner/job_state.py). The SHA-256
+covers the header and the body; the HMAC (key ``PLACE_LEARNER_CHECKPOINT_KEY``) covers the header, the
+digest and the body.
 
-Trust: unpickling runs code chosen by whoever wrote the bytes. The gateway keeps a checkpoint only from
-the learner that holds the job, but learner ids are not authenticated, so:
+Trust: reading a checkpoint never runs code named by its bytes. msgpack decodes only maps, lists,
+numbers, strings and bytes (no extension types); arrays are rebuilt from raw bytes of a float64, int64
+or bool dtype with their shape checked against the byte count; every field is read by name with the
+type its reader expects, and an unknown or missing one is refused. CMA-ES is rebuilt from a fresh
+``cma.CMAEvolutionStrategy`` made by our code from typed numbers, and only its numeric state is
+overwritten (cma_state.py). What is not protected without a key: a writer of the job's checkpoint (its
+learner, or whoever can write the gateway's database) can still hand the next learner a *valid* state
+that steers the search (other means, sigma, best); with a key only learners that hold it can.
 
-- :class:`_Unpickler` resolves only the exact globals a LearnRun / Problem needs (ALLOWED_GLOBALS, found
-  by recording real checkpoints of every optimiser), classes and functions of the ``cma`` package (which
-  of them a CMA state holds depends on its options and dimension: TPA step-size control, samplers, ...),
-  and ``getattr`` only for CmaEs's ``_randn`` (the bound method cma keeps in its options). This stops
-  accidental or casual misuse, not a determined attacker: cma's objects evaluate option strings, so a
-  crafted CMA state can still run code.
-- with a ``key`` (``PLACE_LEARNER_CHECKPOINT_KEY``, the same on every learner) checkpoints are signed
-  and a checkpoint without a valid signature is refused before anything is unpickled. That is the real
-  guard; otherwise keep Zenoh closed to strangers (TLS / ACL, docs/design.md, Zenoh).
-
-A refused or unreadable checkpoint raises :class:`CheckpointError` (one line); the learner then starts
-the job again from the beginning (same seed: same result, only later).
+A checkpoint of another format version, with a digest or signature that does not match, not signed
+when this learner has a key, truncated, or with a field unknown, missing or of the wrong type raises
+:class:`CheckpointError` (one line). The learner then logs it and starts the job again from the
+beginning (services/learner/job_state.py): same seed, so the same result, only later.
 """
 
 from __future__ import annotations
 
 import hashlib
 import hmac
-import io
-import pickle
-import types
+
+import msgpack
+
+from placectl.errors import BadMessageError
 
 MAGIC = b"PLCKPT"
-VERSION = 2  # 2: a SceneConfig holds its scene file (issue 14); 1: the cover built in code
+VERSION = 3  # 3: msgpack of typed fields (issue 15); 2 and 1: pickles, no longer read
+DIGEST_BYTES = 32
 SIG_BYTES = 32
-PROTOCOL = 5
-
-_NUMPY_CORE = ("numpy._core", "numpy.core")  # numpy 2 / numpy 1 module names in pickles
-ALLOWED_GLOBALS: frozenset[tuple[str, str]] = frozenset(
-    {("builtins", "slice"), ("builtins", "range"), ("numpy", "dtype"), ("numpy", "ndarray"), ("numpy.linalg", "eigh")}
-    | {
-        (f"{core}.{mod}", name)
-        for core in _NUMPY_CORE
-        for mod, name in (("multiarray", "_reconstruct"), ("multiarray", "scalar"), ("numeric", "_frombuffer"))
-    }
-    | {
-        ("numpy.random._pickle", "__generator_ctor"),
-        ("numpy.random._pickle", "__bit_generator_ctor"),
-        ("numpy.random._pickle", "__randomstate_ctor"),
-        ("numpy.random._pcg64", "PCG64"),
-        ("numpy.random.bit_generator", "SeedSequence"),
-        ("numpy.random.bit_generator", "__pyx_unpickle_SeedSequence"),
-    }
-    | {("placectl.search.loop", n) for n in ("LearnRun", "LearnConfig", "Progress")}
-    | {("placectl.search.optimizers", n) for n in ("ThesisPgpe", "ModernPgpe", "ClipUpState", "CmaEs")}
-    | {
-        ("placectl.search.params", "ParamLayout"),
-        ("placectl.search.pgpe_thesis", "PgpeConfig"),
-        ("placectl.search.pgpe_thesis", "PgpeState"),
-        ("placectl.search.problem", "Problem"),
-        ("placectl.dmp.dmp", "DmpSegment"),
-        ("placectl.dmp.dmp", "DmpSequence"),
-        ("placectl.scenes.bundle", "SceneBundle"),
-        *(
-            ("placectl.scenes.description", n)
-            for n in ("SceneDescription", "Mesh", "JointCondition", "PointsCondition", "ContactCondition", "Operator")
-        ),
-        ("placectl.sim.robot_model", "Ur5SimOptions"),
-        ("placectl.sim.scene", "JigPose"),
-        ("placectl.sim.scene", "SceneConfig"),
-    }
-)
+HEAD_BYTES = len(MAGIC) + 2
+MAX_BODY_BYTES = 256 * 1024 * 1024
 
 
-class CheckpointError(ValueError):
-    """A checkpoint that cannot be used (not one, another version, bad signature, unknown content)."""
+class CheckpointError(BadMessageError, ValueError):
+    """A checkpoint that cannot be used (not one, another version, bad digest or signature, unknown content)."""
 
 
-def _safe_getattr(obj: object, name: str) -> object:
-    from placectl.search.optimizers import CmaEs
-
-    if type(obj) is CmaEs and name == "_randn":
-        return obj._randn
-    raise CheckpointError(f"checkpoint asks for attribute {name!r} of a {type(obj).__name__}: not allowed")
+def _digest(head: bytes, body: bytes) -> bytes:
+    return hashlib.sha256(head + body).digest()
 
 
-class _Unpickler(pickle.Unpickler):
-    def find_class(self, module: str, name: str) -> object:
-        if (module, name) == ("builtins", "getattr"):
-            return _safe_getattr
-        if (module, name) in ALLOWED_GLOBALS:
-            return super().find_class(module, name)
-        if module.split(".")[0] == "cma" and "." not in name:  # which cma classes appear depends on cma's options
-            found = super().find_class(module, name)
-            if isinstance(found, type) or (
-                isinstance(found, types.FunctionType) and found.__module__.startswith("cma")
-            ):
-                return found
-        raise CheckpointError(f"checkpoint refers to {module}.{name}, which a learner checkpoint never holds")
+def _sign(key: bytes, head: bytes, digest: bytes, body: bytes) -> bytes:
+    return hmac.new(key, head + digest + body, hashlib.sha256).digest()
 
 
-def _sign(key: bytes, body: bytes) -> bytes:
-    return hmac.new(key, MAGIC + bytes([VERSION]) + body, hashlib.sha256).digest()
+def _no_extension(code: int, data: bytes) -> object:
+    raise ValueError(f"msgpack extension type {code}: a checkpoint holds none")
 
 
-def dumps(obj: object, key: bytes | None = None) -> bytes:
-    """``obj`` as checkpoint bytes; signed with ``key`` if given."""
-    body = pickle.dumps(obj, protocol=PROTOCOL)
-    if key:
-        return MAGIC + bytes([VERSION, 1]) + _sign(key, body) + body
-    return MAGIC + bytes([VERSION, 0]) + body
+def dumps(doc: dict, key: bytes | None = None) -> bytes:
+    """``doc`` (a map of plain values and packed arrays) as checkpoint bytes; signed with ``key`` if given."""
+    body = msgpack.packb(doc, use_bin_type=True)
+    head = MAGIC + bytes([VERSION, 1 if key else 0])
+    digest = _digest(head, body)
+    return head + digest + (_sign(key, head, digest, body) if key else b"") + body
 
 
-def loads(data: bytes, key: bytes | None = None) -> object:
-    """The object of checkpoint bytes. With ``key``, only a checkpoint signed with it is accepted."""
-    head = len(MAGIC) + 2
-    if len(data) < head or not data.startswith(MAGIC):
+def loads(data: bytes, key: bytes | None = None) -> dict:
+    """The map in checkpoint bytes. With ``key``, only a checkpoint signed with it is accepted."""
+    if len(data) < HEAD_BYTES or not data.startswith(MAGIC):
         raise CheckpointError("not a placectl learner checkpoint (no PLCKPT header)")
     version, signed = data[len(MAGIC)], data[len(MAGIC) + 1]
     if version != VERSION:
         raise CheckpointError(f"checkpoint format version {version}, this learner reads version {VERSION}")
-    body = data[head + SIG_BYTES :] if signed else data[head:]
+    if signed not in (0, 1):
+        raise CheckpointError(f"checkpoint header has signed flag {signed}; expected 0 or 1")
+    head, start = data[:HEAD_BYTES], HEAD_BYTES + DIGEST_BYTES + (SIG_BYTES if signed else 0)
+    if len(data) < start:
+        raise CheckpointError(f"checkpoint is truncated: {len(data)} bytes, its header alone needs {start}")
+    digest, body = data[HEAD_BYTES : HEAD_BYTES + DIGEST_BYTES], data[start:]
     if key:
         if not signed:
             raise CheckpointError("checkpoint is not signed, and this learner has a checkpoint key: refused")
-        if not hmac.compare_digest(data[head : head + SIG_BYTES], _sign(key, body)):
+        if not hmac.compare_digest(data[HEAD_BYTES + DIGEST_BYTES : start], _sign(key, head, digest, body)):
             raise CheckpointError("checkpoint signature does not match this learner's checkpoint key: refused")
+    if not hmac.compare_digest(digest, _digest(head, body)):
+        raise CheckpointError("checkpoint digest does not match its content (truncated or altered): refused")
+    if len(body) > MAX_BODY_BYTES:
+        raise CheckpointError(f"checkpoint body of {len(body)} bytes exceeds {MAX_BODY_BYTES}")
     try:
-        return _Unpickler(io.BytesIO(body)).load()
-    except CheckpointError:
-        raise
-    except Exception as err:  # noqa: BLE001 - truncated or corrupt bytes
-        raise CheckpointError(f"checkpoint cannot be read: {type(err).__name__}: {err}") from None
+        doc = msgpack.unpackb(body, raw=False, strict_map_key=True, use_list=True, ext_hook=_no_extension)
+    except (ValueError, TypeError, msgpack.ExtraData, msgpack.FormatError, msgpack.StackError) as err:
+        raise CheckpointError(f"checkpoint body is not msgpack: {type(err).__name__}: {err}") from None
+    if not isinstance(doc, dict):
+        raise CheckpointError(f"checkpoint body must be a map, got {type(doc).__name__}")
+    return doc

@@ -18,11 +18,12 @@ every other stop).
 The best sample's outcome is kept with its parameters (``best_placed``, ``best_reason``; in the process
 that simulated it also ``best_result``, its SampleResult), so nothing is simulated again after the
 search and ``rollouts`` is the number of rollouts made. Checkpoints hold the outcome, not the
-SampleResult (checkpoint.py unpickles only the types a search state needs).
+SampleResult (run_state.py).
 
 Resumable: :class:`LearnRun` is the loop's whole state (optimiser, random generator, counters, best,
-history). ``learn()`` drives one; a job service drives it iteration by iteration, pickles it after each
-(:meth:`LearnRun.to_bytes`, checkpoint.py) and, after a crash, restores it in another process
+history). ``learn()`` drives one; a job service drives it iteration by iteration, checkpoints it after
+each (:meth:`LearnRun.to_bytes`: run_state.py's fields in checkpoint.py's framing) and, after a crash,
+restores it in another process
 (:meth:`LearnRun.from_bytes`) to continue exactly as if it had not stopped: the evaluation callback and
 the hooks are arguments of the calls, never part of the state.
 """
@@ -88,7 +89,7 @@ class LearnResult:
 
 
 class LearnRun:
-    """The state of one search: everything ``learn()`` keeps between iterations, picklable.
+    """The state of one search: everything ``learn()`` keeps between iterations (run_state.py writes it).
 
     ``start(evaluate)`` evaluates theta0 (iteration 0), ``stop_reason()`` says whether to stop (the
     loop's rules, in its order), ``step(evaluate)`` runs one iteration; both return the iteration's
@@ -115,15 +116,6 @@ class LearnRun:
         self.stopped_because = ""
         self.wall_s = 0.0  # time spent in start() and step() so far, in every process that ran this search
 
-    def __getstate__(self) -> dict:
-        state = dict(self.__dict__)
-        state.pop("best_result", None)  # a SampleResult: not a type a checkpoint may hold
-        return state
-
-    def __setstate__(self, state: dict) -> None:
-        defaults = {"best_placed": None, "best_reason": "", "best_share": None, "contender": None}
-        self.__dict__.update({**defaults, **state, "best_result": None})
-
     def _keep_best(self, theta: np.ndarray, result) -> None:
         """``theta`` (n_theta,) and its SampleResult are the best so far."""
         self.best_theta, self.best_cost, self.best_result = theta.copy(), float(result.cost), result
@@ -137,7 +129,7 @@ class LearnRun:
     def _record(self, progress: Progress, on_progress: Callable[[Progress], None] | None, t0: float) -> Progress:
         """Keep the iteration's progress and its time since ``t0``, then call the hook (its time counts too)."""
         self.history.append(progress)
-        self.wall_s = getattr(self, "wall_s", 0.0) + (now() - t0)  # a run pickled before the limit existed has none
+        self.wall_s += now() - t0
         if on_progress:
             t1 = now()
             on_progress(progress)
@@ -173,11 +165,11 @@ class LearnRun:
 
     @property
     def _recheck(self) -> bool:
-        return bool(getattr(self.config, "recheck_best", False))  # a config pickled before it existed: off
+        return self.config.recheck_best
 
     @property
     def worlds_per_sample(self) -> int:
-        return int(getattr(self.config, "worlds_per_sample", 1))  # a config pickled before it existed: 1
+        return int(self.config.worlds_per_sample)
 
     def generation_size(self) -> int:
         """How many rollouts the next iteration runs (the optimiser's samples per ask, times the worlds)."""
@@ -201,7 +193,7 @@ class LearnRun:
             return "iteration budget"
         if c.max_rollouts is not None and self.rollouts + self.generation_size() > c.max_rollouts:
             return "rollout budget"
-        if c.max_wall_s is not None and getattr(self, "wall_s", 0.0) >= c.max_wall_s:  # no wall_s: an old pickle
+        if c.max_wall_s is not None and self.wall_s >= c.max_wall_s:
             return f"wall-time limit of {c.max_wall_s:g} s"
         if should_stop is not None and should_stop():
             return "stopped on request"
@@ -288,19 +280,23 @@ class LearnRun:
         return self.result(why)
 
     def to_bytes(self, key: bytes | None = None) -> bytes:
-        """The whole state as bytes (checkpoint.py: a versioned pickle, signed with ``key`` if given)."""
+        """The whole state as checkpoint bytes (run_state.py's fields, checkpoint.py's framing; signed with
+        ``key`` if given)."""
         from placectl.search.checkpoint import dumps
+        from placectl.search.run_state import run_to_doc
 
-        return dumps(self, key)
+        return dumps({"run": run_to_doc(self)}, key)
 
     @classmethod
     def from_bytes(cls, data: bytes, key: bytes | None = None) -> LearnRun:
         """Restore a state saved by :meth:`to_bytes` (CheckpointError if it is not one)."""
         from placectl.search.checkpoint import loads
+        from placectl.search.run_state import run_from_doc
+        from placectl.search.state_fields import Fields
 
-        run = loads(data, key)
-        if not isinstance(run, cls):
-            raise TypeError(f"checkpoint holds a {type(run).__name__}, not a LearnRun")
+        doc = Fields(loads(data, key), "checkpoint")
+        run = run_from_doc(doc.fields("run"))
+        doc.done()
         return run
 
 

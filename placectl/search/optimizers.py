@@ -212,6 +212,7 @@ class CmaEs(_WholeVectorSearch):
         import cma
 
         super().__init__(layout, theta0, active, scale)
+        self.popsize, self.seed, self.sigma0 = int(popsize), int(seed), float(sigma0)  # kept for a checkpoint
         self._rng: np.random.Generator | None = None
         opts = {"popsize": popsize, "seed": seed, "verbose": -9, "randn": self._randn, "CMA_diagonal": False}
         self.es = cma.CMAEvolutionStrategy(np.zeros(int(self.active.sum())), sigma0, opts)

@@ -108,7 +108,7 @@ class JobRunner:
                     f"no sim worker came within the job's wall-time limit of {spec.config.max_wall_s:g} s "
                     "(nothing was simulated): start place-sim-worker processes and submit the job again"
                 ) from None
-            run, why = run_of(last_checkpoint, s.key_bytes()), str(stop)
+            run, why = run_of(last_checkpoint, s.key_bytes(), job_id), str(stop)
             log(f"job {job_id}: {why}; ending with the {run.iteration + 1} iterations before the wait")
         result = run.result(why)
         try:
