@@ -3,8 +3,7 @@ one converter per message family: shapes and dtypes checked when built, read-onl
 
 from __future__ import annotations
 
-import pickle
-from dataclasses import replace
+from dataclasses import astuple, replace
 
 import msgpack
 import numpy as np
@@ -207,11 +206,17 @@ def test_scene_round_trip_core_wire_core_is_exact() -> None:
         assert scene_config_from_model(scene_to_model(config)) == config
 
 
-def test_pickled_values_come_back_checked_and_read_only() -> None:
-    for value in (sequence(), result()):
-        back = pickle.loads(pickle.dumps(value, protocol=5))
-        assert all(not a.flags.writeable for a in arrays_of(back))
-    assert sequence_digest(pickle.loads(pickle.dumps(sequence()))) == sequence_digest(sequence())
+def test_a_result_rebuilt_from_its_field_values_is_checked_and_read_only() -> None:
+    """How a local process pool sends results back (search/local_eval.py): plain values, rebuilt here."""
+    from placectl.schemas.convert_sim import result_to_model
+
+    values = astuple(result())
+    writable = [np.array(v) if isinstance(v, np.ndarray) else v for v in values]
+    back = SampleResult(*writable)
+    assert all(not a.flags.writeable for a in arrays_of(back))
+    assert msgpack.packb(result_to_model(back).model_dump()) == msgpack.packb(result_to_model(result()).model_dump())
+    with pytest.raises(ShapeError, match="pose_error"):
+        SampleResult(*[np.zeros(5) if i == 4 else v for i, v in enumerate(values)])  # 4: pose_error
 
 
 def test_the_wire_models_apply_the_core_laws() -> None:

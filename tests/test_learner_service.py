@@ -9,6 +9,7 @@ a learner. Settings and the checkpoint format are checked without processes.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import signal
@@ -176,13 +177,24 @@ def test_a_submitted_job_finishes_with_the_result_of_run_job(
 
 
 @pytest.mark.zenoh
-@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
+@pytest.mark.parametrize(
+    ("signum", "optimizer", "budget"),
+    [
+        (signal.SIGKILL, "cma", 41),  # 1 + 4 iterations of 10
+        (signal.SIGTERM, "cma", 41),
+        (signal.SIGTERM, "pgpe", 41),
+        (signal.SIGTERM, "thesis", 9),  # 1 + 4 iterations of 2
+        (signal.SIGTERM, "thesis-basic", 9),
+    ],
+    ids=["SIGKILL-cma", "SIGTERM-cma", "SIGTERM-pgpe", "SIGTERM-thesis", "SIGTERM-thesis-basic"],
+)
 def test_a_stopped_learner_s_job_resumes_from_its_checkpoint_with_the_same_result(
-    stack: str, session: zenoh.Session, zenoh_config_file: Path, signum: int
+    stack: str, session: zenoh.Session, zenoh_config_file: Path, signum: int, optimizer: str, budget: int
 ) -> None:
     """SIGKILL: dead mid-iteration. SIGTERM: it ends the iteration, checkpoints it and exits 0, leaving the
-    job claimed. Either way the next learner claims it once the 3 s lease expired and resumes it."""
-    options = JobOptions(optimizer="cma", budget=41, seed=11, **SWITCHES_OFF)  # 1 + 4 iterations of 10
+    job claimed. Either way the next learner claims it once the 3 s lease expired and resumes it from the
+    checkpoint (msgpack of typed fields), for every optimiser, and the job ends as an uninterrupted run."""
+    options = JobOptions(optimizer=optimizer, budget=budget, seed=11, **SWITCHES_OFF)
     checkpointed = threading.Event()
     with processes(learner(stack, zenoh_config_file, "learner-dies", "--lease-s", "3")) as (doomed,):
         job_id = gw.submit_job(session, DEMO, client="t-resume", options=options).job_id
@@ -290,7 +302,7 @@ def test_learner_module_limits_blas_threads_before_numpy_loads() -> None:
 def test_checkpoints_are_versioned_and_signed_when_a_key_is_set() -> None:
     import pickle
 
-    from placectl.search.checkpoint import VERSION, CheckpointError, dumps, loads
+    from placectl.search.checkpoint import MAGIC, VERSION, CheckpointError, dumps, loads
 
     state = {"format": 1, "x": [1.5, 2]}
     assert loads(dumps(state)) == state
@@ -307,5 +319,9 @@ def test_checkpoints_are_versioned_and_signed_when_a_key_is_set() -> None:
         def __reduce__(self):
             return (os.system, ("true",))
 
-    with pytest.raises(CheckpointError, match="refers to posix.system"):
-        loads(b"PLCKPT" + bytes([VERSION, 0]) + pickle.dumps(Evil()))
+    evil = pickle.dumps(Evil())  # a pickle is never read: not even with a good digest
+    head = MAGIC + bytes([VERSION, 0])
+    with pytest.raises(CheckpointError, match="digest does not match"):
+        loads(head + bytes(32) + evil)
+    with pytest.raises(CheckpointError, match="not msgpack|must be a map"):
+        loads(head + hashlib.sha256(head + evil).digest() + evil)

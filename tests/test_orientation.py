@@ -32,6 +32,8 @@ from placectl.schemas.options import JobOptions
 from placectl.schemas.read_options import ReadOptions
 from placectl.search import checkpoint
 from placectl.search.job import problem_of, run_job, spec_from_options
+from placectl.search.problem_state import problem_from_doc, problem_to_doc
+from placectl.search.state_fields import Fields
 from placectl.sim.joint_trajectory import executable_joint_trajectory
 from placectl.sim.kinematics import Ur5Kinematics
 from placectl.sim.poses import T_base_tool_of, T_from_xyzrpy
@@ -203,7 +205,8 @@ def test_the_wire_keeps_mode_and_q_ref_and_refuses_what_does_not_fit() -> None:
     back = problem_from_model(problem_to_model(rollout))
     assert back.sequence.orientation == "quat" and np.array_equal(back.sequence.q_ref, seq.q_ref)
     assert np.array_equal(back.demo_pose, rollout.demo_pose)
-    resumed = checkpoint.loads(checkpoint.dumps(problem))  # a learner's checkpoint holds the prepared problem
+    doc = checkpoint.loads(checkpoint.dumps({"problem": problem_to_doc(problem)}))  # as a learner's checkpoint holds it
+    resumed = problem_from_doc(Fields(doc["problem"], "problem"))
     assert resumed.sequence.orientation == "quat" and np.array_equal(resumed.sequence.q_ref, seq.q_ref)
 
 

@@ -77,11 +77,6 @@ class DmpSegment:
         for name in ("start_s", "end_s", "tau_s", "K", "D", "alpha"):
             object.__setattr__(self, name, float(getattr(self, name)))
 
-    def __setstate__(self, state: dict) -> None:
-        """Unpickled (a checkpoint): checked and frozen again, as pickle does not keep arrays read-only."""
-        self.__dict__.update(state)
-        self.__post_init__()
-
     @property
     def n_dof(self) -> int:
         return int(self.weights.shape[0])
@@ -136,11 +131,6 @@ class DmpSequence:
         object.__setattr__(self, "start_pos", frozen_array(self.start_pos, "DmpSequence.start_pos", (n_dof,)))
         object.__setattr__(self, "start_vel", frozen_array(self.start_vel, "DmpSequence.start_vel", (n_dof,)))
         object.__setattr__(self, "dt_s", float(self.dt_s))
-
-    def __setstate__(self, state: dict) -> None:
-        """Unpickled (a checkpoint): checked and frozen again, as pickle does not keep arrays read-only."""
-        self.__dict__.update(state)
-        self.__post_init__()
 
     @property
     def n_dof(self) -> int:

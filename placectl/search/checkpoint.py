@@ -34,7 +34,7 @@ import msgpack
 from placectl.errors import BadMessageError
 
 MAGIC = b"PLCKPT"
-VERSION = 3  # 3: msgpack of typed fields (issue 15); 2 and 1: pickles, no longer read
+VERSION = 3  # 3: msgpack of typed fields (issue 15); 2 and 1: Python object streams, no longer read
 DIGEST_BYTES = 32
 SIG_BYTES = 32
 HEAD_BYTES = len(MAGIC) + 2

@@ -45,11 +45,6 @@ class SampleResult:
         for name in ("ik_fraction", "peak_force_n", "cost"):
             object.__setattr__(self, name, float(getattr(self, name)))
 
-    def __setstate__(self, state: dict) -> None:
-        """Unpickled: checked and frozen again, as pickle does not keep arrays read-only."""
-        self.__dict__.update(state)
-        self.__post_init__()
-
 
 def result_arrays(
     pose_error: object, segment_costs: object, tool_pose: object | None, owner: str = "SampleResult"

@@ -28,7 +28,7 @@ from placectl.search.problem_state import problem_from_doc, problem_to_doc
 from placectl.search.run_state import run_from_doc, run_to_doc
 from placectl.search.state_fields import Fields
 
-CHECKPOINT_FORMAT = 2  # 2: typed fields (issue 15); 1: a pickled dict
+CHECKPOINT_FORMAT = 2  # 2: typed fields (issue 15); 1: a Python object stream
 
 
 @dataclass
