@@ -35,3 +35,49 @@ def test_the_fit_check_is_kept_in_the_checkpoint_and_restored_with_the_run():
     )
     old = checkpoint_bytes("job-0123456789ab", JobState(problem, state.run, None), None)  # no fit: None back
     assert restore(claimed.model_copy(update={"checkpoint": old}), None).fit is None
+
+
+def test_a_refused_checkpoint_makes_the_job_start_again_and_says_why(capsys) -> None:
+    """Tampered, another job's, signed with another key, or of another search configuration: restore() logs one
+    line with the reason and returns None (the learner then starts the job from the beginning, same seed)."""
+    from placectl.search.checkpoint import dumps, loads
+
+    spec = spec_from_options(JobOptions(seed=3, optimizer="cma"))
+    data = (files("placectl.examples") / "demo_clean.csv").read_bytes()
+    encoded = encode_demo(data, encode_options_of(spec))
+    problem = problem_of(encoded, spec)
+    state = JobState(problem, new_run(problem, spec), None, encoded.fit)
+    blob = checkpoint_bytes("job-0123456789ab", state, b"k")
+    claimed = ClaimedJob(
+        job_id="job-0123456789ab",
+        demo=data,
+        filename="demo_clean.csv",
+        options=JobOptions(seed=3, optimizer="cma"),
+        checkpoint=blob,
+        checkpoint_iteration=0,
+        lease_s=30.0,
+        claims=2,
+    )
+    assert restore(claimed, b"k") is not None
+    capsys.readouterr()
+    flipped = bytearray(blob)
+    flipped[-100] ^= 4
+    doc = loads(blob)
+    doc["run"]["config"]["popsize"] = 11
+    other_config = dumps(doc, b"k")
+    doc = loads(blob)
+    doc["problem"]["rollout"]["target_end_pose"]["dtype"] = "object"
+    object_array = dumps(doc, b"k")
+    cases = {
+        bytes(flipped): "signature does not match",
+        checkpoint_bytes("job-ffffffffffff", state, b"k"): "not of job-0123456789ab",
+        checkpoint_bytes("job-0123456789ab", state, b"other"): "signature does not match",
+        checkpoint_bytes("job-0123456789ab", state, None): "not signed",
+        other_config: "search configuration",
+        object_array: "target_end_pose",
+    }
+    for checkpoint, reason in cases.items():
+        assert restore(claimed.model_copy(update={"checkpoint": checkpoint}), b"k") is None
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and "refused" in lines[0] and reason in lines[0], lines
+        assert "starting again from the beginning" in lines[0]

@@ -92,7 +92,7 @@ def test_a_run_restored_from_iteration_k_continues_exactly(name: str, k: int) ->
     )  # learn() is the same loop
 
 
-@pytest.mark.parametrize("name", ["thesis", "cma"])
+@pytest.mark.parametrize("name", ["thesis", "cma", "thesis-basic", "pgpe"])
 def test_checkpointing_after_every_iteration_changes_nothing(name: str) -> None:
     uninterrupted = new_run(name).run(bowl_evaluate)
     run = new_run(name)
@@ -114,7 +114,7 @@ print(json.dumps({"history": [progress_dict(p) for p in r.history], "best_theta"
 """
 
 
-@pytest.mark.parametrize("name", ["thesis", "cma"])
+@pytest.mark.parametrize("name", ["thesis", "cma", "thesis-basic", "pgpe"])
 def test_another_process_resumes_the_bytes(name: str) -> None:
     from placectl.search.job import progress_dict
 
@@ -135,7 +135,9 @@ def test_another_process_resumes_the_bytes(name: str) -> None:
     assert child["best_theta"] == uninterrupted.best_theta.tolist()
 
 
-@pytest.mark.parametrize(("name", "budget", "k"), [("thesis", 9, 2), ("cma", 13, 1)])
+@pytest.mark.parametrize(
+    ("name", "budget", "k"), [("thesis", 9, 2), ("cma", 13, 1), ("thesis-basic", 7, 1), ("pgpe", 13, 2)]
+)
 def test_the_placement_search_resumes_exactly(name: str, budget: int, k: int) -> None:
     """The real problem: the partial demonstration (switches off), local rollouts, as run_job runs it."""
     from placectl.dmp.pipeline import encode_demo

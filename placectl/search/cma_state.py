@@ -12,12 +12,13 @@ source and checked by tests/test_checkpoint_cma.py: every numeric attribute a ru
 CSA (dimension below 300) and TPA (300 and more) step-size control.
 
 A value is a two-element list ``[tag, payload]``: the tag one of :data:`TAGS` (Python and numpy
-scalars, None, an array, a list of values, a range: cma keeps which injected samples are mirrors as one), so a scalar keeps its exact type (cma's ``sigma`` starts a
-float and becomes a numpy float64). Arrays are float64 except :data:`INT_ARRAYS`; vectors and matrices
-of the search's dimension have their shape checked (:data:`VECTORS`, :data:`MATRICES`). A matrix in
-Fortran order (the sampler's B, as ``eigh`` returns it) is written transposed under the tag "farray" and
-read back in Fortran order: the memory layout changes how BLAS rounds a product, so a C-ordered copy
-would continue with other numbers after an iteration or two.
+scalars, None, an array, a list of values, a range: cma keeps which injected samples are mirrors as
+one), so a scalar keeps its exact type (cma's ``sigma`` starts a float and becomes a numpy float64).
+Arrays are float64 except :data:`INT_ARRAYS`; vectors and matrices of the search's dimension have their
+shape checked (:data:`VECTORS`, :data:`MATRICES`). A matrix in Fortran order (the sampler's B, as
+``eigh`` returns it) is written transposed under the tag "farray" and read back in Fortran order: the
+memory layout changes how BLAS rounds a product, so a C-ordered copy would go on with other numbers
+after an iteration or two.
 """
 
 from __future__ import annotations

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from placectl.frozen import shape_text
 from placectl.search.checkpoint import CheckpointError
 
 DTYPES = ("float64", "int64", "bool")
@@ -65,8 +66,8 @@ def unpack_array(value: object, where: str, dtype: str, shape: Shape | None = No
             f"checkpoint field {where} has {len(data)} bytes; shape {dims} of {dtype} needs {size_bytes}"
         )
     if shape is not None and (len(shape) != len(dims) or any(e is not None and e != n for e, n in zip(shape, dims))):
-        want = "(" + ", ".join("any" if e is None else str(e) for e in shape) + ")"
-        raise CheckpointError(f"checkpoint field {where} must have shape {want}, got {tuple(dims)}")
+        want = shape_text(tuple("any" if e is None else e for e in shape))
+        raise CheckpointError(f"checkpoint field {where} must have shape {want}, got {shape_text(tuple(dims))}")
     arr = np.frombuffer(data, dtype=np.dtype(dtype).newbyteorder("<")).reshape(dims)
     return arr.astype(np.dtype(dtype), copy=True)
 
