@@ -133,7 +133,8 @@ def test_forged_fields_of_the_wrong_type_dtype_or_shape_are_refused() -> None:
     refused(put("extra", {}), r"checkpoint has unknown field\(s\) extra")
     refused(put("run.rng.state", b"\x01" * 15), "run.rng.state must be 16 bytes")
     refused(put("run.optimizer.popsize", 1), "popsize 1")
-    refused(put("run.optimizer.es..mean", ["array", pack_array(np.zeros(5))]), r"cma.mean must have shape \(12,\)")
+    short_mean = ["array", pack_array(np.zeros(5))]
+    refused(put("run.optimizer.es..mean", short_mean), r"run.optimizer.es.mean must have shape \(12,\)")
     refused(put("run.optimizer.es..mean", ["array", pack_array(np.zeros(d, np.int64), "int64")]), "float64 array")
     refused(put("run.optimizer.es..mean", ["array", object_array]), "dtype 'object'")
     refused(put("run.optimizer.es..sigma", ["pyobject", "os.system"]), "tag of none, bool")

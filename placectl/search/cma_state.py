@@ -177,14 +177,14 @@ def _value(v: object) -> list:
     raise TypeError(f"a CMA-ES attribute of type {type(v).__name__} cannot be checkpointed")
 
 
-def _from_value(value: object, where: str, dim: int) -> object:
+def _from_value(value: object, where: str, key: str, dim: int) -> object:
+    """The value of attribute ``key`` (dotted path from the strategy) checkpointed at ``where``."""
     if not (isinstance(value, list) and len(value) == 2 and value[0] in TAGS):
         raise CheckpointError(f"checkpoint field {where} must be [tag, value] with a tag of {', '.join(TAGS)}")
     tag, v = value
     scalar = {"bool": bool, "np.bool": bool, "int": int, "np.int64": int, "float": float, "np.float64": float}
     if tag in scalar and type(v) is not scalar[tag]:
         raise CheckpointError(f"checkpoint field {where} is tagged {tag} but holds a {type(v).__name__}")
-    key = where.split(".", 1)[1]  # the path without "cma."
     if tag == "none":
         if v is not None:
             raise CheckpointError(f"checkpoint field {where} is tagged none but holds a value")
@@ -200,7 +200,7 @@ def _from_value(value: object, where: str, dim: int) -> object:
     if tag == "list":
         if not isinstance(v, list) or len(v) > MAX_LIST:
             raise CheckpointError(f"checkpoint field {where} must be a list of at most {MAX_LIST} values")
-        return [_from_value(x, f"{where}[{i}]", dim) for i, x in enumerate(v)]
+        return [_from_value(x, f"{where}[{i}]", f"{key}[]", dim) for i, x in enumerate(v)]
     return {"np.bool": np.bool_, "np.int64": np.int64, "np.float64": np.float64}.get(tag, lambda x: x)(v)
 
 
@@ -261,7 +261,8 @@ def cma_from_doc(f: Fields, layout):
         part, saved = _part(es, path), states.fields(path)
         for name in names:
             if saved.has(name):
-                setattr(part, name, _from_value(saved.raw(name), f"cma.{path + '.' if path else ''}{name}", n))
+                key = f"{path}.{name}" if path else name
+                setattr(part, name, _from_value(saved.raw(name), f"{states.where}.{key}", key, n))
             elif name in vars(part):
                 delattr(part, name)
         saved.done()
