@@ -47,8 +47,8 @@ thesis's PGPE on all parameters).
 The gateway's cost: a JobStore (services/gateway/store.py: SQLite, WAL, synchronous=FULL) in a fresh
 file under --store-dir (default: the system's temp dir; the file system is printed): one job submitted
 and claimed, then --store-iterations iterations of what the learner sends after each iteration, a
-checkpoint of the real size (the example job's LearnRun and Problem pickled by learner.checkpoint.dumps
-after its default 300-rollout budget) and a progress report: iterations per second the store can record.
+checkpoint of the real size (the example job's LearnRun and Problem as learner.job_state.checkpoint_bytes
+writes them after its default 300-rollout budget) and a progress report: iterations per second the store can record.
 
 Also printed: the router's and the queryable processes' resident memory (VmRSS) for each N.
 
@@ -485,8 +485,8 @@ def learner_section(spec, problem, reply_models) -> dict:
 
     import numpy as np
 
+    from placectl.learner.job_state import JobState, checkpoint_bytes
     from placectl.schemas.convert_sim import result_from_model
-    from placectl.search.checkpoint import dumps
     from placectl.search.job import new_run
 
     base = dataclasses.replace(result_from_model(reply_models[0]), placed=False)
@@ -522,7 +522,7 @@ def learner_section(spec, problem, reply_models) -> dict:
                 t = time.perf_counter()
                 run.step(evaluate)
                 steps.append(time.perf_counter() - t - spent[0])
-        ckpt = dumps({"format": 1, "job_id": "job-bench", "run": run, "problem": problem}, None)
+        ckpt = checkpoint_bytes("job-bench", JobState(problem, run, None), None)
         out[name] = {
             "iterations": run.iteration,
             "rollouts": run.rollouts,
