@@ -141,6 +141,10 @@ def test_forged_fields_of_the_wrong_type_dtype_or_shape_are_refused() -> None:
     refused(put("run.optimizer.es..sigma", ["np.float64", "1.0"]), "tagged np.float64 but holds a str")
     refused(put("run.optimizer.es.opts", {"randn": ["list", []]}), r"unknown field\(s\) opts")
     refused(put("run.optimizer.kind", "CMAEvolutionStrategy"), "expected one of thesis, pgpe, cma")
+    deep = ["list", [["list", [["float", 1.0]]]]]
+    for _ in range(400):  # nested deeply (msgpack packs up to 511 levels): refused at the second level
+        deep = ["list", [deep]]
+    refused(put("run.optimizer.es..pop", deep), "none of them a list")
 
     def drop(doc: dict) -> None:
         del doc["run"]["wall_s"]

@@ -90,7 +90,7 @@ def loads(data: bytes, key: bytes | None = None) -> dict:
     try:
         doc = msgpack.unpackb(body, raw=False, strict_map_key=True, use_list=True, ext_hook=_no_extension)
     except (ValueError, TypeError, msgpack.ExtraData, msgpack.FormatError, msgpack.StackError) as err:
-        raise CheckpointError(f"checkpoint body is not msgpack: {type(err).__name__}: {err}") from None
+        raise CheckpointError(f"checkpoint body is not msgpack: {type(err).__name__} {err}".rstrip()) from None
     if not isinstance(doc, dict):
         raise CheckpointError(f"checkpoint body must be a map, got {type(doc).__name__}")
     return doc

@@ -198,8 +198,10 @@ def _from_value(value: object, where: str, key: str, dim: int) -> object:
             raise CheckpointError(f"checkpoint field {where} must be a range: three integers, the step not 0")
         return range(*v)
     if tag == "list":
-        if not isinstance(v, list) or len(v) > MAX_LIST:
-            raise CheckpointError(f"checkpoint field {where} must be a list of at most {MAX_LIST} values")
+        if not isinstance(v, list) or len(v) > MAX_LIST or key.endswith("[]"):
+            raise CheckpointError(
+                f"checkpoint field {where} must be a list of at most {MAX_LIST} values (none of them a list)"
+            )
         return [_from_value(x, f"{where}[{i}]", f"{key}[]", dim) for i, x in enumerate(v)]
     return {"np.bool": np.bool_, "np.int64": np.int64, "np.float64": np.float64}.get(tag, lambda x: x)(v)
 

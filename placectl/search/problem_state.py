@@ -4,9 +4,10 @@
 problem's wire form (schemas/problem.py, ``model_dump(mode="python")``: typed arrays as raw bytes),
 validated on the way back by the same pydantic model and converters (schemas/convert_problem.py,
 convert_dmp.py, convert_scene.py) that check a problem coming from the wire, so the restored Problem
-equals the saved one bit for bit (its rollout problem has the same digest). Chosen over preparing the
-Problem again from the job's demonstration, which would need the encoder service (another round trip,
-and a job could not resume while no encoder answers).
+equals the saved one bit for bit (its rollout problem has the same digest); a rollout problem that is not
+in the canonical form this module writes (an array of another dtype, say float32 where it writes float64)
+is refused. Chosen over preparing the Problem again from the job's demonstration, which would need the
+encoder service (another round trip, and a job could not resume while no encoder answers).
 
 The wire does not carry the robot's simulation options: a Problem whose scene has others cannot be
 checkpointed (ValueError; ``prepare`` never makes one).
@@ -14,6 +15,7 @@ checkpointed (ValueError; ``prepare`` never makes one).
 
 from __future__ import annotations
 
+import msgpack
 from pydantic import ValidationError
 
 from placectl.errors import PlaceError
@@ -55,4 +57,14 @@ def problem_from_doc(f: Fields) -> Problem:
     size = ParamLayout.of(rollout.sequence).size
     spread = f.array("spread", shape=(size,), optional=True)
     f.done()
-    return Problem(**{name: getattr(rollout, name) for name in SHARED}, spread=spread)
+    problem = Problem(**{name: getattr(rollout, name) for name in SHARED}, spread=spread)
+    if _packed(problem_to_doc(problem)["rollout"]) != _packed(f.raw("rollout")):
+        raise CheckpointError(
+            f"checkpoint field {f.path('rollout')} is not the canonical form of a problem "
+            "(an array of another dtype, a value the wire model would write otherwise)"
+        )
+    return problem
+
+
+def _packed(value: object) -> bytes:
+    return msgpack.packb(value, use_bin_type=True)
