@@ -244,10 +244,10 @@ def cma_from_doc(f: Fields, layout):
     d = layout.size
     theta0, active, scale = f.array("theta0", shape=(d,)), f.array("active", "bool", (d,)), f.array("scale", shape=(d,))
     popsize, seed, sigma0 = f.int("popsize"), f.int("seed"), f.float("sigma0")
-    if not (2 <= popsize <= 10_000 and 0 <= seed < 2**32 and 0.0 < sigma0 < 1e6 and active.any()):
+    if not (2 <= popsize <= 10_000 and 0 <= seed <= 2**63 and 0.0 < sigma0 < 1e6 and active.any()):
         raise CheckpointError(
             f"checkpoint CMA-ES has popsize {popsize}, seed {seed}, sigma0 {sigma0}, {int(active.sum())} active "
-            "parameters: expected popsize 2-10000, seed 0-2**32-1, sigma0 in (0, 1e6), at least one active"
+            "parameters: expected popsize 2-10000, seed 0-2**63, sigma0 in (0, 1e6), at least one active"
         )
     opt = CmaEs(layout, theta0, popsize=popsize, seed=seed, sigma0=sigma0, active=active, scale=scale)
     n = int(active.sum())
