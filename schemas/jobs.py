@@ -265,6 +265,7 @@ GATEWAY_OPS: dict[str, tuple[type[Message], type[Message]]] = {
     "progress": (ProgressRequest, JobAck),
     "checkpoint": (CheckpointRequest, JobAck),
     "finish": (FinishRequest, JobAck),
+    "job_events": (EventsRequest, EventsReply),  # a learner's read of its job's events (gateway_link.py)
 }
 """operation (the last chunk of its key) -> (request, reply) message classes."""
 

@@ -430,7 +430,10 @@ def test_worker_user_may_do_nothing_else(deployment: Deployment, worker: str) ->
             q.drop()
 
         # A stand-in gateway (user gateway) serves two operations; the worker user impersonates a third.
-        entities += [gateway.declare_queryable(key, answer) for key in ("place/gateway/claim", "place/gateway/*/list")]
+        entities += [
+            gateway.declare_queryable(key, answer)
+            for key in ("place/gateway/claim", "place/gateway/job_events", "place/gateway/*/list")
+        ]
         entities.append(impostor.declare_queryable("place/gateway/finish", answer))
         entities.append(impostor.declare_queryable("place/encoder/encode", answer))
         received: list[bytes] = []
@@ -446,6 +449,7 @@ def test_worker_user_may_do_nothing_else(deployment: Deployment, worker: str) ->
             lambda: replies(learner, "place/gateway/claim") == ["place/gateway/claim"], "the learner's claim answered"
         )
         assert replies(operator, "place/gateway/operator/list") == ["place/gateway/operator/list"]
+        assert replies(learner, "place/gateway/job_events") == ["place/gateway/job_events"], "its job's events"
         wait_until(
             lambda: (gateway.put("place/job/ops/x/progress", b"from-gateway"), received)[1] != [],
             "the gateway's progress",

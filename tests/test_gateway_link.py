@@ -57,7 +57,7 @@ class FakeGateway:
     def finish_job(self, session, job_id, learner_id, state, result=b"", summary=None, error=None):
         return self._store("finish", "finished", {"state": state})
 
-    def job_events(self, session, job_id, from_seq=0, max_events=1000, timeout_s=5.0):
+    def learner_job_events(self, session, job_id, from_seq=0, max_events=1000, timeout_s=5.0):
         self.calls.append("events")
         events = self.events[from_seq : from_seq + max_events]
         return EventsReply(job_id=job_id, events=events, next_seq=len(self.events), state=self.state)
@@ -169,7 +169,7 @@ def test_a_refusal_of_a_cancelled_job_is_a_cancel_and_of_a_taken_one_a_lost_leas
 
 def test_a_cancel_cannot_be_told_when_the_gateway_does_not_answer() -> None:
     class Unreachable(FakeGateway):
-        def job_events(self, *args, **kwargs):
+        def learner_job_events(self, *args, **kwargs):
             raise UnavailableError("away")
 
     assert link_to(Unreachable()).is_cancelled(JOB) is False

@@ -209,6 +209,16 @@ def claim_job(
     return call(session, "claim", _request("claim", learner_id=learner_id, lease_s=lease_s), timeout_s).job  # type: ignore[attr-defined]
 
 
+def learner_job_events(
+    session: zenoh.Session, job_id: str, from_seq: int = 0, max_events: int = 1000, timeout_s: float = DEFAULT_TIMEOUT_S
+) -> EventsReply:
+    """A learner's read of a job's events numbered ``from_seq`` and up, on the learners' key
+    ``place/gateway/job_events`` (the production router lets learners ask only the learner operations)."""
+    validate_id(job_id, what="job id")
+    req = _request("job_events", job_id=job_id, from_seq=from_seq, max_events=max_events)
+    return call(session, "job_events", req, timeout_s)  # type: ignore[return-value]
+
+
 def renew_lease(
     session: zenoh.Session,
     job_id: str,

@@ -144,7 +144,7 @@ def run_op(op: str, req, store: JobStore, settings: GatewaySettings, user: str |
         return store.get(req.job_id)
     if op == "cancel":
         return store.cancel(req.job_id)
-    if op == "events":
+    if op in ("events", "job_events"):  # job_events: a learner's, of the job it holds or held (no user)
         return store.events(req.job_id, req.from_seq, req.max_events)
     if op == "result":
         return store.result(req.job_id)

@@ -114,7 +114,7 @@ class GatewayLink:
         event ``after_seq`` (None: from the claim on), or None if there is none."""
         seq, ours = (0, False) if after_seq is None else (after_seq + 1, True)
         while True:
-            reply = self.ops.job_events(self.session, job_id, seq, timeout_s=CALL_TIMEOUT_S)
+            reply = self.ops.learner_job_events(self.session, job_id, seq, timeout_s=CALL_TIMEOUT_S)
             for e in reply.events:
                 if e.kind == "claimed":  # this claim's start, or another's (then nothing later is ours)
                     ours = e.data.get("learner_id") == self.learner_id and e.data.get("claims") == claims
@@ -128,7 +128,7 @@ class GatewayLink:
         """Whether the job is cancelled, from the state field of the gateway's events reply (False if it
         cannot say: the refusal then counts as a lost lease)."""
         try:
-            reply = self.ops.job_events(self.session, job_id, MAX_INT, max_events=1, timeout_s=CALL_TIMEOUT_S)
+            reply = self.ops.learner_job_events(self.session, job_id, MAX_INT, max_events=1, timeout_s=CALL_TIMEOUT_S)
         except PlaceError:
             return False
         return reply.state is JobState.CANCELLED
