@@ -231,8 +231,9 @@ def test_a_service_sigkilled_during_a_job_is_restarted_and_the_job_ends_as_an_un
     said = f"{name} (PID {victim['pid']}) exited (SIGKILL); restart {back['restarts']} in 0.5 s"
     assert said in up.err(), up.err()
     assert f"{name} restarted (restart {back['restarts']}, PID {back['pid']})" in up.err()
-    log = Path(back["log"]).read_text()
     ready = READY_LINE[victim["kind"]]
+    # the restarted service writes its ready line on its own time (up's readiness is its token or port)
+    log = wait_until(lambda: (text := Path(back["log"]).read_text()).count(ready) >= 2 and text, "its ready line", 10)
     assert log.count(f"placectl up: {said}") == 1 and log.count(ready) == 2, log  # both runs, one log
     assert log.index(ready) < log.index(said) < log.rindex(ready), log
     others = {n: (s["pid"], s["restarts"]) for n, s in up.state().items() if n != name}
@@ -300,9 +301,9 @@ def test_a_service_that_keeps_dying_is_given_up_on_and_workers_and_status_say_so
         session = connect_session([up.endpoint])
         try:
             job_id = gw.submit_job(session, DEMO, client="t-stuck", filename="demo_partial.csv", options=OPTIONS).job_id
-            status = up.cli("status", job_id)
+            status = up.cli("status", job_id, "--user", "t-stuck")  # the job is user t-stuck's
             assert status.returncode == 0 and down[0] in status.stdout.splitlines(), status.stdout
-            as_json = up.cli("status", job_id, "--json")
+            as_json = up.cli("status", job_id, "--json", "--user", "t-stuck")
             assert as_json.returncode == 0 and json.loads(as_json.stdout)["job"]["job_id"] == job_id
             assert down[0] in as_json.stderr.splitlines(), as_json.stderr  # data on stdout, the note on stderr
         finally:
