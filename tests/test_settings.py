@@ -128,7 +128,7 @@ def test_every_service_keeps_its_documented_names() -> None:
             "max_demo_bytes": "PLACE_MAX_DEMO_BYTES",
             "max_scene_bytes": "PLACE_MAX_SCENE_BYTES",
             "max_jobs_per_client": "PLACE_MAX_JOBS_PER_CLIENT",
-            **{f: f"PLACE_GATEWAY_{f.upper()}" for f in ("lease_s", "max_queued", "max_queued_submits")},
+            **{f: f"PLACE_GATEWAY_{f.upper()}" for f in ("lease_s", "max_claims", "max_queued", "max_queued_submits")},
             **{f: f"PLACE_GATEWAY_{f.upper()}" for f in ("max_budget", "max_iterations", "max_wall_s", "max_worlds")},
         },
     }

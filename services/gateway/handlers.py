@@ -130,7 +130,7 @@ def run_op(op: str, req, store: JobStore, settings: GatewaySettings) -> BaseMode
     if op == "result":
         return store.result(req.job_id)
     if op == "claim":
-        return ClaimReply(job=store.claim(req.learner_id, lease_s))
+        return ClaimReply(job=store.claim(req.learner_id, lease_s, max_claims=settings.max_claims))
     if op == "renew":
         return store.renew(req.job_id, req.learner_id, lease_s)
     if op == "progress":

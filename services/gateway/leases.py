@@ -39,6 +39,8 @@ from placectl.schemas.jobs import (
 from placectl.schemas.keys import validate_id
 
 FINISH_STATES = (JobState.PLACED, JobState.NOT_PLACED, JobState.FAILED)
+DEFAULT_MAX_CLAIMS = 3
+MAX_MAX_CLAIMS = 1000
 _CLAIMABLE = "(state = 'queued' OR (state = 'running' AND lease_expires_at < :now))"
 CLAIM_SQL = f"""
 UPDATE jobs SET state = 'running', previous_holder = claimed_by, claimed_by = :learner,
@@ -51,6 +53,15 @@ UPDATE jobs SET state = 'queued', previous_holder = claimed_by, claimed_by = NUL
     updated_at = :now
 WHERE state = 'running' AND lease_expires_at < :now
 RETURNING job_id, previous_holder
+"""
+STALE_CLAIMS_SQL = """
+SELECT COUNT(*) FROM events WHERE job_id = :job AND kind = 'claimed' AND seq > COALESCE(
+    (SELECT MAX(seq) FROM events WHERE job_id = :job AND kind = 'checkpoint'), -1)
+"""
+POISON_SQL = """
+UPDATE jobs SET state = 'failed', claimed_by = NULL, lease_expires_at = NULL, error = :error, summary = :summary,
+    updated_at = :now
+WHERE job_id = :job
 """
 # progress field -> (jobs column, accepted types): the summary a listing shows
 SUMMARY_FIELDS = {
@@ -90,18 +101,29 @@ def summary_updates(data: dict) -> dict[str, object]:
 class LeaseOps(StoreConnection):
     """Claim, renew, progress, checkpoint, finish, requeue_expired (see the module docstring)."""
 
-    def claim(self, learner_id: str, lease_s: float) -> ClaimedJob | None:
-        """Hand the oldest claimable job to ``learner_id`` for ``lease_s``; None when there is none."""
+    def claim(self, learner_id: str, lease_s: float, max_claims: int = DEFAULT_MAX_CLAIMS) -> ClaimedJob | None:
+        """Hand the oldest claimable job to ``learner_id`` for ``lease_s``; None when there is none. A job
+        already claimed ``max_claims`` times since its last checkpoint fails instead (:meth:`_fail_poison`)
+        and the next one is taken."""
         validate_id(learner_id, what="learner id")
         lease_s = check_lease(lease_s)
+        if not (isinstance(max_claims, int) and 1 <= max_claims <= MAX_MAX_CLAIMS):
+            raise InputError(f"max_claims {max_claims!r}: expected an integer from 1 to {MAX_MAX_CLAIMS}")
         with self.transaction() as conn:
             now = self.now()
-            got = conn.execute(CLAIM_SQL, {"learner": learner_id, "expires": now + lease_s, "now": now}).fetchone()
-            if got is None:
-                return None
-            job_id = got["job_id"]
-            if got["previous_holder"] is not None:
-                self.append_event(job_id, "requeued", {"learner_id": got["previous_holder"], "reason": "lease expired"})
+            while True:
+                got = conn.execute(CLAIM_SQL, {"learner": learner_id, "expires": now + lease_s, "now": now}).fetchone()
+                if got is None:
+                    return None
+                job_id = got["job_id"]
+                if got["previous_holder"] is not None:
+                    self.append_event(
+                        job_id, "requeued", {"learner_id": got["previous_holder"], "reason": "lease expired"}
+                    )
+                stale = conn.execute(STALE_CLAIMS_SQL, {"job": job_id}).fetchone()[0]
+                if stale < max_claims:
+                    break
+                self._fail_poison(job_id, got["claims"], stale + 1, max_claims)
             blobs = conn.execute("SELECT demo, checkpoint FROM job_blobs WHERE job_id = ?", (job_id,)).fetchone()
             more_demos = self.more_demos(job_id)
             self.append_event(
@@ -125,6 +147,17 @@ class LeaseOps(StoreConnection):
             lease_s=lease_s,
             claims=got["claims"],
         )
+
+    def _fail_poison(self, job_id: str, claims: int, stale: int, max_claims: int) -> None:
+        """Inside the claim's transaction: fail a job claimed ``stale`` times without progress (event "finished")."""
+        error = (
+            f"claimed {stale} times by learners that did not report progress (PLACE_GATEWAY_MAX_CLAIMS={max_claims})"
+        )
+        summary = {"claims": claims, "claims_without_progress": stale, "max_claims": max_claims}
+        self._conn.execute(
+            POISON_SQL, {"job": job_id, "error": error, "summary": json.dumps(summary), "now": self.now()}
+        )
+        self.append_event(job_id, "finished", {**summary, "state": JobState.FAILED.value, "error": error})
 
     def more_demos(self, job_id: str) -> list[DemoFile]:
         """A job's further demonstrations, in the order submitted (empty for a job of one)."""

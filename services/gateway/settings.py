@@ -12,6 +12,7 @@ from typing import ClassVar
 
 from pydantic import Field
 
+from placectl.gateway.leases import DEFAULT_MAX_CLAIMS, MAX_MAX_CLAIMS
 from placectl.gateway.store import DEFAULT_MAX_JOBS_PER_CLIENT, StoreLimits
 from placectl.scenes.bundle import DEFAULT_MAX_SCENE_BYTES
 from placectl.schemas.jobs import MAX_BUDGET, MAX_ITERATIONS, MAX_LEASE_S, MAX_WALL_S, MAX_WORLDS
@@ -46,6 +47,12 @@ class GatewaySettings(ZenohClientSettings):
     )
     lease_s: float = Field(
         default=DEFAULT_LEASE_S, gt=0, le=MAX_LEASE_S, description="a learner's lease unless it asks for another [s]"
+    )
+    max_claims: int = Field(
+        default=DEFAULT_MAX_CLAIMS,
+        ge=1,
+        le=MAX_MAX_CLAIMS,
+        description="claims of a job without progress (a checkpoint) before it fails as a poison job",
     )
     max_queued: int = Field(
         default=256, ge=1, le=100_000, description="requests waiting for the store; more are refused"
