@@ -78,14 +78,9 @@ class DispatchCore(DispatchLedger):
         firsts = itertools.accumulate(counts, initial=0)
         items = [Item(job_id, iteration, first, count) for first, count in zip(firsts, counts)]
         self._pending, self._results, self._left = deque(items), [None] * n_samples, len(items)
+        self._isolated, self._tries = deque(), {}
         self._wait.reset()
         return self.handle(Tick(), now_s)
-
-    def abandon(self) -> None:
-        """Give the generation up (its later answers are stale); nothing if none is being evaluated."""
-        self._gen = 0
-        self._pending, self._resend = deque(), deque()
-        self._wait.reset()
 
     def handle(self, event: Event, now_s: float) -> list[Action]:
         """What to do after ``event`` at ``now_s``. Raises UnavailableError (no worker for too long, an item
@@ -125,15 +120,15 @@ class DispatchCore(DispatchLedger):
         for req in list(self._requests.values()):
             if self._hoped_for(req) and now_s >= req.deadline:
                 self._stats.timeouts += 1
-                self._workers[req.worker_id].suspect = True
-                why = f"gave no answer within {self.rules.request_timeout_s:g} s (hung or too slow)"
-                self._fail(req, f"worker {req.worker_id} {why}", now_s)
+                worker = self._workers[req.worker_id]
+                worker.suspect = worker.hung = True
+                why = f"gave no answer within {req.deadline - req.sent_s:g} s (hung or too slow)"
+                self._fail(req, f"worker {req.worker_id} {why}", now_s, struck=True)
         self._send(now_s)
         if self.active:
             alive = sum(w.alive for w in self._workers.values())
-            said = self._wait.update(
-                bool(self._pending) and not self._usable(now_s), now_s, alive, len(self._pending), self._iteration
-            )
+            waiting = len(self._pending) + len(self._isolated)
+            said = self._wait.update(bool(waiting) and not self._usable(now_s), now_s, alive, waiting, self._iteration)
             self._stats.waits += sum(isinstance(a, Waiting) for a in said)
             self._out += said
 
@@ -147,10 +142,20 @@ class DispatchCore(DispatchLedger):
                 self._request(item, worker, now_s, with_problem=True)
             else:
                 self._pending.appendleft(item)
+        for item in list(self._isolated):  # suspected poison samples: alone on an idle worker, first
+            if item.done or item.children is not None:
+                self._isolated.remove(item)
+            elif (worker := self._idle_for(item, now_s)) is not None:
+                self._isolated.remove(item)
+                item.attempts += 1
+                self._stats.redispatched += 1
+                self._request(
+                    item, worker, now_s, with_problem=bool(self._digest) and self._digest not in worker.problems
+                )
         free = self._free(now_s) if self._pending else []
         while self._pending and free:
             item = self._pending.popleft()
-            if item.done:
+            if item.done or item.children is not None:
                 continue
             worker = self._workers[heapq.heappop(free)[-1]]
             item.attempts += 1
@@ -170,7 +175,7 @@ class DispatchCore(DispatchLedger):
     def _token(self, worker_id: str, alive: bool) -> None:
         worker = self._worker(worker_id)
         if alive and not worker.alive:
-            worker.alive, worker.failures, worker.rest_until, worker.suspect = True, 0, 0.0, False
+            worker.alive, worker.failures, worker.rest_until, worker.suspect, worker.hung = True, 0, 0.0, False, False
             worker.problems.clear()  # a worker that comes back (a restart?) holds no problem
         elif not alive:
             worker.alive = False
@@ -178,7 +183,7 @@ class DispatchCore(DispatchLedger):
             for rid in list(worker.open):  # its queries will close with no reply: do not wait for that
                 req = self._requests.get(rid)
                 if req is not None and req.gen == self._gen and not req.requeued and not req.item.done:
-                    self._requeue(req, f"worker {worker_id} went away (its liveliness token is gone)")
+                    self._strike(req, f"worker {worker_id} went away (its liveliness token is gone)")
 
     def _closed(self, rid: int, now_s: float) -> None:
         req = self._requests.pop(rid, None)
@@ -190,7 +195,7 @@ class DispatchCore(DispatchLedger):
             worker.suspect = False
         if not req.answered:
             self._stats.no_reply += 1
-            self._fail(req, f"worker {req.worker_id} closed the query with no reply (gone?)", now_s)
+            self._fail(req, f"worker {req.worker_id} closed the query with no reply (gone?)", now_s, struck=True)
 
     def _replied(self, event: Replied, now_s: float) -> None:
         req = self._requests.get(event.rid)
@@ -204,6 +209,7 @@ class DispatchCore(DispatchLedger):
             why = f"did not answer within {self.rules.query_timeout_s:g} s (zenoh timeout)"
             self._fail(req, f"worker {req.worker_id} {why}", now_s)
             return
+        self._worker(req.worker_id).hung = False  # it answered: alive, not hung
         if event.kind is ReplyKind.ERROR:
             code, text = error_of(event.payload, self.rules.max_reply_bytes)
             if code is WireCode.NEEDS_PROBLEM and not req.with_problem:
@@ -221,18 +227,15 @@ class DispatchCore(DispatchLedger):
             return
         worker = self._worker(req.worker_id)
         worker.failures, worker.suspect = 0, False
-        if item.done:  # e.g. a timed-out worker's late answer: the item was taken from another
+        if all(leaf.done for leaf in self._leaves(item)):  # e.g. a timed-out worker's late answer: taken elsewhere
             self._stats.duplicates += 1
             return
         if req.gen != self._gen:  # its generation was given up (an error, an abort)
             self._stats.stale += 1
             return
-        item.done = req.requeued = True
-        self._results[item.first : item.first + item.count] = results
+        req.requeued = True
+        taken = self._accept(item, results)  # a split item's late answer fills its samples not done yet
         self._stats.accepted += 1
-        self._stats.samples += item.count
+        self._stats.samples += item.count if item.children is None else taken
         self._stats.by_worker[req.worker_id] = self._stats.by_worker.get(req.worker_id, 0) + 1
-        self._left -= 1
-        if self._left == 0:
-            self._out.append(Done(tuple(self._results)))
-            self.abandon()
+        self._done_if_complete()

@@ -30,6 +30,7 @@ DEFAULT_REQUEST_TIMEOUT_S = 30.0
 DEFAULT_WAIT_FOR_WORKERS_S: float | None = None  # wait for sim workers as long as it takes
 DEFAULT_WAITING_AFTER_S = 1.0
 DEFAULT_MAX_ATTEMPTS = 10
+DEFAULT_MAX_SAMPLE_TRIES = 3
 DEFAULT_MAX_REPLY_BYTES = 2 * MAX_ARRAY_BYTES  # = placectl.clients.workers.MAX_REPLY_BYTES (which imports zenoh)
 
 
@@ -41,7 +42,11 @@ class AbortedError(PlaceError):
 class DispatchRules:
     """The dispatcher's limits. Times in seconds; ``late_window_s`` None: twice ``request_timeout_s``.
     ``wait_for_workers_s``: give a generation up after this long without a usable worker (None: wait as
-    long as it takes); ``waiting_after_s``: say :class:`Waiting` after this long without one."""
+    long as it takes); ``waiting_after_s``: say :class:`Waiting` after this long without one.
+    ``rollout_timeout_s``: a request's answer is hoped for within this per rollout it waits for on its
+    worker (its own samples and those of the worker's open requests before it), at most
+    ``request_timeout_s`` (None: ``request_timeout_s`` for every request). ``max_sample_tries``: a sample
+    whose worker died or hung this many times is given up (a :class:`FailedSample`)."""
 
     request_timeout_s: float = DEFAULT_REQUEST_TIMEOUT_S
     max_in_flight_per_worker: int = 2
@@ -53,10 +58,14 @@ class DispatchRules:
     late_window_s: float | None = None
     max_attempts: int = DEFAULT_MAX_ATTEMPTS
     max_reply_bytes: int = DEFAULT_MAX_REPLY_BYTES
+    rollout_timeout_s: float | None = None
+    max_sample_tries: int = DEFAULT_MAX_SAMPLE_TRIES
 
     def __post_init__(self) -> None:
         if (
             not self.request_timeout_s > 0
+            or (self.rollout_timeout_s is not None and not self.rollout_timeout_s > 0)
+            or self.max_sample_tries < 1
             or self.max_in_flight_per_worker < 1
             or self.max_failures < 1
             or self.rest_s < 0
@@ -64,7 +73,8 @@ class DispatchRules:
             or (self.wait_for_workers_s is not None and not self.wait_for_workers_s >= 0)
         ):
             raise ValueError(
-                "request_timeout_s > 0, max_in_flight_per_worker >= 1, max_failures >= 1, rest_s >= 0, "
+                "request_timeout_s > 0, rollout_timeout_s > 0 or None, max_sample_tries >= 1, "
+                "max_in_flight_per_worker >= 1, max_failures >= 1, rest_s >= 0, "
                 "waiting_after_s >= 0, wait_for_workers_s >= 0 or None"
             )
         late_s = 2.0 * self.request_timeout_s if self.late_window_s is None else self.late_window_s
@@ -160,8 +170,17 @@ class WorkersBack:
 
 
 @dataclass(frozen=True)
+class FailedSample:
+    """A sample given up: its rollout killed or hung ``len(tries)`` workers (``tries``: what happened each
+    time, worker ids included). Stands in Done's results where its SampleResultModel would be."""
+
+    sample: int
+    tries: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class Done:
-    results: tuple  # SampleResultModel per sample, in sample order
+    results: tuple  # SampleResultModel (or FailedSample) per sample, in sample order
 
 
 Action = Send | Requeued | Rested | Waiting | WorkersBack | Done

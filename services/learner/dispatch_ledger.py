@@ -14,7 +14,7 @@ from collections import deque
 from dataclasses import replace
 
 from placectl.errors import UnavailableError
-from placectl.learner.dispatch_events import Action, DispatchRules, Requeued, Rested
+from placectl.learner.dispatch_events import Action, DispatchRules, Done, FailedSample, Requeued, Rested
 from placectl.learner.dispatch_state import DispatchStats, Item, Request, WorkerState, free_heap, preference
 from placectl.learner.dispatch_wait import WorkerWait
 
@@ -32,6 +32,8 @@ class DispatchLedger:
         self._salt, self._ranks = name, {}
         self._iteration, self._digest = 0, ""
         self._pending: deque[Item] = deque()
+        self._isolated: deque[Item] = deque()  # exclusive single-sample items waiting for an idle worker
+        self._tries: dict[int, list[tuple[str, str]]] = {}  # sample -> (worker id, what happened) per strike
         self._resend: deque[tuple[Item, str]] = deque()  # (item, worker): send it again there with the problem
         self._results: list = []
         self._left = 0
@@ -70,13 +72,28 @@ class DispatchLedger:
         return self._workers[worker_id]
 
     def _usable(self, now_s: float) -> list[WorkerState]:
-        return [w for w in self._workers.values() if w.alive and now_s >= w.rest_until]
+        return [w for w in self._workers.values() if w.alive and not w.hung and now_s >= w.rest_until]
 
     def _free(self, now_s: float) -> list[tuple]:
         """A heap of the workers that may take an item now (dispatch_state.free_heap): least loaded first;
         among equally loaded ones those that were sent the generation's problem first (a job keeps to the
-        workers that hold it, and its problem is sent once to each), then this learner's own order."""
-        return free_heap(self._usable(now_s), self.rules.max_in_flight_per_worker, self._order)
+        workers that hold it, and its problem is sent once to each), then this learner's own order. A worker
+        running an exclusive item takes nothing else."""
+        usable = [w for w in self._usable(now_s) if not self._runs_exclusive(w)]
+        return free_heap(usable, self.rules.max_in_flight_per_worker, self._order)
+
+    def _runs_exclusive(self, worker: WorkerState) -> bool:
+        return any(self._requests[rid].item.exclusive for rid in worker.open if rid in self._requests)
+
+    def _idle_for(self, item: Item, now_s: float) -> WorkerState | None:
+        """The worker that takes an exclusive item now: idle (no open query), not suspect, and not one that
+        was struck on its sample while another alive worker was not (then it waits for that one)."""
+        struck_on = {worker_id for worker_id, _ in self._tries.get(item.first, [])}
+        idle = [w for w in self._usable(now_s) if not w.open and not w.suspect]
+        fresh = [w for w in idle if w.worker_id not in struck_on]
+        if not fresh and any(w.alive and w.worker_id not in struck_on for w in self._workers.values()):
+            return None
+        return min(fresh or idle, key=self._order, default=None)
 
     def _order(self, worker: WorkerState) -> tuple[bool, int]:
         """The tie-break among equally loaded workers: lacks the generation's problem, then preference."""
@@ -89,9 +106,20 @@ class DispatchLedger:
             self._ranks[worker_id] = preference(self._salt, worker_id)
         return self._ranks[worker_id]
 
+    def _timeout_s(self, item: Item, worker: WorkerState) -> float:
+        """How long the answer of ``item`` sent to ``worker`` now may take: rollout_timeout_s per rollout
+        it waits for there (its own and those of the worker's unanswered requests), at most request_timeout_s."""
+        rules = self.rules
+        if rules.rollout_timeout_s is None:
+            return rules.request_timeout_s
+        ahead = sum(r.item.count for rid in worker.open if (r := self._requests.get(rid)) and not r.answered)
+        return min(rules.request_timeout_s, rules.rollout_timeout_s * (ahead + item.count))
+
     def _request(self, item: Item, worker: WorkerState, now_s: float, *, with_problem: bool) -> None:
-        deadline = now_s + self.rules.request_timeout_s
-        req = Request(next(self._rids), self._gen, item, worker.worker_id, deadline, with_problem=with_problem)
+        deadline = now_s + self._timeout_s(item, worker)
+        req = Request(
+            next(self._rids), self._gen, item, worker.worker_id, deadline, with_problem=with_problem, sent_s=now_s
+        )
         self._requests[req.rid] = req
         worker.open.add(req.rid)
         if with_problem:
@@ -122,9 +150,73 @@ class DispatchLedger:
             self._pending.appendleft(item)  # no other request of it is still hoped for
             self._out.append(Requeued(item.first, item.count, why))
 
-    def _fail(self, req: Request, why: str, now_s: float) -> None:
+    def _leaves(self, item: Item) -> list[Item]:
+        """The single items that stand for ``item`` now (itself unless it was split)."""
+        return [item] if item.children is None else [leaf for c in item.children for leaf in self._leaves(c)]
+
+    def _accept(self, item: Item, results: list) -> int:
+        """Take ``results`` (one per sample of ``item``) for its leaves not done yet; how many were taken."""
+        taken = 0
+        for leaf in self._leaves(item):
+            if not leaf.done:
+                leaf.done = True
+                offset = leaf.first - item.first
+                self._results[leaf.first : leaf.first + leaf.count] = results[offset : offset + leaf.count]
+                self._left -= 1
+                taken += 1
+        return taken
+
+    def _strike(self, req: Request, why: str) -> None:
+        """The request's worker died or hung: a try counted for each of its samples not done; re-queue the
+        item as it is after its first strike, else split it into exclusive single-sample items, giving up
+        the samples struck max_sample_tries times (see the module docstring)."""
+        req.requeued = True
+        item = req.item
+        item.last_error = why
+        leaves = [leaf for leaf in self._leaves(item) if not leaf.done]
+        if not leaves:
+            return
+        self._stats.struck += 1
+        samples = [s for leaf in leaves for s in range(leaf.first, leaf.first + leaf.count)]
+        again = item.exclusive or any(self._tries.get(s) for s in samples)
+        for s in samples:
+            self._tries.setdefault(s, []).append((req.worker_id, why))
+        if not again:
+            self._requeue(req, why)
+            return
+        for leaf in leaves:
+            leaf.children = []
+            self._left -= 1
+            for s in range(leaf.first, leaf.first + leaf.count):
+                child = Item(leaf.job_id, leaf.iteration, s, 1, exclusive=True, last_error=why)
+                leaf.children.append(child)
+                if len(self._tries[s]) >= self.rules.max_sample_tries:
+                    child.done = True
+                    self._results[s] = FailedSample(s, tuple(f"{w}: {what}" for w, what in self._tries[s]))
+                    self._stats.failed_samples += 1
+                else:
+                    self._left += 1
+                    self._stats.isolated += 1
+                    self._isolated.append(child)
+                    self._out.append(Requeued(s, 1, why))
+        self._done_if_complete()
+
+    def _done_if_complete(self) -> None:
+        """Done (and the generation over) once every item has its results."""
+        if self.active and self._left == 0:
+            self._out.append(Done(tuple(self._results)))
+            self.abandon()
+
+    def abandon(self) -> None:
+        """Give the generation up (its later answers are stale); nothing if none is being evaluated."""
+        self._gen = 0
+        self._pending, self._resend, self._isolated = deque(), deque(), deque()
+        self._wait.reset()
+
+    def _fail(self, req: Request, why: str, now_s: float, *, struck: bool = False) -> None:
         """A failed request: count it against its worker once (rest it after max_failures in a row) and
-        re-queue its item if it belongs to the generation being evaluated."""
+        re-queue its item if it belongs to the generation being evaluated (``struck``: the worker died or
+        hung on it, :meth:`_strike`)."""
         worker = self._worker(req.worker_id)
         if not req.failed:
             req.failed = True
@@ -134,4 +226,4 @@ class DispatchLedger:
                 self._stats.rests += 1
                 self._out.append(Rested(worker.worker_id, worker.rest_until))
         if not req.requeued and req.gen == self._gen:
-            self._requeue(req, why)
+            (self._strike if struck else self._requeue)(req, why)

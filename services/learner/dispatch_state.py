@@ -32,6 +32,9 @@ class DispatchStats:
     problems_sent: int = 0  # requests that carried their problem (the worker may not have held it)
     needs_problem: int = 0  # needs_problem answers (the worker lacked the problem): re-sent with it, no failure
     waits: int = 0  # times a generation waited for a usable worker (past waiting_after_s)
+    struck: int = 0  # requests whose worker died (token gone, query closed with no reply) or hung past its deadline
+    isolated: int = 0  # samples sent again alone after a second such failure (dispatch_core: poison samples)
+    failed_samples: int = 0  # samples given up after max_sample_tries such failures (a failed result)
     by_worker: dict[str, int] = field(default_factory=dict)  # items taken per worker
 
 
@@ -43,6 +46,7 @@ class WorkerState:
     failures: int = 0  # consecutive
     rest_until: float = 0.0
     suspect: bool = False  # timed out: no new item until its open queries close or it answers
+    hung: bool = False  # timed out: not usable until it answers (any reply of its own) or its token comes back
     problems: set[str] = field(default_factory=set)  # digests of the problems sent to it (it is assumed to hold)
 
 
@@ -55,6 +59,8 @@ class Item:
     attempts: int = 0
     done: bool = False
     last_error: str = ""
+    exclusive: bool = False  # one suspected poison sample: sent only to an idle worker, which then gets nothing else
+    children: list[Item] | None = None  # superseded by these single-sample items (a late answer still fills them)
 
 
 @dataclass
@@ -63,11 +69,12 @@ class Request:
     gen: int
     item: Item
     worker_id: str
-    deadline: float  # request_timeout_s after sending [s, the caller's clock]
+    deadline: float  # when its answer is hoped for by (DispatchLedger._timeout_s after sending) [s, the caller's clock]
     answered: bool = False
     requeued: bool = False  # the item went back to the queue (or was taken): do not re-queue it again
     failed: bool = False  # counted against the worker (once per request)
     with_problem: bool = False  # carries the generation's problem
+    sent_s: float = 0.0  # when it was sent [s, the caller's clock]
 
     def send(self, timeout_s: float) -> Send:
         """The action that sends this request (its query stays open ``timeout_s``)."""
