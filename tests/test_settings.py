@@ -122,6 +122,7 @@ def test_every_service_keeps_its_documented_names() -> None:
             "max_queued": "PLACE_WORKER_MAX_QUEUED",
             "max_problems": "PLACE_MAX_PROBLEMS",
             "max_problem_bytes": "PLACE_MAX_PROBLEM_BYTES",
+            "fault_test": "PLACE_WORKER_FAULT_TEST",
         },
         GatewaySettings: {
             "db": "PLACE_GATEWAY_DB",

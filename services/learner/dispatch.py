@@ -39,6 +39,7 @@ from placectl.learner import dispatch_events as ev
 from placectl.learner.dispatch_core import DispatchCore
 from placectl.learner.dispatch_events import (
     DEFAULT_MAX_ATTEMPTS,
+    DEFAULT_MAX_SAMPLE_TRIES,
     DEFAULT_REQUEST_TIMEOUT_S,
     DEFAULT_WAIT_FOR_WORKERS_S,
     DEFAULT_WAITING_AFTER_S,
@@ -79,6 +80,8 @@ class Dispatcher:
         waiting_after_s: float = DEFAULT_WAITING_AFTER_S,
         late_window_s: float | None = None,
         max_attempts: int = DEFAULT_MAX_ATTEMPTS,
+        rollout_timeout_s: float | None = None,
+        max_sample_tries: int = DEFAULT_MAX_SAMPLE_TRIES,
         clock: Callable[[], float] = time.monotonic,
         name: str = "",
     ) -> None:
@@ -93,6 +96,8 @@ class Dispatcher:
             late_window_s=late_window_s,
             max_attempts=int(max_attempts),
             max_reply_bytes=MAX_REPLY_BYTES,
+            rollout_timeout_s=None if rollout_timeout_s is None else float(rollout_timeout_s),
+            max_sample_tries=int(max_sample_tries),
         )
         self._session, self._clock, self.name = session, clock, name
         self._core = DispatchCore(self.rules, name)  # the learner's id salts the order of equally loaded workers
@@ -160,9 +165,10 @@ class Dispatcher:
         problem_digest: str = "",
         should_abort: Callable[[], bool] | None = None,
         on_wait: WaitHook | None = None,
-    ) -> list[SampleResultModel]:
+    ) -> list[SampleResultModel | ev.FailedSample]:
         """The results of samples 0 .. n_samples - 1 of one generation of the problem ``problem_digest``
-        ("": the requests carry none), in sample order.
+        ("": the requests carry none), in sample order; a FailedSample for a sample given up (its rollout
+        killed or hung ``max_sample_tries`` workers, dispatch_ledger.py).
 
         ``request_factory(first, n, with_problem)`` builds the request of samples first .. first + n - 1
         (called at most once per item and ``with_problem``). Raises UnavailableError when no worker was
@@ -179,7 +185,9 @@ class Dispatcher:
             try:
                 actions = self._core.begin(job_id, iteration, n_samples, self._clock(), problem_digest)
                 while True:
-                    self._execute(actions, request_factory, payloads, on_wait)
+                    done = self._execute(actions, request_factory, payloads, on_wait)
+                    if done is not None:  # a tick's timeout gave the last sample up
+                        return list(done.results)
                     if should_abort is not None and should_abort():
                         why = f"stopped while iteration {iteration} was being simulated"
                         self._core.handle(ev.Abort(why), self._clock())
@@ -219,12 +227,13 @@ class Dispatcher:
         factory: RequestFactory,
         payloads: dict[tuple[int, bool], bytes],
         on_wait: WaitHook | None,
-    ) -> None:
+    ) -> ev.Done | None:
         """Send what the machine asks to send (a send zenoh refuses goes back to it, which may send elsewhere);
-        tell ``on_wait`` of waits for workers."""
-        todo = list(actions)
+        tell ``on_wait`` of waits for workers. The Done among the actions, if any."""
+        todo, done = list(actions), None
         while todo:
             action = todo.pop(0)
+            done = action if isinstance(action, ev.Done) else done
             if isinstance(action, (ev.Waiting, ev.WorkersBack)) and on_wait is not None:
                 waited_s = self._clock() - action.since_s
                 on_wait(time.time() - waited_s if isinstance(action, ev.Waiting) else None)
@@ -243,6 +252,7 @@ class Dispatcher:
                 )
             except Exception as err:  # noqa: BLE001 - zenoh refused to send: that worker's failure, not ours
                 todo.extend(self._core.handle(ev.SendFailed(action.rid, str(err)), self._clock()))
+        return done
 
     def _wait_s(self) -> float:
         """How long to wait for the next event: until the machine's next deadline, at most MAX_WAKE_S."""
@@ -256,7 +266,7 @@ class Dispatcher:
         The machine sends and says Waiting / WorkersBack only from ``begin``, a ``Tick`` and a ``SendFailed``
         (dispatch_core: replies, closes and tokens only free slots and re-queue items, a ``needs_problem``
         answer too: its re-send waits for the next Tick); the Requeued / Rested it returns here are its own
-        bookkeeping, so nothing but Done needs acting on."""
+        bookkeeping, so nothing but Done needs acting on (a Tick may say Done as well: :meth:`_execute`)."""
         try:
             event = self._events.get(timeout=timeout_s) if timeout_s > 0 else self._events.get_nowait()
         except queue.Empty:

@@ -6,9 +6,11 @@ resumes from its checkpoint (job_state.py). Rollouts run on the sim workers (rem
 problem a rollout request cannot carry, in this process. After every iteration its checkpoint and its
 progress are stored (gateway_link.py); at the end the job is finished ``placed`` / ``not_placed`` as
 its best sample did in the search (the loop keeps it: nothing is simulated again), with the result
-document (result_doc.py). An iteration without sim workers waits for them (job_wait.py); when the job's
-wall-time limit passes meanwhile, the job ends with the state of its last checkpoint (the iterations
-before the wait), or fails if there is none.
+document (result_doc.py). A sample the dispatcher gave up (its rollout killed or hung its sim workers:
+failed_rollout.py) is costed as a failed rollout and named in its iteration's progress event
+(``failed_samples``, ``failed_samples_tries``). An iteration without sim workers waits for them
+(job_wait.py); when the job's wall-time limit passes meanwhile, the job ends with the state of its last
+checkpoint (the iterations before the wait), or fails if there is none.
 
 A robust job (search/robust.py) searches through the robust wrapper around that evaluator, numbered from
 the same first iteration, and its best parameters are then replayed in the validation worlds
@@ -25,6 +27,7 @@ import zenoh
 from placectl.clients.encoder import encode_remote
 from placectl.errors import UnavailableError
 from placectl.learner.dispatch import Dispatcher
+from placectl.learner.failed_rollout import failed_fields
 from placectl.learner.gateway_link import ClaimReports, GatewayLink
 from placectl.learner.job_state import JobState, checkpoint_bytes, restore, run_of
 from placectl.learner.job_wait import JobWatch, WallTimeWhileWaiting
@@ -92,7 +95,10 @@ class JobRunner:
             nonlocal done_here, last_checkpoint
             done_here += progress.rollouts - (run.history[-2].rollouts if len(run.history) > 1 else 0)
             per_s = done_here / max(time.monotonic() - started_s, 1e-9)
-            last_checkpoint = self._report(reports, state, progress, where, per_s)
+            failed = inner.take_failed() if isinstance(inner, RemoteEvaluator) else []
+            for f in failed:
+                log(f"job {job_id}: iteration {progress.iteration}: sample {f.sample} given up: {'; '.join(f.tries)}")
+            last_checkpoint = self._report(reports, state, progress, where, per_s, failed_fields(failed))
 
         try:
             if not run.started:
@@ -153,8 +159,11 @@ class JobRunner:
         )
         return final
 
-    def _report(self, reports: ClaimReports, state: JobState, progress: Progress, where: str, per_s: float) -> bytes:
-        """After an iteration: its checkpoint, then its progress event (each stored once); the checkpoint."""
+    def _report(
+        self, reports: ClaimReports, state: JobState, progress: Progress, where: str, per_s: float, more: dict
+    ) -> bytes:
+        """After an iteration: its checkpoint, then its progress event (with ``more``: the samples given up,
+        failed_rollout.failed_fields) (each stored once); the checkpoint."""
         s = self._settings
         data = progress_data(
             progress,
@@ -163,6 +172,7 @@ class JobRunner:
             evaluator=where,
             learner_id=s.learner_id,
             resumed_from=state.resumed_from,
+            **more,
         )
         checkpoint = checkpoint_bytes(reports.lease.job_id, state, s.key_bytes())
         reports.checkpoint(progress.iteration, checkpoint, {k: data[k] for k in ("rollouts", "best_cost", "placed")})

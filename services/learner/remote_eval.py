@@ -22,6 +22,8 @@ import numpy as np
 
 from placectl.errors import OptionError
 from placectl.learner.dispatch import Dispatcher, WaitHook
+from placectl.learner.dispatch_events import FailedSample
+from placectl.learner.failed_rollout import failed_result
 from placectl.schemas.convert_problem import COST_FIELDS, problem_to_model
 from placectl.schemas.convert_sim import result_from_model
 from placectl.schemas.problem import RolloutProblemModel, problem_digest
@@ -106,6 +108,8 @@ class RemoteEvaluator:
     Each call is one generation on the wire, numbered ``first_iteration``, +1, ... (a run resumed after
     iteration k starts at k + 1, so the numbers match the learner's iterations). A sample that changes an
     entry the problem does not learn is sent under the problem that learns everything (another digest).
+    A sample the dispatcher gave up (its rollout killed or hung its workers) gets failed_rollout's result;
+    ``failed`` keeps them (FailedSample, each with its iteration) until :meth:`take_failed`.
     """
 
     def __init__(
@@ -122,6 +126,12 @@ class RemoteEvaluator:
         self.iteration = first_iteration
         self.should_abort, self.on_wait = should_abort, on_wait
         self.rollouts = 0
+        self.failed: list[tuple[int, FailedSample]] = []
+
+    def take_failed(self) -> list[FailedSample]:
+        """The samples given up since the last call (in order)."""
+        failed, self.failed = self.failed, []
+        return [f for _, f in failed]
 
     def __call__(self, weights: np.ndarray, goals: np.ndarray, worlds: np.ndarray | None = None) -> list[SampleResult]:
         models = self.models
@@ -148,7 +158,14 @@ class RemoteEvaluator:
         )
         self.iteration += 1
         self.rollouts += len(results)
-        return [result_from_model(m) for m in results]
+        out = []
+        for m in results:
+            if isinstance(m, FailedSample):
+                self.failed.append((iteration, m))
+                out.append(failed_result(models.core, len(m.tries)))
+            else:
+                out.append(result_from_model(m))
+        return out
 
     def close(self) -> None:
         """The dispatcher belongs to the caller: nothing to do (same interface as local_eval's evaluators)."""

@@ -69,6 +69,7 @@ class LearnerService:
         self.dispatcher = Dispatcher(
             session,
             request_timeout_s=settings.request_timeout_s,
+            rollout_timeout_s=settings.rollout_timeout_s,
             max_in_flight_per_worker=settings.max_in_flight,
             max_failures=settings.max_failures,
             rest_s=settings.rest_s,

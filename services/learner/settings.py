@@ -19,6 +19,7 @@ from placectl.settings_util import default_worker_id
 PROG = "place-learner"
 DESCRIPTION = "Learner: claims jobs from the gateway and runs their policy search on the sim workers."
 DEFAULT_LEASE_S = 30.0
+DEFAULT_ROLLOUT_TIMEOUT_S = 10.0  # ~40x the slowest rollout measured under load (docs/capacity.md, poison samples)
 
 
 class LearnerSettings(ZenohClientSettings):
@@ -43,6 +44,13 @@ class LearnerSettings(ZenohClientSettings):
         gt=0,
         le=3600,
         description="a rollout request without an answer this long goes to another worker [s]",
+    )
+    rollout_timeout_s: float = Field(
+        default=DEFAULT_ROLLOUT_TIMEOUT_S,
+        gt=0,
+        le=3600,
+        description="a rollout's wall limit on a sim worker: a request waiting for N rollouts there gets N times this "
+        "(at most request_timeout_s); a sample whose worker hangs past it or dies on it 3 times is given up [s]",
     )
     max_in_flight: int = Field(default=2, ge=1, le=16, description="rollout requests in flight per worker")
     max_failures: int = Field(default=3, ge=1, le=100, description="consecutive failures that rest a worker")

@@ -49,6 +49,7 @@ from placectl.sim.rollout import Simulator
 from placectl.sim.rollout_problem import RolloutProblem
 from placectl.sim.samples import SampleEvaluator
 from placectl.sim.scene import SceneConfig
+from placectl.sim_worker.fault_test import parse_faults, with_faults
 from placectl.sim_worker.settings import PROG, SimWorkerSettings, parse_settings
 from placectl.transport.runner import QueuedService, serve
 from placectl.transport.server import QueuedServer, busy_error, error_reply, send_reply, unavailable_error
@@ -155,7 +156,7 @@ class SimWorkerService(QueuedService):
     def __init__(self, session: zenoh.Session, settings: SimWorkerSettings, evaluate: EvaluateFn | None = None) -> None:
         self._session, self._settings = session, settings
         self.core = WorkerCore(settings.worker_id, settings.max_problems, settings.max_problem_bytes)
-        self._evaluate = evaluate or self.core.evaluate
+        self._evaluate = with_faults(evaluate or self.core.evaluate, parse_faults(settings.fault_test))
         self._warm_up = evaluate is None
         wid = settings.worker_id
         self._server = QueuedServer(
@@ -223,9 +224,10 @@ class SimWorkerService(QueuedService):
 
     def serving_line(self) -> str:
         s = self._settings
+        faults = f"; TEST FAULTS ON: {s.fault_test}" if s.fault_test else ""
         return (
             f"serving {self._rollout_key} and {self._info_key} "
-            f"(max request {s.max_request_bytes} bytes, {s.max_queued} queued)"
+            f"(max request {s.max_request_bytes} bytes, {s.max_queued} queued{faults})"
         )
 
 
