@@ -21,14 +21,17 @@ KILL, HANG = "kill", "hang"
 
 class Farm:
     """Workers the test plays: each answers its requests at once, except that a request carrying a poison
-    sample kills its worker (token gone, query closed; it restarts ``restart_s`` later under the same id) or
+    sample kills its worker (its queries closed with no reply, its token gone ``token_lag_s`` later: a
+    request sent to it meanwhile closes at once; it restarts ``restart_s`` after that under the same id) or
     hangs it (no answer, ever, and nothing else from it)."""
 
-    def __init__(self, bench: Bench, poison: dict[int, str], restart_s: float = 0.5) -> None:
-        self.bench, self.poison, self.restart_s = bench, poison, restart_s
+    def __init__(self, bench: Bench, poison: dict[int, str], restart_s: float = 0.5, token_lag_s: float = 0.0) -> None:
+        self.bench, self.poison, self.restart_s, self.token_lag_s = bench, poison, restart_s, token_lag_s
         self.seen = 0
-        self.tried: dict[int, list[str]] = {}  # poison sample -> workers sent it
+        self.tried: dict[int, list[str]] = {}  # poison sample -> the live workers it was sent to
         self.restarts: list[tuple[float, str]] = []
+        self.token_losses: list[tuple[float, str]] = []
+        self.dead: set[str] = set()  # killed, token not gone yet (zenoh closes the queries first)
         self.hung: set[str] = set()
 
     def step(self) -> Done | None:
@@ -38,6 +41,11 @@ class Farm:
             send = bench.sends[self.seen]
             self.seen += 1
             done = self._act(send) or done
+        for at, worker in [r for r in self.token_losses if r[0] <= bench.now_s]:
+            self.token_losses.remove((at, worker))
+            self.dead.discard(worker)
+            done = first_done(bench.feed(TokenChanged(worker, False))) or done
+            self.restarts.append((bench.now_s + self.restart_s, worker))
         for at, worker in [r for r in self.restarts if r[0] <= bench.now_s]:
             self.restarts.remove((at, worker))
             bench.feed(TokenChanged(worker, True))
@@ -50,6 +58,8 @@ class Farm:
     def _act(self, send: Send) -> Done | None:
         bench = self.bench
         faults = {s: self.poison[s] for s in range(send.first, send.first + send.count) if s in self.poison}
+        if send.worker_id in self.dead:
+            return first_done(bench.feed(Closed(send.rid)))  # dead: the query closes with no reply
         for s in faults:
             self.tried.setdefault(s, []).append(send.worker_id)
         if send.worker_id in self.hung:
@@ -58,9 +68,13 @@ class Farm:
             self.hung.add(send.worker_id)
             return None
         if KILL in faults.values():
+            if self.token_lag_s > 0:
+                self.dead.add(send.worker_id)
+                self.token_losses.append((bench.now_s + self.token_lag_s, send.worker_id))
+                return first_done(bench.feed(Closed(send.rid)))  # giving the last sample up may end the generation
             said = bench.feed(TokenChanged(send.worker_id, False)) + bench.feed(Closed(send.rid))
             self.restarts.append((bench.now_s + self.restart_s, send.worker_id))
-            return first_done(said)  # giving the last sample up may complete the generation
+            return first_done(said)
         return first_done(bench.feed(Replied(send.rid, ReplyKind.OK, reply_to(send))) + bench.feed(Closed(send.rid)))
 
     def run(self, max_steps: int = 10_000) -> Done:
@@ -122,11 +136,12 @@ def test_an_item_struck_once_is_sent_again_whole() -> None:
     assert [(s.first, s.count) for s in again] == [(a.first, 2)] and bench.core.stats.isolated == 0
 
 
-@pytest.mark.parametrize("fault", [KILL, HANG])
-def test_which_samples_fail_does_not_depend_on_the_workers(fault: str) -> None:
-    """Poison samples 3 and 10 of 16 (kill, or hang), 1 to 6 workers (killed ones restart, hung ones stay
-    hung: enough are started for the hangs), 1 or 2 requests in flight per worker, 1 to 8 samples a
-    request: always the same outcome, the two poison samples failed, every other one its result."""
+@pytest.mark.parametrize(("fault", "token_lag_s"), [(KILL, 0.0), (KILL, 0.3), (HANG, 0.0)])
+def test_which_samples_fail_does_not_depend_on_the_workers(fault: str, token_lag_s: float) -> None:
+    """Poison samples 3 and 10 of 16 (kill, or hang), 1 to 6 workers (killed ones restart, their token gone
+    at once or 0.3 s after their queries closed; hung ones stay hung: enough are started for the hangs),
+    1 or 2 requests in flight per worker, 1 to 8 samples a request: always the same outcome, the two
+    poison samples failed after 3 tries each (on at most 3 live workers), every other one its result."""
     expected = [float(i) for i in range(16)]
     expected[3] = expected[10] = "failed"
     for n_workers, in_flight, per_request in itertools.product(range(1, 7), (1, 2), (1, 3, 8)):
@@ -141,13 +156,14 @@ def test_which_samples_fail_does_not_depend_on_the_workers(fault: str) -> None:
             max_samples_per_request=per_request,
             max_failures=100,
         )
-        farm = Farm(bench, {3: fault, 10: fault})
+        farm = Farm(bench, {3: fault, 10: fault}, token_lag_s=token_lag_s)
         bench.begin(16)
         done = farm.run()
         case = (n, in_flight, per_request)
         assert outcome(done) == expected, case
         assert [len(done.results[s].tries) for s in (3, 10)] == [3, 3], case
-        assert [len(farm.tried[s]) for s in (3, 10)] == [3, 3], (case, farm.tried)  # sent 3 times each
+        # on at most 3 live workers each (fewer when a try was another's death on the worker it shared)
+        assert all(1 <= len(farm.tried[s]) <= 3 for s in (3, 10)), (case, farm.tried)
 
 
 def test_a_split_items_late_answer_fills_its_samples() -> None:

@@ -181,7 +181,7 @@ class Dispatcher:
             if self._closed:
                 raise UnavailableError("the dispatcher is closed")
             self._drain(0.0)
-            payloads: dict[tuple[int, bool], bytes] = {}  # (first sample, with problem) -> encoded request
+            payloads: dict[tuple[int, int, bool], bytes] = {}  # (first sample, samples, with problem) -> request
             try:
                 actions = self._core.begin(job_id, iteration, n_samples, self._clock(), problem_digest)
                 while True:
@@ -225,7 +225,7 @@ class Dispatcher:
         self,
         actions: list[ev.Action],
         factory: RequestFactory,
-        payloads: dict[tuple[int, bool], bytes],
+        payloads: dict[tuple[int, int, bool], bytes],
         on_wait: WaitHook | None,
     ) -> ev.Done | None:
         """Send what the machine asks to send (a send zenoh refuses goes back to it, which may send elsewhere);
@@ -239,7 +239,7 @@ class Dispatcher:
                 on_wait(time.time() - waited_s if isinstance(action, ev.Waiting) else None)
             if not isinstance(action, ev.Send):
                 continue  # Requeued / Rested: the machine's own bookkeeping
-            key = (action.first, action.with_problem)
+            key = (action.first, action.count, action.with_problem)  # an isolated sample: its own request
             if key not in payloads:
                 payloads[key] = encode_message(factory(action.first, action.count, action.with_problem))
             try:

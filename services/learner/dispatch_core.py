@@ -11,7 +11,8 @@ Failures and how each is handled:
 - **timeout** (no answer ``request_timeout_s`` after sending, seen on a :class:`Tick`): the item goes back
   to the queue for another worker, and the worker is suspect (no new item until its open requests close
   or it answers). An answer arriving later still counts if it is the first for its samples;
-- **zero replies** (the query closed without a reply: the worker died) and **token gone**: re-queued at once;
+- **zero replies** (the query closed without a reply: the worker died) and **token gone**: re-queued at once
+  (after zero replies the worker gets nothing for ``rest_s`` or until its token comes back);
 - **error reply**, zenoh's timeout, a reply that is not this request's results, a refused send: re-queued;
 - ``max_failures`` consecutive failures rest a worker for ``rest_s``; a success resets the count. An
   item that failed ``max_attempts`` times raises UnavailableError with the last error;
@@ -78,7 +79,7 @@ class DispatchCore(DispatchLedger):
         firsts = itertools.accumulate(counts, initial=0)
         items = [Item(job_id, iteration, first, count) for first, count in zip(firsts, counts)]
         self._pending, self._results, self._left = deque(items), [None] * n_samples, len(items)
-        self._isolated, self._tries = deque(), {}
+        self._isolated, self._tries, self._lives = deque(), {}, {}
         self._wait.reset()
         return self.handle(Tick(), now_s)
 
@@ -141,7 +142,7 @@ class DispatchCore(DispatchLedger):
             if worker.alive and now_s >= worker.rest_until:
                 self._request(item, worker, now_s, with_problem=True)
             else:
-                self._pending.appendleft(item)
+                (self._isolated if item.exclusive else self._pending).appendleft(item)
         for item in list(self._isolated):  # suspected poison samples: alone on an idle worker, first
             if item.done or item.children is not None:
                 self._isolated.remove(item)
@@ -176,6 +177,7 @@ class DispatchCore(DispatchLedger):
         worker = self._worker(worker_id)
         if alive and not worker.alive:
             worker.alive, worker.failures, worker.rest_until, worker.suspect, worker.hung = True, 0, 0.0, False, False
+            worker.incarnation += 1
             worker.problems.clear()  # a worker that comes back (a restart?) holds no problem
         elif not alive:
             worker.alive = False
@@ -195,6 +197,9 @@ class DispatchCore(DispatchLedger):
             worker.suspect = False
         if not req.answered:
             self._stats.no_reply += 1
+            # gone, most likely: nothing more for it until its token says (a restart resets the rest), so that
+            # requests sent to it before its token goes are not counted as further tries of their samples
+            worker.rest_until = max(worker.rest_until, now_s + self.rules.rest_s)
             self._fail(req, f"worker {req.worker_id} closed the query with no reply (gone?)", now_s, struck=True)
 
     def _replied(self, event: Replied, now_s: float) -> None:

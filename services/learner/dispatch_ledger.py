@@ -34,6 +34,7 @@ class DispatchLedger:
         self._pending: deque[Item] = deque()
         self._isolated: deque[Item] = deque()  # exclusive single-sample items waiting for an idle worker
         self._tries: dict[int, list[tuple[str, str]]] = {}  # sample -> (worker id, what happened) per strike
+        self._lives: dict[int, set[tuple[str, int]]] = {}  # sample -> (worker id, incarnation) it was struck on
         self._resend: deque[tuple[Item, str]] = deque()  # (item, worker): send it again there with the problem
         self._results: list = []
         self._left = 0
@@ -147,7 +148,7 @@ class DispatchLedger:
             first, last = item.first, item.first + item.count - 1
             raise UnavailableError(f"samples {first}-{last} failed on {item.attempts} attempts; the last: {why}")
         if all(r.item is not item or r.requeued for r in self._requests.values()):
-            self._pending.appendleft(item)  # no other request of it is still hoped for
+            (self._isolated if item.exclusive else self._pending).appendleft(item)  # none of it is hoped for now
             self._out.append(Requeued(item.first, item.count, why))
 
     def _leaves(self, item: Item) -> list[Item]:
@@ -176,11 +177,18 @@ class DispatchLedger:
         leaves = [leaf for leaf in self._leaves(item) if not leaf.done]
         if not leaves:
             return
-        self._stats.struck += 1
         samples = [s for leaf in leaves for s in range(leaf.first, leaf.first + leaf.count)]
+        worker = self._worker(req.worker_id)
+        life = (req.worker_id, worker.incarnation)
+        if all(life in self._lives.get(s, ()) for s in samples):  # sent again to the same dead worker: not a try
+            self._requeue(req, why)
+            return
+        self._stats.struck += 1
         again = item.exclusive or any(self._tries.get(s) for s in samples)
         for s in samples:
-            self._tries.setdefault(s, []).append((req.worker_id, why))
+            if life not in self._lives.setdefault(s, set()):
+                self._lives[s].add(life)
+                self._tries.setdefault(s, []).append((req.worker_id, why))
         if not again:
             self._requeue(req, why)
             return

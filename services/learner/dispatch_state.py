@@ -47,6 +47,7 @@ class WorkerState:
     rest_until: float = 0.0
     suspect: bool = False  # timed out: no new item until its open queries close or it answers
     hung: bool = False  # timed out: not usable until it answers (any reply of its own) or its token comes back
+    incarnation: int = 0  # times its token came up: a restarted worker is another try for a poison sample
     problems: set[str] = field(default_factory=set)  # digests of the problems sent to it (it is assumed to hold)
 
 
