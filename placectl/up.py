@@ -15,8 +15,11 @@ Every service connects to the router (``--connect``, and PLACE_ZENOH_CONNECT for
 scouting stays off (placectl's config builder). Ready means (placectl.local_stack): the router accepts
 up's own zenoh session; the gateway's, the encoder's, each worker's and the learner's liveliness token is
 visible on it (no log is read for that). Then one line per service with its PID,
-and ``up`` stays in the foreground. SIGINT (Ctrl-C) or SIGTERM stops the services by PID in the reverse
-order of their start (learner, workers, encoder, gateway, router): SIGTERM, then SIGKILL after
+and ``up`` stays in the foreground, restarting a service that exits (placectl.supervisor, by the policy of
+placectl.restart_policy: 0.5 s doubling to 30 s, given up on after 5 restarts within 120 s; the router or
+the gateway given up on stops everything, exit 4) and keeping ``<run-dir>/up.json`` (placectl.up_state)
+up to date for ``placectl workers`` / ``status``. SIGINT (Ctrl-C) or SIGTERM stops the services by PID in
+the reverse order of their start (learner, workers, encoder, gateway, router): SIGTERM, then SIGKILL after
 ``stop_timeout_s``; exit 0. The children also get SIGTERM if ``up`` itself is killed (Linux
 PR_SET_PDEATHSIG). A busy router port: :class:`~placectl.errors.UnavailableError` (exit 4) before anything
 starts.
@@ -28,17 +31,18 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import signal
 import sys
 import threading
 from collections.abc import Iterator
-from pathlib import Path
 
 from placectl.errors import UnavailableError
 from placectl.local_processes import check_port_free
 from placectl.local_stack import LocalStack
+from placectl.restart_policy import exit_text
+from placectl.supervisor import StackSupervisor
 from placectl.up_config import DEFAULT_DB, DEFAULT_RUN_DIR, MAX_WORKERS, UpConfig, default_workers
+from placectl.up_state import clear_state, write_state
 
 __all__ = ["DEFAULT_DB", "DEFAULT_RUN_DIR", "MAX_WORKERS", "LocalStack", "UpConfig", "default_workers", "run_up"]
 
@@ -66,7 +70,8 @@ def ready_lines(stack: LocalStack) -> list[str]:
 
 
 def run_up(config: UpConfig, *, as_json: bool = False) -> int:
-    """``placectl up``: start everything, print it, stay until SIGINT/SIGTERM, stop everything; the exit code."""
+    """``placectl up``: start everything, print it, look after it until SIGINT/SIGTERM, stop everything; the
+    exit code."""
     stack = LocalStack(config)
     say = stack._say
     check_port_free(config.listen)  # before any message: a busy port is one line, exit 4
@@ -84,11 +89,16 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
             "run_dir": str(config.run_dir),
             "ready_s": round(stack.ready_s or 0.0, 3),
             "learner": stack.want_learner,
-            "services": stack.describe(),
         }
-        _write_state(config.run_dir, info)
+        supervisor = StackSupervisor(
+            stack,
+            config.restart,
+            on_change=lambda: write_state(config.run_dir, state(supervisor, info)),
+            token_grace_s=config.token_grace_s,
+        )
+        write_state(config.run_dir, state(supervisor, info))
         if as_json:
-            json.dump(info, sys.stdout)
+            json.dump({**info, "services": stack.describe()}, sys.stdout)
             sys.stdout.write("\n")
         else:
             for line in ready_lines(stack):
@@ -96,28 +106,35 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
         sys.stdout.flush()
         say(
             f"ready in {stack.ready_s:.1f} s; clients connect to {stack.endpoint} (--connect / PLACE_ZENOH_CONNECT); "
-            "Ctrl-C or SIGTERM stops everything"
+            f"a service that exits is restarted ({restart_text(config)}); Ctrl-C or SIGTERM stops everything"
         )
-        fatal = stack.serve_until(stop)
-        say("stopping" if fatal is None else f"{fatal.name} is gone; stopping everything")
+        fatal = supervisor.run(stop)
+        say("stopping" if fatal is None else f"gave up on {fatal.name}; stopping everything")
         for svc, code in stack.stop():
             if code not in (0, None) and not svc.exit_reported:
                 say(f"{svc.name} (PID {svc.pid}) exited with code {code} on stop (log {svc.log})")
-        _clear_state(config.run_dir)
+        clear_state(config.run_dir)
     say("stopped")
     if fatal is not None:
+        policy = config.restart
         raise UnavailableError(
-            f"{fatal.name} (PID {fatal.pid}) exited with code {fatal.proc.returncode}: {fatal.last_line()}; "
+            f"gave up on {fatal.name}: it exited ({exit_text(fatal.proc.returncode)}) again after {policy.burst} "
+            f"restart(s) within {policy.window_s:g} s (its last output: {fatal.last_line()}); "
             f"everything was stopped (log {fatal.log})"
         )
     return 0
 
 
-def _write_state(run_dir: Path, info: dict) -> None:
-    with contextlib.suppress(OSError):
-        (run_dir / "up.json").write_text(json.dumps({**info, "up_pid": os.getpid()}, indent=1))
+def state(supervisor: StackSupervisor, info: dict) -> dict:
+    """What the state file holds (placectl.up_state)."""
+    return {**info, "services": supervisor.describe()}
 
 
-def _clear_state(run_dir: Path) -> None:
-    with contextlib.suppress(OSError):
-        (run_dir / "up.json").unlink()
+def restart_text(config: UpConfig) -> str:
+    p = config.restart
+    if p.burst == 0:
+        return "no: --restart-burst 0"
+    return (
+        f"after {p.backoff_s:g} s, doubling to {p.max_backoff_s:g} s; given up on after {p.burst} restart(s) "
+        f"within {p.window_s:g} s"
+    )
