@@ -9,12 +9,15 @@ Milliseconds: every worker here is a few lines of the test (:class:`Farm`).
 
 from __future__ import annotations
 
+import io
 import itertools
 
 import pytest
 from test_dispatch_core import Bench, reply_to
 
+from placectl.cli.progress_view import ProgressView
 from placectl.learner.dispatch_events import Closed, Done, FailedSample, Replied, ReplyKind, Send, TokenChanged
+from placectl.schemas.jobs import ProgressEvent
 
 KILL, HANG = "kill", "hang"
 
@@ -202,3 +205,12 @@ def test_a_hung_worker_that_answers_late_is_used_again() -> None:
     assert not bench.core.active  # that answer completed the generation
     sends = [s for s in bench.begin(2, iteration=1) if isinstance(s, Send)]
     assert a.worker_id in {s.worker_id for s in sends}  # usable again (w-b still holds the re-sent request)
+
+
+def test_watch_shows_the_samples_given_up() -> None:
+    out = io.StringIO()
+    view = ProgressView("job-1", stream=out)
+    tries = "sample 1: w-a: worker w-a went away, w-b: worker w-b went away, w-c: worker w-c went away"
+    data = {"iteration": 2, "rollouts": 5, "best_cost": 1000.0, "failed_samples": 1, "failed_samples_tries": tries}
+    view.event(ProgressEvent(job_id="job-1", seq=7, kind="progress", at=0.0, data=data))
+    assert f"   7 iteration 2: 1 sample(s) given up as failed rollouts ({tries})" in out.getvalue()

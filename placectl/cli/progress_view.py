@@ -128,6 +128,11 @@ class ProgressView:
             self.reported_rate = float(rate) if isinstance(rate, (int, float)) and not isinstance(rate, bool) else None
             if isinstance(self.rollouts, int):
                 self._samples.append((e.at, self.rollouts))
+            if e.kind == "progress" and d.get("failed_samples"):  # samples that killed or hung their sim workers
+                self.message(
+                    f"{e.seq:4d} iteration {d.get('iteration')}: {d['failed_samples']} sample(s) given up as failed "
+                    f"rollouts ({d.get('failed_samples_tries', '')})"
+                )
             if e.kind == "progress":
                 self.redraw() if self.tty else self._write(self.status_line() + "\n")
             return
