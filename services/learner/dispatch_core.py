@@ -8,9 +8,11 @@ thread: the Zenoh adapter (dispatch.py) executes its Send actions and feeds it w
 
 Failures and how each is handled:
 
-- **timeout** (no answer ``request_timeout_s`` after sending, seen on a :class:`Tick`): the item goes back
-  to the queue for another worker, and the worker is suspect (no new item until its open requests close
-  or it answers). An answer arriving later still counts if it is the first for its samples;
+- **timeout** (no answer by the request's deadline, seen on a :class:`Tick`: ``request_timeout_s`` after
+  sending, or with ``rollout_timeout_s`` that long per rollout the request waits for on its worker, at
+  most ``request_timeout_s``): the item goes back to the queue for another worker, and the worker is
+  hung (no new item until it answers something or its token comes back). An answer arriving later
+  still counts if it is the first for its samples;
 - **zero replies** (the query closed without a reply: the worker died) and **token gone**: re-queued at once
   (after zero replies the worker gets nothing for ``rest_s`` or until its token comes back);
 - **error reply**, zenoh's timeout, a reply that is not this request's results, a refused send: re-queued;
@@ -29,6 +31,10 @@ Failures and how each is handled:
 The problem (a digest given to :meth:`DispatchCore.begin`) is attached to the first request to each
 worker; the machine remembers which worker was sent which digest, and forgets them all when a worker's
 token goes (a worker that comes back is assumed to have lost its cache).
+
+A timeout, zero replies and a token gone while a request is open also count a try for each of its
+samples: a sample that killed or hung ``max_sample_tries`` workers is given up (a FailedSample in its
+place in Done's results; dispatch_ledger.py says how, and why that does not depend on the workers).
 
 An error raised by :meth:`DispatchCore.handle` gives the generation up, as does :class:`Abort`
 (AbortedError): the answers still to come for it are dropped and counted as stale.

@@ -155,7 +155,8 @@ def run(settings: LearnerSettings) -> int:
             service.start()
             log(
                 f"{settings.learner_id} claiming jobs (lease {settings.lease_s:g} s, request timeout "
-                f"{settings.request_timeout_s:g} s, {len(service.dispatcher.live_workers())} sim workers alive)"
+                f"{settings.request_timeout_s:g} s, rollout timeout {settings.rollout_timeout_s:g} s, "
+                f"{len(service.dispatcher.live_workers())} sim workers alive)"
             )
             service.serve()
         finally:
