@@ -69,6 +69,7 @@ class LearnerService:
         self.dispatcher = Dispatcher(
             session,
             request_timeout_s=settings.request_timeout_s,
+            rollout_timeout_s=settings.rollout_timeout_s,
             max_in_flight_per_worker=settings.max_in_flight,
             max_failures=settings.max_failures,
             rest_s=settings.rest_s,
@@ -154,7 +155,8 @@ def run(settings: LearnerSettings) -> int:
             service.start()
             log(
                 f"{settings.learner_id} claiming jobs (lease {settings.lease_s:g} s, request timeout "
-                f"{settings.request_timeout_s:g} s, {len(service.dispatcher.live_workers())} sim workers alive)"
+                f"{settings.request_timeout_s:g} s, rollout timeout {settings.rollout_timeout_s:g} s, "
+                f"{len(service.dispatcher.live_workers())} sim workers alive)"
             )
             service.serve()
         finally:
