@@ -223,7 +223,7 @@ def test_a_job_whose_learners_are_killed_on_every_claim_fails_and_the_job_beside
                 assert [e.data["learner_id"] for e in other if e.kind == "claimed"] == ["pl-4"]
                 assert_same_as_local(session, beside, local_outcome(OPTIONS))
                 status = subprocess.run(
-                    [sys.executable, "-m", "placectl", "status", poison, "--connect", endpoint],
+                    [sys.executable, "-m", "placectl", "status", poison, "--connect", endpoint, "--user", "t-poison"],
                     capture_output=True,
                     text=True,
                     timeout=60,
