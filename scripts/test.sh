@@ -15,7 +15,8 @@ if ! .venv/bin/ruff format --check .; then
 fi
 export MPLBACKEND=Agg
 set +e
-.venv/bin/python -m pytest "$@"
+# Two processes, one test file each (pytest-xdist): the suite waits on real services more than it computes.
+.venv/bin/python -m pytest -n "${PLACE_TEST_PROCESSES:-2}" --dist loadfile "$@"
 rc=$?
 set -e
 if [ "$rc" -eq 5 ]; then

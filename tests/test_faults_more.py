@@ -540,8 +540,9 @@ def stop_with_a_report_waiting(session: zenoh.Session, job_id: str, gateway_pid:
 
     The gateway stores a checkpoint, publishes its event, then answers; the stop, sent on the event, lands
     before or after the answer went out (the gateway's race). Only after it does the learner send its
-    progress report, which then arrives within a few ms: seen in the socket within 0.1 s, the fault is set;
-    not seen, the gateway is let go on and stopped again at the next checkpoint."""
+    progress report, which then arrives within a few ms: seen in the socket within 0.5 s (room for a loaded
+    machine, the suite runs on two processes), the fault is set; not seen, the gateway is let go on and
+    stopped again at the next checkpoint."""
     stopped: queue.Queue[int] = queue.Queue()
     armed = threading.Event()
     armed.set()
@@ -562,7 +563,7 @@ def stop_with_a_report_waiting(session: zenoh.Session, job_id: str, gateway_pid:
                 raise AssertionError(
                     "the job ended before a progress report was caught in the gateway's socket"
                 ) from None
-            if backlog_reaches(gateway_pid, REPORT_MIN_BYTES, timeout_s=0.1):
+            if backlog_reaches(gateway_pid, REPORT_MIN_BYTES, timeout_s=0.5):
                 return iteration
             armed.set()
             os.kill(gateway_pid, signal.SIGCONT)
