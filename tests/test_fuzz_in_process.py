@@ -1,0 +1,109 @@
+"""Property-based wire fuzzing, in process: every service's decode-and-handle function (tests/fuzz_in_process.py)
+is fed random bytes, truncated, bit-flipped and field-mutated valid messages (tests/fuzz_mutate.py) made from
+a real exchange with it (tests/fuzz_corpus.py). Real SQLite, real MuJoCo, no Zenoh.
+
+Properties, for every case at every key: the handler returns (it never raises: a crash), within
+fuzz_in_process.HANG_S (no hang), with an ok reply of the key's reply type or an error envelope with a
+known code that is not ``internal`` (fuzz_check.py); and every BATCH cases the service still answers a
+good request. The message readers of the services' peers (the learner's of a worker's reply, every
+client's) turn any case into a model or a PlaceError, never another exception.
+
+Deterministic: derandomize=True, no example database.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from fuzz_check import FAILURES, OK, Tally, answer_of
+from fuzz_in_process import InProcess
+from fuzz_mutate import cases
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from placectl.errors import PlaceError
+from placectl.learner.dispatch_replies import error_of, item_results
+from placectl.learner.dispatch_state import Item
+from placectl.schemas.jobs import GATEWAY_OPS
+from placectl.schemas.keys import gateway_key
+from placectl.schemas.messages import MESSAGE_TYPES
+from placectl.schemas.wire import decode_message
+
+BATCH = 25
+EXAMPLES = {"gateway": 300, "encoder": 150, "worker": 200}
+FUZZ = settings(deadline=None, derandomize=True, database=None, suppress_health_check=list(HealthCheck))
+MAX_BYTES = 1 << 27
+
+
+@pytest.fixture(scope="module")
+def services(tmp_path_factory: pytest.TempPathFactory) -> Iterator[InProcess]:
+    ip = InProcess(Path(tmp_path_factory.mktemp("fuzz")))
+    try:
+        yield ip
+    finally:
+        ip.close()
+
+
+def assert_serves_a_good_request(services: InProcess, service: str) -> None:
+    target, payload = services.good(service)
+    ok, reply = services.handlers[target.key](payload)
+    answer, detail = answer_of(ok, reply, target.reply_type)
+    assert answer == OK, f"{service} refused a good request after fuzzing: {answer}: {detail}"
+
+
+@pytest.mark.parametrize("service", sorted(EXAMPLES))
+def test_every_case_is_answered_with_a_valid_reply_or_a_wire_error(services: InProcess, service: str) -> None:
+    tally = Tally(service)
+    targets = services.of(service)
+
+    @settings(FUZZ, max_examples=EXAMPLES[service])
+    @given(data=st.data())
+    def fuzz(data: st.DataObject) -> None:
+        target = data.draw(st.sampled_from(targets), label="target")
+        case = data.draw(cases(services.corpus.examples(target.request_type or "")), label="case")
+        answer = services.handle(target, case.payload, tally, case.kind, case.what)
+        assert answer not in FAILURES and answer != "crash", tally.failures[-1]
+        if tally.cases % BATCH == 0:
+            assert_serves_a_good_request(services, service)
+
+    fuzz()
+    assert tally.cases >= EXAMPLES[service] and tally.failed == 0, tally.summary()
+    assert_serves_a_good_request(services, service)
+    kinds = set(tally.kinds)
+    assert {"random", "truncated", "bitflip", "field"} <= kinds, f"not every kind of case was tried: {kinds}"
+    assert len(set(tally.answers)) >= 2, f"every case got the same answer: {tally.answers}"
+    print(tally.summary())
+
+
+def test_every_registered_message_type_has_a_valid_example(services: InProcess) -> None:
+    """A message type added to MESSAGE_TYPES without a place in a scenario (tests/fuzz_corpus.py) fails here."""
+    assert services.corpus.missing() == []
+    for name, examples in services.corpus.messages.items():
+        for payload in examples:
+            decode_message(payload, MESSAGE_TYPES[name], max_bytes=MAX_BYTES)
+
+
+def test_every_gateway_operation_and_service_key_is_a_target(services: InProcess) -> None:
+    keys = {t.key for t in services.of("gateway")}
+    assert keys == {gateway_key(op) for op in GATEWAY_OPS}
+    assert {t.service for t in services.targets} == set(EXAMPLES)
+    for target in services.targets:
+        assert services.corpus.examples(target.request_type or ""), f"{target} has no valid example to mutate"
+
+
+@settings(FUZZ, max_examples=300)
+@given(data=st.data())
+def test_any_case_read_as_any_message_type_is_a_model_or_a_place_error(services: InProcess, data) -> None:
+    """The readers of every receiver: clients and the learner decode replies, events and worker answers."""
+    name = data.draw(st.sampled_from(sorted(MESSAGE_TYPES)), label="type")
+    case = data.draw(cases(services.corpus.examples(name)), label="case")
+    with contextlib.suppress(PlaceError):
+        decode_message(case.payload, MESSAGE_TYPES[name], max_bytes=MAX_BYTES)
+    if name == "rollout_reply":
+        with contextlib.suppress(PlaceError):
+            item_results(case.payload, Item(job_id="fuzz-job", iteration=0, first=0, count=1), MAX_BYTES)
+        code, text = error_of(case.payload, MAX_BYTES)
+        assert isinstance(text, str) and "\n" not in text
