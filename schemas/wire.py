@@ -106,6 +106,16 @@ def _unpack(data: bytes, *, max_bytes: int, max_array_len: int, max_map_len: int
     return obj
 
 
+def _shown(value: object) -> str:
+    """A sender's value in an error message: a scalar's repr (a string cut to 60 characters), else only its type.
+    Never the repr of a list or map: one nested a thousand deep would raise RecursionError (found by fuzzing)."""
+    if isinstance(value, str):
+        return repr(value[:60])
+    if value is None or isinstance(value, (bool, int, float, bytes)):
+        return repr(value[:60] if isinstance(value, bytes) else value)
+    return f"of a msgpack {type(value).__name__}"
+
+
 def _remote_error(envelope: dict) -> RemoteError:
     code, message = envelope.get("code"), envelope.get("message")
     if set(envelope) != {"v", "type", "code", "message"} or not isinstance(code, str) or not isinstance(message, str):
@@ -141,13 +151,12 @@ def decode_message(
         )
     version = envelope["v"]
     if type(version) is not int or version != WIRE_VERSION:
-        raise BadMessageError(f"message version {version!r} not supported: expected version {WIRE_VERSION}")
+        raise BadMessageError(f"message version {_shown(version)} not supported: expected version {WIRE_VERSION}")
     kind = envelope.get("type")
     if kind == ERROR_TYPE:
         raise _remote_error(envelope)
     if kind != name:
-        shown = kind[:60] if isinstance(kind, str) else kind
-        raise BadMessageError(f"expected a {name!r} message, got type {shown!r}")
+        raise BadMessageError(f"expected a {name!r} message, got type {_shown(kind)}")
     if set(envelope) != {"v", "type", "body"} or not isinstance(envelope["body"], dict):
         raise BadMessageError(f"malformed {name!r} message: expected exactly the keys v, type, body (a map)")
     try:

@@ -19,8 +19,9 @@ from pathlib import Path
 
 import pytest
 from fuzz_check import FAILURES, OK, Tally, answer_of
+from fuzz_corpus import RESEAL
 from fuzz_in_process import InProcess
-from fuzz_mutate import cases
+from fuzz_mutate import cases, nested, pack
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -63,7 +64,7 @@ def test_every_case_is_answered_with_a_valid_reply_or_a_wire_error(services: InP
     @given(data=st.data())
     def fuzz(data: st.DataObject) -> None:
         target = data.draw(st.sampled_from(targets), label="target")
-        case = data.draw(cases(services.corpus.examples(target.request_type or "")), label="case")
+        case = data.draw(cases(services.corpus.examples(target.request_type or ""), RESEAL), label="case")
         answer = services.handle(target, case.payload, tally, case.kind, case.what)
         assert answer not in FAILURES and answer != "crash", tally.failures[-1]
         if tally.cases % BATCH == 0:
@@ -76,6 +77,29 @@ def test_every_case_is_answered_with_a_valid_reply_or_a_wire_error(services: InP
     assert {"random", "truncated", "bitflip", "field"} <= kinds, f"not every kind of case was tried: {kinds}"
     assert len(set(tally.answers)) >= 2, f"every case got the same answer: {tally.answers}"
     print(tally.summary())
+
+
+def spliced(field: str, raw: bytes) -> bytes:
+    """An envelope of some request whose ``field`` (v, type or body) is the raw msgpack ``raw``."""
+    envelope: dict = {"v": 1, "type": "job_show_request", "body": {"job_id": "j1"}}
+    envelope[field] = "\x00mark\x00"
+    return pack(envelope).replace(pack("\x00mark\x00"), raw, 1)
+
+
+FOUND = {  # what fuzzing found answered ``internal`` before its fix (the fixes: docs/security.md, Wire fuzzing)
+    "version nested 1000 deep (arrays)": spliced("v", nested(1000, maps=False)),
+    "version nested 1000 deep (maps)": spliced("v", nested(1000, maps=True)),
+    "type nested 1000 deep (arrays)": spliced("type", nested(1000, maps=False)),
+    "type nested 1023 deep (maps)": spliced("type", nested(1023, maps=True)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(FOUND))
+def test_what_fuzzing_found_is_now_a_bad_message_at_every_key(services: InProcess, name: str) -> None:
+    for target in services.targets:
+        ok, reply = services.handlers[target.key](FOUND[name])
+        answer, detail = answer_of(ok, reply, target.reply_type)
+        assert answer == "bad_message", f"{target.key}: {answer}: {detail}"
 
 
 def test_every_registered_message_type_has_a_valid_example(services: InProcess) -> None:
@@ -99,7 +123,7 @@ def test_every_gateway_operation_and_service_key_is_a_target(services: InProcess
 def test_any_case_read_as_any_message_type_is_a_model_or_a_place_error(services: InProcess, data) -> None:
     """The readers of every receiver: clients and the learner decode replies, events and worker answers."""
     name = data.draw(st.sampled_from(sorted(MESSAGE_TYPES)), label="type")
-    case = data.draw(cases(services.corpus.examples(name)), label="case")
+    case = data.draw(cases(services.corpus.examples(name), RESEAL), label="case")
     with contextlib.suppress(PlaceError):
         decode_message(case.payload, MESSAGE_TYPES[name], max_bytes=MAX_BYTES)
     if name == "rollout_reply":
