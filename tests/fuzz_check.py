@@ -71,10 +71,12 @@ class Tally:
     crashes: int = 0
     failures: list[str] = field(default_factory=list)  # first few: "<answer> <key> <case kind: what>: <detail>"
     kinds: Counter = field(default_factory=Counter)
+    keys: Counter = field(default_factory=Counter)
 
     def add(self, answer: str, detail: str, reply_s: float, key: str, kind: str, what: str) -> None:
         self.answers[answer] += 1
         self.kinds[kind] += 1
+        self.keys[key] += 1
         self.reply_s.append(reply_s)
         if answer in FAILURES and len(self.failures) < 20:
             self.failures.append(f"{answer} on {key} for {kind} ({what[:160]}): {detail[:300]}")
@@ -97,6 +99,7 @@ class Tally:
             "service": self.service,
             "cases": self.cases,
             "kinds": dict(sorted(self.kinds.items())),
+            "keys": len(self.keys),
             "answers": dict(sorted(self.answers.items())),
             "dropped": self.hangs,
             "crashes": self.crashes,

@@ -6,7 +6,8 @@ good requests (in-process or over Zenoh, whichever ``send`` is) and every reques
     encoder   one small demonstration (3 s at 125 Hz, tests/test_encoder_service.py's smooth_demo_csv)
     worker    one sample of that demonstration's problem, its goals 1 m off, so the end-point pre-check
               refuses it in ms (a fuzz case that stays valid costs no rollout), with the problem attached
-              and by digest; its WorkerInfo
+              and by digest; its WorkerInfo. :data:`RESEAL` recomputes a mutated problem's digest, as a
+              hostile sender would, so that mutated problems reach the worker's core
 
 :class:`Corpus` maps a message type name (schemas/messages.py:MESSAGE_TYPES) to its encoded examples;
 ``ProgressEvent`` examples are the events of the EventsReply. A scenario's requests are models; ``send``
@@ -20,7 +21,7 @@ from dataclasses import dataclass, field
 from functools import cache
 
 import numpy as np
-from pydantic import BaseModel
+from pydantic import BaseModel, ValidationError
 from test_encoder_service import smooth_demo_csv
 
 from placectl.schemas.encode import EncodeOptions, EncodeResult
@@ -178,3 +179,16 @@ def worker_info(worker_id: str = WORKER) -> WorkerInfo:
         worker_id=worker_id, host="fuzz-host", pid=1, busy=False, served=0, failed=0, refused=0, queued=0,
         max_queued=2, started_at=0.0,
     )  # fmt: skip
+
+
+def reseal_rollout(body: dict) -> None:
+    """A hostile learner names its mutated problem by that problem's digest: recompute it (if it validates)."""
+    try:
+        problem = RolloutProblemModel.model_validate(body.get("problem"))
+    except (ValidationError, ValueError, TypeError):
+        return
+    body["problem_digest"] = problem_digest(problem)
+
+
+RESEAL = {"rollout_request": reseal_rollout}
+"""fuzz_mutate's reseal functions by message type."""
