@@ -20,7 +20,7 @@ from placectl.schemas.read_options import TcpOption
 
 
 class _Frozen(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)  # every float field finite
 
 
 class DmpSegmentModel(_Frozen):
@@ -73,6 +73,7 @@ class DmpSequenceModel(_Frozen):
     def _consistent(self) -> DmpSequenceModel:
         n_dof = check_sequence_dofs(self.dofs, self.units, [s.weights for s in self.segments], "DmpSequenceModel")
         frozen_array(self.start_velocity, "DmpSequenceModel.start_velocity", (n_dof,))
+        finite(self.start_velocity, "start_velocity")
         if self.orientation == "quat" and self.q_ref is None:
             raise ValueError("a quat sequence needs its q_ref")
         check_orientation(self.orientation, self.q_ref, "DmpSequenceModel")

@@ -14,14 +14,16 @@ Deterministic: derandomize=True, no example database.
 from __future__ import annotations
 
 import contextlib
+import math
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 from fuzz_check import FAILURES, OK, Tally, answer_of
-from fuzz_corpus import RESEAL
+from fuzz_corpus import RESEAL, reseal_rollout, rollout_request
 from fuzz_in_process import InProcess
-from fuzz_mutate import cases, nested, pack
+from fuzz_mutate import cases, nested, pack, unpack
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -31,7 +33,7 @@ from placectl.learner.dispatch_state import Item
 from placectl.schemas.jobs import GATEWAY_OPS
 from placectl.schemas.keys import gateway_key
 from placectl.schemas.messages import MESSAGE_TYPES
-from placectl.schemas.wire import decode_message
+from placectl.schemas.wire import decode_message, encode_message
 
 BATCH = 25
 EXAMPLES = {"gateway": 300, "encoder": 150, "worker": 200}
@@ -100,6 +102,24 @@ def test_what_fuzzing_found_is_now_a_bad_message_at_every_key(services: InProces
         ok, reply = services.handlers[target.key](FOUND[name])
         answer, detail = answer_of(ok, reply, target.reply_type)
         assert answer == "bad_message", f"{target.key}: {answer}: {detail}"
+
+
+@pytest.mark.parametrize(
+    ("where", "value"), [("alpha", math.inf), ("K", math.inf), ("tau_s", math.inf), ("start_velocity", math.nan)]
+)
+def test_a_problem_with_a_non_finite_dmp_value_is_a_bad_message(services: InProcess, where: str, value: float) -> None:
+    """Found by fuzzing: alpha = inf passed validation and reached the planner (NaN phases) under its own digest."""
+    envelope = unpack(encode_message(rollout_request(with_problem=True)))
+    sequence = envelope["body"]["problem"]["sequence"]
+    if where == "start_velocity":
+        sequence[where]["data"] = np.array([value, 0, 0, 0, 0, 0], dtype="<f8").tobytes()
+    else:
+        sequence["segments"][0][where] = value
+    reseal_rollout(envelope["body"])
+    target, _ = services.good("worker")
+    ok, reply = services.handlers[target.key](pack(envelope))
+    answer, detail = answer_of(ok, reply, target.reply_type)
+    assert answer == "bad_message" and "finite" in detail and where in detail, detail
 
 
 def test_every_registered_message_type_has_a_valid_example(services: InProcess) -> None:
