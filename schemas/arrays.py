@@ -100,3 +100,11 @@ def finite(arr: np.ndarray, name: str) -> np.ndarray:
     if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} contains NaN or infinite values")
     return arr
+
+
+def bounded(arr: np.ndarray, name: str, max_abs: float) -> np.ndarray:
+    """Raise ValueError unless every entry of ``arr`` is finite and within +-``max_abs``."""
+    finite(arr, name)
+    if arr.size and float(np.max(np.abs(arr))) > max_abs:
+        raise ValueError(f"{name} has entries beyond +-{max_abs:g} (a pose is metres and radians)")
+    return arr

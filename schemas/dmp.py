@@ -3,7 +3,8 @@
 The wire form of ``placectl.dmp.dmp``'s DmpSegment and DmpSequence (``schemas/convert_dmp.py`` maps
 one to the other). Their shape laws are the core's (``segment_arrays``, ``check_sequence_dofs``),
 applied here too so that a message with bad shapes is refused when it is decoded; the wire adds its
-own rules: finite values, a segment that ends after it starts.
+own rules: finite values (positions, goals and velocities within +-MAX_POSE_ABS), a segment that ends
+after it starts.
 """
 
 from __future__ import annotations
@@ -15,8 +16,12 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from placectl.dmp.dmp import check_sequence_dofs, segment_arrays
 from placectl.dmp.orientation import QUAT_DOFS, check_orientation
 from placectl.frozen import frozen_array
-from placectl.schemas.arrays import NDArray, finite
+from placectl.schemas.arrays import NDArray, bounded, finite
 from placectl.schemas.read_options import TcpOption
+
+MAX_POSE_ABS = 1e6
+"""Bound of every position, goal and velocity [m, rad, per s]: larger ones are no pose, and their squares in the
+cost (placectl/sim/cost.py) would overflow (found by fuzzing: x0 = 1e300 made the cost infinite)."""
 
 
 class _Frozen(BaseModel):
@@ -41,7 +46,9 @@ class DmpSegmentModel(_Frozen):
     @model_validator(mode="after")
     def _shapes(self) -> DmpSegmentModel:
         arrays = segment_arrays(self.x0, self.goal, self.weights, self.centers, self.widths, "DmpSegmentModel")
-        for name, arr in zip(("x0", "goal", "weights", "centers", "widths"), arrays):
+        for name, arr in zip(("x0", "goal"), arrays[:2]):
+            bounded(arr, name, MAX_POSE_ABS)
+        for name, arr in zip(("weights", "centers", "widths"), arrays[2:]):
             finite(arr, name)
         if self.end_s <= self.start_s:
             raise ValueError("end_s must be after start_s")
@@ -73,7 +80,7 @@ class DmpSequenceModel(_Frozen):
     def _consistent(self) -> DmpSequenceModel:
         n_dof = check_sequence_dofs(self.dofs, self.units, [s.weights for s in self.segments], "DmpSequenceModel")
         frozen_array(self.start_velocity, "DmpSequenceModel.start_velocity", (n_dof,))
-        finite(self.start_velocity, "start_velocity")
+        bounded(self.start_velocity, "start_velocity", MAX_POSE_ABS)
         if self.orientation == "quat" and self.q_ref is None:
             raise ValueError("a quat sequence needs its q_ref")
         check_orientation(self.orientation, self.q_ref, "DmpSequenceModel")
@@ -94,5 +101,5 @@ class TrajectoryModel(_Frozen):
     def _shape(self) -> TrajectoryModel:
         if self.positions.ndim != 2 or self.positions.shape[1] != len(self.dofs):
             raise ValueError("positions must be (n_samples, n_dof)")
-        finite(self.positions, "positions")
+        bounded(self.positions, "positions", MAX_POSE_ABS)
         return self

@@ -27,8 +27,8 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from placectl.dmp.orientation import dofs_of
 from placectl.frozen import shape_text
-from placectl.schemas.arrays import NDArray, finite
-from placectl.schemas.dmp import DmpSequenceModel, TrajectoryModel
+from placectl.schemas.arrays import NDArray, bounded
+from placectl.schemas.dmp import MAX_POSE_ABS, DmpSequenceModel, TrajectoryModel
 from placectl.schemas.scene import SceneModel
 from placectl.sim.problem_cache import content_digest
 
@@ -91,7 +91,7 @@ class RolloutProblemModel(BaseModel):
             raise ValueError(
                 f"target_end_pose must be float64 of shape ({n_dof},), got {shape_text(self.target_end_pose.shape)}"
             )
-        finite(self.target_end_pose, "target_end_pose")
+        bounded(self.target_end_pose, "target_end_pose", MAX_POSE_ABS)
         if tuple(self.demo.dofs) != dofs:
             raise ValueError(f"demo.dofs must be {', '.join(dofs)}, got {', '.join(self.demo.dofs)}")
         rows = plan_points(seq)

@@ -33,6 +33,7 @@ from placectl.learner.dispatch_state import Item
 from placectl.schemas.jobs import GATEWAY_OPS
 from placectl.schemas.keys import gateway_key
 from placectl.schemas.messages import MESSAGE_TYPES
+from placectl.schemas.rollout import RolloutReply
 from placectl.schemas.wire import decode_message, encode_message
 
 BATCH = 25
@@ -120,6 +121,39 @@ def test_a_problem_with_a_non_finite_dmp_value_is_a_bad_message(services: InProc
     ok, reply = services.handlers[target.key](pack(envelope))
     answer, detail = answer_of(ok, reply, target.reply_type)
     assert answer == "bad_message" and "finite" in detail and where in detail, detail
+
+
+@pytest.mark.parametrize(
+    ("where", "value"), [("params", 1e300), ("params", -1e308), ("x0", 1e300), ("positions", 1e300)]
+)
+def test_huge_finite_values_are_a_failed_sample_or_a_bad_message(services: InProcess, where: str, value: float) -> None:
+    """Found by fuzzing: x0 = 1e300 (resealed) or params of 1e300 overflowed the cost's squares (RuntimeWarning,
+    an infinite cost). Huge parameters are a failed sample whose plan diverged; a huge pose in the problem is
+    refused (schemas/dmp.py MAX_POSE_ABS)."""
+    envelope = unpack(encode_message(rollout_request(with_problem=True)))
+    body = envelope["body"]
+    if where == "params":
+        params = np.frombuffer(body["params"]["data"], dtype="<f8").copy()
+        params[3] = value
+        body["params"]["data"] = params.tobytes()
+    else:
+        arrays = {
+            "x0": body["problem"]["sequence"]["segments"][0]["x0"],
+            "positions": body["problem"]["demo"]["positions"],
+        }
+        data = np.frombuffer(arrays[where]["data"], dtype="<f8").copy()
+        data[0] = value
+        arrays[where]["data"] = data.tobytes()
+        reseal_rollout(body)
+    target, _ = services.good("worker")
+    ok, reply = services.handlers[target.key](pack(envelope))
+    answer, detail = answer_of(ok, reply, target.reply_type)
+    if where == "params":
+        assert answer == "ok", detail
+        (result,) = decode_message(reply, RolloutReply, max_bytes=MAX_BYTES).results
+        assert not result.placed and "diverged" in result.reason and np.isfinite(result.cost), result
+    else:
+        assert answer == "bad_message" and f"{where} has entries beyond" in detail, detail
 
 
 def test_every_registered_message_type_has_a_valid_example(services: InProcess) -> None:

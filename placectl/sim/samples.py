@@ -29,6 +29,8 @@ from placectl.sim.scene import SceneConfig
 from placectl.sim.shaping import placement_shaping
 from placectl.sim.worlds import check_worlds
 
+MAX_PLAN_ABS = 1e6  # a planned pose beyond this [m, rad] diverged: a failed sample, its cost kept finite
+
 
 @dataclass(frozen=True)
 class EvaluatorOptions:
@@ -99,7 +101,8 @@ class SampleEvaluator:
             np.isfinite(G.reshape(G.shape[0], -1)), axis=1
         )
         pos = planner.plan(np.where(np.isfinite(W), W, 0.0), np.where(np.isfinite(G), G, 0.0), with_acc=False).pos
-        plan_ok = finite & np.all(np.isfinite(pos.reshape(pos.shape[0], -1)), axis=1)
+        # a plan beyond MAX_PLAN_ABS (huge but finite parameters) diverged too: its squares would overflow the cost
+        plan_ok = finite & np.all(np.abs(pos.reshape(pos.shape[0], -1)) <= MAX_PLAN_ABS, axis=1)
         pos = np.where(plan_ok[:, None, None], pos, demo_pose[None])  # keep the cost finite for bad samples
         within = end_within_margins(pos[:, -1], target, self.options.margins) & plan_ok
 
@@ -131,7 +134,7 @@ class SampleEvaluator:
                 reason = (
                     "parameters are not finite numbers"
                     if not finite[b]
-                    else "the plan diverged (non-finite trajectory)"
+                    else f"the plan diverged (non-finite trajectory, or beyond +-{MAX_PLAN_ABS:g} m or rad)"
                 )
             elif out is None:
                 why = explain_margin_failure(pos[b, -1], target, self.options.margins, dofs=seq.dofs)
