@@ -1,7 +1,9 @@
 """The services a wire fuzzer talks to: a place-router, a place-gateway (its SQLite job store in ``tmp``), a
-place-encoder and a place-sim-worker, each a process with the admin-space config (fuzz_wire_client.py),
-stopped by PID at the end (tests/zenoh_helpers.py). Yields the endpoint, the config file, the processes by
-role and a connected client session (once every role's token is visible)."""
+place-encoder and a place-sim-worker, each a process with the admin-space config (fuzz_wire_client.py) and
+RuntimeWarnings as errors (as pytest's filterwarnings has them: a NaN or an overflow in a service is
+answered ``internal``, so the fuzzer sees it), stopped by PID at the end (tests/zenoh_helpers.py). Yields
+the endpoint, the config file, the processes by role and a connected client session (once every role's
+token is visible)."""
 
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ from placectl.schemas.keys import ROLES, alive_selector
 from placectl.transport.config import connect_session
 
 WORKER_ID = "fuzz-w1"
+STRICT = {"PYTHONWARNINGS": "error::RuntimeWarning"}  # numeric garbage (overflow, NaN) answers ``internal``
 TOKENS_TIMEOUT_S = 30.0
 
 
@@ -40,16 +43,16 @@ def _roles_alive(session: zenoh.Session) -> set[str]:
 
 
 @contextlib.contextmanager
-def fuzz_stack(tmp: Path, *, gateway_env: dict[str, str] | None = None) -> Iterator[Stack]:
+def fuzz_stack(tmp: Path) -> Iterator[Stack]:
     config = write_admin_config(tmp / "fuzz-zenoh.json5")
     with contextlib.ExitStack() as stack:
         endpoint = stack.enter_context(running_router(config))
         procs = {
             "gateway": stack.enter_context(
-                running(gateway_args(endpoint, config, tmp / "fuzz-jobs.sqlite3"), GATEWAY_READY, env=gateway_env)
+                running(gateway_args(endpoint, config, tmp / "fuzz-jobs.sqlite3"), GATEWAY_READY, env=STRICT)
             ),
-            "encoder": stack.enter_context(running(encoder_args(endpoint, config), ENCODER_READY)),
-            "worker": stack.enter_context(running(worker_args(endpoint, config, WORKER_ID), WORKER_READY)),
+            "encoder": stack.enter_context(running(encoder_args(endpoint, config), ENCODER_READY, env=STRICT)),
+            "worker": stack.enter_context(running(worker_args(endpoint, config, WORKER_ID), WORKER_READY, env=STRICT)),
         }
         session = connect_session([endpoint], config_path=config)
         stack.callback(session.close)
