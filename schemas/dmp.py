@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from typing import Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from placectl.dmp.dmp import check_sequence_dofs, segment_arrays
@@ -22,6 +23,9 @@ from placectl.schemas.read_options import TcpOption
 MAX_POSE_ABS = 1e6
 """Bound of every position, goal and velocity [m, rad, per s]: larger ones are no pose, and their squares in the
 cost (placectl/sim/cost.py) would overflow (found by fuzzing: x0 = 1e300 made the cost infinite)."""
+
+MAX_PHASE_ABS = 1e3  # bound of basis centres and widths (phase s is in (0, 1]; 200 bases: widths ~1e-4)
+MIN_WIDTH = 1e-9  # beyond these widths the features' 1 / width**2 overflows (found by fuzzing: widths 1e300)
 
 
 class _Frozen(BaseModel):
@@ -48,8 +52,10 @@ class DmpSegmentModel(_Frozen):
         arrays = segment_arrays(self.x0, self.goal, self.weights, self.centers, self.widths, "DmpSegmentModel")
         for name, arr in zip(("x0", "goal"), arrays[:2]):
             bounded(arr, name, MAX_POSE_ABS)
-        for name, arr in zip(("weights", "centers", "widths"), arrays[2:]):
-            finite(arr, name)
+        finite(arrays[2], "weights")
+        bounded(arrays[3], "centers", MAX_PHASE_ABS)
+        if not np.all((arrays[4] >= MIN_WIDTH) & (arrays[4] <= MAX_PHASE_ABS)):
+            raise ValueError(f"widths must be within {MIN_WIDTH:g} to {MAX_PHASE_ABS:g} (a basis width in phase s)")
         if self.end_s <= self.start_s:
             raise ValueError("end_s must be after start_s")
         return self

@@ -15,7 +15,8 @@ Bodies are ``model.model_dump(mode="python")`` packed with ``use_bin_type=True``
 Decoding is bounded and total: any input either yields a validated model or raises
 :class:`~placectl.errors.BadMessageError` (:class:`MessageTooLargeError` for oversize input) or, for
 an error envelope, :class:`~placectl.errors.RemoteError` with the sender's code. Size is checked before
-unpacking, msgpack's own limits bound every string, binary, array and map, and ext types are refused.
+unpacking, msgpack's own limits bound every string, binary, array and map, ext types are refused, and maps
+and lists may nest at most MAX_DEPTH levels.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ ERROR_TYPE = "error"
 MAX_ERROR_CHARS = 2000
 DEFAULT_MAX_ARRAY_LEN = 100_000
 DEFAULT_MAX_MAP_LEN = 10_000
+MAX_DEPTH = 32  # levels of maps and lists in one message; the deepest valid one has 9
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -106,6 +108,21 @@ def _unpack(data: bytes, *, max_bytes: int, max_array_len: int, max_map_len: int
     return obj
 
 
+def _check_depth(obj: object, limit: int = MAX_DEPTH) -> None:
+    """BadMessageError if maps and lists nest deeper than ``limit`` in ``obj``. Iterative: a value nested a
+    thousand deep (msgpack allows 1024) would make repr(), pydantic or an Enum's error raise RecursionError,
+    an ``internal`` answer (found by fuzzing)."""
+    stack: list[tuple[object, int]] = [(obj, 1)]
+    while stack:
+        value, depth = stack.pop()
+        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else None
+        if children is None:
+            continue
+        if depth > limit:
+            raise BadMessageError(f"not a placectl message: maps and lists nested more than {limit} levels deep")
+        stack.extend((child, depth + 1) for child in children if isinstance(child, (dict, list)))
+
+
 def _shown(value: object) -> str:
     """A sender's value in an error message: a scalar's repr (a string cut to 60 characters), else only its type.
     Never the repr of a list or map: one nested a thousand deep would raise RecursionError (found by fuzzing)."""
@@ -145,6 +162,7 @@ def decode_message(
     if len(data) > max_bytes:
         raise MessageTooLargeError(f"message of {len(data)} bytes exceeds the limit of {max_bytes} bytes")
     envelope = _unpack(data, max_bytes=max_bytes, max_array_len=max_array_len, max_map_len=max_map_len)
+    _check_depth(envelope)
     if not isinstance(envelope, dict) or "v" not in envelope:
         raise BadMessageError(
             f"not a placectl message: expected a map with keys v, type, body; got {type(envelope).__name__}"

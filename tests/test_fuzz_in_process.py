@@ -82,18 +82,29 @@ def test_every_case_is_answered_with_a_valid_reply_or_a_wire_error(services: InP
     print(tally.summary())
 
 
-def spliced(field: str, raw: bytes) -> bytes:
-    """An envelope of some request whose ``field`` (v, type or body) is the raw msgpack ``raw``."""
-    envelope: dict = {"v": 1, "type": "job_show_request", "body": {"job_id": "j1"}}
-    envelope[field] = "\x00mark\x00"
+def spliced(path: tuple[str, ...], raw: bytes, kind: str = "job_list_request", body: dict | None = None) -> bytes:
+    """An envelope of type ``kind`` whose value at ``path`` (in the envelope) is the raw msgpack ``raw``."""
+    envelope: dict = {"v": 1, "type": kind, "body": body or {}}
+    parent = envelope
+    for step in path[:-1]:
+        parent = parent.setdefault(step, {})
+    parent[path[-1]] = "\x00mark\x00"
     return pack(envelope).replace(pack("\x00mark\x00"), raw, 1)
 
 
-FOUND = {  # what fuzzing found answered ``internal`` before its fix (the fixes: docs/security.md, Wire fuzzing)
-    "version nested 1000 deep (arrays)": spliced("v", nested(1000, maps=False)),
-    "version nested 1000 deep (maps)": spliced("v", nested(1000, maps=True)),
-    "type nested 1000 deep (arrays)": spliced("type", nested(1000, maps=False)),
-    "type nested 1023 deep (maps)": spliced("type", nested(1023, maps=True)),
+FOUND = {  # what fuzzing found answered ``internal`` before its fix (the fixes: docs/fuzzing.md)
+    "version nested 1000 deep (arrays)": spliced(("v",), nested(1000, maps=False)),
+    "version nested 1000 deep (maps)": spliced(("v",), nested(1000, maps=True)),
+    "type nested 1000 deep (arrays)": spliced(("type",), nested(1000, maps=False)),
+    "type nested 1023 deep (maps)": spliced(("type",), nested(1023, maps=True)),
+    "an enum field nested 1000 deep": spliced(("body", "state"), nested(1000, maps=True)),
+    "an array dtype nested 999 deep": spliced(
+        ("body", "params", "dtype"),
+        nested(999, maps=False),
+        "rollout_request",
+        {"params": {"shape": [1, 1], "data": bytes(8)}},
+    ),
+    "a field nested 33 deep": spliced(("body", "state"), nested(33, maps=False)),
 }
 
 
@@ -123,13 +134,23 @@ def test_a_problem_with_a_non_finite_dmp_value_is_a_bad_message(services: InProc
     assert answer == "bad_message" and "finite" in detail and where in detail, detail
 
 
-@pytest.mark.parametrize(
-    ("where", "value"), [("params", 1e300), ("params", -1e308), ("x0", 1e300), ("positions", 1e300)]
-)
+HUGE = [
+    ("params", 1e300),
+    ("params", -1e308),
+    ("x0", 1e300),
+    ("positions", 1e300),
+    ("widths", 1e300),
+    ("widths", 1e-300),
+    ("centers", -1e300),
+]
+
+
+@pytest.mark.parametrize(("where", "value"), HUGE)
 def test_huge_finite_values_are_a_failed_sample_or_a_bad_message(services: InProcess, where: str, value: float) -> None:
     """Found by fuzzing: x0 = 1e300 (resealed) or params of 1e300 overflowed the cost's squares (RuntimeWarning,
     an infinite cost). Huge parameters are a failed sample whose plan diverged; a huge pose in the problem is
-    refused (schemas/dmp.py MAX_POSE_ABS)."""
+    refused (schemas/dmp.py MAX_POSE_ABS), and so is a basis width or centre beyond MAX_PHASE_ABS or below
+    MIN_WIDTH (widths of 1e300 overflowed the features' squares)."""
     envelope = unpack(encode_message(rollout_request(with_problem=True)))
     body = envelope["body"]
     if where == "params":
@@ -137,8 +158,9 @@ def test_huge_finite_values_are_a_failed_sample_or_a_bad_message(services: InPro
         params[3] = value
         body["params"]["data"] = params.tobytes()
     else:
+        segment = body["problem"]["sequence"]["segments"][0]
         arrays = {
-            "x0": body["problem"]["sequence"]["segments"][0]["x0"],
+            **{k: segment[k] for k in ("x0", "widths", "centers")},
             "positions": body["problem"]["demo"]["positions"],
         }
         data = np.frombuffer(arrays[where]["data"], dtype="<f8").copy()
@@ -153,7 +175,7 @@ def test_huge_finite_values_are_a_failed_sample_or_a_bad_message(services: InPro
         (result,) = decode_message(reply, RolloutReply, max_bytes=MAX_BYTES).results
         assert not result.placed and "diverged" in result.reason and np.isfinite(result.cost), result
     else:
-        assert answer == "bad_message" and f"{where} has entries beyond" in detail, detail
+        assert answer == "bad_message" and where in detail and ("within" in detail or "beyond" in detail), detail
 
 
 def test_every_registered_message_type_has_a_valid_example(services: InProcess) -> None:
