@@ -26,6 +26,7 @@ crash, a hang, an ``internal`` answer or a malformed reply; 0 otherwise.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import signal
 import sys
@@ -113,7 +114,11 @@ def main(argv: list[str] | None = None) -> int:
     summaries = []
     started_s = time.monotonic()
     try:
-        with tempfile.TemporaryDirectory(prefix="fuzz-wire-") as tmp, fuzz_stack(Path(tmp)) as stack:
+        with (
+            contextlib.redirect_stdout(sys.stderr),  # the process helpers print the services' stderr: not data
+            tempfile.TemporaryDirectory(prefix="fuzz-wire-") as tmp,
+            fuzz_stack(Path(tmp)) as stack,
+        ):
             wire = Wire(stack.session, stack.procs)
             print(f"discovered {len(wire.served)} keys:", file=sys.stderr)
             for s in wire.served:
