@@ -47,7 +47,7 @@ from hypothesis import HealthCheck, Phase, given, seed, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 
-class ServiceDown(Exception):
+class ServiceDownError(Exception):
     """The service's process exited or stopped answering good requests: no point in more cases."""
 
 
@@ -69,13 +69,13 @@ def fuzz_role(wire: Wire, role: str, n_cases: int, batch: int, seed_: int) -> Ta
         case = data.draw(cases(wire.corpus.examples(target.request_type or ""), RESEAL))
         wire.send(target, case.payload, tally, case.kind, case.what)
         if tally.cases % batch == 0 and (why := wire.alive(role)):
-            raise ServiceDown(why)
+            raise ServiceDownError(why)
 
     try:
         fuzz()
         if why := wire.alive(role):
-            raise ServiceDown(why)
-    except ServiceDown as down:
+            raise ServiceDownError(why)
+    except ServiceDownError as down:
         tally.crashes += 1
         tally.failures.append(f"crash after {tally.cases} cases: {down}")
     return tally
