@@ -100,6 +100,7 @@ class Tally:
             "cases": self.cases,
             "kinds": dict(sorted(self.kinds.items())),
             "keys": len(self.keys),
+            "cases_by_key": dict(sorted(self.keys.items())),
             "answers": dict(sorted(self.answers.items())),
             "dropped": self.hangs,
             "crashes": self.crashes,

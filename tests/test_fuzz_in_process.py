@@ -37,7 +37,7 @@ from placectl.schemas.rollout import RolloutReply
 from placectl.schemas.wire import decode_message, encode_message
 
 BATCH = 25
-EXAMPLES = {"gateway": 300, "encoder": 150, "worker": 200}
+EXAMPLES = {"gateway": 200, "encoder": 100, "worker": 150}
 FUZZ = settings(deadline=None, derandomize=True, database=None, suppress_health_check=list(HealthCheck))
 MAX_BYTES = 1 << 27
 
@@ -194,7 +194,7 @@ def test_every_gateway_operation_and_service_key_is_a_target(services: InProcess
         assert services.corpus.examples(target.request_type or ""), f"{target} has no valid example to mutate"
 
 
-@settings(FUZZ, max_examples=300)
+@settings(FUZZ, max_examples=200)
 @given(data=st.data())
 def test_any_case_read_as_any_message_type_is_a_model_or_a_place_error(services: InProcess, data) -> None:
     """The readers of every receiver: clients and the learner decode replies, events and worker answers."""

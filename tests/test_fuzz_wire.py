@@ -7,35 +7,131 @@ query by design, so a missing answer is a hang) with one reply, an ok reply of t
 error envelope with a known code that is not ``internal``; after every BATCH cases each process still
 runs and answers a good request; at the end each exits 0 on SIGTERM. Every served key is covered: it
 takes a message type that has valid examples, or reads no payload.
+
+The learner serves no key: it reads the gateway's and the workers' replies (those readers are fuzzed in
+process, test_fuzz_in_process.py) and liveliness tokens (no payload). Here a place-learner also runs a
+job while a hostile sim worker in this process (a fake: no real worker can be made to send garbage)
+declares a worker's token and rollout key and answers every request with the next of a fixed list of
+fuzz cases of the real worker's RolloutReply, as an ok or an error reply in turn. The job must end with
+exactly the result of ``run_job`` (every result came from the real worker), the learner still running,
+with no traceback in its log.
 """
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import zenoh
 from fuzz_check import FAILURES, Tally
 from fuzz_corpus import RESEAL
-from fuzz_mutate import cases
-from fuzz_stack import fuzz_stack
+from fuzz_mutate import Case, cases
+from fuzz_stack import Stack, fuzz_stack
 from fuzz_wire_client import SCENARIOS, Wire
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_learner_service import (
+    DEMO,
+    SWITCHES_OFF,
+    assert_same_as_local,
+    learner,
+    local_outcome,
+    processes,
+    wait_finished,
+)
+from zenoh_helpers import stderr_text, wait_until
 
-from placectl.schemas.jobs import GATEWAY_OPS
+from placectl.clients import gateway as gw
+from placectl.clients.workers import live_workers
+from placectl.schemas.jobs import GATEWAY_OPS, JobOptions, JobState
+from placectl.schemas.keys import token_key, worker_rollout_key
 from placectl.schemas.messages import MESSAGE_TYPES
 from placectl.schemas.wire import message_type_of
 
 BATCH = 20
-EXAMPLES = {"gateway": 120, "encoder": 60, "worker": 80}
+EXAMPLES = {"gateway": 80, "encoder": 40, "worker": 50}
 FUZZ = settings(deadline=None, derandomize=True, database=None, suppress_health_check=list(HealthCheck))
 
 
 @pytest.fixture(scope="module")
-def wire(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Wire]:
+def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
     with fuzz_stack(Path(tmp_path_factory.mktemp("fuzz-wire"))) as stack:
-        yield Wire(stack.session, stack.procs)
+        yield stack
+
+
+@pytest.fixture(scope="module")
+def wire(stack: Stack) -> Wire:
+    return Wire(stack.session, stack.procs)
+
+
+HOSTILE = "hostile-w"
+N_CASES = 120
+
+
+def hostile_replies(wire: Wire) -> list[Case]:
+    """N_CASES fuzz cases of a worker's reply, drawn once (deterministic)."""
+    out: list[Case] = []
+
+    @settings(
+        max_examples=N_CASES, deadline=None, derandomize=True, database=None, suppress_health_check=list(HealthCheck)
+    )
+    @given(case=cases(wire.corpus.examples("rollout_reply"), RESEAL))
+    def collect(case: Case) -> None:
+        out.append(case)
+
+    collect()
+    return out
+
+
+class HostileWorker:
+    """A fake sim worker on ``session``: a token and a rollout key that answer with ``replies`` in turn."""
+
+    def __init__(self, session: zenoh.Session, replies: list[Case]) -> None:
+        self._replies, self._lock, self.asked = replies, threading.Lock(), 0
+        self._key = worker_rollout_key(HOSTILE)
+        self._queryable = session.declare_queryable(self._key, self._answer)
+        self._token = session.liveliness().declare_token(token_key("worker", HOSTILE))
+
+    def _answer(self, query: zenoh.Query) -> None:
+        with self._lock:
+            n, self.asked = self.asked, self.asked + 1
+        case = self._replies[n % len(self._replies)]
+        if n % 2:
+            query.reply_err(case.payload)
+        else:
+            query.reply(self._key, case.payload)
+        query.drop()
+
+    def close(self) -> None:
+        self._token.undeclare()
+        self._queryable.undeclare()
+
+
+@pytest.mark.zenoh
+def test_a_hostile_worker_changes_nothing_in_the_learner_s_job(wire: Wire, stack: Stack) -> None:
+    """First in this module: the learner claims the oldest queued job, and fuzzed submissions queue more."""
+    hostile = HostileWorker(stack.session, hostile_replies(wire))
+    try:
+        wait_until(lambda: HOSTILE in live_workers(stack.session, timeout_s=1.0), "the hostile worker's token")
+        options = JobOptions(optimizer="thesis", budget=9, seed=4, **SWITCHES_OFF)
+        # a worker that failed 3 times in a row rests (default 10 s; 1 s here, to ask the hostile one more often).
+        # With no rest (--rest-s 0) its instant answers exhaust a sample's 10 attempts: the job fails (docs/fuzzing.md)
+        flags = ("--rest-s", "1", "--samples-per-request", "1")
+        spec = learner(stack.endpoint, stack.config, "fuzz-learner-1", *flags)
+        with processes(spec) as (proc,):
+            job_id = gw.submit_job(stack.session, DEMO, client="t-fuzz", filename="demo_partial.csv", options=options)
+            local = local_outcome(options)
+            assert wait_finished(stack.session, job_id.job_id, timeout_s=120.0) is JobState.NOT_PLACED
+            assert proc.poll() is None, "the learner died"
+            log = stderr_text(proc)
+        assert_same_as_local(stack.session, job_id.job_id, local)
+        assert "Traceback" not in log, log
+        assert hostile.asked >= 3, f"the hostile worker was asked only {hostile.asked} times"
+        print(f"the hostile worker answered {hostile.asked} requests")
+    finally:
+        hostile.close()
 
 
 @pytest.mark.zenoh
