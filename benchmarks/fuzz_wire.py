@@ -6,11 +6,11 @@ store in a temporary directory), a place-encoder and a place-sim-worker, each a 
 tests start them. The fuzzer (this process, one zenoh client session) discovers every key they serve and
 the message type each takes (tests/fuzz_wire_client.py: the router's admin space, then a probe of each
 key), replays the good scenarios of tests/fuzz_corpus.py as its corpus, then per service runs hypothesis
-(--cases examples, generate phase only, no example database, @seed(--seed)): each example draws one of the
-service's keys and one case of tests/fuzz_mutate.py (random bytes, truncated, bit-flipped, field-mutated
-valid messages; a mutated rollout problem resealed under its own digest half the time) and sends it as
-one query (timeout fuzz_wire_client.REPLY_TIMEOUT_S, 20 s). Every --batch cases (default 100) and at the
-end: the service's process still runs and answers a good request.
+(generate phase only, no example database, @seed(--seed)) on each of the service's keys in turn, the
+--cases split evenly between them: each example is one case of tests/fuzz_mutate.py (random bytes,
+truncated, bit-flipped, field-mutated valid messages; a mutated rollout problem resealed under its own
+digest half the time), sent as one query (timeout fuzz_wire_client.REPLY_TIMEOUT_S, 20 s). Every --batch
+cases (default 100) and at the end: the service's process still runs and answers a good request.
 
 Per service it reports: cases (by kind), the answers (ok, each wire error code), dropped (no reply in
 20 s: a hang, since no placectl key drops a query by design), crashes (the process exited, or a good
@@ -40,11 +40,10 @@ sys.path.insert(0, str(REPO / "tests"))
 from bench_util import TerminatedError, on_sigterm  # noqa: E402
 from fuzz_check import FAILURES, Tally  # noqa: E402
 from fuzz_corpus import RESEAL  # noqa: E402
-from fuzz_mutate import cases  # noqa: E402
+from fuzz_mutate import Case, cases  # noqa: E402
 from fuzz_stack import fuzz_stack  # noqa: E402
-from fuzz_wire_client import Wire  # noqa: E402
+from fuzz_wire_client import Served, Wire  # noqa: E402
 from hypothesis import HealthCheck, Phase, given, seed, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
 
 
 class ServiceDownError(Exception):
@@ -55,24 +54,26 @@ def fuzz_role(wire: Wire, role: str, n_cases: int, batch: int, seed_: int) -> Ta
     tally = Tally(role)
     served = wire.of(role)
 
-    @seed(seed_)
-    @settings(
-        max_examples=n_cases,
-        deadline=None,
-        database=None,
-        phases=[Phase.generate],
-        suppress_health_check=list(HealthCheck),
-    )
-    @given(data=st.data())
-    def fuzz(data: st.DataObject) -> None:
-        target = data.draw(st.sampled_from(served))
-        case = data.draw(cases(wire.corpus.examples(target.request_type or ""), RESEAL))
-        wire.send(target, case.payload, tally, case.kind, case.what)
-        if tally.cases % batch == 0 and (why := wire.alive(role)):
-            raise ServiceDownError(why)
+    def fuzz_key(target: Served, n: int) -> None:
+        @seed(seed_)
+        @settings(
+            max_examples=n,
+            deadline=None,
+            database=None,
+            phases=[Phase.generate],
+            suppress_health_check=list(HealthCheck),
+        )
+        @given(case=cases(wire.corpus.examples(target.request_type or ""), RESEAL))
+        def fuzz(case: Case) -> None:
+            wire.send(target, case.payload, tally, case.kind, case.what)
+            if tally.cases % batch == 0 and (why := wire.alive(role)):
+                raise ServiceDownError(why)
+
+        fuzz()
 
     try:
-        fuzz()
+        for i, target in enumerate(served):  # each key its share (the last one the rest)
+            fuzz_key(target, n_cases // len(served) + (n_cases % len(served) if i == len(served) - 1 else 0))
         if why := wire.alive(role):
             raise ServiceDownError(why)
     except ServiceDownError as down:

@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 from fuzz_check import FAILURES, OK, Tally, answer_of
 from fuzz_corpus import RESEAL, reseal_rollout, rollout_request
-from fuzz_in_process import InProcess
-from fuzz_mutate import cases, nested, pack, unpack
+from fuzz_in_process import InProcess, Target
+from fuzz_mutate import Case, cases, nested, pack, unpack
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -37,7 +37,8 @@ from placectl.schemas.rollout import RolloutReply
 from placectl.schemas.wire import decode_message, encode_message
 
 BATCH = 25
-EXAMPLES = {"gateway": 200, "encoder": 100, "worker": 150}
+MIN_PER_KEY = 20
+EXAMPLES = {"gateway": 300, "encoder": 200, "worker": 300}
 FUZZ = settings(deadline=None, derandomize=True, database=None, suppress_health_check=list(HealthCheck))
 MAX_BYTES = 1 << 27
 
@@ -63,18 +64,20 @@ def test_every_case_is_answered_with_a_valid_reply_or_a_wire_error(services: InP
     tally = Tally(service)
     targets = services.of(service)
 
-    @settings(FUZZ, max_examples=EXAMPLES[service])
-    @given(data=st.data())
-    def fuzz(data: st.DataObject) -> None:
-        target = data.draw(st.sampled_from(targets), label="target")
-        case = data.draw(cases(services.corpus.examples(target.request_type or ""), RESEAL), label="case")
-        answer = services.handle(target, case.payload, tally, case.kind, case.what)
-        assert answer not in FAILURES and answer != "crash", tally.failures[-1]
-        if tally.cases % BATCH == 0:
-            assert_serves_a_good_request(services, service)
+    def fuzz_key(target: Target) -> None:
+        @settings(FUZZ, max_examples=max(MIN_PER_KEY, EXAMPLES[service] // len(targets)))
+        @given(case=cases(services.corpus.examples(target.request_type or ""), RESEAL))
+        def fuzz(case: Case) -> None:
+            answer = services.handle(target, case.payload, tally, case.kind, case.what)
+            assert answer not in FAILURES and answer != "crash", tally.failures[-1]
+            if tally.cases % BATCH == 0:
+                assert_serves_a_good_request(services, service)
 
-    fuzz()
-    assert tally.cases >= EXAMPLES[service] and tally.failed == 0, tally.summary()
+        fuzz()
+
+    for target in targets:  # each key its share: hypothesis's draws of an index favour the first ones
+        fuzz_key(target)
+    assert tally.cases >= EXAMPLES[service] * 0.9 and tally.failed == 0, tally.summary()
     assert_serves_a_good_request(services, service)
     kinds = set(tally.kinds)
     assert {"random", "truncated", "bitflip", "field"} <= kinds, f"not every kind of case was tried: {kinds}"
@@ -194,7 +197,7 @@ def test_every_gateway_operation_and_service_key_is_a_target(services: InProcess
         assert services.corpus.examples(target.request_type or ""), f"{target} has no valid example to mutate"
 
 
-@settings(FUZZ, max_examples=200)
+@settings(FUZZ, max_examples=300)
 @given(data=st.data())
 def test_any_case_read_as_any_message_type_is_a_model_or_a_place_error(services: InProcess, data) -> None:
     """The readers of every receiver: clients and the learner decode replies, events and worker answers."""
