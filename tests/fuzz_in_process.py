@@ -1,6 +1,7 @@
 """Every service's decode-and-handle function called directly, without Zenoh: the in-process fuzz targets.
 
-    gateway   one target per operation of schemas/jobs.py:GATEWAY_OPS (key keys.gateway_key(op)), each
+    gateway   one target per operation of schemas/jobs.py:GATEWAY_OPS (a user's on keys.gateway_user_key(user,
+              op) as fuzz_corpus.CLIENT, a learner's on keys.gateway_key(op)), each
               answered as GatewayService answers it: decode_request on the intake thread, then run_op on
               a real JobStore (SQLite in a temporary directory), its events drained as the service does
     encoder   keys.encoder_key(): encoder.service.handle_request with the real encode_demo
@@ -22,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fuzz_check import DROPPED, Tally, answer_of
-from fuzz_corpus import WORKER, Corpus, encoder_scenario, gateway_scenario, worker_info, worker_scenario
+from fuzz_corpus import CLIENT, WORKER, Corpus, encoder_scenario, gateway_scenario, worker_info, worker_scenario
 from pydantic import BaseModel
 
 from placectl.dmp import pipeline
@@ -31,8 +32,8 @@ from placectl.encoder.settings import EncoderSettings
 from placectl.gateway.handlers import answer, decode_request, failure_reply, run_op
 from placectl.gateway.settings import GatewaySettings
 from placectl.gateway.store import JobStore
-from placectl.schemas.jobs import GATEWAY_OPS
-from placectl.schemas.keys import encoder_key, gateway_key, worker_rollout_key
+from placectl.schemas.jobs import GATEWAY_OPS, USER_OPS
+from placectl.schemas.keys import encoder_key, gateway_key, gateway_user_key, worker_rollout_key
 from placectl.schemas.messages import EncodeRequest
 from placectl.schemas.rollout import RolloutReply, RolloutRequest
 from placectl.schemas.wire import encode_message, message_type_of
@@ -54,15 +55,15 @@ class Target:
     reply_type: str
 
 
-def gateway_handler(op: str, store: JobStore, settings: GatewaySettings) -> Handler:
-    """GatewayService's answer to one query of ``op``, on one thread."""
+def gateway_handler(op: str, store: JobStore, settings: GatewaySettings, user: str | None) -> Handler:
+    """GatewayService's answer to one query of ``op`` asked as ``user`` (None: a learner's), on one thread."""
 
     def handle(payload: bytes) -> tuple[bool, bytes]:
         try:
             request = decode_request(op, payload, settings)
         except Exception as err:  # noqa: BLE001 - as GatewayService._handler
             return False, failure_reply(op, err)
-        reply = answer(op, functools.partial(run_op, op, request, store, settings))
+        reply = answer(op, functools.partial(run_op, op, request, store, settings, user))
         store.drain_events()  # the service publishes them
         return reply
 
@@ -81,9 +82,11 @@ class InProcess:
         self.handlers: dict[str, Handler] = {}
         self.targets: list[Target] = []
         for op, (request_cls, reply_cls) in GATEWAY_OPS.items():
+            user = CLIENT if op in USER_OPS else None
+            key = gateway_key(op) if user is None else gateway_user_key(user, op)
             self._add(
-                Target("gateway", gateway_key(op), message_type_of(request_cls), message_type_of(reply_cls)),
-                gateway_handler(op, self.store, self.gateway_settings),
+                Target("gateway", key, message_type_of(request_cls), message_type_of(reply_cls)),
+                gateway_handler(op, self.store, self.gateway_settings, user),
             )
         self._add(
             Target("encoder", encoder_key(), message_type_of(EncodeRequest), "encode_result"),
@@ -108,8 +111,8 @@ class InProcess:
     def _sender(self, service: str) -> Callable[[BaseModel], tuple[bool, bytes]]:
         def send(model: BaseModel) -> tuple[bool, bytes]:
             name = message_type_of(type(model))
-            (target,) = [t for t in self.targets if t.service == service and t.request_type == name]
-            return self.handlers[target.key](encode_message(model))
+            target = next(t for t in self.targets if t.service == service and t.request_type == name)
+            return self.handlers[target.key](encode_message(model))  # the first key of that type (events: the user's)
 
         return send
 

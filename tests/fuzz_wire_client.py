@@ -3,7 +3,8 @@
 Nothing here names a key. :func:`discover` asks the router's admin space (``@/<zid>/router/**``, enabled by
 :data:`ADMIN_CONFIG`) for every queryable under ``place/`` and the sessions that declared it (the JSON
 value lists them); the role of a session is the one its liveliness token names
-(``place/alive/<role>/<id>``). :func:`probe` asks each key which message type it takes by sending an
+(``place/alive/<role>/<id>``); a wildcard chunk in a served key expression is taken as the fuzzer's user
+(:func:`concrete_key`). :func:`probe` asks each key which message type it takes by sending an
 envelope of a type no key takes: the answer names the expected type (wire.py: "expected a 'X'
 message"), or is an ok reply (the key reads no payload, as a worker's ``info``). So a key or a
 message type added later is fuzzed without editing the fuzzer, and a key whose type has no valid
@@ -26,7 +27,7 @@ from subprocess import Popen
 import msgpack
 import zenoh
 from fuzz_check import BAD_REPLY, DROPPED, OK, Tally, answer_of
-from fuzz_corpus import Corpus, encoder_scenario, gateway_scenario, worker_scenario
+from fuzz_corpus import CLIENT, Corpus, encoder_scenario, gateway_scenario, worker_scenario
 from pydantic import BaseModel
 
 from placectl.schemas.wire import encode_message, message_type_of
@@ -105,10 +106,17 @@ def discover(session: zenoh.Session) -> list[Served]:
     for key, zids in sorted(entries):
         if (m := _QUERYABLE.fullmatch(key)) is None:
             continue
+        concrete = concrete_key(m.group(1))
         for zid in zids:
-            request_type, reply_type = probe(session, m.group(1))
-            served.append(Served(m.group(1), zid, roles.get(zid, "unknown"), request_type, reply_type))
+            request_type, reply_type = probe(session, concrete)
+            served.append(Served(concrete, zid, roles.get(zid, "unknown"), request_type, reply_type))
     return served
+
+
+def concrete_key(key_expr: str) -> str:
+    """``key_expr`` with each wildcard chunk (``*``, ``**``, ``$*`` within one) as fuzz_corpus.CLIENT: the
+    gateway serves every user's operations on ``place/gateway/*/<op>`` and answers as the user in the key."""
+    return "/".join(CLIENT if "*" in chunk else chunk for chunk in key_expr.split("/"))
 
 
 class Wire:
@@ -130,11 +138,13 @@ class Wire:
     def _sender(self, role: str) -> Callable[[BaseModel], tuple[bool, bytes]]:
         def send(model: BaseModel) -> tuple[bool, bytes]:
             name = message_type_of(type(model))
-            (served,) = [s for s in self.served if s.role == role and s.request_type == name]
-            ok, payload, _ = self._query(served.key, encode_message(model))
-            if ok:
-                self._learn_reply_type(served, payload)
-            return bool(ok), payload
+            answers = []
+            for served in [s for s in self.served if s.role == role and s.request_type == name]:
+                ok, payload, _ = self._query(served.key, encode_message(model))  # every key of that type
+                if ok:
+                    self._learn_reply_type(served, payload)
+                answers.append((bool(ok), payload))
+            return answers[0]  # the first key's (sorted: the user's events before a learner's job_events)
 
         return send
 

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fuzz_check import FAILURES, OK, Tally, answer_of
-from fuzz_corpus import RESEAL, reseal_rollout, rollout_request
+from fuzz_corpus import CLIENT, RESEAL, reseal_rollout, rollout_request
 from fuzz_in_process import InProcess, Target
 from fuzz_mutate import Case, cases, nested, pack, unpack
 from hypothesis import HealthCheck, given, settings
@@ -30,8 +30,8 @@ from hypothesis import strategies as st
 from placectl.errors import PlaceError
 from placectl.learner.dispatch_replies import error_of, item_results
 from placectl.learner.dispatch_state import Item
-from placectl.schemas.jobs import GATEWAY_OPS
-from placectl.schemas.keys import gateway_key
+from placectl.schemas.jobs import GATEWAY_OPS, USER_OPS
+from placectl.schemas.keys import gateway_key, gateway_user_key
 from placectl.schemas.messages import MESSAGE_TYPES
 from placectl.schemas.rollout import RolloutReply
 from placectl.schemas.wire import decode_message, encode_message
@@ -191,7 +191,7 @@ def test_every_registered_message_type_has_a_valid_example(services: InProcess) 
 
 def test_every_gateway_operation_and_service_key_is_a_target(services: InProcess) -> None:
     keys = {t.key for t in services.of("gateway")}
-    assert keys == {gateway_key(op) for op in GATEWAY_OPS}
+    assert keys == {gateway_user_key(CLIENT, op) if op in USER_OPS else gateway_key(op) for op in GATEWAY_OPS}
     assert {t.service for t in services.targets} == set(EXAMPLES)
     for target in services.targets:
         assert services.corpus.examples(target.request_type or ""), f"{target} has no valid example to mutate"
