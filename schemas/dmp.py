@@ -27,6 +27,15 @@ cost (placectl/sim/cost.py) would overflow (found by fuzzing: x0 = 1e300 made th
 MAX_PHASE_ABS = 1e3  # bound of basis centres and widths (phase s is in (0, 1]; 200 bases: widths ~1e-4)
 MIN_WIDTH = 1e-9  # beyond these widths the features' 1 / width**2 overflows (found by fuzzing: widths 1e300)
 
+MAX_TIME_S = 1e6  # a segment's end and tau [s]: a demonstration is seconds to minutes
+MIN_DT_S = 1e-6  # a time step [s]: with MAX_TIME_S the plan's step count stays an integer (found by fuzzing:
+# end_s = 1e308 made it infinite, an OverflowError)
+
+
+def _check_dt(dt_s: float) -> None:
+    if dt_s < MIN_DT_S:
+        raise ValueError(f"dt_s must be at least {MIN_DT_S:g} s, got {dt_s:g}")
+
 
 class _Frozen(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)  # every float field finite
@@ -58,6 +67,8 @@ class DmpSegmentModel(_Frozen):
             raise ValueError(f"widths must be within {MIN_WIDTH:g} to {MAX_PHASE_ABS:g} (a basis width in phase s)")
         if self.end_s <= self.start_s:
             raise ValueError("end_s must be after start_s")
+        if max(self.end_s, self.tau_s) > MAX_TIME_S:
+            raise ValueError(f"end_s and tau_s must be at most {MAX_TIME_S:g} s")
         return self
 
 
@@ -84,6 +95,7 @@ class DmpSequenceModel(_Frozen):
 
     @model_validator(mode="after")
     def _consistent(self) -> DmpSequenceModel:
+        _check_dt(self.dt_s)
         n_dof = check_sequence_dofs(self.dofs, self.units, [s.weights for s in self.segments], "DmpSequenceModel")
         frozen_array(self.start_velocity, "DmpSequenceModel.start_velocity", (n_dof,))
         bounded(self.start_velocity, "start_velocity", MAX_POSE_ABS)
@@ -105,6 +117,7 @@ class TrajectoryModel(_Frozen):
 
     @model_validator(mode="after")
     def _shape(self) -> TrajectoryModel:
+        _check_dt(self.dt_s)
         if self.positions.ndim != 2 or self.positions.shape[1] != len(self.dofs):
             raise ValueError("positions must be (n_samples, n_dof)")
         bounded(self.positions, "positions", MAX_POSE_ABS)

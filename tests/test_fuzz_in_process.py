@@ -137,6 +137,26 @@ def test_a_problem_with_a_non_finite_dmp_value_is_a_bad_message(services: InProc
     assert answer == "bad_message" and "finite" in detail and where in detail, detail
 
 
+@pytest.mark.parametrize(
+    ("where", "value"), [("end_s", 1e308), ("tau_s", 1e7), ("dt_s", 1e-300), ("demo_dt_s", 5e-324)]
+)
+def test_extreme_times_are_a_bad_message(services: InProcess, where: str, value: float) -> None:
+    """Found by the benchmark: end_s = 1e308 made the plan's step count infinite (OverflowError: internal)."""
+    envelope = unpack(encode_message(rollout_request(with_problem=True)))
+    problem = envelope["body"]["problem"]
+    if where == "dt_s":
+        problem["sequence"]["dt_s"] = value
+    elif where == "demo_dt_s":
+        problem["demo"]["dt_s"] = value
+    else:
+        problem["sequence"]["segments"][0][where] = value
+    reseal_rollout(envelope["body"])
+    target, _ = services.good("worker")
+    ok, reply = services.handlers[target.key](pack(envelope))
+    answer, detail = answer_of(ok, reply, target.reply_type)
+    assert answer == "bad_message" and ("at most" in detail or "at least" in detail), detail
+
+
 HUGE = [
     ("params", 1e300),
     ("params", -1e308),
