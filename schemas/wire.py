@@ -35,7 +35,7 @@ ERROR_TYPE = "error"
 MAX_ERROR_CHARS = 2000
 DEFAULT_MAX_ARRAY_LEN = 100_000
 DEFAULT_MAX_MAP_LEN = 10_000
-MAX_DEPTH = 32  # levels of maps and lists in one message; the deepest valid one has 9
+MAX_DEPTH = 32  # levels of maps and lists in one message; valid ones have up to about 8
 
 M = TypeVar("M", bound=BaseModel)
 

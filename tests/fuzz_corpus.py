@@ -2,7 +2,8 @@
 good requests (in-process or over Zenoh, whichever ``send`` is) and every request and reply is kept.
 
     gateway   submit A, claim A, renew, progress, checkpoint A (A stays running), submit B, claim and
-              finish B, result B, submit and cancel C, list, show A, events A
+              finish B, result B, submit C with the bundled cover scene and cancel it, list, show A,
+              events A (no job is left queued: a learner fuzzed beside it claims its own)
     encoder   one small demonstration (3 s at 125 Hz, tests/test_encoder_service.py's smooth_demo_csv)
     worker    one sample of that demonstration's problem, its goals 1 m off, so the end-point pre-check
               refuses it in ms (a fuzz case that stays valid costs no rollout), with the problem attached
@@ -93,10 +94,19 @@ def demo_bytes() -> bytes:
     return smooth_demo_csv()
 
 
-def submission(filename: str, key: str | None = None) -> SubmitRequest:
-    return SubmitRequest(
-        demo=demo_bytes(), filename=filename, client=CLIENT, key=key, options=JobOptions(iterations=1, seed=3)
-    )
+@cache
+def scene_bundle():
+    """The bundled cover scene as a submission carries it (a SceneBundleModel: its YAML and mesh files)."""
+    from placectl.scenes.bundle import read_bundle
+    from placectl.scenes.description import bundled_path
+    from placectl.schemas.convert_scene import bundle_to_model
+
+    return bundle_to_model(read_bundle(bundled_path("cover")))
+
+
+def submission(filename: str, key: str | None = None, scene: bool = False) -> SubmitRequest:
+    options = JobOptions(iterations=1, seed=3, scene=scene_bundle() if scene else None)
+    return SubmitRequest(demo=demo_bytes(), filename=filename, client=CLIENT, key=key, options=options)
 
 
 def gateway_scenario(send: Send, corpus: Corpus) -> str:
@@ -114,7 +124,7 @@ def gateway_scenario(send: Send, corpus: Corpus) -> str:
     done = FinishRequest(job_id=b, learner_id=LEARNER, state="placed", result=b'{"ok": true}', summary=report)
     corpus.exchange(send, done, JobAck)
     corpus.exchange(send, ResultRequest(job_id=b), ResultReply)
-    c = corpus.exchange(send, submission("fuzz-c.csv"), SubmitReply).job_id
+    c = corpus.exchange(send, submission("fuzz-c.csv", scene=True), SubmitReply).job_id  # a scene file too
     corpus.exchange(send, CancelRequest(job_id=c), CancelReply)
     corpus.exchange(send, ListRequest(client=CLIENT, limit=10), ListReply)
     corpus.exchange(send, ShowRequest(job_id=a), ShowReply)

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fuzz_check import FAILURES, OK, Tally, answer_of
-from fuzz_corpus import CLIENT, RESEAL, reseal_rollout, rollout_request
+from fuzz_corpus import CLIENT, RESEAL, reseal_rollout, rollout_request, scene_bundle, submission
 from fuzz_in_process import InProcess, Target
 from fuzz_mutate import Case, cases, nested, pack, unpack
 from hypothesis import HealthCheck, given, settings
@@ -30,7 +30,7 @@ from hypothesis import strategies as st
 from placectl.errors import PlaceError
 from placectl.learner.dispatch_replies import error_of, item_results
 from placectl.learner.dispatch_state import Item
-from placectl.schemas.jobs import GATEWAY_OPS, USER_OPS
+from placectl.schemas.jobs import GATEWAY_OPS, USER_OPS, JobOptions
 from placectl.schemas.keys import gateway_key, gateway_user_key
 from placectl.schemas.messages import MESSAGE_TYPES
 from placectl.schemas.rollout import RolloutReply
@@ -155,6 +155,26 @@ def test_extreme_times_are_a_bad_message(services: InProcess, where: str, value:
     ok, reply = services.handlers[target.key](pack(envelope))
     answer, detail = answer_of(ok, reply, target.reply_type)
     assert answer == "bad_message" and ("at most" in detail or "at least" in detail), detail
+
+
+@pytest.mark.parametrize("service", ["gateway", "worker"])
+def test_a_scene_bundle_without_a_file_it_names_is_a_bad_input(services: InProcess, service: str) -> None:
+    """Found by fuzzing: a submitted scene (or a rollout problem's) whose bundle lacks its fixture's MJCF file
+    raised KeyError while the scene was compiled: ``internal``."""
+    bundle = scene_bundle()
+    lacking = bundle.model_copy(update={"files": [f for f in bundle.files if f.name != "fixture.xml"]})
+    if service == "gateway":
+        request = submission("lacking.csv").model_copy(update={"options": JobOptions(scene=lacking)})
+        target = next(t for t in services.of("gateway") if t.request_type == "job_submit_request")
+        payload = encode_message(request)
+    else:
+        envelope = unpack(encode_message(rollout_request(with_problem=True)))
+        envelope["body"]["problem"]["scene"]["bundle"] = lacking.model_dump(mode="python")
+        reseal_rollout(envelope["body"])
+        target, payload = services.good("worker")[0], pack(envelope)
+    ok, reply = services.handlers[target.key](payload)
+    answer, detail = answer_of(ok, reply, target.reply_type)
+    assert answer in ("bad_input", "bad_message") and "fixture.xml" in detail, f"{answer}: {detail}"
 
 
 HUGE = [

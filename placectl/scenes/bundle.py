@@ -52,10 +52,13 @@ class SceneBundle:
         return len(self.document) + sum(len(b) for _, b in self.files)
 
     def file(self, name: str) -> bytes:
+        """The bytes of file ``name``; SceneError if the bundle has none by that name (a bundle that came over
+        the wire may lack a file its document names: found by fuzzing, it was a KeyError, ``internal``)."""
         for n, data in self.files:
             if n == name:
                 return data
-        raise KeyError(name)
+        held = ", ".join(n for n, _ in self.files) or "none"
+        raise SceneError([f"scene file {name!r}: not in the scene bundle (its files: {held[:200]})"])
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, SceneBundle) and self.canonical() == other.canonical()
