@@ -8,10 +8,13 @@ thread: the Zenoh adapter (dispatch.py) executes its Send actions and feeds it w
 
 Failures and how each is handled:
 
-- **timeout** (no answer ``request_timeout_s`` after sending, seen on a :class:`Tick`): the item goes back
-  to the queue for another worker, and the worker is suspect (no new item until its open requests close
-  or it answers). An answer arriving later still counts if it is the first for its samples;
-- **zero replies** (the query closed without a reply: the worker died) and **token gone**: re-queued at once;
+- **timeout** (no answer by the request's deadline, seen on a :class:`Tick`: ``request_timeout_s`` after
+  sending, or with ``rollout_timeout_s`` that long per rollout the request waits for on its worker, at
+  most ``request_timeout_s``): the item goes back to the queue for another worker, and the worker is
+  hung (no new item until it answers something or its token comes back). An answer arriving later
+  still counts if it is the first for its samples;
+- **zero replies** (the query closed without a reply: the worker died) and **token gone**: re-queued at once
+  (after zero replies the worker gets nothing for ``rest_s`` or until its token comes back);
 - **error reply**, zenoh's timeout, a reply that is not this request's results, a refused send: re-queued;
 - ``max_failures`` consecutive failures rest a worker for ``rest_s``; a success resets the count. An
   item that failed ``max_attempts`` times raises UnavailableError with the last error;
@@ -28,6 +31,10 @@ Failures and how each is handled:
 The problem (a digest given to :meth:`DispatchCore.begin`) is attached to the first request to each
 worker; the machine remembers which worker was sent which digest, and forgets them all when a worker's
 token goes (a worker that comes back is assumed to have lost its cache).
+
+A timeout, zero replies and a token gone while a request is open also count a try for each of its
+samples: a sample that killed or hung ``max_sample_tries`` workers is given up (a FailedSample in its
+place in Done's results; dispatch_ledger.py says how, and why that does not depend on the workers).
 
 An error raised by :meth:`DispatchCore.handle` gives the generation up, as does :class:`Abort`
 (AbortedError): the answers still to come for it are dropped and counted as stale.
@@ -78,14 +85,9 @@ class DispatchCore(DispatchLedger):
         firsts = itertools.accumulate(counts, initial=0)
         items = [Item(job_id, iteration, first, count) for first, count in zip(firsts, counts)]
         self._pending, self._results, self._left = deque(items), [None] * n_samples, len(items)
+        self._isolated, self._tries, self._lives = deque(), {}, {}
         self._wait.reset()
         return self.handle(Tick(), now_s)
-
-    def abandon(self) -> None:
-        """Give the generation up (its later answers are stale); nothing if none is being evaluated."""
-        self._gen = 0
-        self._pending, self._resend = deque(), deque()
-        self._wait.reset()
 
     def handle(self, event: Event, now_s: float) -> list[Action]:
         """What to do after ``event`` at ``now_s``. Raises UnavailableError (no worker for too long, an item
@@ -125,15 +127,15 @@ class DispatchCore(DispatchLedger):
         for req in list(self._requests.values()):
             if self._hoped_for(req) and now_s >= req.deadline:
                 self._stats.timeouts += 1
-                self._workers[req.worker_id].suspect = True
-                why = f"gave no answer within {self.rules.request_timeout_s:g} s (hung or too slow)"
-                self._fail(req, f"worker {req.worker_id} {why}", now_s)
+                worker = self._workers[req.worker_id]
+                worker.suspect = worker.hung = True
+                why = f"gave no answer within {req.deadline - req.sent_s:g} s (hung or too slow)"
+                self._fail(req, f"worker {req.worker_id} {why}", now_s, struck=True)
         self._send(now_s)
         if self.active:
             alive = sum(w.alive for w in self._workers.values())
-            said = self._wait.update(
-                bool(self._pending) and not self._usable(now_s), now_s, alive, len(self._pending), self._iteration
-            )
+            waiting = len(self._pending) + len(self._isolated)
+            said = self._wait.update(bool(waiting) and not self._usable(now_s), now_s, alive, waiting, self._iteration)
             self._stats.waits += sum(isinstance(a, Waiting) for a in said)
             self._out += said
 
@@ -146,11 +148,21 @@ class DispatchCore(DispatchLedger):
             if worker.alive and now_s >= worker.rest_until:
                 self._request(item, worker, now_s, with_problem=True)
             else:
-                self._pending.appendleft(item)
+                (self._isolated if item.exclusive else self._pending).appendleft(item)
+        for item in list(self._isolated):  # suspected poison samples: alone on an idle worker, first
+            if item.done or item.children is not None:
+                self._isolated.remove(item)
+            elif (worker := self._idle_for(item, now_s)) is not None:
+                self._isolated.remove(item)
+                item.attempts += 1
+                self._stats.redispatched += 1
+                self._request(
+                    item, worker, now_s, with_problem=bool(self._digest) and self._digest not in worker.problems
+                )
         free = self._free(now_s) if self._pending else []
         while self._pending and free:
             item = self._pending.popleft()
-            if item.done:
+            if item.done or item.children is not None:
                 continue
             worker = self._workers[heapq.heappop(free)[-1]]
             item.attempts += 1
@@ -170,7 +182,8 @@ class DispatchCore(DispatchLedger):
     def _token(self, worker_id: str, alive: bool) -> None:
         worker = self._worker(worker_id)
         if alive and not worker.alive:
-            worker.alive, worker.failures, worker.rest_until, worker.suspect = True, 0, 0.0, False
+            worker.alive, worker.failures, worker.rest_until, worker.suspect, worker.hung = True, 0, 0.0, False, False
+            worker.incarnation += 1
             worker.problems.clear()  # a worker that comes back (a restart?) holds no problem
         elif not alive:
             worker.alive = False
@@ -178,7 +191,7 @@ class DispatchCore(DispatchLedger):
             for rid in list(worker.open):  # its queries will close with no reply: do not wait for that
                 req = self._requests.get(rid)
                 if req is not None and req.gen == self._gen and not req.requeued and not req.item.done:
-                    self._requeue(req, f"worker {worker_id} went away (its liveliness token is gone)")
+                    self._strike(req, f"worker {worker_id} went away (its liveliness token is gone)")
 
     def _closed(self, rid: int, now_s: float) -> None:
         req = self._requests.pop(rid, None)
@@ -190,7 +203,10 @@ class DispatchCore(DispatchLedger):
             worker.suspect = False
         if not req.answered:
             self._stats.no_reply += 1
-            self._fail(req, f"worker {req.worker_id} closed the query with no reply (gone?)", now_s)
+            # gone, most likely: nothing more for it until its token says (a restart resets the rest), so that
+            # requests sent to it before its token goes are not counted as further tries of their samples
+            worker.rest_until = max(worker.rest_until, now_s + self.rules.rest_s)
+            self._fail(req, f"worker {req.worker_id} closed the query with no reply (gone?)", now_s, struck=True)
 
     def _replied(self, event: Replied, now_s: float) -> None:
         req = self._requests.get(event.rid)
@@ -204,6 +220,7 @@ class DispatchCore(DispatchLedger):
             why = f"did not answer within {self.rules.query_timeout_s:g} s (zenoh timeout)"
             self._fail(req, f"worker {req.worker_id} {why}", now_s)
             return
+        self._worker(req.worker_id).hung = False  # it answered: alive, not hung
         if event.kind is ReplyKind.ERROR:
             code, text = error_of(event.payload, self.rules.max_reply_bytes)
             if code is WireCode.NEEDS_PROBLEM and not req.with_problem:
@@ -221,18 +238,15 @@ class DispatchCore(DispatchLedger):
             return
         worker = self._worker(req.worker_id)
         worker.failures, worker.suspect = 0, False
-        if item.done:  # e.g. a timed-out worker's late answer: the item was taken from another
+        if all(leaf.done for leaf in self._leaves(item)):  # e.g. a timed-out worker's late answer: taken elsewhere
             self._stats.duplicates += 1
             return
         if req.gen != self._gen:  # its generation was given up (an error, an abort)
             self._stats.stale += 1
             return
-        item.done = req.requeued = True
-        self._results[item.first : item.first + item.count] = results
+        req.requeued = True
+        taken = self._accept(item, results)  # a split item's late answer fills its samples not done yet
         self._stats.accepted += 1
-        self._stats.samples += item.count
+        self._stats.samples += item.count if item.children is None else taken
         self._stats.by_worker[req.worker_id] = self._stats.by_worker.get(req.worker_id, 0) + 1
-        self._left -= 1
-        if self._left == 0:
-            self._out.append(Done(tuple(self._results)))
-            self.abandon()
+        self._done_if_complete()
