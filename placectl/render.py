@@ -14,20 +14,27 @@ class RenderError(PlaceError):
     pass
 
 
-def render_png(
-    model, data, path: Path, *, lookat_m, distance_m: float = 0.32, width: int = 640, height: int = 480
-) -> None:
-    """Write a PNG of the current state, looking at ``lookat_m`` (3,) in the world frame."""
+def open_renderer(model, height: int, width: int):
+    """A mujoco.Renderer of height x width pixels; RenderError (one line) when GL cannot be set up."""
     import mujoco
 
     try:
-        renderer = mujoco.Renderer(model, height, width)
+        return mujoco.Renderer(model, height, width)
     except Exception as exc:  # noqa: BLE001 - GL set-up failures come as many types
         backend = os.environ.get("MUJOCO_GL", "default")
         raise RenderError(
             f"cannot render with MUJOCO_GL={backend}: {exc}; try MUJOCO_GL=egl, or MUJOCO_GL=osmesa "
             "after installing Debian's libosmesa6"
         ) from None
+
+
+def render_png(
+    model, data, path: Path, *, lookat_m, distance_m: float = 0.32, width: int = 640, height: int = 480
+) -> None:
+    """Write a PNG of the current state, looking at ``lookat_m`` (3,) in the world frame."""
+    import mujoco
+
+    renderer = open_renderer(model, height, width)
     try:
         cam = mujoco.MjvCamera()
         cam.lookat[:] = np.asarray(lookat_m, dtype=float)

@@ -52,6 +52,9 @@ def simulate(
     seed: int = typer.Option(0, "--seed", help="seed of the worlds (a job's seed and --worlds M: its validation's)"),
     as_json: bool = typer.Option(False, "--json", help="print JSON on stdout"),
     render: Path | None = typer.Option(None, "--render", help="write a PNG of the final state (nominal world)"),
+    video: Path | None = typer.Option(
+        None, "--video", help="write a video of the rollout (nominal world): FILE.mp4 (H.264) or FILE.webm (VP9)"
+    ),
     scene: Path | None = SCENE_OPTION,
     read: ReadOptions | None = None,
     tolerances: Tolerances | None = None,
@@ -74,11 +77,22 @@ def simulate(
     uncertainty = uncertainty_of(tolerances)
     if render is not None and not uncertainty.nominal:
         raise OptionError("--render draws the nominal world: leave out the tolerances to use it")
+    if video is not None:
+        if not uncertainty.nominal:
+            raise OptionError("--video shows the nominal world: leave out the tolerances to use it")
+        from placectl.video_render import check_video_path
+
+        check_video_path(video)
     replay = _replay(demo, result_path, jig_offset_m, split, read, orientation)
     scene_file = load_scene_option(scene)
     if scene_file is not None:
         replay = dataclasses.replace(replay, scene_file=scene_file)
-    evaluator = SampleEvaluator(replay.scene())
+    if video is not None:
+        from placectl.video_render import recording_evaluator
+
+        evaluator = recording_evaluator(replay)  # the same evaluator, keeping the rollout's states
+    else:
+        evaluator = SampleEvaluator(replay.scene())
     if not uncertainty.nominal:
         out = world_rows(uncertainty, worlds, seed, evaluator, replay)
         print_json(out) if as_json else print_world_rows(out)
@@ -90,6 +104,10 @@ def simulate(
         sim = evaluator.simulator
         render_png(sim.model, sim.data, render, lookat_m=evaluator.simulator.config.jig_pose.pos_m)
         note(f"wrote {render}")
+    if video is not None:
+        from placectl.video_render import note_video, recording_of, write_video
+
+        note_video(write_video(recording_of(evaluator, result), video, check_video_path(video)), video)
     return 0 if result.placed else 10
 
 

@@ -46,10 +46,17 @@ class Replay:
 
 def replay_of_result(path: Path, jig_offset_m: tuple[float, float, float] | None) -> Replay:
     """The learned sequence of the result at ``path``; ``jig_offset_m`` None: the job's own jig offset."""
-    from placectl.cli.result_files import learned_sequence_of, read_result_file
+    from placectl.cli.result_files import read_result_file
 
-    doc = read_result_file(path)
-    seq = learned_sequence_of(doc, str(path))
+    return replay_of_doc(read_result_file(path), str(path), jig_offset_m)
+
+
+def replay_of_doc(doc, source: str, jig_offset_m: tuple[float, float, float] | None = None) -> Replay:
+    """The learned sequence of a result document (schemas/result.py JobResult) named ``source`` (a path, a job);
+    ``jig_offset_m`` None: the job's own jig offset."""
+    from placectl.cli.result_files import learned_sequence_of
+
+    seq = learned_sequence_of(doc, source)
     plan = Planner.for_sequence(seq).plan(with_acc=False).pos[0]
     demo_pose = doc.demo_pose if doc.demo_pose is not None and doc.demo_pose.shape == plan.shape else plan
     target = doc.target_end_pose if doc.target_end_pose is not None and doc.target_end_pose.shape == (6,) else None
@@ -59,7 +66,7 @@ def replay_of_result(path: Path, jig_offset_m: tuple[float, float, float] | None
     from placectl.schemas.convert_scene import description_of
 
     scene = None if doc.scene is None else description_of(doc.scene)
-    return Replay(seq, np.asarray(demo_pose), target, jig_offset_m, str(path), doc.compliant_s, scene)
+    return Replay(seq, np.asarray(demo_pose), target, jig_offset_m, source, doc.compliant_s, scene)
 
 
 def run_in_worlds(evaluator: SampleEvaluator, replay: Replay, worlds: np.ndarray | None) -> list:
