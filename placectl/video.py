@@ -68,6 +68,27 @@ def video_format(path: Path | str) -> str:
     return ext
 
 
+def check_video_path(path: Path) -> str:
+    """The format's extension of a video file to be written at ``path``; VideoError (one line) when the
+    extension is not .mp4/.webm or the file cannot be written there (no such directory, not writable, a directory)."""
+    ext = video_format(path)
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise VideoError(f"{path}: is a directory; give a file name ending in {ext}")
+    if not parent.is_dir():
+        raise VideoError(f"{path}: cannot write the video: no such directory {parent}")
+    existed = path.exists()
+    try:
+        with open(path, "ab"):
+            pass
+    except OSError as exc:
+        raise VideoError(f"{path}: cannot write the video: {exc.strerror or type(exc).__name__}") from None
+    if not existed:
+        path.unlink(missing_ok=True)
+    return ext
+
+
 def frame_count(duration_s: float, fps: int) -> int:
     """Frames at 0, 1/fps, ... up to ``duration_s`` [s] inclusive (a 1e-9 s tolerance for float steps)."""
     return int(math.floor(max(duration_s, 0.0) * fps + 1e-6)) + 1

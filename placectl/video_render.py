@@ -27,7 +27,15 @@ from placectl.sim.rollout import STATE_SPEC, Simulator  # noqa: E402
 from placectl.sim.sample_result import SampleResult  # noqa: E402
 from placectl.sim.samples import SampleEvaluator  # noqa: E402
 from placectl.sim.scene import PART  # noqa: E402
-from placectl.video import Camera, VideoError, VideoSpec, frame_indices, framing, video_format  # noqa: E402
+from placectl.video import (  # noqa: E402
+    Camera,
+    VideoError,
+    VideoSpec,
+    check_video_path,
+    frame_indices,
+    framing,
+    video_format,
+)
 from placectl.video_encode import write_frames  # noqa: E402
 
 
@@ -67,27 +75,6 @@ class VideoInfo:
     spec: VideoSpec
     camera: Camera
     result: SampleResult
-
-
-def check_video_path(path: Path) -> str:
-    """The format's extension of a video file to be written at ``path``; VideoError (one line) when the
-    extension is not .mp4/.webm or the file cannot be written there (no such directory, not writable, a directory)."""
-    ext = video_format(path)
-    path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
-    if path.is_dir():
-        raise VideoError(f"{path}: is a directory; give a file name ending in {ext}")
-    if not parent.is_dir():
-        raise VideoError(f"{path}: cannot write the video: no such directory {parent}")
-    existed = path.exists()
-    try:
-        with open(path, "ab"):
-            pass
-    except OSError as exc:
-        raise VideoError(f"{path}: cannot write the video: {exc.strerror or type(exc).__name__}") from None
-    if not existed:
-        path.unlink(missing_ok=True)
-    return ext
 
 
 def record(replay: Replay, evaluator: SampleEvaluator | None = None) -> Recording:

@@ -26,6 +26,11 @@ def result(
     out: Path | None = typer.Option(
         None, "--out", help="directory for result.json, the learned DMPs, history and plots"
     ),
+    video: Path | None = typer.Option(
+        None,
+        "--video",
+        help="write a video of the learned rollout (nominal world): FILE.mp4 (H.264) or FILE.webm (VP9)",
+    ),
     as_json: JsonFlag = False,
     connect: ConnectOpt = None,
     config: ConfigOpt = None,
@@ -37,6 +42,10 @@ def result(
     from placectl.schemas.result import ResultSummary
 
     validate_id(job_id, what="job id")
+    if video is not None:
+        from placectl.video import check_video_path
+
+        check_video_path(video)
     who = cli_user(user, config)
     with connected(connect, config) as session:
         reply = job_result(session, job_id, user=who)
@@ -84,6 +93,20 @@ def result(
             note(f"job {job_id} has no result ({reply.state.value})")
     if written:
         note(f"wrote {', '.join(written)} in {out}")
+    if video is not None:
+        _write_video(doc, job_id, video)
+
+
+def _write_video(doc, job_id: str, path: Path) -> None:
+    """The learned sequence's rollout in the job's nominal scene (as ``simulate --result`` replays it), as a video."""
+    from placectl.cli.sim_replay import replay_of_doc
+    from placectl.video_render import note_video, render_video
+
+    if doc is None:
+        raise NotFoundError(f"job {job_id} has no result document: no video")
+    info = render_video(replay_of_doc(doc, f"job {job_id}"), path)
+    note_video(info, path)
+    note(f"the rollout in the video: placed {'yes' if info.result.placed else 'no'}, cost {fmt_cost(info.result.cost)}")
 
 
 def result_doc(reply):

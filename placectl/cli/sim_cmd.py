@@ -80,7 +80,7 @@ def simulate(
     if video is not None:
         if not uncertainty.nominal:
             raise OptionError("--video shows the nominal world: leave out the tolerances to use it")
-        from placectl.video_render import check_video_path
+        from placectl.video import check_video_path
 
         check_video_path(video)
     replay = _replay(demo, result_path, jig_offset_m, split, read, orientation)
@@ -105,6 +105,7 @@ def simulate(
         render_png(sim.model, sim.data, render, lookat_m=evaluator.simulator.config.jig_pose.pos_m)
         note(f"wrote {render}")
     if video is not None:
+        from placectl.video import check_video_path
         from placectl.video_render import note_video, recording_of, write_video
 
         note_video(write_video(recording_of(evaluator, result), video, check_video_path(video)), video)
