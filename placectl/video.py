@@ -90,7 +90,7 @@ def check_video_path(path: Path) -> str:
 
 
 def frame_count(duration_s: float, fps: int) -> int:
-    """Frames at 0, 1/fps, ... up to ``duration_s`` [s] inclusive (a 1e-9 s tolerance for float steps)."""
+    """Frames at 0, 1/fps, ... up to ``duration_s`` [s] inclusive (a millionth of a frame's tolerance: float steps)."""
     return int(math.floor(max(duration_s, 0.0) * fps + 1e-6)) + 1
 
 

@@ -81,6 +81,8 @@ def test_result_video_films_the_learned_rollout(
     got = cli(endpoint, zenoh_config_file, "result", job_id, "--video", str(video))
     assert got.returncode == 0, got.stderr
     assert f"wrote {video}: 234 frames" in got.stderr and "placed yes" in got.stderr, got.stderr
+    data = video.read_bytes()
+    assert 0 < data.find(b"moov") < data.find(b"mdat")  # +faststart: the index first, a browser plays as it loads
     with av.open(str(video)) as container:
         stream = container.streams.video[0]
         assert (stream.codec_context.name, stream.width, stream.height) == ("h264", 640, 480)
