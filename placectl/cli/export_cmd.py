@@ -78,14 +78,21 @@ def _from_gateway(
     """The job's result document (its summary completed by the gateway's) and its state; NotFoundError when
     it is unfinished or has none."""
     from placectl.cli.connection import cli_user, connected
-    from placectl.cli.progress_view import TERMINAL
-    from placectl.cli.result_files import parse_json, result_model
     from placectl.clients.gateway import job_result
-    from placectl.schemas.result import ResultSummary
 
     who = cli_user(user, config)
     with connected(connect, config) as session:
         reply = job_result(session, job_id, user=who)
+    return result_of_reply(reply, job_id), reply.state.value
+
+
+def result_of_reply(reply, job_id: str) -> JobResult:
+    """A gateway ResultReply's result document, its summary completed by the gateway's; NotFoundError when
+    the job is unfinished or has none (also place-web's export)."""
+    from placectl.cli.progress_view import TERMINAL
+    from placectl.cli.result_files import parse_json, result_model
+    from placectl.schemas.result import ResultSummary
+
     state = reply.state.value
     if reply.state not in TERMINAL:
         raise NotFoundError(
@@ -98,7 +105,7 @@ def _from_gateway(
     doc = result_model(value, f"job {job_id}")
     own = doc.summary.model_dump(exclude_unset=True)
     summary = ResultSummary.model_validate({**(reply.summary or {}), **own})
-    return doc.model_copy(update={"summary": summary}), state
+    return doc.model_copy(update={"summary": summary})
 
 
 def _info(doc: JobResult, job_id: str):
@@ -127,6 +134,39 @@ def _write(text: str, out: str | None) -> str:
     except OSError as exc:
         raise InputError(f"-o {out}: cannot write: {exc.strerror}") from None
     return str(path)
+
+
+def export_text(
+    doc: JobResult,
+    name: str,
+    where: str,
+    fmt: str,
+    motion: str = "servoj",
+    time_scale: float = 1.0,
+    lookahead: float = 0.1,
+    gain: float = 300,
+    spacing: float = 0.005,
+    blend: float = 0.001,
+):
+    """(text, joint trajectory, program info) of a result document exported as ``fmt`` (options checked by
+    the caller with :func:`_check_options`); TrajectoryRefusedError when the robot cannot execute it."""
+    from placectl import robot_program as rp
+    from placectl.cli.result_files import learned_sequence_of
+    from placectl.sim.joint_trajectory import executable_joint_trajectory
+    from placectl.sim.kinematics import Ur5Kinematics
+
+    seq = learned_sequence_of(doc, where)
+    info = _info(doc, name)
+    traj = executable_joint_trajectory(seq, Ur5Kinematics(), time_scale=time_scale)
+    if fmt == "joints-csv":
+        text = rp.joints_csv(traj)
+    elif fmt == "json":
+        text = rp.trajectory_json(traj, info)
+    elif motion == "movel":
+        text = rp.urscript_movel(traj, info, spacing_m=spacing, blend_max_m=blend)
+    else:
+        text = rp.urscript_servoj(traj, info, lookahead_time_s=lookahead, gain=gain)
+    return text, traj, info
 
 
 @app.command(help=EXPORT_HELP)
@@ -160,10 +200,7 @@ def export(
         False, "--json", help="print what was exported as JSON on stdout (needs -o FILE: stdout carries the JSON)"
     ),
 ) -> int:
-    from placectl import robot_program as rp
-    from placectl.cli.result_files import learned_sequence_of, read_result_file
-    from placectl.sim.joint_trajectory import executable_joint_trajectory
-    from placectl.sim.kinematics import Ur5Kinematics
+    from placectl.cli.result_files import read_result_file
 
     if (job_id is None) == (result_path is None):
         raise OptionError("give exactly one of JOB (a job on the gateway) or --result PATH (a result.json)")
@@ -177,17 +214,18 @@ def export(
     else:
         doc, state = read_result_file(result_path), None
         name = doc.job_id if doc.job_id and doc.job_id.strip() else LOCAL_JOB
-    seq = learned_sequence_of(doc, f"job {name}" if job_id else str(result_path))
-    info = _info(doc, name)
-    traj = executable_joint_trajectory(seq, Ur5Kinematics(), time_scale=time_scale)
-    if fmt == "joints-csv":
-        text = rp.joints_csv(traj)
-    elif fmt == "json":
-        text = rp.trajectory_json(traj, info)
-    elif motion == "movel":
-        text = rp.urscript_movel(traj, info, spacing_m=spacing, blend_max_m=blend)
-    else:
-        text = rp.urscript_servoj(traj, info, lookahead_time_s=lookahead, gain=gain)
+    text, traj, info = export_text(
+        doc,
+        name,
+        f"job {name}" if job_id else str(result_path),
+        fmt,
+        motion,
+        time_scale,
+        lookahead,
+        gain,
+        spacing,
+        blend,
+    )
     where = _write(text, out)
     fastest = int((traj.max_speed_rad_s / traj.speed_limit_rad_s).argmax())
     if as_json:
