@@ -1,8 +1,12 @@
-"""PlaceError -> HTTP: the status of each wire code and the one-line JSON body ``{"error", "message"}``."""
+"""PlaceError -> HTTP: the status of each wire code and the one-line JSON body ``{"error", "message"}``.
+
+Options refused by place-web's own validation (an OptionError raised here, not a gateway's reply) are 422,
+as FastAPI's validation errors; a gateway's refusal of options beyond its limits is ``bad_input``: 400.
+"""
 
 from __future__ import annotations
 
-from placectl.errors import PlaceError, TrajectoryRefusedError, WireCode, wire_code_of
+from placectl.errors import OptionError, PlaceError, TrajectoryRefusedError, WireCode, wire_code_of
 
 STATUS_FOR_WIRE: dict[WireCode, int] = {
     WireCode.BAD_INPUT: 400,
@@ -17,12 +21,15 @@ STATUS_FOR_WIRE: dict[WireCode, int] = {
     WireCode.INTERNAL: 500,
 }
 NOT_EXECUTABLE_STATUS = 422  # export: the trajectory cannot run on the robot (IK, joint speed)
+INVALID_OPTIONS_STATUS = 422  # options that fail validation here (as FastAPI's own validation errors)
 
 
 def http_status(err: BaseException) -> int:
     """The HTTP status of an error (500 for anything but a PlaceError)."""
     if isinstance(err, TrajectoryRefusedError):
         return NOT_EXECUTABLE_STATUS
+    if isinstance(err, OptionError):
+        return INVALID_OPTIONS_STATUS
     return STATUS_FOR_WIRE[wire_code_of(err)]
 
 

@@ -1,0 +1,275 @@
+"""place-web against real processes: a router, a gateway, a learner, a sim worker and place-web (uvicorn on a
+free 127.0.0.1 port) started as processes and stopped by PID; requests with httpx (and raw sockets where
+the test needs bytes httpx would not send: a lying Content-Length, a stalled reader).
+
+One job (the bundled demo_noisy.csv) runs to its end and is checked through every route: SSE replay from 0,
+Last-Event-ID resume and live to the end, result, export of each format. A second, long job is cancelled.
+Bad input: non-CSV and binary uploads, an oversized body (Content-Length and chunked), malformed options,
+unknown and invalid job ids, a stalled SSE client, a flood from one client, a missing token.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+from zenoh_helpers import (
+    encoder_args,
+    free_tcp_port,
+    running,
+    running_router,
+    start_service,
+    stop_process,
+    wait_for_line,
+)
+
+pytestmark = pytest.mark.zenoh
+
+DEMO = Path(__file__).resolve().parents[1] / "placectl" / "examples" / "demo_noisy.csv"
+MAX_DEMO_BYTES = 400_000  # the gateway's and place-web's PLACE_MAX_DEMO_BYTES here (the demo is ~122 kB)
+WEB_READY = "place-web serving"
+TOKEN = "test-token-0123456789abcdef"
+QUICK = {"iterations": 20, "seed": 3}
+
+
+class Web:
+    def __init__(self, base: str, port: int) -> None:
+        self.base, self.port = base, port
+        self.http = httpx.Client(base_url=base, timeout=60)
+
+    def submit(self, options: dict | str | None = QUICK, data: bytes | None = None, name: str = "demo.csv"):
+        files = {"demo": (name, DEMO.read_bytes() if data is None else data, "text/csv")}
+        form = {} if options is None else {"options": options if isinstance(options, str) else json.dumps(options)}
+        return self.http.post("/api/jobs", files=files, data=form)
+
+    def events(self, job_id: str, headers: dict | None = None) -> list[dict]:
+        """Every SSE event of the stream until the server ends it: [{id, event, data}]."""
+        out, cur = [], {}
+        with self.http.stream("GET", f"/api/jobs/{job_id}/events", headers=headers or {}) as resp:
+            assert resp.status_code == 200 and resp.headers["content-type"].startswith("text/event-stream")
+            for line in resp.iter_lines():
+                if not line:
+                    if "event" in cur:
+                        out.append(cur)
+                    cur = {}
+                elif not line.startswith(":"):
+                    field, _, value = line.partition(": ")
+                    cur[field] = value
+        return out
+
+
+def web_args(endpoint: str, config: Path, port: int, *extra: str) -> list[str]:
+    return [
+        "-m",
+        "placectl.web.service",
+        "--listen",
+        f"127.0.0.1:{port}",
+        "--connect",
+        endpoint,
+        "--config",
+        str(config),
+        *extra,
+    ]
+
+
+@pytest.fixture(scope="module")
+def stack(zenoh_config_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Path]]:
+    tmp = tmp_path_factory.mktemp("web")
+    limits = {"PLACE_MAX_DEMO_BYTES": str(MAX_DEMO_BYTES)}
+    with running_router(zenoh_config_file) as endpoint:
+        conn = ["--connect", endpoint, "--config", str(zenoh_config_file)]
+        gateway = ["-m", "placectl.gateway.service", *conn, "--db", str(tmp / "jobs.sqlite3")]
+        worker = ["-m", "placectl.sim_worker.service", *conn]
+        learner = ["-m", "placectl.learner.service", *conn]
+        with (
+            running(gateway, "place-gateway serving", limits),
+            running(encoder_args(endpoint, zenoh_config_file), "place-encoder serving"),
+            running(worker, "place-sim-worker serving"),
+            running(learner, "claiming jobs"),
+        ):
+            yield endpoint, zenoh_config_file
+
+
+@pytest.fixture(scope="module")
+def web(stack: tuple[str, Path]) -> Iterator[Web]:
+    endpoint, config = stack
+    port = free_tcp_port()
+    with running(web_args(endpoint, config, port), WEB_READY, {"PLACE_MAX_DEMO_BYTES": str(MAX_DEMO_BYTES)}):
+        w = Web(f"http://127.0.0.1:{port}", port)
+        yield w
+        w.http.close()
+
+
+@pytest.fixture(scope="module")
+def done_job(web: Web) -> tuple[str, list[dict]]:
+    """The bundled demo submitted and followed live over SSE (opened at once) to its end."""
+    resp = web.submit()
+    assert resp.status_code == 201, resp.text
+    job_id = resp.json()["job_id"]
+    return job_id, web.events(job_id)
+
+
+def test_a_job_runs_to_its_end_over_sse(done_job: tuple[str, list[dict]]) -> None:
+    job_id, events = done_job
+    assert [int(e["id"]) for e in events] == list(range(len(events)))
+    assert events[0]["event"] == "submitted" and events[-1]["event"] == "finished"
+    assert all(json.loads(e["data"])["job_id"] == job_id for e in events)
+    assert json.loads(events[-1]["data"])["data"]["state"] == "placed"
+
+
+def test_replay_from_zero_and_resume_after_last_event_id(web: Web, done_job: tuple[str, list[dict]]) -> None:
+    job_id, live = done_job
+    assert [e["id"] for e in web.events(job_id)] == [e["id"] for e in live]
+    resumed = web.events(job_id, {"Last-Event-ID": "1"})
+    assert [int(e["id"]) for e in resumed] == list(range(2, len(live)))
+    assert web.http.get(f"/api/jobs/{job_id}/events", headers={"Last-Event-ID": "x"}).status_code == 400
+
+
+def test_show_list_result_and_every_export(web: Web, done_job: tuple[str, list[dict]]) -> None:
+    job_id, _ = done_job
+    shown = web.http.get(f"/api/jobs/{job_id}").json()
+    assert shown["job"]["state"] == "placed" and shown["job"]["client"] == "web" and shown["options"]["seed"] == 3
+    assert job_id in [j["job_id"] for j in web.http.get("/api/jobs").json()]
+    result = web.http.get(f"/api/jobs/{job_id}/result").json()
+    assert result["state"] == "placed" and isinstance(result["result"], dict)
+    script = web.http.get(f"/api/jobs/{job_id}/export", params={"format": "urscript"})
+    assert script.status_code == 200 and "servoj(" in script.text and job_id in script.headers["content-disposition"]
+    csv = web.http.get(f"/api/jobs/{job_id}/export", params={"format": "joints-csv"})
+    assert (
+        csv.status_code == 200
+        and csv.headers["content-type"].startswith("text/csv")
+        and len(csv.text.splitlines()) > 10
+    )
+    doc = web.http.get(f"/api/jobs/{job_id}/export", params={"format": "json"})
+    assert doc.status_code == 200 and isinstance(json.loads(doc.text), dict)
+    assert web.http.get(f"/api/jobs/{job_id}/export", params={"format": "pdf"}).status_code == 422
+
+
+def test_cancel_a_long_job_and_its_stream_ends(web: Web, done_job) -> None:
+    resp = web.submit({"iterations": 5000, "keep_going": True, "seed": 4})
+    assert resp.status_code == 201, resp.text
+    job_id = resp.json()["job_id"]
+    assert web.http.get(f"/api/jobs/{job_id}/export", params={"format": "json"}).status_code == 404  # not finished
+    cancelled = web.http.post(f"/api/jobs/{job_id}/cancel").json()
+    assert cancelled["cancelled"] is True and cancelled["state"] == "cancelled"
+    assert web.events(job_id)[-1]["event"] == "cancelled"
+
+
+def test_workers_healthz_and_openapi(web: Web) -> None:
+    workers = web.http.get("/api/workers").json()
+    assert len(workers) == 1 and workers[0]["answered"] is True
+    assert web.http.get("/healthz").status_code == 200
+    paths = web.http.get("/openapi.json").json()["paths"]
+    for path in (
+        "/api/jobs",
+        "/api/jobs/{job_id}",
+        "/api/jobs/{job_id}/cancel",
+        "/api/jobs/{job_id}/events",
+        "/api/jobs/{job_id}/result",
+        "/api/jobs/{job_id}/export",
+        "/api/workers",
+        "/healthz",
+    ):
+        assert path in paths, path
+    assert "multipart/form-data" in paths["/api/jobs"]["post"]["requestBody"]["content"]
+
+
+def _one_line_4xx(resp: httpx.Response, status: int) -> str:
+    assert resp.status_code == status, (resp.status_code, resp.text)
+    message = resp.json()["message"]
+    assert "\n" not in message and "Traceback" not in message
+    return message
+
+
+def test_bad_uploads_and_options_get_one_line_4xx(web: Web) -> None:
+    _one_line_4xx(web.submit(data=b"hello, this is not a demonstration\n"), 400)
+    _one_line_4xx(web.submit(data=bytes(range(256)) * 64, name="photo.jpg"), 400)
+    assert "iterations" in _one_line_4xx(web.submit({"iterations": -1}), 422)
+    assert "options" in _one_line_4xx(web.submit("{not json"), 422)
+    assert "demo" in _one_line_4xx(web.http.post("/api/jobs", data={"options": "{}"}), 400)
+    assert "multipart" in _one_line_4xx(web.http.post("/api/jobs", content=b"x"), 400)
+
+
+def _raw(port: int, head: bytes, body_chunks: list[bytes] = ()) -> bytes:
+    """Send a request's bytes (stopping quietly when the server closes) and read the response's start."""
+    with socket.create_connection(("127.0.0.1", port), timeout=20) as sock:
+        sock.sendall(head)
+        try:
+            for chunk in body_chunks:
+                sock.sendall(chunk)
+        except OSError:
+            pass
+        return sock.recv(65536)
+
+
+def test_an_oversized_upload_is_refused_before_it_is_read(web: Web) -> None:
+    boundary = b"b0undary"
+    head = (
+        b"POST /api/jobs HTTP/1.1\r\nHost: x\r\nContent-Type: multipart/form-data; boundary="
+        + boundary
+        + b"\r\nContent-Length: 1000000000\r\n\r\n"
+    )
+    assert _raw(web.port, head).startswith(b"HTTP/1.1 413")  # no body sent at all: refused on the header
+    chunked = head.replace(b"Content-Length: 1000000000", b"Transfer-Encoding: chunked")
+    part = b"--" + boundary + b'\r\nContent-Disposition: form-data; name="demo"; filename="big.csv"\r\n\r\n'
+    filler = b"1,2,3,4,5,6,7\n" * 4096
+    chunks = [b"%x\r\n%s\r\n" % (len(c), c) for c in [part] + [filler] * 20]  # ~1.1 MB, no Content-Length
+    assert _raw(web.port, chunked, chunks).startswith(b"HTTP/1.1 413")
+    assert web.http.get("/healthz").status_code == 200  # nothing else disturbed
+
+
+def test_unknown_and_invalid_job_ids(web: Web) -> None:
+    assert "job-0123456789abcdef" in _one_line_4xx(web.http.get("/api/jobs/job-0123456789abcdef"), 404)
+    _one_line_4xx(web.http.get("/api/jobs/job-0123456789abcdef/events"), 404)
+    _one_line_4xx(web.http.post("/api/jobs/job-0123456789abcdef/cancel"), 404)
+    _one_line_4xx(web.http.get("/api/jobs/bad..id/result"), 400)
+
+
+def test_a_stalled_sse_client_disturbs_no_other(web: Web) -> None:
+    """A client that asks for a running job's events and never reads; others follow their jobs to the end."""
+    resp = web.submit({"iterations": 20, "seed": 5})
+    job_id = resp.json()["job_id"]
+    stalled = socket.socket()
+    stalled.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1024)
+    stalled.connect(("127.0.0.1", web.port))
+    stalled.sendall(f"GET /api/jobs/{job_id}/events HTTP/1.1\r\nHost: x\r\n\r\n".encode())
+    try:
+        events = web.events(job_id)
+        assert events[-1]["event"] == "finished"
+        assert web.http.get("/healthz").status_code == 200
+    finally:
+        stalled.close()
+
+
+def test_token_and_flood_on_a_guarded_server(stack: tuple[str, Path], tmp_path: Path) -> None:
+    endpoint, config = stack
+    token_file = tmp_path / "token"
+    token_file.write_text(TOKEN + "\n")
+    port = free_tcp_port()
+    args = web_args(endpoint, config, port, "--token-file", str(token_file), "--rate-per-s", "2", "--burst", "10")
+    with running(args, WEB_READY):
+        base = f"http://127.0.0.1:{port}"
+        auth = {"Authorization": f"Bearer {TOKEN}"}
+        assert httpx.get(f"{base}/api/jobs").status_code == 401
+        assert httpx.get(f"{base}/api/jobs", headers={"Authorization": "Bearer wrong"}).status_code == 401
+        assert httpx.get(f"{base}/healthz").status_code == 200
+        assert httpx.get(f"{base}/api/jobs", headers=auth).status_code == 200
+        flood = httpx.Client(base_url=base, headers=auth, transport=httpx.HTTPTransport(local_address="127.0.0.2"))
+        codes = [flood.get("/openapi.json") for _ in range(30)]
+        shed = [r for r in codes if r.status_code == 429]
+        assert len(shed) >= 15 and int(shed[0].headers["retry-after"]) >= 1
+        assert httpx.get(f"{base}/api/jobs", headers=auth).status_code == 200  # another client is served meanwhile
+        flood.close()
+
+
+def test_a_non_loopback_listen_without_a_token_is_refused(stack: tuple[str, Path]) -> None:
+    endpoint, config = stack
+    proc = start_service(["-m", "placectl.web.service", "--listen", "0.0.0.0:1", "--connect", endpoint])
+    proc.wait(timeout=30)
+    with pytest.raises(RuntimeError):
+        wait_for_line(proc, WEB_READY, timeout_s=0.1)
+    assert stop_process(proc) == 3
