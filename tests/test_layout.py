@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-SERVICES = {"encoder", "sim_worker", "learner", "gateway"}
+SERVICES = {"encoder", "sim_worker", "learner", "gateway", "web"}
 CORE_DIRS = ["placectl/ur5", "placectl/dmp", "placectl/sim", "placectl/search", "schemas"]
 
 

@@ -153,6 +153,7 @@ def test_readme_documents_every_setting_with_its_default() -> None:
     from placectl.learner.settings import LearnerSettings
     from placectl.router import RouterSettings
     from placectl.sim_worker.settings import SimWorkerSettings
+    from placectl.web.settings import WebSettings
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     rows = {}
@@ -161,7 +162,7 @@ def test_readme_documents_every_setting_with_its_default() -> None:
         if len(cells) >= 3 and cells[0].startswith("`PLACE_"):
             for name in cells[0].replace("`", "").split(","):
                 rows[name.strip()] = cells[1]
-    for cls in (EncoderSettings, SimWorkerSettings, LearnerSettings, GatewaySettings, RouterSettings):
+    for cls in (EncoderSettings, SimWorkerSettings, LearnerSettings, GatewaySettings, RouterSettings, WebSettings):
         for field, name in cls.env_names().items():
             assert name in rows, f"{name} ({cls.__name__}.{field}) is not in README's settings table"
             default = cls.model_fields[field].default

@@ -10,8 +10,10 @@ unknown and invalid job ids, a stalled SSE client, a flood from one client, a mi
 
 from __future__ import annotations
 
+import asyncio
 import json
 import socket
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -26,6 +28,10 @@ from zenoh_helpers import (
     stop_process,
     wait_for_line,
 )
+
+from placectl.transport.config import connect_session
+from placectl.web.link import GatewayLink
+from placectl.web.stream import EventStream, SSEResponse
 
 pytestmark = pytest.mark.zenoh
 
@@ -46,15 +52,22 @@ class Web:
         form = {} if options is None else {"options": options if isinstance(options, str) else json.dumps(options)}
         return self.http.post("/api/jobs", files=files, data=form)
 
-    def events(self, job_id: str, headers: dict | None = None) -> list[dict]:
-        """Every SSE event of the stream until the server ends it: [{id, event, data}]."""
+    def events(self, job_id: str, headers: dict | None = None, first: threading.Event | None = None) -> list[dict]:
+        """Every SSE event of the stream until the server ends it: [{id, event, data}]; ``first`` is set once
+        the first event came (the stream is open and replaying)."""
+        with httpx.Client(base_url=self.base, timeout=60) as http:
+            return self._events(http, job_id, headers, first)
+
+    def _events(self, http: httpx.Client, job_id: str, headers: dict | None, first: threading.Event | None):
         out, cur = [], {}
-        with self.http.stream("GET", f"/api/jobs/{job_id}/events", headers=headers or {}) as resp:
+        with http.stream("GET", f"/api/jobs/{job_id}/events", headers=headers or {}) as resp:
             assert resp.status_code == 200 and resp.headers["content-type"].startswith("text/event-stream")
             for line in resp.iter_lines():
                 if not line:
                     if "event" in cur:
                         out.append(cur)
+                        if first is not None:
+                            first.set()
                     cur = {}
                 elif not line.startswith(":"):
                     field, _, value = line.partition(": ")
@@ -149,14 +162,21 @@ def test_show_list_result_and_every_export(web: Web, done_job: tuple[str, list[d
     assert web.http.get(f"/api/jobs/{job_id}/export", params={"format": "pdf"}).status_code == 422
 
 
-def test_cancel_a_long_job_and_its_stream_ends(web: Web, done_job) -> None:
+def test_cancel_a_running_job_live_on_its_stream(web: Web, done_job) -> None:
+    """The stream is open (its replay came) before the cancel: the cancelled event reaches it live."""
     resp = web.submit({"iterations": 5000, "keep_going": True, "seed": 4})
     assert resp.status_code == 201, resp.text
     job_id = resp.json()["job_id"]
     assert web.http.get(f"/api/jobs/{job_id}/export", params={"format": "json"}).status_code == 404  # not finished
+    first, got = threading.Event(), []
+    follower = threading.Thread(target=lambda: got.extend(web.events(job_id, first=first)), daemon=True)
+    follower.start()
+    assert first.wait(30), "the stream sent no event"
     cancelled = web.http.post(f"/api/jobs/{job_id}/cancel").json()
     assert cancelled["cancelled"] is True and cancelled["state"] == "cancelled"
-    assert web.events(job_id)[-1]["event"] == "cancelled"
+    follower.join(30)
+    assert not follower.is_alive() and got[-1]["event"] == "cancelled"
+    assert [int(e["id"]) for e in got] == list(range(len(got)))
 
 
 def test_workers_healthz_and_openapi(web: Web) -> None:
@@ -273,3 +293,36 @@ def test_a_non_loopback_listen_without_a_token_is_refused(stack: tuple[str, Path
     with pytest.raises(RuntimeError):
         wait_for_line(proc, WEB_READY, timeout_s=0.1)
     assert stop_process(proc) == 3
+
+
+def test_a_stalled_sse_client_is_dropped_after_the_send_timeout(stack: tuple[str, Path], done_job) -> None:
+    """The stall is a fake: an ASGI ``send`` that never completes after the first event, as uvicorn's send
+    waits when a client's TCP window is full (causing that for real needs ~100 kB of unread events, more
+    than a test job makes). The stream, its subscription, the link and the gateway are real."""
+    endpoint, config = stack
+    session = connect_session([endpoint], config_path=config)
+    try:
+        link = GatewayLink(session, "web", 10.0)
+
+        async def scenario():
+            stream = EventStream(link, done_job[0], 0, max_buffered=8, poll_s=5.0)
+            await stream.open()
+            sent: list[dict] = []
+
+            async def send(message: dict) -> None:
+                sent.append(message)
+                if len(sent) >= 2:  # the headers and one event went out; then the window is full
+                    await asyncio.Event().wait()
+
+            async def receive() -> dict:
+                await asyncio.Event().wait()
+                return {}
+
+            await asyncio.wait_for(SSEResponse(stream, send_timeout_s=0.3)({"type": "http"}, receive, send), 20)
+            return sent, stream
+
+        sent, stream = asyncio.run(scenario())
+    finally:
+        session.close()
+    assert len(sent) == 2 and sent[1]["body"].startswith(b"id: 0\n")
+    assert stream._sub is None  # unsubscribed: nothing of it is left behind
