@@ -14,6 +14,7 @@ import asyncio
 import json
 import socket
 import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -120,10 +121,18 @@ def web(stack: tuple[str, Path]) -> Iterator[Web]:
 @pytest.fixture(scope="module")
 def done_job(web: Web) -> tuple[str, list[dict]]:
     """The bundled demo submitted and followed live over SSE (opened at once) to its end."""
+    t0 = time.monotonic()
     resp = web.submit()
+    submitted_s = time.monotonic() - t0
     assert resp.status_code == 201, resp.text
     job_id = resp.json()["job_id"]
-    return job_id, web.events(job_id)
+    first = threading.Event()
+    watch = threading.Thread(target=lambda: (first.wait(30), print(f"first SSE event {time.monotonic() - t0:.3f} s")))
+    watch.start()
+    events = web.events(job_id, first=first)
+    watch.join()
+    print(f"POST /api/jobs {submitted_s:.3f} s; the job to its last SSE event {time.monotonic() - t0:.1f} s")
+    return job_id, events
 
 
 def test_a_job_runs_to_its_end_over_sse(done_job: tuple[str, list[dict]]) -> None:
@@ -183,6 +192,12 @@ def test_workers_healthz_and_openapi(web: Web) -> None:
     workers = web.http.get("/api/workers").json()
     assert len(workers) == 1 and workers[0]["answered"] is True
     assert web.http.get("/healthz").status_code == 200
+    took_s = []
+    for _ in range(20):
+        t0 = time.monotonic()
+        assert web.http.get("/api/jobs").status_code == 200
+        took_s.append(time.monotonic() - t0)
+    print(f"GET /api/jobs (a gateway round trip): median {sorted(took_s)[10] * 1000:.1f} ms of 20")
     paths = web.http.get("/openapi.json").json()["paths"]
     for path in (
         "/api/jobs",
