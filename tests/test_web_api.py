@@ -341,3 +341,14 @@ def test_a_stalled_sse_client_is_dropped_after_the_send_timeout(stack: tuple[str
         session.close()
     assert len(sent) == 2 and sent[1]["body"].startswith(b"id: 0\n")
     assert stream._sub is None  # unsubscribed: nothing of it is left behind
+
+
+def test_without_a_gateway_healthz_and_the_routes_say_503(router: str, zenoh_config_file: Path) -> None:
+    """A router with no gateway behind it: healthz is 503, a request is 503 with the client library's line."""
+    port = free_tcp_port()
+    args = web_args(router, zenoh_config_file, port, "--gateway-timeout-s", "0.5")
+    with running(args, WEB_READY):
+        base = f"http://127.0.0.1:{port}"
+        health = httpx.get(f"{base}/healthz", timeout=30)
+        assert health.status_code == 503 and health.json()["ok"] is False
+        assert "gateway" in _one_line_4xx(httpx.get(f"{base}/api/jobs", timeout=30), 503)

@@ -148,7 +148,7 @@ def create_app(link: GatewayLink, settings: WebSettings) -> FastAPI:
     )
     def export(
         job_id: str,
-        format: Literal["urscript", "joints-csv", "json"],  # noqa: A002 - the query parameter's name
+        format: Literal["urscript", "joints-csv", "json"],
         motion: Literal["servoj", "movel"] = "servoj",
     ) -> PlainTextResponse:
         from placectl.cli.export_cmd import _check_options, export_text, result_of_reply

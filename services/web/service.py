@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import threading
 from collections.abc import Iterator, Sequence
 
 import uvicorn
@@ -74,10 +75,8 @@ def run(settings: WebSettings) -> int:
     return 0
 
 
-def install_watch(server: uvicorn.Server, stop) -> None:
+def install_watch(server: uvicorn.Server, stop: threading.Event) -> None:
     """Let SIGINT/SIGTERM (the ``stop`` event) end the server: a thread turns it into ``should_exit``."""
-    import threading
-
     def watch() -> None:
         stop.wait()
         server.should_exit = True
