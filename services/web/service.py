@@ -77,6 +77,7 @@ def run(settings: WebSettings) -> int:
 
 def install_watch(server: uvicorn.Server, stop: threading.Event) -> None:
     """Let SIGINT/SIGTERM (the ``stop`` event) end the server: a thread turns it into ``should_exit``."""
+
     def watch() -> None:
         stop.wait()
         server.should_exit = True
