@@ -171,8 +171,9 @@ def test_show_list_result_and_every_export(web: Web, done_job: tuple[str, list[d
     assert web.http.get(f"/api/jobs/{job_id}/export", params={"format": "pdf"}).status_code == 422
 
 
-def test_cancel_a_running_job_live_on_its_stream(web: Web, done_job) -> None:
-    """The stream is open (its replay came) before the cancel: the cancelled event reaches it live."""
+def test_cancel_a_job_live_on_its_open_stream(web: Web, done_job) -> None:
+    """The stream is open (its replay came) before the cancel: the cancelled event reaches it live. (The job
+    may still be queued: the learner may not have claimed it yet.)"""
     resp = web.submit({"iterations": 5000, "keep_going": True, "seed": 4})
     assert resp.status_code == 201, resp.text
     job_id = resp.json()["job_id"]

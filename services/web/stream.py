@@ -67,7 +67,11 @@ class EventStream:
         try:
             while True:
                 if feed.dropped:
-                    print(f"{PROG}: dropped an SSE client of {self.job_id}: over {feed.max_buffered} events behind")
+                    print(
+                        f"{PROG}: dropped an SSE client of {self.job_id}: over {feed.max_buffered} events behind",
+                        file=sys.stderr,
+                        flush=True,
+                    )
                     yield f"event: dropped\ndata: over {feed.max_buffered} events behind; reconnect to resume\n\n"
                     return
                 for event in feed.take():
