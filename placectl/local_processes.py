@@ -96,11 +96,12 @@ class Service:
     module: str
     args: list[str]
     log: Path
-    kind: str  # router | gateway | encoder | worker | learner
+    kind: str  # router | gateway | encoder | worker | learner | web
     optional: bool = False
     proc: subprocess.Popen | None = None
     ready: bool = False
     token: str | None = None  # the liveliness key or selector whose token means ready; None: ready once reached
+    http: tuple[str, int] | None = None  # (host, port) that accepting a TCP connection means ready (place-web)
     note: str = ""
     started_at: float = 0.0
     ready_after_s: float | None = None

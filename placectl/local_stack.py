@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -30,12 +31,35 @@ from placectl.schemas.keys import (
 )
 from placectl.settings_util import default_worker_id
 from placectl.transport.liveliness import TokenWatch
-from placectl.up_config import LEARNER_MODULE, UpConfig, child_env, learner_available, plan_services
+from placectl.up_config import LEARNER_MODULE, UpConfig, child_env, learner_available, plan_services, web_address
 
 OPTIONAL_GRACE_S = 15.0  # the learner: alive this long without a token counts as started
 POLL_S = 0.05  # how often the children are checked for an early exit while waiting for tokens
 CONNECT_TRY_S = 1.0  # one attempt at up's session to the router while it starts
 READY_ROLES = ("gateway", "encoder", "learner")  # services whose readiness is any token of their role
+
+
+def accepts_connections(host: str, port: int, timeout_s: float = 0.2) -> bool:
+    """Whether something accepts TCP connections on (host, port): place-web serves HTTP there."""
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
+
+
+def check_web_port_free(host: str, port: int) -> None:
+    """UnavailableError (exit 4) if place-web's port is taken, before anything starts."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind((host, port))
+        except OSError as exc:
+            raise UnavailableError(
+                f"cannot serve the web face on {host}:{port}: {exc.strerror}; choose another with --web-listen "
+                "HOST:PORT, or --no-web"
+            ) from None
 
 
 class LocalStack:
@@ -109,6 +133,8 @@ class LocalStack:
         t0 = time.monotonic()
         deadline = t0 + self.config.ready_timeout_s
         check_port_free(self.config.listen)
+        if self.config.web is not None:
+            check_web_port_free(*web_address(self.config.web))
         for flag, directory in (("--db", self.config.db.parent), ("--run-dir", self.config.run_dir)):
             try:
                 directory.mkdir(parents=True, exist_ok=True)
@@ -207,6 +233,9 @@ class LocalStack:
             )
             svc.exit_reported = svc.ready = True
             svc.note = "exited"
+        elif svc.http is not None:
+            if accepts_connections(*svc.http):
+                self._mark_ready(svc)
         elif svc.token is None or watch.any_alive(svc.token):
             self._mark_ready(svc)
         elif svc.optional and time.monotonic() - svc.started_at > OPTIONAL_GRACE_S:
@@ -219,7 +248,7 @@ class LocalStack:
 
     def stop(self) -> list[tuple[Service, int | None]]:
         """Stop every child by PID, in the reverse order of the start, by kind: SIGTERM, SIGKILL after the timeout."""
-        order = ["learner", "worker", "encoder", "gateway", "router"]
+        order = ["web", "learner", "worker", "encoder", "gateway", "router"]
         stopped: list[tuple[Service, int | None]] = []
         for kind in order:
             group = [s for s in self.services if s.kind == kind and s.proc is not None]

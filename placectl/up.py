@@ -63,7 +63,8 @@ def ready_lines(stack: LocalStack) -> list[str]:
     width = max(len(s.name) for s in stack.services)
     lines = []
     for s in stack.services:
-        what = stack.config.listen if s.kind == "router" else (f"db {stack.config.db}" if s.kind == "gateway" else "")
+        what = {"router": stack.config.listen, "gateway": f"db {stack.config.db}", "web": stack.config.web_url or ""}
+        what = what.get(s.kind, "")
         status = f"  ({s.note})" if s.note else ""
         lines.append(f"{s.name:<{width}}  PID {s.pid:<7d}  {s.module:<28}  {what:<24}  log {s.log}{status}".rstrip())
     return lines
@@ -78,7 +79,7 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
     with stop_signals() as stop:
         say(
             f"starting the router on {config.listen}, gateway (db {config.db}), encoder, {config.workers} sim worker(s)"
-            f"{', learner' if stack.want_learner else ''}; logs in {config.run_dir}"
+            f"{', web' if config.web else ''}{', learner' if stack.want_learner else ''}; logs in {config.run_dir}"
         )
         if not stack.start(stop):
             return 0
@@ -89,6 +90,7 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
             "run_dir": str(config.run_dir),
             "ready_s": round(stack.ready_s or 0.0, 3),
             "learner": stack.want_learner,
+            "web": config.web_url,
         }
         supervisor = StackSupervisor(
             stack,
@@ -104,8 +106,10 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
             for line in ready_lines(stack):
                 print(line)
         sys.stdout.flush()
+        web = f"; place-web (the web API, /openapi.json) at {config.web_url}" if config.web else ""
         say(
-            f"ready in {stack.ready_s:.1f} s; clients connect to {stack.endpoint} (--connect / PLACE_ZENOH_CONNECT); "
+            f"ready in {stack.ready_s:.1f} s; clients connect to {stack.endpoint} (--connect / PLACE_ZENOH_CONNECT)"
+            f"{web}; "
             f"a service that exits is restarted ({restart_text(config)}); Ctrl-C or SIGTERM stops everything"
         )
         fatal = supervisor.run(stop)

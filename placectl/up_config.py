@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +21,9 @@ READY_TIMEOUT_S = 90.0
 STOP_TIMEOUT_S = 10.0
 TOKEN_GRACE_S = 15.0  # a running service's token missing this long (up connected): its session is gone
 LEARNER_MODULE = "placectl.learner.service"
+WEB_MODULE = "placectl.web.service"
+DEFAULT_WEB_LISTEN = "127.0.0.1:8750"
+_WEB_LISTEN = re.compile(r"(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.\-]+):(?P<port>[0-9]{1,5})")
 # Settings of the user's shell that must not reach the children: up chooses these itself.
 CHILD_ENV_DROP = (
     "PLACE_ZENOH_CONNECT",
@@ -55,6 +59,8 @@ class UpConfig:
     stop_timeout_s: float = STOP_TIMEOUT_S
     restart: RestartPolicy = field(default_factory=RestartPolicy)
     token_grace_s: float = TOKEN_GRACE_S
+    web: str | None = None  # place-web's HOST:PORT (the CLI's default: DEFAULT_WEB_LISTEN); None: no web
+    web_user: str = "user"  # the gateway user place-web asks as (the CLI's own user: one view of the jobs)
 
     def check(self) -> None:
         if not 0 <= self.workers <= MAX_WORKERS:
@@ -62,6 +68,27 @@ class UpConfig:
         connect_endpoint(self.listen)
         if not 0 < self.token_grace_s <= 3600:  # NaN fails too
             raise OptionError(f"--token-grace-s must be more than 0 and at most 3600; got {self.token_grace_s}")
+        if self.web is not None:
+            web_address(self.web)
+
+    @property
+    def web_url(self) -> str | None:
+        """The dashboard's URL (None without web)."""
+        if self.web is None:
+            return None
+        host, port = web_address(self.web)
+        return f"http://{f'[{host}]' if ':' in host else host}:{port}/"
+
+
+def web_address(listen: str) -> tuple[str, int]:
+    """(host, port) of ``--web-listen HOST:PORT``; OptionError naming the flag and the valid form."""
+    m = _WEB_LISTEN.fullmatch(listen.strip())
+    if m is None or not 1 <= int(m["port"]) <= 65535:
+        raise OptionError(
+            f"--web-listen must be HOST:PORT with a port 1-65535 (e.g. {DEFAULT_WEB_LISTEN}, [::1]:8750); "
+            f"got {listen!r}"
+        )
+    return m["host"].strip("[]"), int(m["port"])
 
 
 def restart_policy(
@@ -102,7 +129,7 @@ def child_env(environ: Mapping[str, str], endpoint: str) -> dict[str, str]:
 
 
 def plan_services(config: UpConfig, endpoint: str, *, want_learner: bool) -> list[Service]:
-    """The children in the order of their start: router, gateway, encoder, workers, learner."""
+    """The children in the order of their start: router, gateway, encoder, workers, web, learner."""
     run, ep = config.run_dir, endpoint
     plan = [
         Service("router", "placectl.router", ["--listen", config.listen], run / "router.log", "router"),
@@ -119,6 +146,9 @@ def plan_services(config: UpConfig, endpoint: str, *, want_learner: bool) -> lis
         plan.append(
             Service(f"worker-{i}", "placectl.sim_worker.service", ["--connect", ep], run / f"worker-{i}.log", "worker")
         )
+    if config.web is not None:
+        args = ["--connect", ep, "--listen", config.web, "--user", config.web_user]
+        plan.append(Service("web", WEB_MODULE, args, run / "web.log", "web", http=web_address(config.web)))
     if want_learner:
         # The learner gets the router from PLACE_ZENOH_CONNECT (every service reads it).
         plan.append(Service("learner", LEARNER_MODULE, [], run / "learner.log", "learner", optional=True))

@@ -3,6 +3,7 @@
 # learner and one sim worker per core, as separate processes), submit the bundled noisy demonstration
 # as a learning job, wait for it, fetch the result, stop the stack.
 #   PLACE_QUICKSTART_PORT  router port (default 7447)   PLACE_QUICKSTART_WORKERS  sim workers (default: cores)
+#   PLACE_QUICKSTART_WEB_PORT  place-web's port (default 8750)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
@@ -11,7 +12,8 @@ port="${PLACE_QUICKSTART_PORT:-7447}"
 workers="${PLACE_QUICKSTART_WORKERS:-$(nproc 2>/dev/null || echo 2)}"
 export PLACE_ZENOH_CONNECT="tcp/127.0.0.1:${port}"
 
-.venv/bin/placectl up --workers "$workers" --listen "$PLACE_ZENOH_CONNECT" --db out/jobs.sqlite3 >out/up.txt 2>out/up.log &
+web="127.0.0.1:${PLACE_QUICKSTART_WEB_PORT:-8750}"
+.venv/bin/placectl up --workers "$workers" --listen "$PLACE_ZENOH_CONNECT" --web-listen "$web" --db out/jobs.sqlite3 >out/up.txt 2>out/up.log &
 up_pid=$!
 stop_stack() { kill -TERM "$up_pid" 2>/dev/null || true; wait "$up_pid" 2>/dev/null || true; }
 trap stop_stack EXIT
@@ -22,6 +24,7 @@ for _ in $(seq 1 120); do
 done
 grep -q "placectl up: ready" out/up.log || { echo "quickstart: the local stack did not come up (out/up.log)" >&2; exit 4; }
 cat out/up.txt >&2
+echo "quickstart: place-web (the web API) at http://$web/ while the stack runs (curl http://$web/api/jobs)" >&2
 
 set +e
 .venv/bin/placectl submit placectl/examples/demo_noisy.csv --wait --json >out/job.json

@@ -11,6 +11,7 @@ import socket
 import subprocess
 import sys
 import time
+import urllib.request
 from pathlib import Path
 
 import pytest
@@ -54,7 +55,7 @@ def wait_ready(proc: subprocess.Popen, stderr: Path, timeout_s: float = READY_TI
 
 
 def test_up_starts_every_service_serves_clients_and_stops_them_all_on_sigterm(tmp_path: Path) -> None:
-    port = free_tcp_port()
+    port, web_port = free_tcp_port(), free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     out, err = tmp_path / "up.stdout", tmp_path / "up.stderr"
     argv = [
@@ -70,6 +71,8 @@ def test_up_starts_every_service_serves_clients_and_stops_them_all_on_sigterm(tm
         str(tmp_path / "jobs.sqlite3"),
         "--run-dir",
         str(tmp_path / "run"),
+        "--web-listen",
+        f"127.0.0.1:{web_port}",
     ]
     t0 = time.monotonic()
     with open(out, "wb") as so, open(err, "wb") as se:
@@ -84,7 +87,7 @@ def test_up_starts_every_service_serves_clients_and_stops_them_all_on_sigterm(tm
             m = SERVICE_LINE.match(line)
             assert m, f"not a service line: {line!r}"
             pids[m["name"]] = int(m["pid"])
-        expected = {"router", "gateway", "encoder", "worker-1"}
+        expected = {"router", "gateway", "encoder", "worker-1", "web"}
         if importlib.util.find_spec("placectl.learner.service") is not None:
             expected.add("learner")
         else:
@@ -101,6 +104,15 @@ def test_up_starts_every_service_serves_clients_and_stops_them_all_on_sigterm(tm
         assert listed[0]["host"] == socket.gethostname()
         jobs = cli("list", "--json", "--connect", endpoint)
         assert jobs.returncode == 0 and json.loads(jobs.stdout) == [], jobs.stderr
+        url = f"http://127.0.0.1:{web_port}/"
+        assert f"place-web (the web API, /openapi.json) at {url}" in err.read_text()
+        with urllib.request.urlopen(url + "healthz", timeout=10) as health:  # place-web reaches the gateway
+            assert health.status == 200
+        submitted = cli("submit", "placectl/examples/demo_noisy.csv", "--json", "--connect", endpoint)
+        assert submitted.returncode == 0, submitted.stderr
+        job_id = json.loads(submitted.stdout)["job_id"]
+        with urllib.request.urlopen(url + "api/jobs", timeout=10) as listing:  # the web user is the CLI's user
+            assert [j["job_id"] for j in json.load(listing)] == [job_id]
 
         busy = cli(
             "up",
@@ -112,6 +124,7 @@ def test_up_starts_every_service_serves_clients_and_stops_them_all_on_sigterm(tm
             str(tmp_path / "other.sqlite3"),
             "--run-dir",
             str(tmp_path / "run2"),
+            "--no-web",
         )
         lines = [line for line in busy.stderr.splitlines() if line.strip()]
         assert busy.returncode == ExitCode.UNAVAILABLE and len(lines) == 1 and "already in use" in lines[0], busy.stderr
@@ -142,6 +155,8 @@ def test_up_refuses_bad_options() -> None:
         (("--listen", "nonsense"), "--listen"),
         (("--restart-burst", "-1"), "--restart-burst must be between 0 and 1000"),
         (("--restart-backoff-s", "40"), "--restart-backoff-s (40) must not exceed --restart-max-backoff-s (30)"),
+        (("--web-listen", "nonsense"), "--web-listen must be HOST:PORT"),
+        (("--web-listen", "127.0.0.1:99999"), "--web-listen must be HOST:PORT with a port 1-65535"),
     )
     for args, message in cases:
         proc = cli("up", *args)

@@ -95,7 +95,7 @@ def placectl_up(tmp: Path, *args: str) -> Iterator[Up]:
     """``placectl up --workers ... ARGS`` on a free port, until ready; SIGTERM after (leftovers SIGKILLed by PID)."""
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     run_dir, stderr = tmp / "run", tmp / "up.stderr"
-    argv = [sys.executable, "-m", "placectl", "up", "--listen", endpoint, "--db", str(tmp / "jobs.sqlite3")]
+    argv = [sys.executable, "-m", "placectl", "up", "--listen", endpoint, "--db", str(tmp / "jobs.sqlite3"), "--no-web"]
     argv += ["--run-dir", str(run_dir), *args]
     with open(tmp / "up.stdout", "wb") as so, open(stderr, "wb") as se:
         proc = subprocess.Popen(

@@ -10,6 +10,7 @@ from placectl.cli.app import app
 from placectl.up_config import (
     DEFAULT_DB,
     DEFAULT_RUN_DIR,
+    DEFAULT_WEB_LISTEN,
     MAX_WORKERS,
     TOKEN_GRACE_S,
     UpConfig,
@@ -53,6 +54,13 @@ def up(
     restart_window_s: float | None = typer.Option(
         None, "--restart-window-s", envvar="PLACE_UP_RESTART_WINDOW_S", help="the window of --restart-burst [s] (120)"
     ),
+    web_listen: str = typer.Option(
+        DEFAULT_WEB_LISTEN,
+        "--web-listen",
+        envvar="PLACE_UP_WEB_LISTEN",
+        help="HOST:PORT of place-web, the web API (off loopback it needs PLACE_WEB_TOKEN_FILE)",
+    ),
+    no_web: bool = typer.Option(False, "--no-web", help="do not start place-web"),
     token_grace_s: float = typer.Option(
         TOKEN_GRACE_S,
         "--token-grace-s",
@@ -62,6 +70,7 @@ def up(
 ) -> int:
     """Run every service locally as separate processes until Ctrl-C or SIGTERM (then stop them all); restart
     a service that exits, with a growing delay, and give up on one that keeps exiting."""
+    from placectl.cli.connection import default_client_id
     from placectl.up import run_up  # zenoh: only when the stack is started
 
     policy = restart_policy(restart_backoff_s, restart_max_backoff_s, restart_burst, restart_window_s)
@@ -72,5 +81,7 @@ def up(
         run_dir=run_dir,
         restart=policy,
         token_grace_s=token_grace_s,
+        web=None if no_web else web_listen,
+        web_user=default_client_id(),  # the CLI's user on this machine: the dashboard shows the CLI's jobs
     )
     return run_up(config, as_json=as_json)
