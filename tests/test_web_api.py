@@ -171,6 +171,37 @@ def test_show_list_result_and_every_export(web: Web, done_job: tuple[str, list[d
     assert web.http.get(f"/api/jobs/{job_id}/export", params={"format": "pdf"}).status_code == 422
 
 
+def test_the_pages_and_their_assets_are_served_with_no_build_step(web: Web, done_job: tuple[str, list[dict]]) -> None:
+    job_id, _ = done_job
+    pages = {"/": "Submit a demonstration", f"/jobs/{job_id}": "jobPage()", "/workers": "Sim workers"}
+    for path, text in pages.items():
+        page = web.http.get(path)
+        assert page.status_code == 200 and page.headers["content-type"].startswith("text/html"), path
+        assert text in page.text, path
+        for asset in ("/static/style.css", "/static/pages.js"):
+            assert f'"{asset}"' in page.text, (path, asset)
+    for asset, media in (("pages.js", "javascript"), ("charts.js", "javascript"), ("style.css", "text/css")):
+        got = web.http.get(f"/static/{asset}")
+        assert got.status_code == 200 and media in got.headers["content-type"] and len(got.content) > 500, asset
+    assert web.http.get("/jobs/a..b").status_code == 400
+    assert web.http.get("/static/missing.js").status_code == 404
+
+
+def test_a_finished_job_s_trajectories_per_dof(web: Web, done_job: tuple[str, list[dict]]) -> None:
+    job_id, _ = done_job
+    tr = web.http.get(f"/api/jobs/{job_id}/trajectories").json()
+    n, dofs = len(tr["t_s"]), tr["dofs"]
+    assert dofs == ["x", "y", "z", "roll", "pitch", "yaw"] and tr["units"][:3] == ["m", "m", "m"], tr["dofs"]
+    assert n > 100 and all(b > a for a, b in zip(tr["t_s"], tr["t_s"][1:], strict=False))
+    for name in ("initial", "learned"):
+        assert len(tr[name]) == n and all(len(row) == len(dofs) for row in tr[name]), name
+    assert len(tr["demo"]) == n and all(len(row) == len(dofs) for row in tr["demo"])  # the job's demo_pose
+    # the encoded demonstration starts where the demonstration does (the DMPs' x0), to a millimetre
+    assert all(abs(a - b) < 1e-3 for a, b in zip(tr["initial"][0][:3], tr["demo"][0][:3], strict=True))
+    assert tr["robustness"] is None  # a nominal job
+    assert web.http.get("/api/jobs/job-000000000000/trajectories").status_code == 404
+
+
 def test_cancel_a_job_live_on_its_open_stream(web: Web, done_job) -> None:
     """The stream is open (its replay came) before the cancel: the cancelled event reaches it live. (The job
     may still be queued: the learner may not have claimed it yet.)"""

@@ -2,7 +2,7 @@
 
 Each route asks the gateway through a GatewayLink (blocking Zenoh queries, run on worker threads) as
 place-web's one gateway user. A PlaceError becomes its HTTP status with ``{"error", "message"}`` (errors.py);
-a request that fails validation is 422 with one line. The HTML pages will be served by this same app.
+a request that fails validation is 422 with one line. The HTML pages (pages.py) are served by this same app.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from placectl.schemas.keys import validate_id
 from placectl.web.errors import error_body, http_status
 from placectl.web.feed import resume_seq
 from placectl.web.link import GatewayLink
+from placectl.web.pages import add_pages
 from placectl.web.settings import WebSettings
 from placectl.web.stream import EventStream, SSEResponse
 from placectl.web.upload import read_upload
@@ -159,6 +160,13 @@ def create_app(link: GatewayLink, settings: WebSettings) -> FastAPI:
         media, ext = EXPORT_FORMATS[format]
         disposition = f'attachment; filename="{job_id}.{ext}"'
         return PlainTextResponse(text, media_type=media, headers={"Content-Disposition": disposition})
+
+    def result_doc(job_id: str):
+        from placectl.cli.export_cmd import result_of_reply
+
+        return result_of_reply(link.result(job_id), job_id)
+
+    add_pages(app, result_doc)
 
     @app.get("/api/workers", responses=_errors(503))
     def workers() -> list[dict]:

@@ -1,0 +1,36 @@
+"""The per-DoF trajectories a job page draws: the demonstration, the initial and the learned DMP sequences of a
+result document on one time grid (the plan grid ``placectl result --out``'s trajectories.png uses)."""
+
+from __future__ import annotations
+
+import math
+
+from placectl.schemas.result import JobResult
+
+
+def _finite(rows) -> list[list[float | None]]:
+    """Rows of floats for JSON: NaN and inf as None."""
+    return [[float(v) if math.isfinite(v) else None for v in row] for row in rows]
+
+
+def trajectories_of(doc: JobResult) -> dict:
+    """``{t_s: [T], dofs, units, initial: [T][D], learned: [T][D], demo: [T][D] | None, robustness}`` (positions in
+    the DoFs' units, t in s); ValueError if the document has no learned or initial sequence."""
+    from placectl.dmp.plan import Planner
+    from placectl.schemas.convert_dmp import sequence_from_model
+
+    if doc.learned is None or doc.initial is None:
+        raise ValueError("the result has no learned or initial DMP sequence")
+    out: dict = {}
+    for name, model in (("initial", doc.initial), ("learned", doc.learned)):
+        seq = sequence_from_model(model)
+        plan = Planner.for_sequence(seq).plan(with_acc=False)
+        out.setdefault("t_s", plan.t_s.tolist())
+        out.setdefault("dofs", list(seq.dofs))
+        out.setdefault("units", list(seq.units))
+        out[name] = _finite(plan.pos[0])
+    demo = doc.demo_pose
+    fits = demo is not None and demo.shape == (len(out["t_s"]), len(out["dofs"]))
+    out["demo"] = _finite(demo) if fits else None
+    out["robustness"] = None if doc.robustness is None else doc.robustness.model_dump(mode="json")
+    return out
