@@ -1,5 +1,5 @@
 # placectl on one Docker host: the Zenoh router (official eclipse/zenoh image), the gateway with its
-# SQLite job store on a named volume, the encoder, a learner and N sim workers.
+# SQLite job store on a named volume, the encoder, a learner, N sim workers and place-web (HTTP on 8750).
 #
 #   docker build -f deploy/Dockerfile -t placectl:0.1.0 .          # from the repository root
 #   deploy/zenoh/make-dev-certs.sh deploy/secrets                  # trial TLS only; see deploy/README.md
@@ -12,7 +12,8 @@
 # from deploy/zenoh/ at /etc/placectl/zenoh/<name>.json5 as compose configs.
 #
 # Files compose reads, relative to this file: zenoh/*.json5, and ${PLACECTL_SECRETS:-./secrets}/
-# (ca.crt, router.crt, router.key, zenoh-users.txt, zenoh-{gateway,encoder,learner,worker}-password).
+# (ca.crt, router.crt, router.key, zenoh-users.txt, zenoh-{gateway,encoder,learner,worker,web}-password,
+# web-token).
 # File secrets are bind mounts: the container user must be able to read them (the router runs as
 # root; the placectl services as uid 10001, so their password files must be readable by 10001).
 
@@ -157,6 +158,47 @@ services:
     # "unavailable" and go to other workers.
     stop_grace_period: 15s
 
+  web:
+    <<: *placectl-service
+    command: ["place-web"]
+    # HTTP for people: the REST API, the live events and the pages, on port 8750 of this host.
+    # place-web speaks plain HTTP: publish it to the world only behind a TLS-terminating reverse
+    # proxy (deploy/README.md, "place-web"); "127.0.0.1:8750:8750" keeps it to this host.
+    ports:
+      - "8750:8750/tcp"
+    environment:
+      <<: *placectl-env
+      PLACE_ZENOH_CONFIG: /etc/placectl/zenoh/client-web.json5
+      PLACE_ZENOH_USER: web
+      # Not loopback: place-web refuses to start without a token file (every request but
+      # /healthz must carry "Authorization: Bearer <token>").
+      PLACE_WEB_LISTEN: 0.0.0.0:8750
+      PLACE_WEB_TOKEN_FILE: /etc/placectl/secrets/web-token
+    configs:
+      - source: zenoh-client-web
+        target: /etc/placectl/zenoh/client-web.json5
+    secrets:
+      - source: tls-ca
+        target: /etc/placectl/tls/ca.crt
+      - source: zenoh-password-web
+        target: /etc/placectl/secrets/zenoh-password
+      - source: web-token
+        target: /etc/placectl/secrets/web-token
+    # GET /healthz needs no token and answers 200 only when the gateway answers place-web (as user
+    # web) within 2 s; 503 otherwise. The image has Python, no curl.
+    healthcheck:
+      test:
+        - CMD
+        - python
+        - -c
+        - "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8750/healthz', timeout=5)"
+      interval: 15s
+      timeout: 8s
+      retries: 3
+      start_period: 30s
+    # Stop: open requests and event streams get up to 5 s, then the server closes.
+    stop_grace_period: 15s
+
 volumes:
   gateway-db: {}
 
@@ -171,6 +213,8 @@ configs:
     file: ./zenoh/client-learner.json5
   zenoh-client-worker:
     file: ./zenoh/client-worker.json5
+  zenoh-client-web:
+    file: ./zenoh/client-web.json5
 
 secrets:
   tls-ca:
@@ -189,3 +233,8 @@ secrets:
     file: ${PLACECTL_SECRETS:-./secrets}/zenoh-learner-password
   zenoh-password-worker:
     file: ${PLACECTL_SECRETS:-./secrets}/zenoh-worker-password
+  zenoh-password-web:
+    file: ${PLACECTL_SECRETS:-./secrets}/zenoh-web-password
+  # place-web's bearer token: one word of at least 16 characters (openssl rand -hex 32).
+  web-token:
+    file: ${PLACECTL_SECRETS:-./secrets}/web-token

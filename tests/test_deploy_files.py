@@ -42,7 +42,15 @@ SYSTEMD = DEPLOY / "systemd"
 ZENOH = DEPLOY / "zenoh"
 COMPOSE = DEPLOY / "docker-compose.yml"
 DOCKERFILE = DEPLOY / "Dockerfile"
-ZENOH_NAMES = ("router", "client-gateway", "client-encoder", "client-learner", "client-worker", "client-operator")
+ZENOH_NAMES = (
+    "router",
+    "client-gateway",
+    "client-encoder",
+    "client-learner",
+    "client-worker",
+    "client-operator",
+    "client-web",
+)
 ETC_ZENOH = "/etc/placectl/zenoh/"
 # Kubernetes versions the manifests must be valid for: an older supported one and the newest schemas shipped.
 K8S_VERSIONS = ("1.29.0", "latest")
@@ -153,7 +161,7 @@ def logins() -> list[tuple[str, str, str]]:
 def test_every_login_user_is_the_user_of_its_zenoh_config() -> None:
     """PLACE_ZENOH_USER overrides the config's user; both must name the role whose access-control policy fits."""
     found = logins()
-    assert len(found) == 4 + 4 + 1
+    assert len(found) == 5 + 5 + 2  # compose, Kubernetes (gateway, encoder, learner, worker, web), systemd
     for where, config, user in found:
         assert user == config_user(config), f"{where}: user {user!r} but {config} logs in as {config_user(config)!r}"
 
@@ -224,7 +232,7 @@ def test_k8s_pods_run_console_scripts_with_env_their_settings_read(monkeypatch) 
                     assert var in known, f"{name}: {script} does not read {var} (it reads {sorted(known)})"
             parse_with_env(script, {k: v for k, v in env.items() if v is not None}, monkeypatch)
             checked.add(script)
-    assert checked == {"place-gateway", "place-encoder", "place-learner", "place-sim-worker"}
+    assert checked == {"place-gateway", "place-encoder", "place-learner", "place-sim-worker", "place-web"}
 
 
 def test_k8s_pods_mount_existing_zenoh_configs_and_documented_secrets() -> None:
@@ -300,6 +308,20 @@ def test_k8s_security_context_and_shapes() -> None:
     assert limits["requests"]["cpu"] == limits["limits"]["cpu"] == "1"
     service = by_kind_name[("Service", "placectl-router")]["spec"]
     assert [p["port"] for p in service["ports"]] == [7447]
+    web_service = by_kind_name[("Service", "placectl-web")]["spec"]
+    assert web_service["type"] == "ClusterIP" and [p["port"] for p in web_service["ports"]] == [8750]
+    (web,) = by_kind_name[("Deployment", "placectl-web")]["spec"]["template"]["spec"]["containers"]
+    web_env = {e["name"]: e["value"] for e in web["env"]}
+    assert web_env["PLACE_WEB_LISTEN"] == "0.0.0.0:8750" and web_env["PLACE_WEB_TOKEN_FILE"]
+    assert [p["containerPort"] for p in web["ports"]] == [8750]
+    assert web["readinessProbe"]["httpGet"]["path"] == "/healthz"
+    mounted = {
+        item["path"]
+        for v in by_kind_name[("Deployment", "placectl-web")]["spec"]["template"]["spec"]["volumes"]
+        for s in v.get("projected", {}).get("sources", [])
+        for item in s.get("secret", {}).get("items", [])
+    }
+    assert web_env["PLACE_WEB_TOKEN_FILE"] == "/etc/placectl/" + "secrets/web-token" and "secrets/web-token" in mounted
 
 
 def test_kustomize_build_is_valid_strict() -> None:
@@ -373,7 +395,7 @@ def test_compose_services_run_console_scripts_with_env_their_settings_read(monke
                 assert var in known, f"{name}: {script} does not read {var} (it reads {sorted(known)})"
         parse_with_env(script, env, monkeypatch)
         checked.add(script)
-    assert checked == {"place-gateway", "place-encoder", "place-learner", "place-sim-worker"}
+    assert checked == {"place-gateway", "place-encoder", "place-learner", "place-sim-worker", "place-web"}
 
 
 def test_compose_mounts_existing_zenoh_configs_and_defined_secrets() -> None:
@@ -410,8 +432,13 @@ def test_compose_shapes() -> None:
     gateway = services["gateway"]
     db_dir = str(Path(gateway["environment"]["PLACE_GATEWAY_DB"]).parent)
     assert f"gateway-db:{db_dir}" in gateway["volumes"] and "gateway-db" in doc["volumes"]
+    web = services["web"]
+    assert web["environment"]["PLACE_WEB_LISTEN"] == "0.0.0.0:8750" and web["ports"] == ["8750:8750/tcp"]
+    assert web["environment"]["PLACE_WEB_TOKEN_FILE"] in [s["target"] for s in web["secrets"]]
+    assert "/healthz" in " ".join(web["healthcheck"]["test"]) and "8750" in " ".join(web["healthcheck"]["test"])
     for name, svc in services.items():
         assert svc["restart"] == "unless-stopped", name
+        assert name == "placectl-router" or svc["cap_drop"] == ["ALL"], name
         if name != "placectl-router":
             assert svc["depends_on"]["placectl-router"]["condition"] == "service_healthy", name
             assert svc["read_only"] is True, name
@@ -573,6 +600,17 @@ def test_systemd_worker_settings_parse(monkeypatch) -> None:
     env = {k: v.replace("%H", "host-1").replace("%i", "3").replace("%d", "/run/credentials/x") for k, v in env.items()}
     settings = parse_with_env("place-sim-worker", env, monkeypatch)
     assert settings.worker_id == "host-1-3"
+
+
+def test_systemd_web_settings_parse(monkeypatch) -> None:
+    """place-web's unit and web.env parse; off loopback it would need the token file the unit passes."""
+    unit = SYSTEMD / "place-web.service"
+    env = unit_env(unit) | env_file(SYSTEMD / "web.env", examples=False)
+    env = {k: v.replace("%d", "/run/credentials/x") for k, v in env.items() if k.startswith("PLACE_")}
+    settings = parse_with_env("place-web", env, monkeypatch)
+    assert settings.gateway_user() == "web" and settings.loopback
+    assert str(settings.token_file) == "/run/credentials/x/web-token"
+    assert "LoadCredential=web-token:/etc/placectl/secrets/web-token" in unit.read_text().splitlines()
 
 
 def _units_for_verify(tmp_path: Path) -> list[Path]:

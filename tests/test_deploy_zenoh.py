@@ -43,7 +43,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DEPLOY = ROOT / "deploy" / "zenoh"
 MAKE_CERTS = DEPLOY / "make-dev-certs.sh"
 USERS_SCRIPT = DEPLOY / "users.py"
-ROLES = ("gateway", "encoder", "learner", "worker", "operator")
+ROLES = ("gateway", "encoder", "learner", "worker", "operator", "web")
 ROUTER_READY = "place-router listening on"
 WORKER_READY = "place-sim-worker serving"
 GATEWAY_READY = "place-gateway serving"
@@ -270,6 +270,7 @@ def test_users_script_adds_and_removes_a_person_and_refuses_what_it_must(tmp_pat
     for args, message in (
         (("add", "carol"), "already in the router config"),
         (("add", "operator"), "operator's login"),
+        (("add", "web"), "a service's or the operator's login"),
         (("add", "a/b"), "invalid user name"),
         (("add", "dave", "--users-file", str(users)), "together"),
         (("remove", "erin"), "not in the router config"),
@@ -479,6 +480,73 @@ def test_worker_user_may_do_nothing_else(deployment: Deployment, worker: str) ->
         for entity in entities:
             entity.undeclare()
         for session in (gateway, learner, operator, intruder, impostor):
+            session.close()
+
+
+@pytest.mark.zenoh
+def test_web_user_may_use_its_own_keys_only(deployment: Deployment, worker: str) -> None:
+    """place-web's login (client-web.json5): it asks the gateway on place/gateway/web/<op>, follows
+    place/job/web/<job>/progress and sees the workers and their self-reports (GET /api/workers); it gets
+    nothing of another user's keys, the operator's or the learners' operations, and cannot pose as the gateway."""
+    gateway, learner, operator, web = (deployment.client(r) for r in ("gateway", "learner", "operator", "web"))
+    entities = []
+    got: list[tuple[str, bytes]] = []
+    seen_by_operator: list[bytes] = []
+    lock = threading.Lock()
+
+    def answer(q: zenoh.Query) -> None:
+        q.reply(q.key_expr, b"ok")
+        q.drop()
+
+    def on_web(sample: zenoh.Sample) -> None:
+        with lock:
+            got.append((str(sample.key_expr), sample.payload.to_bytes()))
+
+    def on_operator(sample: zenoh.Sample) -> None:
+        with lock:
+            seen_by_operator.append(sample.payload.to_bytes())
+
+    try:
+        # A stand-in gateway (user gateway) serves every user's list and the learners' claim.
+        entities += [gateway.declare_queryable(k, answer) for k in ("place/gateway/*/list", "place/gateway/claim")]
+        # place-web poses as the gateway for an operation nobody else serves.
+        entities.append(web.declare_queryable("place/gateway/finish", answer))
+        for key in ("place/job/web/j1/progress", "place/job/alice/j1/progress", "place/job/*/j1/progress"):
+            entities.append(web.declare_subscriber(key, on_web))
+        entities.append(operator.declare_subscriber("place/job/*/*/progress", on_operator))
+        # Allowed: its own gateway key, the workers' tokens and self-reports, its own jobs' events.
+        wait_until(
+            lambda: replies(web, "place/gateway/web/list") == ["place/gateway/web/list"], "web's own list answered"
+        )
+        wait_until(lambda: live_workers(web, timeout_s=1.0) == [worker], "the worker's token seen by web")
+        assert [info.worker_id for info in workers_info(web, timeout_s=2.0)] == [worker]
+        wait_until(
+            lambda: (gateway.put("place/job/web/j1/progress", b"web-1"), ("place/job/web/j1/progress", b"web-1") in got)[1],
+            "the gateway's progress on web's job",
+        )
+        # Denied: another user's, the operator's and the learners' keys; wildcards beyond its own.
+        assert replies(web, "place/gateway/alice/list") == [], "another user's gateway key"
+        assert replies(web, "place/gateway/operator/list") == [], "the operator's (who sees every job)"
+        assert replies(web, "place/gateway/claim") == [], "a learner operation"
+        assert replies(web, "place/gateway/*/list") == [], "every user's at once"
+        assert replies(learner, "place/gateway/claim") == ["place/gateway/claim"], "the control: claims are served"
+        assert replies(learner, "place/gateway/finish") == [], "web cannot pose as the gateway"
+        with lock:
+            got.clear()
+            seen_by_operator.clear()
+        gateway.put("place/job/alice/j1/progress", b"alice-1")
+        web.put("place/job/web/j1/progress", b"forged")
+        time.sleep(DENIED_WAIT_S)
+        gateway.put("place/job/web/j1/progress", b"web-2")
+        wait_until(lambda: b"web-2" in seen_by_operator and b"web-2" in [p for _, p in got], "the later progress")
+        with lock:
+            assert {p for _, p in got} <= {b"web-2", b"forged"}, got  # its own forgery reaches only itself
+            assert b"alice-1" not in [p for _, p in got], "another user's events"
+            assert b"forged" not in seen_by_operator, "web cannot publish progress"
+    finally:
+        for entity in entities:
+            entity.undeclare()
+        for session in (gateway, learner, operator, web):
             session.close()
 
 

@@ -16,6 +16,7 @@ resources:
   - encoder.yaml
   - learner.yaml
   - sim-worker.yaml
+  - web.yaml
 
 # The Zenoh configs as one ConfigMap; pods mount only their own file at
 # /etc/placectl/zenoh/<name>.json5. The name gets a content hash, so editing a config rolls the pods.
@@ -30,6 +31,7 @@ configMapGenerator:
       - zenoh/client-learner.json5
       - zenoh/client-worker.json5
       - zenoh/client-operator.json5
+      - zenoh/client-web.json5
 
 images:
   - name: placectl

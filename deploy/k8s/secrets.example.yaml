@@ -7,10 +7,12 @@
 #   kubectl -n placectl create secret generic placectl-zenoh-users --from-file=zenoh-users.txt
 #   kubectl -n placectl create secret generic placectl-zenoh-passwords \
 #     --from-file=gateway=zenoh-gateway-password --from-file=encoder=zenoh-encoder-password \
-#     --from-file=learner=zenoh-learner-password --from-file=worker=zenoh-worker-password
+#     --from-file=learner=zenoh-learner-password --from-file=worker=zenoh-worker-password \
+#     --from-file=web=zenoh-web-password
+#   kubectl -n placectl create secret generic placectl-web --from-file=token=web-token   # openssl rand -hex 32
 #   kubectl -n placectl create secret generic placectl-learner --from-file=checkpoint-key   # optional
 #
-# zenoh-users.txt has one `user:password` line per role (gateway, encoder, learner, worker,
+# zenoh-users.txt has one `user:password` line per role (gateway, encoder, learner, worker, web,
 # operator) and one per person using the CLI (deploy/zenoh/users.py writes both the line and the
 # person's rules in router.json5); each zenoh-<role>-password file holds that role's password alone.
 # See deploy/README.md.
@@ -40,7 +42,7 @@ metadata:
   namespace: placectl
 type: Opaque
 stringData:
-  zenoh-users.txt: "REPLACE with user:password lines for gateway, encoder, learner, worker, operator"
+  zenoh-users.txt: "REPLACE with user:password lines for gateway, encoder, learner, worker, web, operator"
 ---
 apiVersion: v1
 kind: Secret
@@ -53,6 +55,16 @@ stringData:
   encoder: "REPLACE with the encoder user's password"
   learner: "REPLACE with the learner user's password"
   worker: "REPLACE with the worker user's password"
+  web: "REPLACE with the web user's password (place-web)"
+---
+apiVersion: v1
+kind: Secret
+metadata:
+  name: placectl-web
+  namespace: placectl
+type: Opaque
+stringData:
+  token: "REPLACE with place-web's bearer token: one word of at least 16 characters (openssl rand -hex 32)"
 ---
 apiVersion: v1
 kind: Secret

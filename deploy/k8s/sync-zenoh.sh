@@ -5,7 +5,7 @@
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 mkdir -p "$here/zenoh"
-for name in router client-gateway client-encoder client-learner client-worker client-operator; do
+for name in router client-gateway client-encoder client-learner client-worker client-operator client-web; do
   cp "$here/../zenoh/$name.json5" "$here/zenoh/$name.json5"
 done
 echo "sync-zenoh.sh: copied $(ls "$here/zenoh" | wc -l) files to $here/zenoh"

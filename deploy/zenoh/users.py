@@ -26,7 +26,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 NAME = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]{0,63}")  # schemas/keys.py validate_id: a key chunk
-RESERVED = ("gateway", "encoder", "learner", "worker", "operator")  # the services' and the operator's logins
+RESERVED = ("gateway", "encoder", "learner", "worker", "operator", "web")  # the services' and the operator's logins
 MARKERS = {
     "rules": "// @users-rules:",
     "subjects": "// @users-subjects:",
