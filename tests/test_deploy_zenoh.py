@@ -520,10 +520,8 @@ def test_web_user_may_use_its_own_keys_only(deployment: Deployment, worker: str)
         )
         wait_until(lambda: live_workers(web, timeout_s=1.0) == [worker], "the worker's token seen by web")
         assert [info.worker_id for info in workers_info(web, timeout_s=2.0)] == [worker]
-        wait_until(
-            lambda: (gateway.put("place/job/web/j1/progress", b"web-1"), ("place/job/web/j1/progress", b"web-1") in got)[1],
-            "the gateway's progress on web's job",
-        )
+        own = ("place/job/web/j1/progress", b"web-1")
+        wait_until(lambda: (gateway.put(*own), own in got)[1], "the gateway's progress on web's job")
         # Denied: another user's, the operator's and the learners' keys; wildcards beyond its own.
         assert replies(web, "place/gateway/alice/list") == [], "another user's gateway key"
         assert replies(web, "place/gateway/operator/list") == [], "the operator's (who sees every job)"
