@@ -34,6 +34,7 @@ from zenoh_helpers import (
     wait_until,
 )
 
+from placectl.clients.gateway import list_jobs
 from placectl.clients.workers import live_workers, worker_info, workers_info
 from placectl.errors import InputError, OptionError, UnavailableError
 from placectl.settings import ZENOH_LOGIN_ENV
@@ -49,6 +50,7 @@ WORKER_READY = "place-sim-worker serving"
 GATEWAY_READY = "place-gateway serving"
 ENCODER_READY = "place-encoder serving"
 LEARNER_READY = "claiming jobs"
+WEB_READY = "place-web serving"
 DEMO = ROOT / "placectl" / "examples" / "demo_partial.csv"
 # test_job_faults' small job: 1 + 5 iterations x 2 rollouts, every sample simulated on a worker (no shaping)
 JOB_FLAGS = (
@@ -546,6 +548,72 @@ def test_web_user_may_use_its_own_keys_only(deployment: Deployment, worker: str)
             entity.undeclare()
         for session in (gateway, learner, operator, web):
             session.close()
+
+
+@pytest.mark.zenoh
+def test_place_web_runs_as_user_web_with_the_production_files(
+    deployment: Deployment, worker: str, tmp_path: Path
+) -> None:
+    """The real place-web with client-web.json5 and its password, in front of the real gateway (its own file):
+    /healthz, the workers, a submission, its live events (the SSE poll is 60 s: only the subscription to
+    place/job/web/<id>/progress can bring the cancel in time) and the operator seeing the job as web's."""
+    httpx = pytest.importorskip("httpx", reason="httpx is in the test extra: scripts/setup.sh test")
+    token = secrets.token_hex(16)
+    (tmp_path / "web-token").write_text(token + "\n")
+    port = free_tcp_port()
+    gateway_args = ["-m", "placectl.gateway.service", "--config", str(deployment.config("client-gateway"))]
+    gateway_args += ["--zenoh-password-file", str(deployment.password_file("gateway"))]
+    gateway_args += ["--db", str(tmp_path / "jobs.sqlite3")]
+    web_args = ["-m", "placectl.web.service", "--config", str(deployment.config("client-web"))]
+    web_env = {
+        "PLACE_ZENOH_USER": "web",
+        "PLACE_ZENOH_PASSWORD_FILE": str(deployment.password_file("web")),
+        "PLACE_WEB_LISTEN": f"127.0.0.1:{port}",
+        "PLACE_WEB_TOKEN_FILE": str(tmp_path / "web-token"),
+        "PLACE_WEB_SSE_POLL_S": "60",
+    }
+    auth = {"Authorization": f"Bearer {token}"}
+    with (
+        running(gateway_args, GATEWAY_READY),
+        running(web_args, WEB_READY, web_env),
+        httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as http,
+    ):
+        health = http.get("/healthz")
+        assert health.status_code == 200 and health.json() == {"ok": True, "user": "web"}, health.text
+        assert http.get("/api/jobs").status_code == 401, "the token is required"
+        rows = http.get("/api/workers", headers=auth).json()
+        assert [(r["worker_id"], r["answered"]) for r in rows] == [(worker, True)], rows
+        files = {"demo": ("demo.csv", DEMO.read_bytes(), "text/csv")}
+        submitted = http.post("/api/jobs", files=files, data={"options": json.dumps({"seed": 3})}, headers=auth)
+        assert submitted.status_code == 201, submitted.text
+        job_id = submitted.json()["job_id"]
+        assert job_id in [j["job_id"] for j in http.get("/api/jobs", headers=auth).json()]
+        events: list[str] = []
+        opened = threading.Event()
+
+        def follow() -> None:
+            with (
+                httpx.Client(base_url=http.base_url, timeout=30) as sse,
+                sse.stream("GET", f"/api/jobs/{job_id}/events", headers=auth) as resp,
+            ):
+                for line in resp.iter_lines():
+                    if line.startswith("event: "):
+                        events.append(line[len("event: ") :])
+                        opened.set()
+
+        reader = threading.Thread(target=follow, daemon=True)
+        reader.start()
+        assert opened.wait(20), "the replay of the job's events"
+        cancelled = http.post(f"/api/jobs/{job_id}/cancel", headers=auth)
+        assert cancelled.status_code == 200, cancelled.text
+        reader.join(20)
+        assert not reader.is_alive() and len(events) >= 2, f"the stream ended with the live cancel: {events}"
+        operator = deployment.client("operator")
+        try:
+            (job,) = [j for j in list_jobs(operator, timeout_s=5.0) if j.job_id == job_id]
+        finally:
+            operator.close()
+        assert job.client == "web" and job.state == "cancelled", job
 
 
 @pytest.mark.zenoh
