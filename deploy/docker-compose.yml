@@ -34,7 +34,7 @@ x-placectl-service: &placectl-service
   depends_on:
     placectl-router:
       condition: service_healthy
-  # No healthcheck: no probe exists that the service's own Zenoh user may run (access control
+  # No healthcheck (but place-web's, its own HTTP /healthz): no probe exists that the service's own Zenoh user may run (access control
   # lets it serve, not query itself), and a process check is what the restart policy already does:
   # a service exits (code 4) when it cannot reach the router within PLACE_ZENOH_CONNECT_TIMEOUT_S.
 
