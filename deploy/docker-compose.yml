@@ -34,9 +34,10 @@ x-placectl-service: &placectl-service
   depends_on:
     placectl-router:
       condition: service_healthy
-  # No healthcheck (but place-web's, its own HTTP /healthz): no probe exists that the service's own Zenoh user may run (access control
-  # lets it serve, not query itself), and a process check is what the restart policy already does:
-  # a service exits (code 4) when it cannot reach the router within PLACE_ZENOH_CONNECT_TIMEOUT_S.
+  # No healthcheck (place-web adds its own, on HTTP /healthz): no probe exists that the service's
+  # own Zenoh user may run (access control lets it serve, not query itself), and a process check is
+  # what the restart policy already does: a service exits (code 4) when it cannot reach the router
+  # within PLACE_ZENOH_CONNECT_TIMEOUT_S.
 
 x-placectl-env: &placectl-env
   PLACE_ZENOH_CONNECT: tls/placectl-router:7447
