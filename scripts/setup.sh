@@ -18,3 +18,19 @@ if ! .venv/bin/python -m pip install -q -c constraints.txt -e "$spec" >"$log" 2>
   exit 1
 fi
 .venv/bin/python -c "import placectl, mujoco, pinocchio, zenoh" || { echo "setup failed: placectl or a dependency does not import" >&2; exit 1; }
+# The test extras drive a real browser (tests/test_web_browser.py): Debian's chromium, installed with apt-get
+# when it is missing and this user may (root or passwordless sudo). Playwright is pointed at it: its own browser
+# download is never used.
+if [ "$extras" = "test" ] && ! command -v chromium >/dev/null 2>&1; then
+  if [ "$(id -u)" -eq 0 ]; then apt=(apt-get); elif sudo -n true 2>/dev/null; then apt=(sudo -n apt-get); else apt=(); fi
+  if [ "${#apt[@]}" -gt 0 ] && command -v apt-get >/dev/null 2>&1; then
+    if ! { "${apt[@]}" install -y -q chromium >.venv/apt-chromium.log 2>&1 \
+        || { "${apt[@]}" update -q >>.venv/apt-chromium.log 2>&1 && "${apt[@]}" install -y -q chromium >>.venv/apt-chromium.log 2>&1; }; }; then
+      tail -5 .venv/apt-chromium.log >&2
+      echo "setup failed: apt-get could not install chromium for the browser test (log: .venv/apt-chromium.log)" >&2
+      exit 1
+    fi
+  else
+    echo "setup: chromium is missing and cannot be installed here (not root, no sudo, or no apt-get): install Debian's chromium; tests/test_web_browser.py fails without it" >&2
+  fi
+fi

@@ -192,7 +192,7 @@ def test_a_finished_job_s_trajectories_per_dof(web: Web, done_job: tuple[str, li
     tr = web.http.get(f"/api/jobs/{job_id}/trajectories").json()
     n, dofs = len(tr["t_s"]), tr["dofs"]
     assert dofs == ["x", "y", "z", "roll", "pitch", "yaw"] and tr["units"][:3] == ["m", "m", "m"], tr["dofs"]
-    assert n > 100 and all(b > a for a, b in zip(tr["t_s"], tr["t_s"][1:], strict=False))
+    assert 100 < n <= 401 and all(b > a for a, b in zip(tr["t_s"], tr["t_s"][1:], strict=False))  # thinned
     for name in ("initial", "learned"):
         assert len(tr[name]) == n and all(len(row) == len(dofs) for row in tr[name]), name
     assert len(tr["demo"]) == n and all(len(row) == len(dofs) for row in tr["demo"])  # the job's demo_pose

@@ -13,9 +13,19 @@ def _finite(rows) -> list[list[float | None]]:
     return [[float(v) if math.isfinite(v) else None for v in row] for row in rows]
 
 
-def trajectories_of(doc: JobResult) -> dict:
+MAX_POINTS = 400  # per series: a plot 340 px wide shows no more; the plan grid has about 1000 (8 ms steps)
+
+
+def _every(rows: list, step: int) -> list:
+    """Every ``step``-th row and the last."""
+    picked = rows[::step]
+    return picked if (len(rows) - 1) % step == 0 else [*picked, rows[-1]]
+
+
+def trajectories_of(doc: JobResult, max_points: int = MAX_POINTS) -> dict:
     """``{t_s: [T], dofs, units, initial: [T][D], learned: [T][D], demo: [T][D] | None, robustness}`` (positions in
-    the DoFs' units, t in s); ValueError if the document has no learned or initial sequence."""
+    the DoFs' units, t in s), the plan grid thinned to at most about ``max_points`` rows (every k-th and the last);
+    ValueError if the document has no learned or initial sequence."""
     from placectl.dmp.plan import Planner
     from placectl.schemas.convert_dmp import sequence_from_model
 
@@ -33,4 +43,8 @@ def trajectories_of(doc: JobResult) -> dict:
     fits = demo is not None and demo.shape == (len(out["t_s"]), len(out["dofs"]))
     out["demo"] = _finite(demo) if fits else None
     out["robustness"] = None if doc.robustness is None else doc.robustness.model_dump(mode="json")
+    step = max(1, -(-len(out["t_s"]) // max_points))
+    for name in ("t_s", "initial", "learned", "demo"):
+        if out[name] is not None:
+            out[name] = _every(out[name], step)
     return out
