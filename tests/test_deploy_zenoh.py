@@ -34,6 +34,7 @@ from zenoh_helpers import (
     wait_until,
 )
 
+from placectl.clients.gateway import list_jobs
 from placectl.clients.workers import live_workers, worker_info, workers_info
 from placectl.errors import InputError, OptionError, UnavailableError
 from placectl.settings import ZENOH_LOGIN_ENV
@@ -43,12 +44,13 @@ ROOT = Path(__file__).resolve().parents[1]
 DEPLOY = ROOT / "deploy" / "zenoh"
 MAKE_CERTS = DEPLOY / "make-dev-certs.sh"
 USERS_SCRIPT = DEPLOY / "users.py"
-ROLES = ("gateway", "encoder", "learner", "worker", "operator")
+ROLES = ("gateway", "encoder", "learner", "worker", "operator", "web")
 ROUTER_READY = "place-router listening on"
 WORKER_READY = "place-sim-worker serving"
 GATEWAY_READY = "place-gateway serving"
 ENCODER_READY = "place-encoder serving"
 LEARNER_READY = "claiming jobs"
+WEB_READY = "place-web serving"
 DEMO = ROOT / "placectl" / "examples" / "demo_partial.csv"
 # test_job_faults' small job: 1 + 5 iterations x 2 rollouts, every sample simulated on a worker (no shaping)
 JOB_FLAGS = (
@@ -270,6 +272,7 @@ def test_users_script_adds_and_removes_a_person_and_refuses_what_it_must(tmp_pat
     for args, message in (
         (("add", "carol"), "already in the router config"),
         (("add", "operator"), "operator's login"),
+        (("add", "web"), "a service's or the operator's login"),
         (("add", "a/b"), "invalid user name"),
         (("add", "dave", "--users-file", str(users)), "together"),
         (("remove", "erin"), "not in the router config"),
@@ -480,6 +483,137 @@ def test_worker_user_may_do_nothing_else(deployment: Deployment, worker: str) ->
             entity.undeclare()
         for session in (gateway, learner, operator, intruder, impostor):
             session.close()
+
+
+@pytest.mark.zenoh
+def test_web_user_may_use_its_own_keys_only(deployment: Deployment, worker: str) -> None:
+    """place-web's login (client-web.json5): it asks the gateway on place/gateway/web/<op>, follows
+    place/job/web/<job>/progress and sees the workers and their self-reports (GET /api/workers); it gets
+    nothing of another user's keys, the operator's or the learners' operations, and cannot pose as the gateway."""
+    gateway, learner, operator, web = (deployment.client(r) for r in ("gateway", "learner", "operator", "web"))
+    entities = []
+    got: list[tuple[str, bytes]] = []
+    seen_by_operator: list[bytes] = []
+    lock = threading.Lock()
+
+    def answer(q: zenoh.Query) -> None:
+        q.reply(q.key_expr, b"ok")
+        q.drop()
+
+    def on_web(sample: zenoh.Sample) -> None:
+        with lock:
+            got.append((str(sample.key_expr), sample.payload.to_bytes()))
+
+    def on_operator(sample: zenoh.Sample) -> None:
+        with lock:
+            seen_by_operator.append(sample.payload.to_bytes())
+
+    try:
+        # A stand-in gateway (user gateway) serves every user's list and the learners' claim.
+        entities += [gateway.declare_queryable(k, answer) for k in ("place/gateway/*/list", "place/gateway/claim")]
+        # place-web poses as the gateway for an operation nobody else serves.
+        entities.append(web.declare_queryable("place/gateway/finish", answer))
+        for key in ("place/job/web/j1/progress", "place/job/alice/j1/progress", "place/job/*/j1/progress"):
+            entities.append(web.declare_subscriber(key, on_web))
+        entities.append(operator.declare_subscriber("place/job/*/*/progress", on_operator))
+        # Allowed: its own gateway key, the workers' tokens and self-reports, its own jobs' events.
+        wait_until(
+            lambda: replies(web, "place/gateway/web/list") == ["place/gateway/web/list"], "web's own list answered"
+        )
+        wait_until(lambda: live_workers(web, timeout_s=1.0) == [worker], "the worker's token seen by web")
+        assert [info.worker_id for info in workers_info(web, timeout_s=2.0)] == [worker]
+        own = ("place/job/web/j1/progress", b"web-1")
+        wait_until(lambda: (gateway.put(*own), own in got)[1], "the gateway's progress on web's job")
+        # Denied: another user's, the operator's and the learners' keys; wildcards beyond its own.
+        assert replies(web, "place/gateway/alice/list") == [], "another user's gateway key"
+        assert replies(web, "place/gateway/operator/list") == [], "the operator's (who sees every job)"
+        assert replies(web, "place/gateway/claim") == [], "a learner operation"
+        assert replies(web, "place/gateway/*/list") == [], "every user's at once"
+        assert replies(learner, "place/gateway/claim") == ["place/gateway/claim"], "the control: claims are served"
+        assert replies(learner, "place/gateway/finish") == [], "web cannot pose as the gateway"
+        with lock:
+            got.clear()
+            seen_by_operator.clear()
+        gateway.put("place/job/alice/j1/progress", b"alice-1")
+        web.put("place/job/web/j1/progress", b"forged")
+        time.sleep(DENIED_WAIT_S)
+        gateway.put("place/job/web/j1/progress", b"web-2")
+        wait_until(lambda: b"web-2" in seen_by_operator and b"web-2" in [p for _, p in got], "the later progress")
+        with lock:
+            assert {p for _, p in got} <= {b"web-2", b"forged"}, got  # its own forgery reaches only itself
+            assert b"alice-1" not in [p for _, p in got], "another user's events"
+            assert b"forged" not in seen_by_operator, "web cannot publish progress"
+    finally:
+        for entity in entities:
+            entity.undeclare()
+        for session in (gateway, learner, operator, web):
+            session.close()
+
+
+@pytest.mark.zenoh
+def test_place_web_runs_as_user_web_with_the_production_files(
+    deployment: Deployment, worker: str, tmp_path: Path
+) -> None:
+    """The real place-web with client-web.json5 and its password, in front of the real gateway (its own file):
+    /healthz, the workers, a submission, its live events (the SSE poll is 60 s: only the subscription to
+    place/job/web/<id>/progress can bring the cancel in time) and the operator seeing the job as web's."""
+    httpx = pytest.importorskip("httpx", reason="httpx is in the test extra: scripts/setup.sh test")
+    token = secrets.token_hex(16)
+    (tmp_path / "web-token").write_text(token + "\n")
+    port = free_tcp_port()
+    gateway_args = ["-m", "placectl.gateway.service", "--config", str(deployment.config("client-gateway"))]
+    gateway_args += ["--zenoh-password-file", str(deployment.password_file("gateway"))]
+    gateway_args += ["--db", str(tmp_path / "jobs.sqlite3")]
+    web_args = ["-m", "placectl.web.service", "--config", str(deployment.config("client-web"))]
+    web_env = {
+        "PLACE_ZENOH_USER": "web",
+        "PLACE_ZENOH_PASSWORD_FILE": str(deployment.password_file("web")),
+        "PLACE_WEB_LISTEN": f"127.0.0.1:{port}",
+        "PLACE_WEB_TOKEN_FILE": str(tmp_path / "web-token"),
+        "PLACE_WEB_SSE_POLL_S": "60",
+    }
+    auth = {"Authorization": f"Bearer {token}"}
+    with (
+        running(gateway_args, GATEWAY_READY),
+        running(web_args, WEB_READY, web_env),
+        httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as http,
+    ):
+        health = http.get("/healthz")
+        assert health.status_code == 200 and health.json() == {"ok": True, "user": "web"}, health.text
+        assert http.get("/api/jobs").status_code == 401, "the token is required"
+        rows = http.get("/api/workers", headers=auth).json()
+        assert [(r["worker_id"], r["answered"]) for r in rows] == [(worker, True)], rows
+        files = {"demo": ("demo.csv", DEMO.read_bytes(), "text/csv")}
+        submitted = http.post("/api/jobs", files=files, data={"options": json.dumps({"seed": 3})}, headers=auth)
+        assert submitted.status_code == 201, submitted.text
+        job_id = submitted.json()["job_id"]
+        assert job_id in [j["job_id"] for j in http.get("/api/jobs", headers=auth).json()]
+        events: list[str] = []
+        opened = threading.Event()
+
+        def follow() -> None:
+            with (
+                httpx.Client(base_url=http.base_url, timeout=30) as sse,
+                sse.stream("GET", f"/api/jobs/{job_id}/events", headers=auth) as resp,
+            ):
+                for line in resp.iter_lines():
+                    if line.startswith("event: "):
+                        events.append(line[len("event: ") :])
+                        opened.set()
+
+        reader = threading.Thread(target=follow, daemon=True)
+        reader.start()
+        assert opened.wait(20), "the replay of the job's events"
+        cancelled = http.post(f"/api/jobs/{job_id}/cancel", headers=auth)
+        assert cancelled.status_code == 200, cancelled.text
+        reader.join(20)
+        assert not reader.is_alive() and len(events) >= 2, f"the stream ended with the live cancel: {events}"
+        operator = deployment.client("operator")
+        try:
+            (job,) = [j for j in list_jobs(operator, timeout_s=5.0) if j.job_id == job_id]
+        finally:
+            operator.close()
+        assert job.client == "web" and job.state == "cancelled", job
 
 
 @pytest.mark.zenoh
