@@ -1,5 +1,6 @@
-"""place-web's pages: static HTML, JavaScript and CSS (services/web/static/, no build step), and the one API
-route only the pages need, a job's trajectories. The pages call the REST routes of app.py from the browser."""
+"""place-web's pages: static HTML, JavaScript and CSS (services/web/static/, no build step), and the API routes
+only the pages need: a job's trajectories and its video. The pages call the REST routes of app.py from the
+browser."""
 
 from __future__ import annotations
 
@@ -16,10 +17,13 @@ STATIC = Path(__file__).resolve().parent / "static"
 PAGES = {"/": "index.html", "/workers": "workers.html"}
 
 
-def add_pages(app: FastAPI, result_doc) -> None:
-    """The pages and ``GET /api/jobs/{id}/trajectories``; ``result_doc(job_id)``: the job's JobResult (a
-    PlaceError when there is none)."""
+def add_pages(app: FastAPI, result_doc, video_dir: Path) -> None:
+    """The pages, ``GET /api/jobs/{id}/trajectories`` and ``GET /api/jobs/{id}/video``; ``result_doc(job_id)``: the
+    job's JobResult (a PlaceError when there is none); videos are kept in ``video_dir``."""
     from placectl.web.trajectories import trajectories_of
+    from placectl.web.videos import VideoCache
+
+    videos = VideoCache(video_dir, result_doc)
 
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
 
@@ -42,3 +46,12 @@ def add_pages(app: FastAPI, result_doc) -> None:
             return trajectories_of(doc)
         except ValueError as err:
             raise NotFoundError(f"job {job_id}: {err}") from None
+
+    @app.get(
+        "/api/jobs/{job_id}/video",
+        summary="The learned rollout as an MP4 (H.264), rendered on the first request",
+        response_class=FileResponse,
+    )
+    def video(job_id: str) -> FileResponse:
+        path = videos.path(validate_id(job_id, what="job id"))
+        return FileResponse(path, media_type="video/mp4", filename=f"{job_id}.mp4", content_disposition_type="inline")

@@ -12,6 +12,7 @@ SIGINT/SIGTERM: stop taking connections, finish the requests in progress, close 
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
 import threading
 from collections.abc import Iterator, Sequence
@@ -22,6 +23,8 @@ from placectl.errors import OptionError
 from placectl.settings_util import install_stop_handlers, run_main
 from placectl.transport.runner import session_of
 from placectl.web.app import create_app
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # job videos render offscreen (videos.py), before mujoco loads
 from placectl.web.guard import Guard
 from placectl.web.limits import TokenBuckets
 from placectl.web.link import GatewayLink

@@ -7,6 +7,7 @@ PLACE_MAX_DEMO_BYTES (the limit ``placectl submit`` and the gateway apply) and P
 from __future__ import annotations
 
 import ipaddress
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import ClassVar
@@ -58,6 +59,15 @@ class WebSettings(ZenohClientSettings):
         default=5.0, gt=0, le=3600, description="an idle SSE stream sends a keep-alive and re-reads the events [s]"
     )
     gateway_timeout_s: float = Field(default=10.0, gt=0, le=3600, description="wait for a gateway reply [s]")
+    video_dir: Path | None = Field(
+        default=None, description="where job videos are kept (default: a directory under the system's temp dir)"
+    )
+
+    def video_path(self) -> Path:
+        """The directory job videos go to."""
+        import tempfile
+
+        return self.video_dir or Path(tempfile.gettempdir()) / f"place-web-videos-{os.getuid()}"
 
     @property
     def host_port(self) -> tuple[str, int]:

@@ -33,6 +33,12 @@ function lineChart(series, { title = "", width = 340, height = 190, xLabel = "",
     const d = s.xs.map((x, i) => [x, s.ys[i]]).filter(([, y]) => y !== null && Number.isFinite(y))
       .map(([x, y], i) => `${i ? "L" : "M"}${sx(x).toFixed(1)},${sy(y).toFixed(1)}`).join("");
     if (d) svg.append(svgEl("path", { d, fill: "none", stroke: COLORS[s.name] || "#344054", "stroke-width": 1.6, "data-series": s.name }));
+    if (s.xs.length <= 40) {  // few points (a cost curve's first iterations): mark each
+      s.xs.forEach((x, i) => {
+        const y = s.ys[i];
+        if (y !== null && Number.isFinite(y)) svg.append(svgEl("circle", { cx: sx(x).toFixed(1), cy: sy(y).toFixed(1), r: 2.5, fill: COLORS[s.name] || "#344054" }));
+      });
+    }
   }
   return svg;
 }
