@@ -325,6 +325,24 @@ def test_token_and_flood_on_a_guarded_server(stack: tuple[str, Path], tmp_path: 
         assert httpx.get(f"{base}/api/jobs", headers={"Authorization": "Bearer wrong"}).status_code == 401
         assert httpx.get(f"{base}/healthz").status_code == 200
         assert httpx.get(f"{base}/api/jobs", headers=auth).status_code == 200
+        # the pages: a browser trades the token for a SameSite=Strict, HttpOnly cookie at /login (from its own
+        # address: its own token bucket)
+        with httpx.Client(base_url=base, transport=httpx.HTTPTransport(local_address="127.0.0.3")) as anon:
+            page = anon.get("/", headers={"Accept": "text/html"})
+            assert page.status_code == 303 and page.headers["location"] == "/login"
+            assert anon.get("/login").status_code == 200
+            assert anon.post("/login", data={"token": "wrong"}).status_code == 401
+            assert anon.post("/login", content=b"token=" + b"x" * 10_000).status_code == 413
+            anon.cookies = {"place_web_token": "wrong"}
+            assert anon.get("/api/jobs").status_code == 401
+            anon.cookies = {}
+            login = anon.post("/login", data={"token": TOKEN})
+            cookie = login.headers["set-cookie"]
+            assert login.status_code == 303 and "httponly" in cookie.lower() and "samesite=strict" in cookie.lower()
+            anon.cookies = login.cookies
+            home = anon.get("/")
+            assert home.status_code == 200 and "Submit a demonstration" in home.text
+            assert anon.get("/api/jobs").status_code == 200
         flood = httpx.Client(base_url=base, headers=auth, transport=httpx.HTTPTransport(local_address="127.0.0.2"))
         codes = [flood.get("/openapi.json") for _ in range(30)]
         shed = [r for r in codes if r.status_code == 429]

@@ -166,7 +166,7 @@ def create_app(link: GatewayLink, settings: WebSettings) -> FastAPI:
 
         return result_of_reply(link.result(job_id), job_id)
 
-    add_pages(app, result_doc, settings.video_path())
+    add_pages(app, result_doc, settings.video_path(), settings.token())
 
     @app.get("/api/workers", responses=_errors(503))
     def workers() -> list[dict]:
