@@ -106,7 +106,7 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
             for line in ready_lines(stack):
                 print(line)
         sys.stdout.flush()
-        web = f"; place-web (the web API, /openapi.json) at {config.web_url}" if config.web else ""
+        web = f"; the dashboard and web API (place-web) at {config.web_url}" if config.web else ""
         say(
             f"ready in {stack.ready_s:.1f} s; clients connect to {stack.endpoint} (--connect / PLACE_ZENOH_CONNECT)"
             f"{web}; "

@@ -24,7 +24,7 @@ for _ in $(seq 1 120); do
 done
 grep -q "placectl up: ready" out/up.log || { echo "quickstart: the local stack did not come up (out/up.log)" >&2; exit 4; }
 cat out/up.txt >&2
-echo "quickstart: place-web (the web API) at http://$web/ while the stack runs (curl http://$web/api/jobs)" >&2
+echo "quickstart: the dashboard and web API (place-web) at http://$web/ while the stack runs" >&2
 
 set +e
 .venv/bin/placectl submit placectl/examples/demo_noisy.csv --wait --json >out/job.json

@@ -105,7 +105,7 @@ def test_up_starts_every_service_serves_clients_and_stops_them_all_on_sigterm(tm
         jobs = cli("list", "--json", "--connect", endpoint)
         assert jobs.returncode == 0 and json.loads(jobs.stdout) == [], jobs.stderr
         url = f"http://127.0.0.1:{web_port}/"
-        assert f"place-web (the web API, /openapi.json) at {url}" in err.read_text()
+        assert f"the dashboard and web API (place-web) at {url}" in err.read_text()
         with urllib.request.urlopen(url + "healthz", timeout=10) as health:  # place-web reaches the gateway
             assert health.status == 200
         submitted = cli("submit", "placectl/examples/demo_noisy.csv", "--json", "--connect", endpoint)

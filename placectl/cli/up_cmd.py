@@ -58,7 +58,7 @@ def up(
         DEFAULT_WEB_LISTEN,
         "--web-listen",
         envvar="PLACE_UP_WEB_LISTEN",
-        help="HOST:PORT of place-web, the web API (off loopback it needs PLACE_WEB_TOKEN_FILE)",
+        help="HOST:PORT of place-web, the dashboard and web API (off loopback it needs PLACE_WEB_TOKEN_FILE)",
     ),
     no_web: bool = typer.Option(False, "--no-web", help="do not start place-web"),
     token_grace_s: float = typer.Option(
