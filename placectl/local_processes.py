@@ -50,7 +50,19 @@ def check_port_free(listen: str) -> None:
     m = _ENDPOINT.match(listen.strip())
     if m is None or m["proto"] != "tcp":
         return  # other transports: the router's own error will tell
-    host, port = m["host"].strip("[]"), int(m["port"])
+    check_tcp_port_free(
+        m["host"].strip("[]"),
+        int(m["port"]),
+        what=listen,
+        busy="(another `placectl up` or place-router?); stop it, or choose a free port with --listen "
+        "tcp/127.0.0.1:<port>",
+        other="choose another address with --listen",
+    )
+
+
+def check_tcp_port_free(host: str, port: int, *, what: str, busy: str, other: str) -> None:
+    """UnavailableError (exit 4) naming ``what`` if (host, port) cannot be bound: ``busy`` says what to do when
+    the port is in use, ``other`` on any other error."""
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     with socket.socket(family, socket.SOCK_STREAM) as sock:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the router binds: TIME_WAIT is no conflict
@@ -58,14 +70,8 @@ def check_port_free(listen: str) -> None:
             sock.bind((host, port))
         except OSError as exc:
             if exc.errno == errno.EADDRINUSE:
-                raise UnavailableError(
-                    f"cannot listen on {listen}: port {port} is already in use "
-                    "(another `placectl up` or place-router?); "
-                    "stop it, or choose a free port with --listen tcp/127.0.0.1:<port>"
-                ) from None
-            raise UnavailableError(
-                f"cannot listen on {listen}: {exc.strerror}; choose another address with --listen"
-            ) from None
+                raise UnavailableError(f"cannot listen on {what}: port {port} is already in use {busy}") from None
+            raise UnavailableError(f"cannot listen on {what}: {exc.strerror}; {other}") from None
 
 
 def set_parent_death_signal(parent_pid: int) -> None:

@@ -23,7 +23,7 @@ from collections.abc import Callable, Mapping, Sequence
 import zenoh
 
 from placectl.errors import InputError, PlaceError, UnavailableError
-from placectl.local_processes import Service, check_port_free, child_command, connect_endpoint
+from placectl.local_processes import Service, check_port_free, check_tcp_port_free, child_command, connect_endpoint
 from placectl.schemas.keys import (
     alive_selector,
     token_key,
@@ -48,20 +48,6 @@ def accepts_connections(host: str, port: int, timeout_s: float = 0.2) -> bool:
         return False
 
 
-def check_web_port_free(host: str, port: int) -> None:
-    """UnavailableError (exit 4) if place-web's port is taken, before anything starts."""
-    family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    with socket.socket(family, socket.SOCK_STREAM) as sock:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            sock.bind((host, port))
-        except OSError as exc:
-            raise UnavailableError(
-                f"cannot serve the web face on {host}:{port}: {exc.strerror}; choose another with --web-listen "
-                "HOST:PORT, or --no-web"
-            ) from None
-
-
 class LocalStack:
     """The services of ``placectl up``: :meth:`start`, then placectl.supervisor watches them, :meth:`stop`."""
 
@@ -78,6 +64,17 @@ class LocalStack:
         self.ready_s: float | None = None
         self.session: zenoh.Session | None = None
         self.watch: TokenWatch | None = None
+
+    def check_ports(self) -> None:
+        """UnavailableError (exit 4) if the router's or place-web's port is taken: before anything starts."""
+        check_port_free(self.config.listen)
+        if self.config.web is not None:
+            check_tcp_port_free(
+                *web_address(self.config.web),
+                what=f"{self.config.web} (place-web)",
+                busy="(another `placectl up`?); choose another with --web-listen HOST:PORT, or --no-web",
+                other="choose another with --web-listen HOST:PORT, or --no-web",
+            )
 
     def _spawn(self, svc: Service) -> None:
         """Start ``svc`` for the first time (its log truncated) and add it to :attr:`services`."""
@@ -132,9 +129,7 @@ class LocalStack:
     def _start(self, stop: threading.Event) -> bool:
         t0 = time.monotonic()
         deadline = t0 + self.config.ready_timeout_s
-        check_port_free(self.config.listen)
-        if self.config.web is not None:
-            check_web_port_free(*web_address(self.config.web))
+        self.check_ports()
         for flag, directory in (("--db", self.config.db.parent), ("--run-dir", self.config.run_dir)):
             try:
                 directory.mkdir(parents=True, exist_ok=True)

@@ -37,7 +37,6 @@ import threading
 from collections.abc import Iterator
 
 from placectl.errors import UnavailableError
-from placectl.local_processes import check_port_free
 from placectl.local_stack import LocalStack
 from placectl.restart_policy import exit_text
 from placectl.supervisor import StackSupervisor
@@ -75,7 +74,7 @@ def run_up(config: UpConfig, *, as_json: bool = False) -> int:
     exit code."""
     stack = LocalStack(config)
     say = stack._say
-    check_port_free(config.listen)  # before any message: a busy port is one line, exit 4
+    stack.check_ports()  # before any message: a busy port is one line, exit 4
     with stop_signals() as stop:
         say(
             f"starting the router on {config.listen}, gateway (db {config.db}), encoder, {config.workers} sim worker(s)"

@@ -121,6 +121,19 @@ def table(runs: list[dict], m: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+def run_all(jobs: list[tuple], processes: int, log_path: Path, line) -> list[dict]:
+    """:func:`one_run` of every job on ``processes`` spawned processes, in the order they end; each run appended
+    to ``log_path`` (JSON lines) and printed as ``line(run)``."""
+    runs = []
+    with log_path.open("w") as log, mp.get_context("spawn").Pool(processes) as pool:
+        for run in pool.imap_unordered(one_run, jobs):
+            runs.append(run)
+            log.write(json.dumps(run) + "\n")
+            log.flush()
+            print(line(run), flush=True)
+    return runs
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variants", nargs="+", default=["noisy", "partial", "shifted"])
@@ -143,18 +156,16 @@ def main(argv: list[str] | None = None) -> int:
         for v in args.variants
         for s in range(args.seeds)
     ]
-    runs = []
-    with (args.out / "runs.jsonl").open("w") as log, mp.get_context("spawn").Pool(args.processes) as pool:
-        for run in pool.imap_unordered(one_run, jobs):
-            runs.append(run)
-            log.write(json.dumps(run) + "\n")
-            log.flush()
-            print(
-                f"{run['config']:<20} {run['tolerance']:<8} {run['variant']:<8} seed {run['seed']}: "
-                f"placed {run['validation_share']:.0%} of {args.validation_worlds} fresh worlds "
-                f"({run['rollouts']} rollouts, {run['seconds']:.0f} s)",
-                flush=True,
-            )
+    runs = run_all(
+        jobs,
+        args.processes,
+        args.out / "runs.jsonl",
+        lambda run: (
+            f"{run['config']:<20} {run['tolerance']:<8} {run['variant']:<8} seed {run['seed']}: "
+            f"placed {run['validation_share']:.0%} of {args.validation_worlds} fresh worlds "
+            f"({run['rollouts']} rollouts, {run['seconds']:.0f} s)"
+        ),
+    )
     text = table(runs, args.validation_worlds)
     (args.out / "robust.md").write_text(text)
     print(text)

@@ -23,8 +23,6 @@ Writes ``--out`` (default out/experiments/scenes): ``runs.jsonl`` and ``scenes.m
 from __future__ import annotations
 
 import argparse
-import json
-import multiprocessing as mp
 import os
 import sys
 from pathlib import Path
@@ -34,7 +32,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
-from robust import one_run  # noqa: E402  (this directory's robust.py)
+from robust import run_all  # noqa: E402  (this directory's robust.py)
 
 TOLERANCE = "2,0.5,1"
 CONFIGS = ("raw", "nominal", "compliant", "robust", "robust + compliant")
@@ -106,19 +104,17 @@ def main(argv: list[str] | None = None) -> int:
         for v in args.variants
         for s in range(args.seeds)
     ]
-    runs = []
-    with (args.out / "runs.jsonl").open("w") as log, mp.get_context("spawn").Pool(args.processes) as pool:
-        for run in pool.imap_unordered(one_run, jobs):
-            runs.append(run)
-            log.write(json.dumps(run) + "\n")
-            log.flush()
-            print(
-                f"{run['scene']:<6} {run['config']:<8} {run['variant']:<8} seed {run['seed']}: "
-                f"first placed at rollout {run['first_placed_rollout']}, learned placed {run['placed_nominal']}, "
-                f"{run['validation_share']:.0%} of {args.validation_worlds} fresh worlds "
-                f"({run['rollouts']} rollouts, {run['seconds']:.0f} s)",
-                flush=True,
-            )
+    runs = run_all(
+        jobs,
+        args.processes,
+        args.out / "runs.jsonl",
+        lambda run: (
+            f"{run['scene']:<6} {run['config']:<8} {run['variant']:<8} seed {run['seed']}: "
+            f"first placed at rollout {run['first_placed_rollout']}, learned placed {run['placed_nominal']}, "
+            f"{run['validation_share']:.0%} of {args.validation_worlds} fresh worlds "
+            f"({run['rollouts']} rollouts, {run['seconds']:.0f} s)"
+        ),
+    )
     runs.sort(key=lambda r: (args.scenes.index(r["scene"]), r["variant"], r["config"], r["seed"]))
     text = table(runs, args.validation_worlds, args.tolerance)
     (args.out / "scenes.md").write_text(text)

@@ -98,7 +98,7 @@ def write_result(out: Path, reply, events: list[ProgressEvent]) -> list[str]:
             seqs[name] = sequence_of(seq)
     if "learned" in seqs:
         with contextlib.suppress(Exception):
-            (out / "trajectory.json").write_text(json.dumps(_trajectories(seqs), indent=1))
+            (out / "trajectory.json").write_text(json.dumps(plan_trajectories(seqs), indent=1))
             written.append("trajectory.json")
         if "initial" in seqs and _plot(lambda: _plot_trajectories(doc, seqs, out / "trajectories.png")):
             written.append("trajectories.png")
@@ -149,7 +149,8 @@ def sequence_of(model):
     return sequence_from_model(model)
 
 
-def _trajectories(seqs: dict) -> dict:
+def plan_trajectories(seqs: dict) -> dict:
+    """``{t_s, dofs, units, <name>: [T][D]}``: each named DmpSequence planned on its plan grid (positions)."""
     from placectl.dmp.plan import Planner
 
     traj: dict = {}

@@ -26,19 +26,12 @@ def trajectories_of(doc: JobResult, max_points: int = MAX_POINTS) -> dict:
     """``{t_s: [T], dofs, units, initial: [T][D], learned: [T][D], demo: [T][D] | None, robustness}`` (positions in
     the DoFs' units, t in s), the plan grid thinned to at most about ``max_points`` rows (every k-th and the last);
     ValueError if the document has no learned or initial sequence."""
-    from placectl.dmp.plan import Planner
-    from placectl.schemas.convert_dmp import sequence_from_model
+    from placectl.cli.result_files import plan_trajectories, sequence_of
 
     if doc.learned is None or doc.initial is None:
         raise ValueError("the result has no learned or initial DMP sequence")
-    out: dict = {}
-    for name, model in (("initial", doc.initial), ("learned", doc.learned)):
-        seq = sequence_from_model(model)
-        plan = Planner.for_sequence(seq).plan(with_acc=False)
-        out.setdefault("t_s", plan.t_s.tolist())
-        out.setdefault("dofs", list(seq.dofs))
-        out.setdefault("units", list(seq.units))
-        out[name] = _finite(plan.pos[0])
+    out = plan_trajectories({"initial": sequence_of(doc.initial), "learned": sequence_of(doc.learned)})
+    out["initial"], out["learned"] = _finite(out["initial"]), _finite(out["learned"])
     demo = doc.demo_pose
     fits = demo is not None and demo.shape == (len(out["t_s"]), len(out["dofs"]))
     out["demo"] = _finite(demo) if fits else None
