@@ -13,7 +13,16 @@ from pathlib import Path
 import msgpack
 import pytest
 import zenoh
-from zenoh_helpers import running, running_router, start_service, stop_process, wait_for_line
+from zenoh_helpers import (
+    ROUTER_READY,
+    running,
+    running_router,
+    start_router,
+    start_service,
+    stderr_text,
+    stop_process,
+    wait_for_line,
+)
 
 from placectl.clients import gateway as gw
 from placectl.errors import InputError, NotFoundError, RefusedError, RemoteError, UnavailableError, WireCode
@@ -359,3 +368,34 @@ def test_a_submission_of_three_files_through_a_real_gateway_keeps_all_three(sess
         gw.submit_job(session, DEMO, client="t-multi", filename="a.csv", more_demos=five)
     assert big.value.code is WireCode.TOO_LARGE
     assert [j.job_id for j in gw.list_jobs(session, client="t-multi")] == [job_id]
+
+
+@pytest.mark.zenoh
+def test_a_router_outage_longer_than_a_lease_takes_no_job_from_its_learner(
+    zenoh_config_file: Path, tmp_path: Path
+) -> None:
+    """router_contact.py: while the router is gone nobody can renew, so nothing is requeued; once it is
+    back every running job's lease lasts the gateway's --lease-s more (30 s here) and the learner keeps it."""
+    router, endpoint = start_router(zenoh_config_file)
+    router_args = ["-m", "placectl.router", "--listen", endpoint, "--config", str(zenoh_config_file)]
+    proc = start_service(gateway_args(endpoint, zenoh_config_file, tmp_path / "jobs.sqlite3", "--lease-s", "30"))
+    s = connect_session([endpoint], config_path=zenoh_config_file)
+    try:
+        wait_for_line(proc, GATEWAY_READY)
+        wait_for_gateway(s)
+        job_id = gw.submit_job(s, DEMO, client="t-outage").job_id
+        assert gw.claim_job(s, "learner-o", lease_s=1.0).job_id == job_id
+        os.kill(router.pid, signal.SIGKILL)
+        router.wait(timeout=10)
+        time.sleep(3.0)  # three leases long: the gateway's sweep ran twice meanwhile
+        router = start_service(router_args)
+        wait_for_line(router, f"{ROUTER_READY} {endpoint}")
+        wait_for_gateway(s, timeout_s=30.0)
+        assert gw.renew_lease(s, job_id, "learner-o", lease_s=1.0).ok
+        kinds = [e.kind for e in gw.job_events(s, job_id).events]
+        assert kinds == ["submitted", "claimed"], kinds
+        assert "the router is back; 1 running job(s) keep their learners for 30 s more" in stderr_text(proc)
+    finally:
+        s.close()
+        stop_process(proc)
+        stop_process(router)

@@ -16,7 +16,8 @@ malformed file is refused at once) and one (two threads) for every other operati
 demonstrations never delays the learners' renewals and progress or the users' small requests; both hand
 the valid requests to the store thread, which owns the SQLite connection, runs the operation and
 publishes the new events before the server thread replies (events first: a client that subscribes once
-answered gets only later events); every second it also requeues jobs whose learner's lease expired, and
+answered gets only later events); every second it also requeues jobs whose learner's lease expired
+(not while the router it had is gone: router_contact.py), and
 with PLACE_GATEWAY_RETENTION every ``prune_every_s`` (60 s) it removes the finished jobs that ended
 longer ago (placectl.gateway.prune).
 A database that takes no writes (full: SQLITE_FULL from the disk or PLACE_GATEWAY_MAX_DB_BYTES;
@@ -46,6 +47,7 @@ import zenoh
 from placectl.errors import BadMessageError, NotFoundError, PlaceError, UnavailableError
 from placectl.gateway.handlers import answer, decode_request, failure_reply, run_op
 from placectl.gateway.identity import owner
+from placectl.gateway.router_contact import Contact, RouterContact
 from placectl.gateway.settings import PROG, GatewaySettings, parse_settings
 from placectl.gateway.store import Clock, JobStore
 from placectl.schemas.jobs import LEARNER_OPS, USER_OPS, JobState, Message
@@ -102,6 +104,7 @@ class GatewayService:
         self.job_counts: dict[str, int] = {}
         self.read_only = False
         self._store_thread = threading.Thread(target=self._store_loop, name="gateway-store", daemon=True)
+        self._contact = RouterContact()  # owned by the store thread
         self._entities: list = []
 
     def start(self) -> None:
@@ -172,7 +175,8 @@ class GatewayService:
                 more = self._retain(store)  # a full batch: the next one after the requests waiting now
                 next_prune_s = time.monotonic() + (0.0 if more else self._settings.prune_every_s)
             if time.monotonic() >= next_sweep_s:
-                self._sweep(store)
+                if self._check_contact(store) is not Contact.HOLD:
+                    self._sweep(store)
                 next_sweep_s = time.monotonic() + SWEEP_INTERVAL_S
             try:
                 item = self._work.get(timeout=max(0.0, next_sweep_s - time.monotonic()))
@@ -181,9 +185,27 @@ class GatewayService:
             if item is None:  # both servers have stopped: nothing more will come
                 return
             op, request, user, done = item
+            self._check_contact(store)  # a router back: the leases are extended before this request runs
             ok, reply = answer(op, functools.partial(run_op, op, request, store, self._settings, user))
             self._publish(store)  # before the reply: whoever subscribes once answered gets only later events
             done.set_result((ok, reply))
+
+    def _check_contact(self, store: JobStore) -> Contact:
+        """router_contact.py: after an outage of the router, every running job gets one more lease."""
+        contact = self._contact.observe(frozenset(str(z) for z in self._session.info.routers_zid()))
+        if contact is Contact.EXTEND and not store.read_only:
+            try:
+                running = store.extend_leases(self._settings.lease_s)
+            except Exception as err:  # noqa: BLE001 - logged; leases then expire as usual
+                failure_reply("extend_leases", err)
+            else:
+                print(
+                    f"{PROG}: the router is back; {running} running job(s) keep their learners for "
+                    f"{self._settings.lease_s:g} s more",
+                    file=sys.stderr,
+                    flush=True,
+                )
+        return contact
 
     def _sweep(self, store: JobStore) -> None:
         """Requeue the jobs whose learner's lease expired; publish the events (not on a read-only store)."""
