@@ -149,8 +149,15 @@ def test_a_worker_that_evicted_the_problem_is_sent_it_again_without_a_failure(
     moved = replace(problem, scene=SceneConfig(jig_pose=problem.scene.jig_pose.moved((0.0, 0.002, 0.0))))
     n = 2  # the first candidate in two worlds: the moved problem only has to differ
     sub = tuple(a[:n] for a in generation)
+    # the stopped workers' tokens are gone at the router first (what a new dispatcher's get and history see)
+    tokens = lambda: live_workers(fleet.session, timeout_s=1.0)  # noqa: E731
+    wait_until(lambda: tokens() == ["w-small"], "w-small's token alone", detail=tokens)
     with Dispatcher(fleet.session, request_timeout_s=30, max_samples_per_request=1) as dispatcher:
-        wait_until(lambda: dispatcher.live_workers() == ["w-small"], "the dispatcher follows w-small alone")
+        wait_until(
+            lambda: dispatcher.live_workers() == ["w-small"],
+            "the dispatcher follows w-small alone",
+            detail=lambda: (dispatcher.live_workers(), tokens()),
+        )
         nominal = RemoteEvaluator(dispatcher, problem_models(problem), "job-w2")
         other = RemoteEvaluator(dispatcher, problem_models(moved), "job-w3")
         assert packed(nominal(*sub)) == local[:n]

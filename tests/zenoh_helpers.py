@@ -166,12 +166,20 @@ def encoder_args(endpoint: str, config_path: Path | None = None, *extra: str) ->
     return args
 
 
-def wait_until(predicate: Callable[[], object], what: str, timeout_s: float = 30.0, every_s: float = 0.02):
+def wait_until(
+    predicate: Callable[[], object],
+    what: str,
+    timeout_s: float = 30.0,
+    every_s: float = 0.02,
+    detail: Callable[[], object] | None = None,
+):
     """Poll ``predicate`` every ``every_s`` until it returns something true (returned); an AssertionError
-    naming ``what`` after ``timeout_s`` (a test failure; callers that may wait in vain suppress it)."""
+    naming ``what`` (and ``detail()``: what was seen instead) after ``timeout_s`` (a test failure; callers
+    that may wait in vain suppress it)."""
     deadline = time.monotonic() + timeout_s
     while not (value := predicate()):
         if time.monotonic() >= deadline:
-            raise AssertionError(f"{what} within {timeout_s} s")
+            seen = "" if detail is None else f" (seen: {detail()!r})"
+            raise AssertionError(f"{what} within {timeout_s} s{seen}")
         time.sleep(every_s)
     return value
