@@ -124,9 +124,12 @@ class Deployment:
         )
 
 
-def write_deployment(dir: Path, tls: Path, port: int, users: tuple[str, ...] = ()) -> Deployment:
+def write_deployment(
+    dir: Path, tls: Path, port: int, users: tuple[str, ...] = (), web_users: tuple[str, ...] = ()
+) -> Deployment:
     """The production files with /etc/placectl paths and the port replaced (checked to be there); each of
-    ``users`` (people) added with deploy/zenoh/users.py, its password in ``<name>-password``."""
+    ``users`` (people) added with deploy/zenoh/users.py, its password in ``<name>-password``; those of
+    ``web_users`` with ``--web`` (place-web may act as them)."""
     dir.mkdir(parents=True, exist_ok=True)
     passwords = {role: secrets.token_urlsafe(18) for role in ROLES}
     (dir / "users.txt").write_text("".join(f"{role}:{pw}\n" for role, pw in passwords.items()))
@@ -147,7 +150,7 @@ def write_deployment(dir: Path, tls: Path, port: int, users: tuple[str, ...] = (
         (dir / source.name).write_text(text)
     for name in users:
         users_file, password_file = dir / "users.txt", dir / f"{name}-password"
-        args = ["add", name, "--router", str(dir / "router.json5")]
+        args = ["add", name, *(["--web"] if name in web_users else []), "--router", str(dir / "router.json5")]
         args += ["--users-file", str(users_file), "--password-file", str(password_file)]
         subprocess.run([sys.executable, str(USERS_SCRIPT), *args], check=True, capture_output=True, timeout=30)
         passwords[name] = read_password_file(password_file)
@@ -167,10 +170,13 @@ def deployment(tmp_path_factory: pytest.TempPathFactory, tls: Path) -> Iterator[
 
 
 @contextlib.contextmanager
-def running_deployment(base: Path, tls: Path, users: tuple[str, ...] = ()) -> Iterator[Deployment]:
-    """The production files (with ``users`` added) under ``base`` and a place-router running them."""
+def running_deployment(
+    base: Path, tls: Path, users: tuple[str, ...] = (), web_users: tuple[str, ...] = ()
+) -> Iterator[Deployment]:
+    """The production files (with ``users`` added, ``web_users`` with --web) under ``base`` and a place-router
+    running them."""
     for attempt in range(5):
-        dep = write_deployment(base / f"try{attempt}", tls, free_tcp_port(), users)
+        dep = write_deployment(base / f"try{attempt}", tls, free_tcp_port(), users, web_users)
         proc = start_service(["-m", "placectl.router", "--config", str(dep.config("router"))])
         try:
             wait_for_line(proc, f"{ROUTER_READY} {dep.endpoint}")
@@ -279,8 +285,25 @@ def test_users_script_adds_and_removes_a_person_and_refuses_what_it_must(tmp_pat
     ):
         proc = run(*args)
         assert proc.returncode == 2 and proc.stderr.startswith("users.py: error: ") and message in proc.stderr, proc
+    # place-web may act as carol: one more policy of carol's rules for the web subject, and out again
+    assert run("grant-web", "carol").returncode == 0
+    acl = _json(zenoh.Config.from_file(str(router)), "access_control")
+    web_policy = next(p for p in acl["policies"] if p["id"] == "web-as-carol")
+    assert web_policy == {"id": "web-as-carol", "subjects": ["webs"], "rules": ["user-carol-ask", "user-carol-receive"]}
+    assert run("list").stdout.split() == ["carol", "(web)"]
+    for args, message in (
+        (("grant-web", "carol"), "already act as"),
+        (("grant-web", "erin"), "not in the router config"),
+        (("revoke-web", "erin"), "nothing to revoke"),
+    ):
+        proc = run(*args)
+        assert proc.returncode == 2 and proc.stderr.startswith("users.py: error: ") and message in proc.stderr, proc
+    with_web = router.read_text()
+    assert run("revoke-web", "carol").returncode == 0 and "web-as-carol" not in router.read_text()
+    assert run("grant-web", "carol").returncode == 0 and router.read_text() == with_web
     assert run("remove", "carol", "--users-file", str(users)).returncode == 0
     assert router.read_text() == (DEPLOY / "router.json5").read_text() and check_users_file(users) == ["operator"]
+    assert run("add", "dave", "--web").returncode == 0 and run("list").stdout.split() == ["dave", "(web)"]
 
 
 def test_build_config_keeps_the_files_tls_login_and_endpoints(tmp_path: Path, tls: Path) -> None:

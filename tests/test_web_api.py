@@ -370,7 +370,7 @@ def test_a_stalled_sse_client_is_dropped_after_the_send_timeout(stack: tuple[str
         link = GatewayLink(session, "web", 10.0)
 
         async def scenario():
-            stream = EventStream(link, done_job[0], 0, max_buffered=8, poll_s=5.0)
+            stream = EventStream(link, "web", done_job[0], 0, max_buffered=8, poll_s=5.0)
             await stream.open()
             sent: list[dict] = []
 

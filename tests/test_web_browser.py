@@ -54,6 +54,7 @@ def test_submit_through_the_form_watch_it_live_play_the_video_and_download_the_p
     try:
         page.goto(web.base + "/")
         page.wait_for_selector("#jobs")
+        assert page.wait_for_selector("#who").text_content() == "as web"  # the visitor's gateway user
         page.screenshot(path=str(SHOTS / "jobs.png"), full_page=True)
         page.set_input_files("#demo", str(DEMO))
         page.fill("#iterations", "20")

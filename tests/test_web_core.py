@@ -97,10 +97,34 @@ def test_loopback_and_the_token_file(tmp_path: Path) -> None:
     assert not WebSettings(listen="0.0.0.0:8750").loopback and not WebSettings(listen="example.org:80").loopback
     short = tmp_path / "short"
     short.write_text("abc\n")
-    with pytest.raises(InputError, match="at least 16"):
-        WebSettings(token_file=short).token()
+    with pytest.raises(InputError, match="short:1: a token must be at least 16 characters"):
+        WebSettings(token_file=short).tokens()
     good = tmp_path / "good"
     good.write_text("0123456789abcdef0123\n")
-    assert WebSettings(token_file=good).token() == "0123456789abcdef0123"
+    assert WebSettings(token_file=good).tokens() == {"0123456789abcdef0123": "web"}
+    assert WebSettings(token_file=good, zenoh_user="login").tokens() == {"0123456789abcdef0123": "login"}
     assert WebSettings(user="someone").gateway_user() == "someone"
     assert WebSettings(user="someone", zenoh_user="login").gateway_user() == "login"
+
+
+def test_a_token_file_of_people_maps_each_token_to_its_user_and_names_the_line_of_a_problem() -> None:
+    from placectl.web.visitors import parse_tokens, visitor_of
+
+    text = "# place-web's visitors\nalice 0123456789abcdef-alice\n\nbob   0123456789abcdef-bob  # bob's\n"
+    tokens = parse_tokens(text, "tokens", "web")
+    assert tokens == {"0123456789abcdef-alice": "alice", "0123456789abcdef-bob": "bob"}
+    known = {t.encode(): u for t, u in tokens.items()}
+    assert visitor_of(b"0123456789abcdef-bob", known) == "bob"
+    assert visitor_of(b"0123456789abcdef-bo", known) is None and visitor_of(b"", known) is None
+    bad = {
+        "": "tokens: no token",
+        "# only a comment\n": "tokens: no token",
+        "alice 0123456789abcdef-alice\nbob\n": "tokens:2: expected `USER TOKEN` .* got 1 word",
+        "alice 0123456789abcdef-a x\n": "tokens:1: expected `USER TOKEN` .* got 3 word",
+        "alice short-token\n": "tokens:1: a token must be at least 16 characters .* got 11",
+        "a/b 0123456789abcdef-alice\n": "tokens:1: user",
+        "alice 0123456789abcdef-same\nbob 0123456789abcdef-same\n": "tokens:2: this token is also user 'alice''s",
+    }
+    for text, message in bad.items():
+        with pytest.raises(InputError, match=message):
+            parse_tokens(text, "tokens", "web")

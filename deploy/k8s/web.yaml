@@ -1,5 +1,6 @@
 # place-web: HTTP for people (REST API, live events, pages) on port 8750, logged in to the router as
-# user web; towards the gateway it asks as user web only (deploy/zenoh/router.json5, "place-web").
+# user web; towards the gateway it asks as each visitor's user (PLACE_WEB_TOKEN_FILE's USER TOKEN lines) where
+# the router lets it (web's own keys, and those of people added with users.py --web).
 # Stateless (the jobs and their events live in the gateway): more replicas are fine, each with its
 # own per-client rate limit. It speaks plain HTTP: expose it through an Ingress or a proxy that
 # terminates TLS (deploy/README.md, "place-web"), never as a bare NodePort/LoadBalancer.

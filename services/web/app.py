@@ -1,8 +1,9 @@
 """The FastAPI app of place-web: the REST routes (described by ``/openapi.json``) and the SSE route.
 
-Each route asks the gateway through a GatewayLink (blocking Zenoh queries, run on worker threads) as
-place-web's one gateway user. A PlaceError becomes its HTTP status with ``{"error", "message"}`` (errors.py);
-a request that fails validation is 422 with one line. The HTML pages (pages.py) are served by this same app.
+Each route asks the gateway through a GatewayLink (blocking Zenoh queries, run on worker threads) as the
+visitor's gateway user (guard.py: whose token the request carries; without tokens, place-web's own user). A
+PlaceError becomes its HTTP status with ``{"error", "message"}`` (errors.py); a request that fails validation is
+422 with one line. The HTML pages (pages.py) are served by this same app.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from placectl.schemas.jobs import MAX_LIST_JOBS, CancelReply, JobState, JobSumma
 from placectl.schemas.keys import validate_id
 from placectl.web.errors import error_body, http_status
 from placectl.web.feed import resume_seq
+from placectl.web.guard import visitor
 from placectl.web.link import GatewayLink
 from placectl.web.pages import add_pages
 from placectl.web.settings import WebSettings
@@ -89,25 +91,28 @@ def create_app(link: GatewayLink, settings: WebSettings) -> FastAPI:
     )
     async def submit(request: Request) -> JSONResponse:
         upload = await read_upload(request, settings.max_demo_bytes)
-        reply = await run_in_threadpool(link.submit, upload.demo, upload.filename, upload.options, upload.key)
+        user = visitor(request)
+        reply = await run_in_threadpool(link.submit, user, upload.demo, upload.filename, upload.options, upload.key)
         return JSONResponse(reply.model_dump(mode="json"), status_code=201 if reply.created else 200)
 
     @app.get("/api/jobs", response_model=list[JobSummary], responses=_errors(400, 503, 504))
-    def list_jobs(state: JobState | None = None, limit: Annotated[int, Query(ge=1, le=MAX_LIST_JOBS)] = 100):
-        return link.list(None if state is None else state.value, limit)
+    def list_jobs(
+        request: Request, state: JobState | None = None, limit: Annotated[int, Query(ge=1, le=MAX_LIST_JOBS)] = 100
+    ):
+        return link.list(visitor(request), None if state is None else state.value, limit)
 
     @app.get("/api/jobs/{job_id}", responses=_errors(400, 404, 503, 504))
-    def show_job(job_id: str) -> dict:
+    def show_job(job_id: str, request: Request) -> dict:
         from placectl.cli.jobs_cmd import scene_summary
 
-        shown = link.show(_job_id(job_id))
+        shown = link.show(visitor(request), _job_id(job_id))
         out = shown.model_dump(mode="json", exclude={"options": {"scene"}})
         out["options"]["scene"] = scene_summary(shown.options.scene)
         return out
 
     @app.post("/api/jobs/{job_id}/cancel", response_model=CancelReply, responses=_errors(400, 404, 503, 504))
-    def cancel_job(job_id: str):
-        return link.cancel(_job_id(job_id))
+    def cancel_job(job_id: str, request: Request):
+        return link.cancel(visitor(request), _job_id(job_id))
 
     @app.get(
         "/api/jobs/{job_id}/events",
@@ -122,16 +127,21 @@ def create_app(link: GatewayLink, settings: WebSettings) -> FastAPI:
         except ValueError as err:
             raise InputError(str(err)) from None
         stream = EventStream(
-            link, _job_id(job_id), start, max_buffered=settings.sse_buffer_events, poll_s=settings.sse_poll_s
+            link,
+            visitor(request),
+            _job_id(job_id),
+            start,
+            max_buffered=settings.sse_buffer_events,
+            poll_s=settings.sse_poll_s,
         )
         await stream.open()
         return SSEResponse(stream, settings.sse_send_timeout_s)
 
     @app.get("/api/jobs/{job_id}/result", responses=_errors(400, 404, 503, 504))
-    def job_result(job_id: str) -> dict:
+    def job_result(job_id: str, request: Request) -> dict:
         from placectl.cli.result_files import parse_json
 
-        reply = link.result(_job_id(job_id))
+        reply = link.result(visitor(request), _job_id(job_id))
         value = parse_json(reply.result)
         return {
             "job_id": reply.job_id,
@@ -149,24 +159,20 @@ def create_app(link: GatewayLink, settings: WebSettings) -> FastAPI:
     )
     def export(
         job_id: str,
+        request: Request,
         format: Literal["urscript", "joints-csv", "json"],
         motion: Literal["servoj", "movel"] = "servoj",
     ) -> PlainTextResponse:
         from placectl.cli.export_cmd import _check_options, export_text, result_of_reply
 
         _check_options(format, motion, 1.0, 0.1, 300, 0.005, 0.001)
-        doc = result_of_reply(link.result(_job_id(job_id)), job_id)
+        doc = result_of_reply(link.result(visitor(request), _job_id(job_id)), job_id)
         text, _, _ = export_text(doc, job_id, f"job {job_id}", format, motion)
         media, ext = EXPORT_FORMATS[format]
         disposition = f'attachment; filename="{job_id}.{ext}"'
         return PlainTextResponse(text, media_type=media, headers={"Content-Disposition": disposition})
 
-    def result_doc(job_id: str):
-        from placectl.cli.export_cmd import result_of_reply
-
-        return result_of_reply(link.result(job_id), job_id)
-
-    add_pages(app, result_doc, settings.video_path(), settings.token())
+    add_pages(app, link, settings.video_path(), settings.tokens())
 
     @app.get("/api/workers", responses=_errors(503))
     def workers() -> list[dict]:
@@ -179,5 +185,9 @@ def create_app(link: GatewayLink, settings: WebSettings) -> FastAPI:
         except PlaceError as err:
             return JSONResponse({"ok": False, "message": str(err)}, status_code=503)
         return JSONResponse({"ok": True, "user": link.user})
+
+    @app.get("/api/me", summary="Who this visitor is towards the gateway (the user of their token)")
+    def me(request: Request) -> dict:
+        return {"user": visitor(request)}
 
     return app

@@ -1,4 +1,5 @@
-"""place-web's side of Zenoh: one session, one gateway user, one method per thing the HTTP side asks.
+"""place-web's side of Zenoh: one session, one method per thing the HTTP side asks, each asked as the visitor's
+gateway user (``user``: guard.py's, from the visitor's token; ``self.user`` is place-web's own, for its health).
 
 Every method blocks (a Zenoh query): the HTTP side calls them on worker threads. Errors are the client
 library's PlaceError classes (placectl/clients/gateway.py), mapped to HTTP statuses by errors.py.
@@ -31,29 +32,30 @@ class GatewayLink:
     def __init__(self, session: zenoh.Session, user: str, timeout_s: float) -> None:
         self.session, self.user, self.timeout_s = session, user, timeout_s
 
-    def submit(self, demo: bytes, filename: str, options: JobOptions, key: str | None) -> SubmitReply:
+    def submit(self, user: str, demo: bytes, filename: str, options: JobOptions, key: str | None) -> SubmitReply:
         return gw.submit_job(
-            self.session, demo, client=self.user, filename=filename, options=options, key=key, timeout_s=self.timeout_s
+            self.session, demo, client=user, filename=filename, options=options, key=key, timeout_s=self.timeout_s
         )
 
-    def list(self, state: str | None, limit: int) -> list[JobSummary]:
-        return gw.list_jobs(self.session, state=state, limit=limit, timeout_s=self.timeout_s, user=self.user)
+    def list(self, user: str, state: str | None, limit: int) -> list[JobSummary]:
+        return gw.list_jobs(self.session, state=state, limit=limit, timeout_s=self.timeout_s, user=user)
 
-    def show(self, job_id: str) -> ShowReply:
-        return gw.show_job(self.session, job_id, self.timeout_s, user=self.user)
+    def show(self, user: str, job_id: str) -> ShowReply:
+        return gw.show_job(self.session, job_id, self.timeout_s, user=user)
 
-    def cancel(self, job_id: str) -> CancelReply:
-        return gw.cancel_job(self.session, job_id, self.timeout_s, user=self.user)
+    def cancel(self, user: str, job_id: str) -> CancelReply:
+        return gw.cancel_job(self.session, job_id, self.timeout_s, user=user)
 
-    def events(self, job_id: str, from_seq: int) -> EventsReply:
-        return gw.job_events(self.session, job_id, from_seq, timeout_s=self.timeout_s, user=self.user)
+    def events(self, user: str, job_id: str, from_seq: int) -> EventsReply:
+        return gw.job_events(self.session, job_id, from_seq, timeout_s=self.timeout_s, user=user)
 
-    def result(self, job_id: str) -> ResultReply:
-        return gw.job_result(self.session, job_id, max(30.0, self.timeout_s), user=self.user)
+    def result(self, user: str, job_id: str) -> ResultReply:
+        return gw.job_result(self.session, job_id, max(30.0, self.timeout_s), user=user)
 
-    def subscribe(self, job_id: str, on_event: Callable[[ProgressEvent], None]) -> zenoh.Subscriber:
-        """Live events of the job (this user's: the key the production router lets it subscribe to)."""
-        owner = None if self.user == OPERATOR else self.user
+    def subscribe(self, user: str, job_id: str, on_event: Callable[[ProgressEvent], None]) -> zenoh.Subscriber:
+        """Live events of the job, on the user's key (the one the production router lets it subscribe to;
+        the operator's: every user's). Called after ``events`` answered: the job is the user's."""
+        owner = None if user == OPERATOR else user
         return gw.subscribe_progress(self.session, job_id, on_event, owner=owner)
 
     def workers(self) -> list[dict]:

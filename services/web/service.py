@@ -2,10 +2,12 @@
 
     place-web [--listen 127.0.0.1:8750] [--connect tcp/...] [--user web] [--token-file FILE] ...
 
-Routes: placectl/web/app.py (``/openapi.json`` describes them). Towards the gateway it is one user:
-its Zenoh login (PLACE_ZENOH_USER) behind the production router, else PLACE_WEB_USER (``web``).
-Listening on anything but loopback needs PLACE_WEB_TOKEN_FILE (refused otherwise: one line, exit 3);
-with a token every request but ``/healthz`` needs ``Authorization: Bearer <token>``.
+Routes: placectl/web/app.py (``/openapi.json`` describes them). Its own gateway user is its Zenoh login
+(PLACE_ZENOH_USER) behind the production router, else PLACE_WEB_USER (``web``); each visitor asks as the user
+their token names (PLACE_WEB_TOKEN_FILE's ``USER TOKEN`` lines, visitors.py), or as place-web's own user with
+one bare token or none. Listening on anything but loopback needs PLACE_WEB_TOKEN_FILE (refused otherwise: one
+line, exit 3); with tokens every request but ``/healthz`` and ``/login`` needs ``Authorization: Bearer <token>``
+or the login's cookie.
 SIGINT/SIGTERM: stop taking connections, finish the requests in progress, close the session, exit 0.
 """
 
@@ -50,8 +52,8 @@ class _Server(uvicorn.Server):
 
 def run(settings: WebSettings) -> int:
     host, port = settings.host_port
-    token = settings.token()
-    if token is None and not settings.loopback:
+    tokens = settings.tokens()
+    if tokens is None and not settings.loopback:
         raise OptionError(
             f"--listen {settings.listen} is not a loopback address: set PLACE_WEB_TOKEN_FILE (--token-file) to a "
             "file holding a token, or listen on 127.0.0.1"
@@ -61,14 +63,15 @@ def run(settings: WebSettings) -> int:
     session = session_of(settings)
     try:
         link = GatewayLink(session, user, settings.gateway_timeout_s)
-        app = Guard(create_app(link, settings), token, TokenBuckets(settings.rate_per_s, settings.burst))
+        buckets = TokenBuckets(settings.rate_per_s, settings.burst)
+        app = Guard(create_app(link, settings), tokens, buckets, default_user=user)
         config = uvicorn.Config(
             app, host=host, port=port, log_level="warning", lifespan="off", timeout_graceful_shutdown=SHUTDOWN_GRACE_S
         )
         server = _Server(config)
         shown = f"[{host}]" if ":" in host else host
         server.ready_line = f"{PROG} serving http://{shown}:{port}/ as gateway user {user}" + (
-            " (bearer token required)" if token else ""
+            "" if tokens is None else f" (bearer token required; {len(set(tokens.values()))} visitor user(s))"
         )
         install_watch(server, stop)
         server.run()

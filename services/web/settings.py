@@ -20,10 +20,9 @@ from placectl.settings import MaxDemoBytes, ZenohClientSettings
 from placectl.settings_util import DEFAULT_MAX_DEMO_BYTES
 
 PROG = "place-web"
-DESCRIPTION = "The job system over HTTP: REST and Server-Sent Events, speaking Zenoh to the gateway as one user."
+DESCRIPTION = "The job system over HTTP: REST and Server-Sent Events, asking the gateway as each visitor's user."
 DEFAULT_LISTEN = "127.0.0.1:8750"
 DEFAULT_USER = "web"
-MIN_TOKEN_CHARS = 16
 
 
 class WebSettings(ZenohClientSettings):
@@ -44,7 +43,8 @@ class WebSettings(ZenohClientSettings):
     )
     token_file: Path | None = Field(
         default=None,
-        description="file holding the bearer token HTTP requests must carry (one line, at least 16 characters)",
+        description="the bearer token(s) HTTP requests must carry: one token, or `USER TOKEN` lines (each visitor "
+        "acts as that gateway user); tokens of at least 16 characters",
     )
     max_demo_bytes: MaxDemoBytes = DEFAULT_MAX_DEMO_BYTES
     rate_per_s: float = Field(default=20.0, gt=0, le=100_000, description="requests per second one client may make")
@@ -86,20 +86,18 @@ class WebSettings(ZenohClientSettings):
         except ValueError:  # a host name: not known to be loopback
             return False
 
-    def token(self) -> str | None:
-        """The bearer token (None: no token file); InputError for an unreadable or too short file."""
+    def tokens(self) -> dict[str, str] | None:
+        """``{token: gateway user}`` of the token file (visitors.py; None: no token file); InputError for an
+        unreadable file or one not in either form."""
+        from placectl.web.visitors import parse_tokens
+
         if self.token_file is None:
             return None
         try:
-            text = self.token_file.read_text(encoding="utf-8").strip()
+            text = self.token_file.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise InputError(f"PLACE_WEB_TOKEN_FILE {str(self.token_file)!r}: cannot read: {exc}") from None
-        if len(text) < MIN_TOKEN_CHARS or any(c.isspace() for c in text):
-            raise InputError(
-                f"PLACE_WEB_TOKEN_FILE {str(self.token_file)!r}: the token must be one word of at least "
-                f"{MIN_TOKEN_CHARS} characters (e.g. `openssl rand -hex 32`)"
-            )
-        return text
+        return parse_tokens(text, f"PLACE_WEB_TOKEN_FILE {self.token_file}", self.gateway_user())
 
     def gateway_user(self) -> str:
         """Who place-web is towards the gateway: its Zenoh login if it has one, else ``user``."""

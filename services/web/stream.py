@@ -29,8 +29,10 @@ PROG = "place-web"
 
 
 class EventStream:
-    def __init__(self, link: GatewayLink, job_id: str, from_seq: int, *, max_buffered: int, poll_s: float) -> None:
-        self.link, self.job_id, self.poll_s = link, job_id, poll_s
+    def __init__(
+        self, link: GatewayLink, user: str, job_id: str, from_seq: int, *, max_buffered: int, poll_s: float
+    ) -> None:
+        self.link, self.user, self.job_id, self.poll_s = link, user, job_id, poll_s
         self.feed = EventFeed(from_seq, max_buffered)
         self._sub = None
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -39,7 +41,7 @@ class EventStream:
     async def open(self) -> None:
         """Subscribe, then the first replay (a PlaceError, e.g. not_found, before any byte is sent)."""
         self._loop = asyncio.get_running_loop()
-        self._sub = await run_in_threadpool(self.link.subscribe, self.job_id, self._on_live)
+        self._sub = await run_in_threadpool(self.link.subscribe, self.user, self.job_id, self._on_live)
         try:
             await self._replay()
         except BaseException:
@@ -58,7 +60,7 @@ class EventStream:
         self._wake.set()
 
     async def _replay(self) -> None:
-        reply = await run_in_threadpool(self.link.events, self.job_id, self.feed.next_seq)
+        reply = await run_in_threadpool(self.link.events, self.user, self.job_id, self.feed.next_seq)
         self.feed.replayed(reply.events, reply.next_seq, reply.state)
 
     async def chunks(self) -> AsyncIterator[str]:

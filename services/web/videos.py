@@ -3,7 +3,8 @@
 
 One render per job at a time (a per-job lock: a second request waits for the first's file); the file is written
 under a temporary name and renamed, so a reader never sees half a video. At most ``max_files`` videos are kept,
-the least recently served removed first."""
+the least recently served removed first. The cache does not check who asks: the route asks the gateway, as the
+visitor, for the job before it asks for the file (pages.py)."""
 
 from __future__ import annotations
 
@@ -16,8 +17,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering, before anythin
 
 
 class VideoCache:
-    def __init__(self, directory: Path, result_doc: Callable[[str], object], max_files: int = 32) -> None:
-        self.directory, self.result_doc, self.max_files = Path(directory), result_doc, max_files
+    def __init__(self, directory: Path, max_files: int = 32) -> None:
+        self.directory, self.max_files = Path(directory), max_files
         self.directory.mkdir(parents=True, exist_ok=True)
         self._locks: dict[str, threading.Lock] = {}
         self._guard = threading.Lock()
@@ -26,15 +27,16 @@ class VideoCache:
         with self._guard:
             return self._locks.setdefault(job_id, threading.Lock())
 
-    def path(self, job_id: str) -> Path:
-        """The job's MP4, rendered now if it is not kept (PlaceError: no such job, or no result yet)."""
+    def path(self, job_id: str, result_doc: Callable[[], object]) -> Path:
+        """The job's MP4, rendered from ``result_doc()`` (its JobResult) if it is not kept (PlaceError: no result
+        yet)."""
         target = self.directory / f"{job_id}.mp4"
         with self._lock(job_id):
             if not target.exists():
                 from placectl.cli.sim_replay import replay_of_doc
                 from placectl.video_render import render_video
 
-                doc = self.result_doc(job_id)
+                doc = result_doc()
                 partial = self.directory / f".{job_id}.{threading.get_ident()}.mp4"
                 render_video(replay_of_doc(doc, f"job {job_id}"), partial)
                 partial.replace(target)

@@ -196,3 +196,14 @@ function workersPage() {
   refresh();
   setInterval(refresh, 2000);
 }
+
+// Who this visitor is towards the gateway (the user their token names), at the header's end.
+api("/api/me")
+  .then((me) => {
+    const who = document.createElement("span");
+    who.className = "who";
+    who.id = "who";
+    who.textContent = `as ${me.user}`;
+    document.querySelector("header").append(who);
+  })
+  .catch(() => {});
