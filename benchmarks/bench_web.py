@@ -73,19 +73,29 @@ def baseline_first_progress_s(base: str, options: dict) -> float:
     raise SystemExit("the baseline job ended without a progress event")
 
 
-def page_weight(browser, url: str) -> int:
-    """Bytes of every response a load of ``url`` brought (until the network is idle)."""
+def page_weight(browser, url: str) -> dict[str, int]:
+    """Bytes of every response a load of ``url`` brought (until the network is idle): ``total``, and of
+    that the ``video`` (a job page's MP4, which the browser fetches as media: its body is not kept, so its
+    Content-Length counts)."""
     page = browser.new_page()
-    sizes: list[int] = []
-    page.on(
-        "response",
-        lambda r: sizes.append(
-            len(r.body()) if r.status != 204 and "event-stream" not in (r.headers.get("content-type") or "") else 0
-        ),
-    )
+    sizes: dict[str, int] = {"total": 0, "video": 0}
+
+    def count(r) -> None:
+        kind = r.headers.get("content-type") or ""
+        if r.status == 204 or "event-stream" in kind:
+            return
+        try:
+            size = len(r.body())
+        except Exception:  # noqa: BLE001 - Chromium no longer holds the body (media): its declared length
+            size = int(r.headers.get("content-length") or 0)
+        sizes["total"] += size
+        if kind.startswith("video/"):
+            sizes["video"] += size
+
+    page.on("response", count)
     page.goto(url, wait_until="networkidle")
     page.close()
-    return sum(sizes)
+    return sizes
 
 
 def browser_first_progress_s(browser, base: str, options: dict) -> float:
@@ -154,7 +164,8 @@ def main() -> int:
             f"({args.repeats} runs each, {args.workers} worker(s))"
         )
         for name, size in weights.items():
-            print(f"page weight {name}: {size / 1000:.1f} kB (every response of one load)")
+            video = f", of which the video {size['video'] / 1000:.1f} kB" if size["video"] else ""
+            print(f"page weight {name}: {size['total'] / 1000:.1f} kB (every response of one load{video})")
         print(f"the jobs list JSON alone: {list_bytes / 1000:.1f} kB")
     return 0
 
