@@ -581,6 +581,8 @@ def test_place_web_runs_as_user_web_with_the_production_files(
     /healthz, the workers, a submission, its live events (the SSE poll is 60 s: only the subscription to
     place/job/web/<id>/progress can bring the cancel in time) and the operator seeing the job as web's."""
     httpx = pytest.importorskip("httpx", reason="httpx is in the test extra: scripts/setup.sh test")
+    from web_helpers import EventKinds
+
     token = secrets.token_hex(16)
     (tmp_path / "web-token").write_text(token + "\n")
     port = free_tcp_port()
@@ -611,26 +613,11 @@ def test_place_web_runs_as_user_web_with_the_production_files(
         assert submitted.status_code == 201, submitted.text
         job_id = submitted.json()["job_id"]
         assert job_id in [j["job_id"] for j in http.get("/api/jobs", headers=auth).json()]
-        events: list[str] = []
-        opened = threading.Event()
-
-        def follow() -> None:
-            with (
-                httpx.Client(base_url=http.base_url, timeout=30) as sse,
-                sse.stream("GET", f"/api/jobs/{job_id}/events", headers=auth) as resp,
-            ):
-                for line in resp.iter_lines():
-                    if line.startswith("event: "):
-                        events.append(line[len("event: ") :])
-                        opened.set()
-
-        reader = threading.Thread(target=follow, daemon=True)
-        reader.start()
-        assert opened.wait(20), "the replay of the job's events"
+        stream = EventKinds(str(http.base_url), f"/api/jobs/{job_id}/events", auth).start()
+        assert stream.opened.wait(20), "the replay of the job's events"
         cancelled = http.post(f"/api/jobs/{job_id}/cancel", headers=auth)
         assert cancelled.status_code == 200, cancelled.text
-        reader.join(20)
-        assert not reader.is_alive() and len(events) >= 2, f"the stream ended with the live cancel: {events}"
+        assert stream.ended(20) and len(stream.kinds) >= 2, f"the stream ended with the live cancel: {stream.kinds}"
         operator = deployment.client("operator")
         try:
             (job,) = [j for j in list_jobs(operator, timeout_s=5.0) if j.job_id == job_id]

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import secrets
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import pytest
 import test_deploy_zenoh
 import zenoh
 from test_deploy_zenoh import DEMO, GATEWAY_READY, WEB_READY, Deployment, running_deployment
+from web_helpers import EventKinds
 from zenoh_helpers import free_tcp_port, running
 
 from placectl.clients import gateway as gw
@@ -125,23 +125,10 @@ def test_each_visitor_sees_what_their_cli_sees_and_nobody_elses_job(
         assert gw.job_events(alice_cli, job_id, user="alice").events == before, "nothing changed for alice"
 
         # alice watches her job live and cancels it: the stream ends with the cancellation
-        kinds: list[str] = []
-        opened = threading.Event()
-
-        def follow() -> None:
-            with client(web, tokens["alice"]) as sse, sse.stream("GET", f"/api/jobs/{job_id}/events") as resp:
-                assert resp.status_code == 200
-                for line in resp.iter_lines():
-                    if line.startswith("event: "):
-                        kinds.append(line[len("event: ") :])
-                        opened.set()
-
-        reader = threading.Thread(target=follow, daemon=True)
-        reader.start()
-        assert opened.wait(20), "the replay of alice's job"
+        stream = EventKinds(web, f"/api/jobs/{job_id}/events", {"Authorization": f"Bearer {tokens['alice']}"})
+        assert stream.start().opened.wait(20), "the replay of alice's job"
         assert alice.post(f"/api/jobs/{job_id}/cancel").json()["cancelled"] is True
-        reader.join(20)
-        assert not reader.is_alive() and kinds[-1] == "cancelled", kinds
+        assert stream.ended(20) and stream.kinds[-1] == "cancelled", stream.kinds
         assert gw.show_job(alice_cli, job_id, user="alice").job.state is JobState.CANCELLED
 
 
