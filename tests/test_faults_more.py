@@ -24,9 +24,9 @@ each test starts its own learners. Every job is compared bit for bit with ``run_
    needs the encoder again) also gives run_job's result. The figures are printed: router killed ->
    listening again, -> every token seen again, and the job's wall time against the same job without
    the fault;
-4. the router down for longer than the learner's lease: the gateway, still running, requeues the job;
-   once the router is back the same learner loses the job at its next renewal, claims it again and
-   resumes it from its checkpoint: the same result.
+4. the router down for longer than the learner's lease: the gateway, still running, requeues nothing
+   while it has no router (nobody could renew) and extends the running leases once one is back
+   (router_contact.py): the learner keeps its job throughout, claimed once: the same result.
 
 Measured on this 2-core machine (shared with other test runs; printed with ``pytest -s``): the router
 SIGKILLed, its successor bound the same port at the first attempt every time, and every service's
@@ -472,12 +472,12 @@ def test_the_router_sigkilled_and_restarted_on_the_same_port_every_service_recon
 
 
 @pytest.mark.zenoh
-def test_the_router_down_longer_than_the_lease_the_same_learner_resumes_the_job_from_its_checkpoint(
+def test_the_router_down_longer_than_the_lease_takes_no_job_from_its_learner(
     stack: RouterStack, observer: tuple[zenoh.Session, Tokens], local_longer
 ) -> None:
-    """The learner's lease (3 s) expires while the router is down (4.5 s): the gateway requeues the job.
-    Once everything reconnected, the learner's next renewal is refused, it leaves the job after the
-    iteration, claims it again and resumes it from the checkpoint it stored before the outage."""
+    """The learner's lease (3 s) runs out while the router is down (4.5 s), but nobody could renew: the
+    gateway requeues nothing then, and once the router is back every running lease lasts one more lease.
+    The learner keeps the job, claimed once, and it ends as run_job's."""
     session, tokens = observer
     down_s = LEASE_S * 1.5
     with processes(stack.stats_learner("ml-long")) as (learner,):
@@ -490,12 +490,9 @@ def test_the_router_down_longer_than_the_lease_the_same_learner_resumes_the_job_
     )
     assert_same_as_local(session, o.job_id, local_longer)
     assert_contiguous(events, local_longer)
-    claims = [(e.data["learner_id"], e.data["claims"]) for e in events if e.kind == "claimed"]
-    assert claims == [("ml-long", 1), ("ml-long", 2)], claims
-    doc_summary = gw.job_result(session, o.job_id).summary
-    assert doc_summary["claims"] == 2 and doc_summary["resumed_from"] is not None and doc_summary["resumed_from"] >= 3
-    resumed = [p for p in progress_of(events) if p["resumed_from"] is not None]
-    assert resumed and resumed[0]["iteration"] == doc_summary["resumed_from"] + 1
+    assert_one_claim(events, "ml-long")
+    assert gw.job_result(session, o.job_id).summary["resumed_from"] is None
+    assert "the router is back; 1 running job(s) keep their learners" in stderr_text(stack.gateway)
 
 
 # ---------------------------------------------------------------- 5. an answer lost with the router

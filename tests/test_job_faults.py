@@ -261,7 +261,8 @@ def first_worker_of(learner_id: str, job_id: str, worker_ids: list[str], iterati
 
 
 def progress_of(events: list[ProgressEvent]) -> list[dict]:
-    return [e.data for e in events if e.kind == "progress"]
+    """The iterations' progress reports (not the reports that the job waits for workers, which have no iteration)."""
+    return [e.data for e in events if e.kind == "progress" and "iteration" in e.data]
 
 
 def assert_same_as_local(session: zenoh.Session, job_id: str, local) -> dict:
