@@ -9,7 +9,10 @@ tolerance:
 
 - ``--mode offset``: both goals moved by dx, dy in {-1.5, 0, 1.5} mm (the jig's x and y);
 - ``--mode tilt``: both goals moved by dx in {-1, 0, 1} mm and the approach goal (the second to last)
-  tilted by {-3, 0, 3} deg about y (one x edge of the part lower).
+  tilted by {-3, 0, 3} deg about y (one x edge of the part lower);
+- ``--mode located``: no move, but the whole plan shifted by where each world's jig really is, in x only
+  or in x and y, exactly or with a measuring error uniform within +-0.2 or +-0.5 mm: an oracle for what a
+  program that locates the jig before it places (a touch-off) could reach, not something a program does.
 
 Prints the placed share of each move, averaged over the fits, and the mean of each fit's best move (what
 a search that found the best move for every fit would reach).
@@ -31,6 +34,13 @@ import numpy as np
 MOVES = {
     "offset": [(dx, dy, 0.0) for dx in (-1.5, 0.0, 1.5) for dy in (-1.5, 0.0, 1.5)],
     "tilt": [(dx, 0.0, dp) for dx in (-1.0, 0.0, 1.0) for dp in (-3.0, 0.0, 3.0)],
+    # located: (axes located, measuring error half-width [mm], unused)
+    "located": [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (1.0, 0.2, 0.0), (1.0, 0.5, 0.0), (2.0, 0.0, 0.0), (2.0, 0.2, 0.0)],
+}
+HEADERS = {
+    "offset": "| dx [mm] | dy [mm] | tilt [deg] |",
+    "tilt": "| dx [mm] | dy [mm] | tilt [deg] |",
+    "located": "| axes located (1: x, 2: x and y) | error within [mm] | - |",
 }
 VALIDATION_SEED = 12345
 
@@ -64,14 +74,33 @@ def one_fit(args: tuple) -> dict:
     worlds = validation_worlds(spec.robust.uncertainty, m, VALIDATION_SEED, 0)
     weights, planner = seq.weights(), Planner.for_sequence(seq)
     shares = {}
-    for dx, dy, dp in MOVES[mode]:
+    for move in MOVES[mode]:
+        if mode == "located":
+            shares[move] = located_share(simulator, planner, seq, worlds, *move[:2], seed)
+            continue
+        dx, dy, dp = move
         goals = seq.goals().copy()
         goals[-2:, 0] += dx / 1000
         goals[-2:, 1] += dy / 1000
         goals[-2, 4] += np.radians(dp)
         pose = planner.plan(weights[None], goals[None], with_acc=False).pos[0]
-        shares[(dx, dy, dp)] = sum(simulator.run(pose, seq.dt_s, w).placed for w in worlds) / m
+        shares[move] = sum(simulator.run(pose, seq.dt_s, w).placed for w in worlds) / m
     return {"variant": variant, "seed": seed, "shares": shares}
+
+
+def located_share(simulator, planner, seq, worlds: np.ndarray, axes: float, error_mm: float, seed: int) -> float:
+    """The fit's plan shifted, world by world, by the jig's true base-frame offset in x (axes 1) or x and y
+    (axes 2), plus a measuring error uniform within +-error_mm (its own generator per fit)."""
+    pose = planner.plan(seq.weights()[None], seq.goals()[None], with_acc=False).pos[0]
+    rng = np.random.default_rng(seed)
+    n_axes = int(axes)
+    placed = 0
+    for world in worlds:
+        shifted = pose.copy()
+        if n_axes:
+            shifted[:, :n_axes] += world[:n_axes] + rng.uniform(-1, 1, n_axes) * error_mm / 1000
+        placed += simulator.run(shifted, seq.dt_s, world).placed
+    return placed / len(worlds)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -91,12 +120,12 @@ def main(argv: list[str] | None = None) -> int:
     with mp.get_context("spawn").Pool(args.processes) as pool:
         rows = pool.map(one_fit, jobs)
     print(f"{args.mode}: {len(rows)} compliant fits, {args.worlds} fresh worlds at {args.tolerance} each")
-    print("| dx [mm] | dy [mm] | tilt [deg] | placed (mean over the fits) |\n|---|---|---|---|")
+    print(f"{HEADERS[args.mode]} placed (mean over the fits) |\n|---|---|---|---|")
     for move in MOVES[args.mode]:
         share = np.mean([r["shares"][move] for r in rows])
         print(f"| {move[0]:+g} | {move[1]:+g} | {move[2]:+g} | {100 * share:.0f}% |")
     best = np.mean([max(r["shares"].values()) for r in rows])
-    unmoved = np.mean([r["shares"][(0.0, 0.0, 0.0)] for r in rows])
+    unmoved = np.mean([r["shares"][(0.0, 0.0, 0.0)] for r in rows])  # located: nothing located
     print(f"each fit's best move: {100 * best:.0f}% on average (unmoved: {100 * unmoved:.0f}%)")
     return 0
 
