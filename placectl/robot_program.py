@@ -25,6 +25,13 @@ an indented body, ``end``, and a call of the function on the last line. The body
    cut corners by up to the radius, the controller times the moves): the servoj stream is the replay of
    what the simulator executed;
 4. a comment where the part is to be released (the simulation let go at the end and held still 0.6 s).
+
+A program whose scene finds its fixture first (touch-offs, placectl/sim/locate.py) is exported with movel
+only (servoj replays fixed joints, which the controller cannot shift): before the approach, for each
+touch-off, ``movel`` to above its start and down to it, ``zero_ftsensor``, a guarded move (``speedl`` along
+the probe's axis, 8 ms at a time, until the TCP force reaches the probe's force or it has gone its travel;
+nothing met: a popup and ``halt``), ``stopl``, the offset (its travel less the nominal cell's), back up;
+then every waypoint ``pose_add``-ed by the offsets along the fixture's axes in the base frame.
 """
 
 from __future__ import annotations
@@ -68,6 +75,25 @@ class ProgramInfo:
     best_cost: float | None = None
     placed: bool | None = None
     compliant_s: float | None = None  # the compliant final approach's duration [s] (sim/compliance.py); None: rigid
+    touch_offs: tuple[TouchOff, ...] = ()  # the scene's touch-offs (sim/locate.py), in the program's TCP frame
+
+
+@dataclass(frozen=True, eq=False)
+class TouchOff:
+    """One touch-off as the robot runs it: ``axis`` the fixture frame's (x or y), ``axis_base`` (3,) that axis
+    in the base frame, ``direction`` +-1 along it; T_above, T_start (4, 4) the TCP poses [m] above its start
+    and at it; speed_m_s, travel_m, force_n as in the scene; nominal_travel_m from the start to the contact
+    in the nominal cell [m]."""
+
+    axis: str
+    axis_base: tuple[float, float, float]
+    direction: int
+    T_above: np.ndarray
+    T_start: np.ndarray
+    speed_m_s: float
+    travel_m: float
+    force_n: float
+    nominal_travel_m: float
 
 
 def num(x: float, decimals: int = DECIMALS) -> str:
@@ -165,6 +191,7 @@ def urscript_servoj(
     traj, info: ProgramInfo, *, lookahead_time_s: float = SERVOJ_LOOKAHEAD_S, gain: int = SERVOJ_GAIN
 ) -> str:
     """The trajectory as a URScript servoj stream at 1 / traj.dt_s (see the module docstring)."""
+    refuse_fixed_joints(info, "a servoj stream")
     servo = f"t={traj.dt_s:g}, lookahead_time={lookahead_time_s:g}, gain={gain:g}"
     hold = int(np.ceil(HOLD_S / traj.dt_s - 1e-9))
     body = _header(traj, info, f"servoj stream, lookahead_time {lookahead_time_s:g} s, gain {gain:g}") + [""]
@@ -225,6 +252,56 @@ def blend_radii(points_m: np.ndarray, blend_max_m: float = MOVEL_BLEND_MAX_M) ->
     return r
 
 
+TOUCH_ACCEL_M_S2 = 0.5
+TOUCH_MOVE_SPEED_M_S = 0.05
+
+
+def _touch_off(t: TouchOff, rotvec_near: np.ndarray) -> list[str]:
+    """The URScript of one touch-off: the offset along its axis ends in ``placectl_off_<axis>`` [m]."""
+    above, start = pose_rotvec(np.stack([t.T_above, t.T_start]))
+    if np.linalg.norm(rotvec_equivalent(above[None, 3:])[0] - rotvec_near) < np.linalg.norm(above[3:] - rotvec_near):
+        above[3:], start[3:] = rotvec_equivalent(above[None, 3:])[0], rotvec_equivalent(start[None, 3:])[0]
+    v = np.asarray(t.axis_base) * t.direction * t.speed_m_s
+    speed = f"[{_vector(v)}, 0, 0, 0]"
+    move = f"a={TOUCH_ACCEL_M_S2:g}, v={TOUCH_MOVE_SPEED_M_S:g}"
+    off = f"placectl_off_{t.axis}"
+    return [
+        f"# touch-off {t.axis}: find where the fixture stands along its {t.axis} (the scene's locate): the part",
+        f"# moves at {t.speed_m_s * 1e3:g} mm/s until it feels {t.force_n:g} N, at most {t.travel_m * 1e3:g} mm;"
+        f" in the nominal cell it stops after {t.nominal_travel_m * 1e3:.3f} mm",
+        f"movel(p[{_vector(above)}], {move})",
+        f"movel(p[{_vector(start)}], {move})",
+        "sleep(0.2)",
+        "zero_ftsensor()",
+        "placectl_travel = 0",
+        "placectl_force = 0",
+        f"while placectl_force < {t.force_n:g} and placectl_travel < {num(t.travel_m)}:",
+        f"  speedl({speed}, {TOUCH_ACCEL_M_S2:g}, 0.008)",
+        f"  placectl_travel = point_dist(get_actual_tcp_pose(), p[{_vector(start)}])",
+        "  placectl_f = get_tcp_force()",
+        "  placectl_force = norm([placectl_f[0], placectl_f[1], placectl_f[2]])",
+        "end",
+        f"stopl({STOP_ACCEL_RAD_S2:.1f})",
+        f"if placectl_force < {t.force_n:g}:",
+        f'  popup("touch-off {t.axis} met nothing within {t.travel_m * 1e3:g} mm: is the fixture there?", '
+        '"placectl", False, True, blocking=True)',
+        "  halt",
+        "end",
+        f"{off} = {t.direction} * (placectl_travel - {num(t.nominal_travel_m)})",
+        f"movel(p[{_vector(start)}], {move})",
+        f"movel(p[{_vector(above)}], {move})",
+    ]
+
+
+def _shift_line(touch_offs: tuple[TouchOff, ...]) -> str:
+    """``placectl_shift``: the offsets along the fixture's axes as a base-frame translation."""
+    terms = []
+    for i in range(3):
+        parts = [f"placectl_off_{t.axis} * {num(t.axis_base[i])}" for t in touch_offs]
+        terms.append(" + ".join(parts))
+    return f"placectl_shift = p[{', '.join(terms)}, 0, 0, 0]"
+
+
 def urscript_movel(
     traj,
     info: ProgramInfo,
@@ -246,16 +323,38 @@ def urscript_movel(
     else:
         tcp, words = _vector(traj.tcp), _tcp_words(traj.tcp)
     body = _header(traj, info, motion) + ["", f"# the poses are {words}", f"set_tcp(p[{tcp}])", ""]
-    body += _approach(traj) + ["", "# replay: v is the trajectory's mean tool speed over each move [m/s]"]
+    if info.touch_offs:
+        body += [f"# approach: to above the first touch-off at {TOUCH_MOVE_SPEED_M_S:g} m/s (a movel from wherever"]
+        body += ["# the arm is: start it above the cell)"]
+        for touch in info.touch_offs:
+            body += _touch_off(touch, pose[0, 3:]) + [""]
+        body += [_shift_line(info.touch_offs), "# the program, every pose shifted by what the touch-offs measured"]
+        first = f"pose_add(p[{_vector(pose[0])}], placectl_shift)"
+        body.append(f"movel({first}, a={TOUCH_ACCEL_M_S2:g}, v={TOUCH_MOVE_SPEED_M_S:g})")
+    else:
+        body += _approach(traj)
+    body += ["", "# replay: v is the trajectory's mean tool speed over each move [m/s]"]
     t = traj.t_s[keep]
     for k in range(1, len(keep)):
         dist = float(np.linalg.norm(pose[k, :3] - pose[k - 1, :3]))
         v = min(max(dist / max(float(t[k] - t[k - 1]), 1e-9), MOVEL_SPEED_MIN_M_S), MOVEL_SPEED_MAX_M_S)
-        body.append(
-            f"movel(p[{_vector(pose[k])}], a={MOVEL_ACCEL_M_S2:g}, v={num(v, 4)}, r={num(radii[k], RADIUS_DECIMALS)})"
-        )
+        target = f"p[{_vector(pose[k])}]"
+        if info.touch_offs:
+            target = f"pose_add({target}, placectl_shift)"
+        body.append(f"movel({target}, a={MOVEL_ACCEL_M_S2:g}, v={num(v, 4)}, r={num(radii[k], RADIUS_DECIMALS)})")
     body += ["", *_release()]
     return _program(function_name(info.job_id), body)
+
+
+def refuse_fixed_joints(info: ProgramInfo, what: str) -> None:
+    """A program with touch-offs cannot be a fixed joint trajectory (OptionError naming ``what``)."""
+    if info.touch_offs:
+        from placectl.errors import OptionError
+
+        raise OptionError(
+            f"this program finds its fixture first (the scene's touch-offs): {what} replays fixed joints, which the "
+            "controller cannot shift; export it with --format urscript --motion movel"
+        )
 
 
 def joints_csv(traj) -> str:

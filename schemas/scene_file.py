@@ -214,6 +214,37 @@ class Search(_Strict):
     )
 
 
+class Probe(_Strict):
+    """One touch-off (issue 12: an open-loop program cannot place when the fixture stands further off than its
+    play): the held part, flat at ``start`` (its frame in F), moves along F's ``axis`` in ``direction`` at
+    ``speed`` until the contact force on it reaches ``force`` or it has gone ``travel``; where it stopped,
+    against where it stops in the nominal cell, is how far the fixture stands off along that axis, and the
+    program's every pose after it is shifted by that much. Start beside a datum face of the fixture (a rail's
+    outer side), so that the part meets nothing but that face."""
+
+    axis: Literal["x", "y"] = Field(description="the fixture frame's axis it measures")
+    start: Pose = Field(description="the part frame in F where the probe starts (it moves from above it)")
+    direction: Literal[1, -1] = Field(description="along +axis (1) or -axis (-1)")
+    travel: Positive = Field(description="how far it may go before giving up [length unit]")
+    speed: Positive = Field(description="[length unit / s]")
+    force: Positive = Field(default=5.0, description="the contact force on the part that stops it [N]")
+
+
+class Locate(_Strict):
+    """Touch-offs before the placement (``Probe``): each from ``lift`` above its start, down, along its axis,
+    back up; then the program, shifted by what they measured."""
+
+    probes: list[Probe] = Field(min_length=1, max_length=2)
+    lift: Positive = Field(description="how far above each probe's start the part comes down from [length unit]")
+
+    @model_validator(mode="after")
+    def _one_per_axis(self) -> Locate:
+        axes = [p.axis for p in self.probes]
+        if len(set(axes)) != len(axes):
+            raise ValueError(f"locate: one probe per axis; got axes {axes}")
+        return self
+
+
 class SceneFile(_Strict):
     """A scene (module docstring)."""
 
@@ -230,3 +261,4 @@ class SceneFile(_Strict):
     contact: Contact = Field(default_factory=Contact)
     operator: Operator | None = Field(default=None, description="keyframes for placectl demo generate")
     search: Search | None = Field(default=None, description="the policy search's first step (default: appendix E's)")
+    locate: Locate | None = Field(default=None, description="touch-offs that find the fixture before the placement")

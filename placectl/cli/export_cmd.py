@@ -118,7 +118,47 @@ def _info(doc: JobResult, job_id: str):
         best_cost=s.best_cost if s.best_cost is not None and math.isfinite(s.best_cost) else None,
         placed=s.placed,
         compliant_s=doc.compliant_s,
+        touch_offs=touch_offs_of(doc, job_id),
     )
+
+
+def touch_offs_of(doc: JobResult, source: str) -> tuple:
+    """The result's scene's touch-offs as the robot program runs them (robot_program.TouchOff), in the TCP frame
+    of the learned sequence; () for a scene without. Their nominal travel comes from simulating each probe in
+    the nominal cell (placectl/sim/locate.py)."""
+    from placectl.cli.sim_replay import replay_of_doc
+
+    if doc.scene is None:
+        return ()
+    replay = replay_of_doc(doc, source)
+    config = replay.scene()
+    if not config.scene.locate:
+        return ()
+    from placectl.robot_program import TouchOff
+    from placectl.sim.locate import line_start_index
+    from placectl.sim.rollout import Simulator
+    from placectl.ur5.tcp import T_tool0_tcp
+
+    locator = Simulator(config).locator
+    T_tool0_prog = T_tool0_tcp(replay.sequence.tcp)
+    R_base_F = config.jig_pose.T_base_jig()[:3, :3]
+    out = []
+    for i, probe in enumerate(locator.probes):
+        path = locator.tool0_path(probe)
+        out.append(
+            TouchOff(
+                axis="xy"[probe.axis],
+                axis_base=tuple(float(v) for v in R_base_F[:, probe.axis]),
+                direction=probe.direction,
+                T_above=path[0] @ T_tool0_prog,
+                T_start=path[line_start_index(probe)] @ T_tool0_prog,
+                speed_m_s=probe.speed_m_s,
+                travel_m=probe.travel_m,
+                force_n=probe.force_n,
+                nominal_travel_m=locator.nominal_travel_m(i),
+            )
+        )
+    return tuple(out)
 
 
 def _write(text: str, out: str | None) -> str:
@@ -159,8 +199,10 @@ def export_text(
     info = _info(doc, name)
     traj = executable_joint_trajectory(seq, Ur5Kinematics(), time_scale=time_scale)
     if fmt == "joints-csv":
+        rp.refuse_fixed_joints(info, "a joints CSV")
         text = rp.joints_csv(traj)
     elif fmt == "json":
+        rp.refuse_fixed_joints(info, "a joint trajectory JSON")
         text = rp.trajectory_json(traj, info)
     elif motion == "movel":
         text = rp.urscript_movel(traj, info, spacing_m=spacing, blend_max_m=blend)

@@ -20,7 +20,7 @@ from placectl.scenes.frames import pose_matrix
 from placectl.schemas.scene_file import ContactCapture, JointCapture, MeshPiece, SceneFile
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
-BUNDLED = ("cover", "peg", "clip")
+BUNDLED = ("cover", "peg", "clip", "cover_located")
 DEFAULT_SCENE = "cover"
 
 
@@ -84,6 +84,20 @@ class Operator:
 
 
 @dataclass(frozen=True, eq=False)
+class LocateProbe:
+    """A touch-off (schemas/scene_file.py Probe) in SI units: axis 0 (x) or 1 (y) of F; T_fixture_start (4, 4):
+    the part's frame in F at the start [m]; direction +-1; travel_m, speed_m_s, force_n; lift_m above the start."""
+
+    axis: int
+    T_fixture_start: np.ndarray
+    direction: int
+    travel_m: float
+    speed_m_s: float
+    force_n: float
+    lift_m: float
+
+
+@dataclass(frozen=True, eq=False)
 class SceneDescription:
     """One scene in SI units (module docstring). Transforms are (4, 4) [m]; tcp (6,) x, y, z [m], rotation
     vector [rad]; margins (6,) x, y, z [m], roll, pitch, yaw [rad]. part_mjcf, fixture_mjcf: the MJCF file's
@@ -112,6 +126,7 @@ class SceneDescription:
     contact: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]  # solref, solimp, friction
     operator: Operator | None
     goal_step: tuple[float, float] | None = None  # the search's first goal step: positions [m], angles [rad]
+    locate: tuple[LocateProbe, ...] = ()  # touch-offs before the placement (sim/locate.py)
 
     @property
     def digest(self) -> str:
@@ -193,6 +208,20 @@ def describe_document(bundle: SceneBundle, doc: SceneFile) -> SceneDescription:
         contact=(tuple(doc.contact.solref), tuple(doc.contact.solimp), tuple(doc.contact.friction)),
         operator=operator,
         goal_step=None if doc.search is None else (doc.search.goal_step[0] * ls, doc.search.goal_step[1] * ang),
+        locate=()
+        if doc.locate is None
+        else tuple(
+            LocateProbe(
+                axis="xy".index(p.axis),
+                T_fixture_start=_frozen(pose_matrix(length(p.start.pos), angle(p.start.rpy))),
+                direction=int(p.direction),
+                travel_m=p.travel * ls,
+                speed_m_s=p.speed * ls,
+                force_n=float(p.force),
+                lift_m=doc.locate.lift * ls,
+            )
+            for p in doc.locate.probes
+        ),
     )
 
 

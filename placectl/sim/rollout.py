@@ -10,13 +10,16 @@
    margins AND part captured under the latch tooth with the latch back at rest AND peak contact force
    on the part below ``force_bound_n``.
 
+A scene with touch-offs (``locate``: locate.py) first probes where the fixture stands in the world, and
+the trajectory is shifted by what the probes read before step 1 (``Outcome.located_m``).
+
 Deterministic: the model is built once, ``mj_resetData`` before every run, the solver's warm start
 zeroed, so the same trajectory gives bitwise the same outcome in any process.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import mujoco.rollout
@@ -68,6 +71,7 @@ class Outcome:
     tool_quat: np.ndarray
     evaluation: Evaluation
     warnings: int
+    located_m: tuple[float | None, ...] | None = None  # the touch-offs' readings (locate.py); None: no probes
 
     @property
     def placed(self) -> bool:
@@ -89,6 +93,12 @@ class Simulator:
         self._weld = self.model.equality(WELD).id
         self._locks = lock_ids(self.model)
         self.worlds = WorldModel(self.model, self.config)
+        self.control_spec = CONTROL_SPEC
+        self.locator = None
+        if self.config.scene.locate:
+            from placectl.sim.locate import Locator
+
+            self.locator = Locator(self)
 
     def run(
         self, tool_pose: np.ndarray, dt_s: float, world: np.ndarray | None = None, chart: PoseChart = RPY_CHART
@@ -97,11 +107,22 @@ class Simulator:
         [rad] (or a plan's coordinates in ``chart``, dmp/orientation.py) sampled every dt_s [s], in ``world``
         (6,) (worlds.py; None: the nominal model). The model is restored afterwards."""
         if is_nominal(world):
-            return self._run(tool_pose, dt_s, self.config, chart)
+            return self._located(tool_pose, dt_s, self.config, chart, None)
         try:
-            return self._run(tool_pose, dt_s, self.worlds.apply(world), chart)
+            return self._located(tool_pose, dt_s, self.worlds.apply(world), chart, world)
         finally:
             self.worlds.restore()
+
+    def _located(
+        self, tool_pose: np.ndarray, dt_s: float, config: SceneConfig, chart: PoseChart, world: np.ndarray | None
+    ) -> Outcome:
+        """The scene's touch-offs first (none: as is), then the trajectory shifted by what they read."""
+        if self.locator is None:
+            return self._run(tool_pose, dt_s, config, chart)
+        offsets = self.locator.offsets_m(world)
+        shifted = np.array(tool_pose, dtype=np.float64)
+        shifted[:, :3] += self.locator.shift_base_m(offsets)[None]
+        return replace(self._run(shifted, dt_s, config, chart), located_m=offsets)
 
     def _run(self, tool_pose: np.ndarray, dt_s: float, config: SceneConfig, chart: PoseChart) -> Outcome:
         ik = self.kinematics.solve_trajectory(
@@ -141,9 +162,18 @@ class Simulator:
         control[:n_move, m.nu + self._weld] = 1.0  # gripper holds, then lets go
         control[: unlock_step(n_move, m.opt.timestep, self.config.compliance), m.nu + self._locks] = 1.0
 
+        initial = self.start_state(q_cmd[0], dq_cmd[0])
+        state, sensordata = mujoco.rollout.rollout(
+            m, d, initial, control, control_spec=CONTROL_SPEC, initial_warmstart=np.zeros(m.nv)
+        )
+        return state[0], sensordata[0], r
+
+    def start_state(self, q0_rad: np.ndarray, dq0_rad_s: np.ndarray) -> np.ndarray:
+        """The full physics state at rest-or-moving arm joints q0, dq0 with the part held at its grasp."""
+        m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        d.qpos[self._qpos_ids] = q_cmd[0]
-        d.qvel[self._qpos_ids] = dq_cmd[0]
+        d.qpos[self._qpos_ids] = q0_rad
+        d.qvel[self._qpos_ids] = dq0_rad_s
         mujoco.mj_kinematics(m, d)
         T_base_part = _tool0_pose(m, d) @ self.config.T_tool0_part()
         d.qpos[self._part_qpos : self._part_qpos + 3] = T_base_part[:3, 3]
@@ -152,10 +182,7 @@ class Simulator:
         d.qpos[self._part_qpos + 3 : self._part_qpos + 7] = quat
         initial = np.empty(mujoco.mj_stateSize(m, STATE_SPEC))
         mujoco.mj_getState(m, d, initial, STATE_SPEC)
-        state, sensordata = mujoco.rollout.rollout(
-            m, d, initial, control, control_spec=CONTROL_SPEC, initial_warmstart=np.zeros(m.nv)
-        )
-        return state[0], sensordata[0], r
+        return initial
 
 
 def _tool0_pose(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:

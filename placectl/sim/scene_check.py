@@ -104,6 +104,8 @@ def check_scene(desc: SceneDescription) -> SceneReport:
         )
     problems += _step_problems(model, data, src, notes)
     problems += reach_problems(src, _reach_poses(config), config.gripper_tcp)
+    if desc.locate and not problems:
+        problems += _locate_problems(config, src)
     return SceneReport(
         src,
         tuple(problems),
@@ -276,6 +278,19 @@ def _warning_text(model: mujoco.MjModel, kind: int, info: int) -> str:
     if kind in DOF_WARNINGS and 0 <= info < model.nv:
         text += f" (joint {_user_name(model, mujoco.mjtObj.mjOBJ_JOINT, int(model.dof_jntid[info]))})"
     return text
+
+
+def _locate_problems(config: SceneConfig, src: str) -> list[str]:
+    """The touch-offs run in the nominal cell (placectl/sim/locate.py): each must be reachable and meet the
+    fixture within its travel."""
+    from placectl.sim.rollout import Simulator
+
+    try:
+        Simulator(config)
+    except ValueError as err:
+        expected = "expected a probe that starts clear of the fixture and meets a face of it"
+        return [f"{src}: field {one_line(err)}; {expected}"]
+    return []
 
 
 def _reach_poses(config: SceneConfig) -> list[tuple[str, np.ndarray]]:
