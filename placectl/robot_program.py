@@ -149,7 +149,9 @@ def _header(traj, info: ProgramInfo, motion: str) -> list[str]:
         f"# frames: UR base frame; poses are {_tcp_words(traj.tcp)}; joints {names}",
         f"# fastest joint: {traj.joint_names[fastest]} at {traj.max_speed_rad_s[fastest]:.3f} rad/s "
         f"(limit {traj.speed_limit_rad_s[fastest]:.3f} rad/s); IK residual at most {traj.ik_pos_error_m:.1e} m",
-        "# safety: run it first at reduced speed, clear of people; the approach movej starts wherever the arm is",
+        "# safety: run it first at reduced speed, clear of people; the approach "
+        + ("movel" if info.touch_offs else "movej")
+        + " starts wherever the arm is",
     ]
 
 

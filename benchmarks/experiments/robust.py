@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--validation-worlds", type=int, default=50)
     parser.add_argument("--compliant-s", type=float, default=3.5)
     parser.add_argument("--processes", type=int, default=2)
-    parser.add_argument("--scene", default=None, help="a bundled scene: cover (default), peg, clip")
+    parser.add_argument("--scene", default=None, help="a bundled scene: cover (default), peg, clip, cover_located")
     parser.add_argument("--out", type=Path, default=Path("out/experiments/robust"))
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
