@@ -126,3 +126,14 @@ def test_a_located_result_exports_touch_offs_then_shifted_movel_waypoints_only(c
         code, _, err = export(capsys, "--result", str(out / "result.json"), *args, "-o", str(tmp_path / "x"))
         assert code == 3 and "finds its fixture first" in one_error_line(err), (args, err)
         assert not (tmp_path / "x").exists()
+
+
+def test_cover_located_is_the_cover_with_touch_offs() -> None:
+    """Its part and fixture files are the cover's, byte for byte, and its document the cover's plus `locate`."""
+    cover, located = bundled_path("cover").parent, bundled_path("cover_located").parent
+    for name in ("part.xml", "fixture.xml"):
+        assert (located / name).read_bytes() == (cover / name).read_bytes(), name
+    a, b = bundled_scene("cover"), bundled_scene("cover_located")
+    assert not a.locate and [p.axis for p in b.locate] == [0, 1]
+    for field in ("fixture_pos_m", "fixture_yaw_rad", "gripper_tcp", "margins", "force_bound_n", "operator"):
+        assert getattr(a, field) == getattr(b, field), field
