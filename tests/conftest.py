@@ -1,4 +1,4 @@
-"""Fixtures that run real Zenoh processes (see tests/zenoh_helpers.py). Kept only for these."""
+"""Fixtures that run real Zenoh processes (see tests/zenoh_helpers.py), and the order the files run in."""
 
 from __future__ import annotations
 
@@ -7,6 +7,32 @@ from pathlib import Path
 
 import pytest
 from zenoh_helpers import running_router, write_zenoh_config
+
+# The longest files (about 20-110 s each on two cores, `scripts/test.sh --durations=40`), run first: with
+# pytest-xdist's --dist loadfile each process takes the next file when it is free, so long files left to
+# the end keep one process busy while the other idles (longest-first scheduling). Order only; nothing
+# depends on it.
+LONGEST_FIRST = (
+    "test_job_faults.py",
+    "test_learner_service.py",
+    "test_load.py",
+    "test_same_result.py",
+    "test_faults_more.py",
+    "test_poison_workers.py",
+    "test_poison_jobs.py",
+    "test_up_restarts.py",
+    "test_multihost.py",
+    "test_robust_service.py",
+    "test_deploy_zenoh.py",
+    "test_web_api.py",
+    "test_video_browser.py",
+    "test_web_browser.py",
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
 
 
 @pytest.fixture(scope="session")
