@@ -82,6 +82,10 @@ def test_submit_through_the_form_watch_it_live_play_the_video_and_download_the_p
             page.click("#urscript")
         script = Path(download.value.path()).read_text()
         assert download.value.suggested_filename == f"{job_id}.script" and "servoj(" in script
+        with page.expect_download() as download:
+            page.click("#urscript-movel")
+        movel = Path(download.value.path()).read_text()
+        assert "movel(p[" in movel and "servoj(" not in movel
         page.goto(web.base + "/workers")
         page.wait_for_selector("#workers tbody tr", timeout=15_000)
         assert page.locator("#workers tbody tr").count() == 1

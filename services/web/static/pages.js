@@ -90,8 +90,11 @@ function jobPage() {
   const jobId = location.pathname.split("/").pop();
   const $ = (id) => document.getElementById(id);
   $("title").textContent = `Job ${jobId}`;
-  for (const [id, fmt] of [["urscript", "urscript"], ["joints", "joints-csv"], ["json", "json"]]) {
-    $(id).href = `/api/jobs/${jobId}/export?format=${fmt}`;
+  for (const [id, query] of [
+    ["urscript", "format=urscript"], ["urscript-movel", "format=urscript&motion=movel"],
+    ["joints", "format=joints-csv"], ["json", "format=json"],
+  ]) {
+    $(id).href = `/api/jobs/${jobId}/export?${query}`;
   }
   const costs = { xs: [], best: [], current: [] };
   function drawCost() {
