@@ -152,7 +152,11 @@ def test_a_worker_that_evicted_the_problem_is_sent_it_again_without_a_failure(
     # the stopped workers' tokens are gone at the router first (what a new dispatcher's get and history see)
     tokens = lambda: live_workers(fleet.session, timeout_s=1.0)  # noqa: E731
     wait_until(lambda: tokens() == ["w-small"], "w-small's token alone", detail=tokens)
-    with Dispatcher(fleet.session, request_timeout_s=30, max_samples_per_request=1) as dispatcher:
+    # A session of its own: the module's session saw w-2 SIGKILLed and restarted under the same id, and a new
+    # liveliness subscriber on it was once handed w-2's token again although the router no longer had it
+    # (CI: the dispatcher saw ['w-2', 'w-small'] for 30 s while a get on the same session said ['w-small']).
+    session = connect_session([fleet.endpoint], config_path=fleet.config_path)
+    with session, Dispatcher(session, request_timeout_s=30, max_samples_per_request=1) as dispatcher:
         wait_until(
             lambda: dispatcher.live_workers() == ["w-small"],
             "the dispatcher follows w-small alone",
