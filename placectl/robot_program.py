@@ -39,10 +39,14 @@ from __future__ import annotations
 import json
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from placectl.dmp.rotations import matrix_to_rpy, quat_to_rotvec, rotvec_equivalent, rpy_to_quat
+
+if TYPE_CHECKING:
+    from placectl.robot_touch_off import TouchOff
 
 DECIMALS = 8  # joints [rad], positions [m], rotation vectors [rad]
 TIME_DECIMALS = 6  # [s]
@@ -75,25 +79,7 @@ class ProgramInfo:
     best_cost: float | None = None
     placed: bool | None = None
     compliant_s: float | None = None  # the compliant final approach's duration [s] (sim/compliance.py); None: rigid
-    touch_offs: tuple[TouchOff, ...] = ()  # the scene's touch-offs (sim/locate.py), in the program's TCP frame
-
-
-@dataclass(frozen=True, eq=False)
-class TouchOff:
-    """One touch-off as the robot runs it: ``axis`` the fixture frame's (x or y), ``axis_base`` (3,) that axis
-    in the base frame, ``direction`` +-1 along it; T_above, T_start (4, 4) the TCP poses [m] above its start
-    and at it; speed_m_s, travel_m, force_n as in the scene; nominal_travel_m from the start to the contact
-    in the nominal cell [m]."""
-
-    axis: str
-    axis_base: tuple[float, float, float]
-    direction: int
-    T_above: np.ndarray
-    T_start: np.ndarray
-    speed_m_s: float
-    travel_m: float
-    force_n: float
-    nominal_travel_m: float
+    touch_offs: tuple[TouchOff, ...] = ()  # the scene's touch-offs (robot_touch_off.py), in the program's TCP frame
 
 
 def num(x: float, decimals: int = DECIMALS) -> str:
@@ -254,56 +240,6 @@ def blend_radii(points_m: np.ndarray, blend_max_m: float = MOVEL_BLEND_MAX_M) ->
     return r
 
 
-TOUCH_ACCEL_M_S2 = 0.5
-TOUCH_MOVE_SPEED_M_S = 0.05
-
-
-def _touch_off(t: TouchOff, rotvec_near: np.ndarray) -> list[str]:
-    """The URScript of one touch-off: the offset along its axis ends in ``placectl_off_<axis>`` [m]."""
-    above, start = pose_rotvec(np.stack([t.T_above, t.T_start]))
-    if np.linalg.norm(rotvec_equivalent(above[None, 3:])[0] - rotvec_near) < np.linalg.norm(above[3:] - rotvec_near):
-        above[3:], start[3:] = rotvec_equivalent(above[None, 3:])[0], rotvec_equivalent(start[None, 3:])[0]
-    v = np.asarray(t.axis_base) * t.direction * t.speed_m_s
-    speed = f"[{_vector(v)}, 0, 0, 0]"
-    move = f"a={TOUCH_ACCEL_M_S2:g}, v={TOUCH_MOVE_SPEED_M_S:g}"
-    off = f"placectl_off_{t.axis}"
-    return [
-        f"# touch-off {t.axis}: find where the fixture stands along its {t.axis} (the scene's locate): the part",
-        f"# moves at {t.speed_m_s * 1e3:g} mm/s until it feels {t.force_n:g} N, at most {t.travel_m * 1e3:g} mm;"
-        f" in the nominal cell it stops after {t.nominal_travel_m * 1e3:.3f} mm",
-        f"movel(p[{_vector(above)}], {move})",
-        f"movel(p[{_vector(start)}], {move})",
-        "sleep(0.2)",
-        "zero_ftsensor()",
-        "placectl_travel = 0",
-        "placectl_force = 0",
-        f"while placectl_force < {t.force_n:g} and placectl_travel < {num(t.travel_m)}:",
-        f"  speedl({speed}, {TOUCH_ACCEL_M_S2:g}, 0.008)",
-        f"  placectl_travel = point_dist(get_actual_tcp_pose(), p[{_vector(start)}])",
-        "  placectl_f = get_tcp_force()",
-        "  placectl_force = norm([placectl_f[0], placectl_f[1], placectl_f[2]])",
-        "end",
-        f"stopl({STOP_ACCEL_RAD_S2:.1f})",
-        f"if placectl_force < {t.force_n:g}:",
-        f'  popup("touch-off {t.axis} met nothing within {t.travel_m * 1e3:g} mm: is the fixture there?", '
-        '"placectl", False, True, blocking=True)',
-        "  halt",
-        "end",
-        f"{off} = {t.direction} * (placectl_travel - {num(t.nominal_travel_m)})",
-        f"movel(p[{_vector(start)}], {move})",
-        f"movel(p[{_vector(above)}], {move})",
-    ]
-
-
-def _shift_line(touch_offs: tuple[TouchOff, ...]) -> str:
-    """``placectl_shift``: the offsets along the fixture's axes as a base-frame translation."""
-    terms = []
-    for i in range(3):
-        parts = [f"placectl_off_{t.axis} * {num(t.axis_base[i])}" for t in touch_offs]
-        terms.append(" + ".join(parts))
-    return f"placectl_shift = p[{', '.join(terms)}, 0, 0, 0]"
-
-
 def urscript_movel(
     traj,
     info: ProgramInfo,
@@ -326,11 +262,13 @@ def urscript_movel(
         tcp, words = _vector(traj.tcp), _tcp_words(traj.tcp)
     body = _header(traj, info, motion) + ["", f"# the poses are {words}", f"set_tcp(p[{tcp}])", ""]
     if info.touch_offs:
+        from placectl.robot_touch_off import TOUCH_ACCEL_M_S2, TOUCH_MOVE_SPEED_M_S, shift_line, touch_off_lines
+
         body += [f"# approach: to above the first touch-off at {TOUCH_MOVE_SPEED_M_S:g} m/s (a movel from wherever"]
         body += ["# the arm is: start it above the cell)"]
         for touch in info.touch_offs:
-            body += _touch_off(touch, pose[0, 3:]) + [""]
-        body += [_shift_line(info.touch_offs), "# the program, every pose shifted by what the touch-offs measured"]
+            body += touch_off_lines(touch, pose[0, 3:]) + [""]
+        body += [shift_line(info.touch_offs), "# the program, every pose shifted by what the touch-offs measured"]
         first = f"pose_add(p[{_vector(pose[0])}], placectl_shift)"
         body.append(f"movel({first}, a={TOUCH_ACCEL_M_S2:g}, v={TOUCH_MOVE_SPEED_M_S:g})")
     else:

@@ -134,7 +134,7 @@ def touch_offs_of(doc: JobResult, source: str) -> tuple:
     config = replay.scene()
     if not config.scene.locate:
         return ()
-    from placectl.robot_program import TouchOff
+    from placectl.robot_touch_off import TouchOff
     from placectl.sim.locate import line_start_index
     from placectl.sim.rollout import Simulator
     from placectl.ur5.tcp import T_tool0_tcp
