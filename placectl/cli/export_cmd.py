@@ -123,17 +123,16 @@ def _info(doc: JobResult, job_id: str):
 
 
 def touch_offs_of(doc: JobResult, source: str) -> tuple:
-    """The result's scene's touch-offs as the robot program runs them (robot_program.TouchOff), in the TCP frame
+    """The result's scene's touch-offs as the robot program runs them (robot_touch_off.TouchOff), in the TCP frame
     of the learned sequence; () for a scene without. Their nominal travel comes from simulating each probe in
     the nominal cell (placectl/sim/locate.py)."""
     from placectl.cli.sim_replay import replay_of_doc
+    from placectl.schemas.convert_scene import description_of
 
-    if doc.scene is None:
+    if doc.scene is None or not description_of(doc.scene).locate:  # before planning the sequence for the replay
         return ()
     replay = replay_of_doc(doc, source)
     config = replay.scene()
-    if not config.scene.locate:
-        return ()
     from placectl.robot_touch_off import TouchOff
     from placectl.sim.locate import line_start_index
     from placectl.sim.rollout import Simulator
