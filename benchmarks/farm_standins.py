@@ -19,6 +19,10 @@ of this host's counters since the last such query: replies, samples, and how lat
 them (ms after their due time; CPU contention shows here).
 
 BLAS threads: the environment's (bench_farm.py pins them to one before it starts this process).
+CPU priority: ``--nice`` (default 19, the lowest) before the session starts, so its threads inherit it.
+The stand-ins stand for workers on other machines: their decoding and bookkeeping should take only
+the cores the learner and the router leave idle, as a remote machine's would take none of them. If
+they are starved, their timer falls behind, and bench_farm.py reports that (late p99).
 Runs until SIGTERM / SIGINT: undeclares the tokens first, then closes the session, exits 0.
 """
 
@@ -28,6 +32,7 @@ import argparse
 import heapq
 import itertools
 import json
+import os
 import queue
 import signal
 import sys
@@ -175,7 +180,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--host", required=True, help="this host's name (its workers are <host>-<i>)")
     ap.add_argument("--count", type=int, required=True, help="stand-in workers in this process")
     ap.add_argument("--sample-ms", type=float, required=True, help="the time one sample takes [ms]")
+    ap.add_argument("--nice", type=int, default=19, help="CPU niceness added to this process (default 19)")
     args = ap.parse_args(argv)
+    os.nice(args.nice)  # before the session: zenoh's threads inherit it (Linux's niceness is per thread)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())

@@ -18,6 +18,12 @@ MAX_NDIM = 4
 ALLOWED_DTYPES = ("float64", "float32", "int64", "int32", "uint8", "bool")
 
 
+_DTYPES = {name: np.dtype(name) for name in ALLOWED_DTYPES}
+_WIRE_DTYPES = {name: dtype.newbyteorder("<") for name, dtype in _DTYPES.items()}  # the wire's little-endian
+_NATIVE = {dtype: dtype for dtype in _DTYPES.values()}  # dtype -> itself: a hash lookup, not dtype.name
+_SWAPPED = {name for name, dtype in _DTYPES.items() if dtype != _WIRE_DTYPES[name]}  # empty on little-endian hosts
+
+
 def _decode(value: Any) -> np.ndarray:
     if isinstance(value, np.ndarray):
         arr = value
@@ -28,7 +34,7 @@ def _decode(value: Any) -> np.ndarray:
             arr = np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError) as exc:
             raise ValueError(f"expected a numeric array (nested list of numbers), got {type(value).__name__}") from exc
-    if arr.dtype.name not in ALLOWED_DTYPES:
+    if arr.dtype not in _NATIVE and arr.dtype.name not in ALLOWED_DTYPES:  # the lookup first: .name is slow
         raise ValueError(f"array dtype {arr.dtype.name!r} not allowed; expected one of {', '.join(ALLOWED_DTYPES)}")
     if arr.ndim > MAX_NDIM:
         raise ValueError(f"array has {arr.ndim} dimensions; at most {MAX_NDIM} allowed")
@@ -41,18 +47,19 @@ def _decode(value: Any) -> np.ndarray:
 
 
 def _decode_packed(value: dict) -> np.ndarray:
-    if set(value) != {"dtype", "shape", "data"}:
+    if len(value) != 3 or "dtype" not in value or "shape" not in value or "data" not in value:
         raise ValueError("packed array must have exactly the keys dtype, shape, data")
     dtype, shape, data = value["dtype"], value["shape"], value["data"]
-    if dtype not in ALLOWED_DTYPES:
+    if not isinstance(dtype, str) or dtype not in _DTYPES:
         raise ValueError(f"array dtype {dtype!r} not allowed; expected one of {', '.join(ALLOWED_DTYPES)}")
     if not isinstance(shape, (list, tuple)) or len(shape) > MAX_NDIM:
         raise ValueError(f"array shape must be a list of at most {MAX_NDIM} sizes")
-    if not all(isinstance(n, int) and not isinstance(n, bool) and 0 <= n <= MAX_ARRAY_BYTES for n in shape):
-        raise ValueError("array shape entries must be non-negative integers")
+    for n in shape:  # a plain loop: all() over a generator costs more than the check (a reply has ten arrays)
+        if not isinstance(n, int) or n.__class__ is bool or not 0 <= n <= MAX_ARRAY_BYTES:
+            raise ValueError("array shape entries must be non-negative integers")
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise ValueError("array data must be bytes")
-    itemsize = np.dtype(dtype).itemsize
+    itemsize = _DTYPES[dtype].itemsize
     count = 1
     for n in shape:
         count *= n
@@ -60,8 +67,8 @@ def _decode_packed(value: dict) -> np.ndarray:
             raise ValueError(f"array exceeds the limit of {MAX_ARRAY_BYTES} bytes")
     if count * itemsize != len(data):
         raise ValueError(f"array data has {len(data)} bytes; shape {list(shape)} of {dtype} needs {count * itemsize}")
-    arr = np.frombuffer(bytes(data), dtype=np.dtype(dtype).newbyteorder("<")).reshape(shape)
-    return arr.astype(np.dtype(dtype), copy=False)
+    arr = np.frombuffer(bytes(data), dtype=_WIRE_DTYPES[dtype]).reshape(shape)
+    return arr.astype(_DTYPES[dtype]) if dtype in _SWAPPED else arr  # a big-endian host: one copy
 
 
 def _encode(arr: np.ndarray, info: SerializationInfo) -> Any:

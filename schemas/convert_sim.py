@@ -72,5 +72,9 @@ def result_from_model(model: SampleResultModel) -> SampleResult:
     return SampleResult(
         **{name: getattr(model, name) for name in _COPIED_RESULT_FIELDS},
         reason=model.reason,
-        tool_pose=np.zeros((0, 6)) if model.tool_pose is None else model.tool_pose,
+        tool_pose=_NO_TOOL_POSE if model.tool_pose is None else model.tool_pose,
     )
+
+
+_NO_TOOL_POSE = np.zeros((0, 6))
+_NO_TOOL_POSE.setflags(write=False)  # read-only: every result without a trajectory shares it, uncopied

@@ -35,6 +35,40 @@ from placectl.sim.worlds import N_WORLD
 MAX_SAMPLES = 256
 PARAM_DTYPE = "float64"
 MAX_REASON_CHARS = 4000
+_FLOAT64 = np.dtype(np.float64)
+
+
+def check_samples(
+    params: np.ndarray, worlds: np.ndarray | None, n_learned: int | None = None, max_samples: int | None = MAX_SAMPLES
+) -> None:
+    """The law of a request's samples; ValueError naming what is wrong. ``params`` (B, n_learned) float64 with
+    1 <= B <= ``max_samples`` (None: any B >= 1) and ``n_learned`` entries per sample (None: any),
+    ``worlds`` None or (B, 6) float64, finite, with friction and mass scales > 0."""
+    p = params
+    B = p.shape[0] if p.ndim == 2 else 0
+    if p.ndim != 2 or not 1 <= B <= (max_samples or B) or not _float64(p):
+        limit = "B >= 1" if max_samples is None else f"1 <= B <= {max_samples}"
+        raise ValueError(
+            f"params must be {PARAM_DTYPE} of shape (B, n_learned) with {limit}, "
+            f"got {p.dtype.name} {shape_text(p.shape)}"
+        )
+    if n_learned is not None and p.shape[1] != n_learned:
+        raise ValueError(
+            f"params must have {n_learned} entries per sample (the problem's learned entries), got {p.shape[1]}"
+        )
+    w = worlds
+    if w is not None:
+        if w.shape != (B, N_WORLD) or not _float64(w):
+            raise ValueError(
+                f"worlds must be float64 of shape ({B}, {N_WORLD}) (one per sample), got {w.dtype.name} "
+                f"{shape_text(w.shape)}"
+            )
+        if not np.all(np.isfinite(w)) or np.any(w[:, 4:] <= 0.0):
+            raise ValueError("worlds must be finite, with friction_scale and mass_scale > 0")
+
+
+def _float64(arr: np.ndarray) -> bool:
+    return arr.dtype == _FLOAT64 or arr.dtype.name == PARAM_DTYPE  # the comparison first: .name is slow
 
 
 class RolloutRequest(BaseModel):
@@ -59,28 +93,16 @@ class RolloutRequest(BaseModel):
 
     @model_validator(mode="after")
     def _consistent(self) -> RolloutRequest:
-        p = self.params
-        B = p.shape[0] if p.ndim == 2 else 0
-        if p.ndim != 2 or not 1 <= B <= MAX_SAMPLES or p.dtype.name != PARAM_DTYPE:
-            raise ValueError(
-                f"params must be {PARAM_DTYPE} of shape (B, n_learned) with 1 <= B <= {MAX_SAMPLES}, "
-                f"got {p.dtype.name} {shape_text(p.shape)}"
-            )
-        if self.problem is not None and p.shape[1] != self.problem.n_learned:
-            raise ValueError(
-                f"params must have {self.problem.n_learned} entries per sample (the problem's learned entries), "
-                f"got {p.shape[1]}"
-            )
-        w = self.worlds
-        if w is not None:
-            if w.shape != (B, N_WORLD) or w.dtype.name != "float64":
-                raise ValueError(
-                    f"worlds must be float64 of shape ({B}, {N_WORLD}) (one per sample), got {w.dtype.name} "
-                    f"{shape_text(w.shape)}"
-                )
-            if not np.all(np.isfinite(w)) or np.any(w[:, 4:] <= 0.0):
-                raise ValueError("worlds must be finite, with friction_scale and mass_scale > 0")
+        check_samples(self.params, self.worlds, None if self.problem is None else self.problem.n_learned)
         return self
+
+    @classmethod
+    def of_checked(cls, **fields: object) -> RolloutRequest:
+        """A request whose fields the caller built and checked itself: ``params`` and ``worlds`` read-only
+        float64 slices of arrays that passed :func:`check_samples`, the rest of the right types. Built
+        without validating again (``model_construct``): the learner checks a generation's arrays once,
+        not each of its hundreds of requests (the receiver validates every request it decodes)."""
+        return cls.model_construct(**{"problem": None, "worlds": None, "include_trajectories": False, **fields})
 
     @property
     def n_samples(self) -> int:

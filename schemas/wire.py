@@ -109,18 +109,20 @@ def _unpack(data: bytes, *, max_bytes: int, max_array_len: int, max_map_len: int
 
 
 def _check_depth(obj: object, limit: int = MAX_DEPTH) -> None:
-    """BadMessageError if maps and lists nest deeper than ``limit`` in ``obj``. Iterative: a value nested a
-    thousand deep (msgpack allows 1024) would make repr(), pydantic or an Enum's error raise RecursionError,
-    an ``internal`` answer (found by fuzzing)."""
-    stack: list[tuple[object, int]] = [(obj, 1)]
-    while stack:
-        value, depth = stack.pop()
-        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else None
-        if children is None:
-            continue
-        if depth > limit:
-            raise BadMessageError(f"not a placectl message: maps and lists nested more than {limit} levels deep")
-        stack.extend((child, depth + 1) for child in children if isinstance(child, (dict, list)))
+    """BadMessageError if maps and lists nest deeper than ``limit`` in ``obj``. A value nested a thousand
+    deep (msgpack allows 1024) would make repr(), pydantic or an Enum's error raise RecursionError, an
+    ``internal`` answer (found by fuzzing). The walk recurses, but never deeper than ``limit`` + 1 frames:
+    it raises there."""
+    if isinstance(obj, (dict, list)):
+        _walk(obj, 1, limit)
+
+
+def _walk(value: dict | list, depth: int, limit: int) -> None:
+    if depth > limit:
+        raise BadMessageError(f"not a placectl message: maps and lists nested more than {limit} levels deep")
+    for child in value.values() if isinstance(value, dict) else value:
+        if isinstance(child, (dict, list)):
+            _walk(child, depth + 1, limit)
 
 
 def _shown(value: object) -> str:

@@ -122,6 +122,40 @@ def test_learned_parameters_round_trip_bit_for_bit_and_other_entries_must_be_the
         core.expand(params[:, :-1])
 
 
+def test_a_generations_requests_are_the_validated_requests_byte_for_byte_and_bad_samples_are_refused_once(
+    jobs,
+) -> None:
+    problem, models = jobs["cma, subspace last"]
+    rng = np.random.default_rng(4)
+    W, G = (np.repeat(a, 7, axis=0) for a in one_sample(problem))
+    W[:, -1] += rng.normal(0, 1e-3, W[:, -1].shape)
+    params = models.core.learned_params(W, G)
+    worlds = np.tile(NOMINAL_WORLD, (7, 1))
+    worlds[:, 0] = rng.uniform(-1e-3, 1e-3, 7)
+    for w in (None, worlds):
+        factory = models.requests("job-1", 5, params, w)
+        for first, n, with_problem in [(0, 3, True), (3, 4, False), (6, 1, False)]:
+            fast = factory(first, n, with_problem)
+            slow = models.request(
+                "job-1", 5, first, params[first : first + n], None if w is None else w[first : first + n], with_problem
+            )
+            assert encode_message(fast) == encode_message(slow)
+            back = decode_request(encode_message(fast), RolloutRequest, max_bytes=1 << 26)
+            assert back.params.tobytes() == params[first : first + n].tobytes() and back.n_samples == n
+            assert not fast.params.flags.writeable
+    assert params.flags.writeable and worlds.flags.writeable  # the caller's arrays are not frozen
+    bad = worlds.copy()
+    bad[2, 4] = 0.0
+    with pytest.raises(ValueError, match="friction_scale and mass_scale > 0"):
+        models.requests("job-1", 5, params, bad)
+    with pytest.raises(ValueError, match=r"worlds must be float64 of shape \(7, 6\)"):
+        models.requests("job-1", 5, params, worlds[:6])
+    with pytest.raises(ValueError, match=rf"params must have {models.core.n_learned} entries per sample"):
+        models.requests("job-1", 5, params[:, 1:], worlds)
+    with pytest.raises(ValueError, match=r"with B >= 1, got float64 \(0, "):
+        models.requests("job-1", 5, params[:0], None)
+
+
 def test_the_cache_keeps_the_latest_problems_by_count_and_bytes_and_refuses_a_wrong_digest() -> None:
     made: list[str] = []
 

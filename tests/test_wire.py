@@ -15,6 +15,7 @@ from placectl.schemas.dmp import DmpSegmentModel, DmpSequenceModel, TrajectoryMo
 from placectl.schemas.encode import EncodeOptions, EncodeResult, ReadOptions, ReadReport
 from placectl.schemas.messages import MESSAGE_TYPES, EncodeRequest
 from placectl.schemas.wire import (
+    MAX_DEPTH,
     MessageTooLargeError,
     decode_message,
     encode_error,
@@ -167,6 +168,47 @@ def test_huge_declared_shape_is_refused_without_allocating() -> None:
 def test_disallowed_dtype() -> None:
     with pytest.raises(BadMessageError, match="dtype"):
         decode_message(_with_positions(dtype="object"), EncodeResult, max_bytes=MAX)
+
+
+@pytest.mark.parametrize(
+    ("packed", "expected"),
+    [
+        ({"dtype": ["float64"]}, "dtype"),  # not a string (unhashable)
+        ({"shape": [True, 3]}, "shape entries must be non-negative integers"),  # a bool is not a size
+        ({"shape": [-1, 3]}, "shape entries must be non-negative integers"),
+        ({"shape": [1, 2, 3, 4, 5]}, "at most 4 sizes"),
+        ({"shape": [True], "data": "text"}, "shape entries"),  # the entries are checked before the data
+        ({"data": "text"}, "data must be bytes"),
+        ({"extra": 1}, "exactly the keys dtype, shape, data"),
+    ],
+)
+def test_packed_array_refusals_name_the_problem(packed: dict, expected: str) -> None:
+    with pytest.raises(BadMessageError, match=expected) as info:
+        decode_message(_with_positions(**packed), EncodeResult, max_bytes=MAX)
+    assert str(info.value).startswith("invalid 'encode_result' message: demo.positions:")
+
+
+def test_a_packed_array_with_a_missing_key_is_refused() -> None:
+    env = envelope(encode_message(make_result()))
+    del env["body"]["demo"]["positions"]["shape"]
+    with pytest.raises(BadMessageError, match="exactly the keys dtype, shape, data"):
+        decode_message(pack(env), EncodeResult, max_bytes=MAX)
+
+
+def test_nesting_is_bounded_at_the_limit_and_not_before() -> None:
+    body = {"demo": b"x", "options": {}}
+    inner: list = []
+    body["options"]["split_s"] = inner
+    for _ in range(MAX_DEPTH - 4):  # envelope, body, options, split_s: 4 levels; then the lists inside
+        inner.append([])
+        inner = inner[0]
+    ok = pack({"v": 1, "type": "encode_request", "body": body})
+    with pytest.raises(BadMessageError) as info:
+        decode_message(ok, EncodeRequest, max_bytes=MAX)
+    assert "nested more than" not in str(info.value)  # 32 levels: past the depth check, refused by the schema
+    inner.append([])
+    with pytest.raises(BadMessageError, match=f"nested more than {MAX_DEPTH} levels deep"):
+        decode_message(pack({"v": 1, "type": "encode_request", "body": body}), EncodeRequest, max_bytes=MAX)
 
 
 @pytest.mark.parametrize(

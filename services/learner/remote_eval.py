@@ -20,14 +20,14 @@ from functools import cached_property
 
 import numpy as np
 
-from placectl.errors import OptionError
-from placectl.learner.dispatch import Dispatcher, WaitHook
+from placectl.errors import OptionError, ShapeError
+from placectl.learner.dispatch import Dispatcher, RequestFactory, WaitHook
 from placectl.learner.dispatch_events import FailedSample
 from placectl.learner.failed_rollout import failed_result
 from placectl.schemas.convert_problem import COST_FIELDS, problem_to_model
 from placectl.schemas.convert_sim import result_from_model
 from placectl.schemas.problem import RolloutProblemModel, problem_digest
-from placectl.schemas.rollout import RolloutRequest
+from placectl.schemas.rollout import RolloutRequest, check_samples
 from placectl.search.params import ParamLayout
 from placectl.search.problem import Problem
 from placectl.sim.rollout_problem import RolloutProblem
@@ -75,7 +75,7 @@ class ProblemModels:
         worlds: np.ndarray | None = None,
         with_problem: bool = False,
     ) -> RolloutRequest:
-        """The request of samples ``params`` (B, n_learned) in ``worlds`` (B, 6) or None (nominal)."""
+        """The request of samples ``params`` (B, n_learned) in ``worlds`` (B, 6) or None (nominal), validated."""
         return RolloutRequest(
             job_id=job_id,
             iteration=iteration,
@@ -85,6 +85,39 @@ class ProblemModels:
             params=np.ascontiguousarray(params, dtype=np.float64),
             worlds=None if worlds is None else np.ascontiguousarray(worlds, dtype=np.float64),
         )
+
+    def requests(
+        self, job_id: str, iteration: int, params: np.ndarray, worlds: np.ndarray | None = None
+    ) -> RequestFactory:
+        """The request factory of one generation: samples ``params`` (N, n_learned) in ``worlds`` (N, 6) or
+        None. The arrays are checked here once (schemas/rollout.check_samples, ValueError); each request is
+        then made of read-only slices of them without being validated again: the same request, and the same
+        bytes, as :meth:`request` gives (tested), for a fraction of the cost (benchmarks/bench_request_path.py)."""
+        params = _read_only(params)
+        worlds = None if worlds is None else _read_only(worlds)
+        check_samples(params, worlds, self.model.n_learned, max_samples=None)
+
+        def factory(first: int, n: int, with_problem: bool) -> RolloutRequest:
+            return RolloutRequest.of_checked(
+                job_id=job_id,
+                iteration=iteration,
+                first_sample=first,
+                problem_digest=self.digest,
+                problem=self.model if with_problem else None,
+                params=params[first : first + n],
+                worlds=None if worlds is None else worlds[first : first + n],
+            )
+
+        return factory
+
+
+def _read_only(arr: np.ndarray) -> np.ndarray:
+    """A C-contiguous float64 array that cannot be written through (a copy unless ``arr`` is one already)."""
+    out = np.ascontiguousarray(arr, dtype=np.float64)
+    if out.flags.writeable:
+        out = out.copy() if out is arr else out
+        out.setflags(write=False)
+    return out
 
 
 def problem_models(problem: Problem, learned: np.ndarray | None = None) -> ProblemModels:
@@ -139,14 +172,11 @@ class RemoteEvaluator:
         if params is None:
             models = models.everything
             params = models.core.learned_params(weights, goals)
-        if worlds is not None:
-            worlds = np.asarray(worlds, dtype=np.float64)
         iteration = self.iteration
-
-        def factory(first: int, n: int, with_problem: bool) -> RolloutRequest:
-            chunk = None if worlds is None else worlds[first : first + n]
-            return models.request(self.job_id, iteration, first, params[first : first + n], chunk, with_problem)
-
+        try:
+            factory = models.requests(self.job_id, iteration, params, worlds)
+        except ValueError as err:
+            raise ShapeError(f"the generation's samples: {err}") from None
         results = self.dispatcher.evaluate(
             self.job_id,
             iteration,
