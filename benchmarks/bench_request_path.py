@@ -5,11 +5,13 @@ item (no zenoh: the figures are bench_farm's ramp and reply tail per request, me
 The job: bench_farm's (examples/demo_partial.csv, switches off, 384 learned parameters), one robust
 generation of 10 candidates x 64 worlds. For each item size B (the Dispatcher's items hold 2-8 samples):
 
-- **request**: the RolloutRequest of B samples and its bytes. Baseline: the validated model
-  (``ProblemModels.request``: pydantic checks every field, copies the arrays) then ``encode_message``;
-  against it the generation's factory (``ProblemModels.requests``: the arrays checked once per generation,
-  each request built from read-only slices without validating again) then ``encode_message``. Both give
-  the same bytes (checked here, and in tests/test_problem_wire.py).
+- **request**: the RolloutRequest of B samples and its bytes. Baseline: the validated model with one
+  row of parameters per sample (``ProblemModels.request``: pydantic checks every field, copies the
+  arrays) then ``encode_message``; against it the generation's factory (``ProblemModels.requests``: the
+  arrays checked once per generation, each request built from read-only slices without validating
+  again, samples of one candidate sharing its row) then ``encode_message``. Both decode to the same
+  samples, bit for bit (checked here; tests/test_problem_wire.py checks it too, and that without shared
+  rows the bytes are the same).
 - **reply**: decoding one RolloutReply of B results (``dispatch_replies.item_results``: the envelope's
   bounds, the nesting check, every SampleResultModel and its arrays validated) and turning its results
   into core values (``result_from_model``). Baseline: msgpack's ``unpackb`` of the same bytes alone, the
@@ -42,8 +44,8 @@ from placectl.learner.dispatch_replies import item_results
 from placectl.learner.dispatch_state import Item
 from placectl.learner.remote_eval import problem_models
 from placectl.schemas.convert_sim import result_from_model
-from placectl.schemas.rollout import RolloutReply, SampleResultModel
-from placectl.schemas.wire import encode_message
+from placectl.schemas.rollout import RolloutReply, RolloutRequest, SampleResultModel
+from placectl.schemas.wire import decode_request, encode_message
 
 JOB_ID = "bench-request-path"
 MAX_REPLY_BYTES = 1 << 26
@@ -102,13 +104,18 @@ def measure(sizes: list[int], repeats: int, number: int) -> dict:
         def built(B=B, first=first) -> bytes:
             return encode_message(factory(first, B, False))
 
-        if validated() != built():
-            raise AssertionError(f"B={B}: the factory's request differs from the validated one")
+        slow, fast = (decode_request(f(), RolloutRequest, max_bytes=MAX_REPLY_BYTES) for f in (validated, built))
+        if (
+            slow.sample_params().tobytes() != fast.sample_params().tobytes()
+            or slow.worlds.tobytes() != fast.worlds.tobytes()
+        ):
+            raise AssertionError(f"B={B}: the factory's request is not the validated one's samples")
         payload, item = reply_of(first, B, n_seg), Item(JOB_ID, 1, first, B)
         decoded = item_results(payload, item, MAX_REPLY_BYTES)
         rows.append(
             {
                 "samples": B,
+                "request_bytes_validated": len(validated()),
                 "request_bytes": len(built()),
                 "request_validated_us": per_call_us(validated, repeats, number),
                 "request_factory_us": per_call_us(built, repeats, number),
@@ -143,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         file=out,
     )
     print(
-        f"{'B':>3} {'req bytes':>9} {'validated us':>12} {'factory us':>10} {'ratio':>6}   "
+        f"{'B':>3} {'bytes: validated':>16} {'factory':>7} {'validated us':>12} {'factory us':>10} {'ratio':>6}   "
         f"{'reply bytes':>11} {'unpack us':>9} {'decode us':>9} {'ratio':>6} {'convert us':>10}",
         file=out,
     )
@@ -151,8 +158,9 @@ def main(argv: list[str] | None = None) -> int:
         request_ratio = r["request_factory_us"] / r["request_validated_us"]
         reply_ratio = r["reply_decode_us"] / r["reply_unpack_us"]
         print(
-            f"{r['samples']:3d} {r['request_bytes']:9d} {r['request_validated_us']:12.1f} "
-            f"{r['request_factory_us']:10.1f} {request_ratio:6.2f}   {r['reply_bytes']:11d} "
+            f"{r['samples']:3d} {r['request_bytes_validated']:16d} {r['request_bytes']:7d} "
+            f"{r['request_validated_us']:12.1f} {r['request_factory_us']:10.1f} {request_ratio:6.2f}   "
+            f"{r['reply_bytes']:11d} "
             f"{r['reply_unpack_us']:9.1f} {r['reply_decode_us']:9.1f} {reply_ratio:6.1f} {r['reply_convert_us']:10.1f}",
             file=out,
         )

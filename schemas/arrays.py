@@ -20,7 +20,7 @@ ALLOWED_DTYPES = ("float64", "float32", "int64", "int32", "uint8", "bool")
 
 _DTYPES = {name: np.dtype(name) for name in ALLOWED_DTYPES}
 _WIRE_DTYPES = {name: dtype.newbyteorder("<") for name, dtype in _DTYPES.items()}  # the wire's little-endian
-_NATIVE = {dtype: dtype for dtype in _DTYPES.values()}  # dtype -> itself: a hash lookup, not dtype.name
+_NAMES = {dtype: name for name, dtype in _DTYPES.items()}  # a hash lookup: dtype.name is slow
 _SWAPPED = {name for name, dtype in _DTYPES.items() if dtype != _WIRE_DTYPES[name]}  # empty on little-endian hosts
 
 
@@ -34,7 +34,7 @@ def _decode(value: Any) -> np.ndarray:
             arr = np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError) as exc:
             raise ValueError(f"expected a numeric array (nested list of numbers), got {type(value).__name__}") from exc
-    if arr.dtype not in _NATIVE and arr.dtype.name not in ALLOWED_DTYPES:  # the lookup first: .name is slow
+    if arr.dtype not in _NAMES and arr.dtype.name not in ALLOWED_DTYPES:  # the lookup first: .name is slow
         raise ValueError(f"array dtype {arr.dtype.name!r} not allowed; expected one of {', '.join(ALLOWED_DTYPES)}")
     if arr.ndim > MAX_NDIM:
         raise ValueError(f"array has {arr.ndim} dimensions; at most {MAX_NDIM} allowed")
@@ -74,6 +74,9 @@ def _decode_packed(value: dict) -> np.ndarray:
 def _encode(arr: np.ndarray, info: SerializationInfo) -> Any:
     if info.mode == "json":
         return arr.tolist()
+    name = _NAMES.get(arr.dtype)
+    if name is not None and name not in _SWAPPED:  # a native little-endian dtype: its bytes are the wire's
+        return {"dtype": name, "shape": list(arr.shape), "data": arr.tobytes()}
     le = np.ascontiguousarray(arr, dtype=arr.dtype.newbyteorder("<"))
     return {"dtype": arr.dtype.name, "shape": list(arr.shape), "data": le.tobytes()}
 

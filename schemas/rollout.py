@@ -8,13 +8,16 @@ DMP sequence, the demonstration, the scene, the cost options), which it names by
 and carries in ``problem`` only when the worker may not hold it yet. Each sample is its learned
 parameters, ``params`` (B, n_learned) float64 (problem.py says which entries and in which order), and
 its world, ``worlds`` (B, 6) float64 (placectl/sim/worlds.py: jig dx, dy, dz [m], dyaw [rad], friction
-and mass scales; None: every sample in the nominal world). A worker that does not hold the named
-problem and was not sent it answers with the error code ``needs_problem`` and the sender sends the
-same request again with ``problem`` attached; a problem whose content does not hash to
-``problem_digest`` is refused (``bad_message``). NaN or infinite parameters are let through on purpose:
-the worker answers them with a failed result whose ``reason`` says so (a learner's bad sample is a
-result, not a protocol error). The reply has one :class:`SampleResultModel` per sample, in order;
-sample ``b`` of the reply is item ``first_sample + b`` of the learner's generation ``iteration``.
+and mass scales; None: every sample in the nominal world). Samples that share their parameters (a
+robust generation is each candidate in K worlds) may share a row: then ``params`` holds the U distinct
+rows and ``sample_rows`` (B,) says which row each sample takes (:meth:`RolloutRequest.sample_params`).
+A worker that does not hold the named problem and was not sent it answers with the error code
+``needs_problem`` and the sender sends the same request again with ``problem`` attached; a problem whose
+content does not hash to ``problem_digest`` is refused (``bad_message``). NaN or infinite parameters
+are let through on purpose: the worker answers them with a failed result whose ``reason`` says so (a
+learner's bad sample is a result, not a protocol error). The reply has one :class:`SampleResultModel`
+per sample, in order; sample ``b`` of the reply is item ``first_sample + b`` of the learner's
+generation ``iteration``.
 
 Registration: these message types are listed in ``schemas/messages.py:MESSAGE_TYPES``.
 """
@@ -39,23 +42,39 @@ _FLOAT64 = np.dtype(np.float64)
 
 
 def check_samples(
-    params: np.ndarray, worlds: np.ndarray | None, n_learned: int | None = None, max_samples: int | None = MAX_SAMPLES
+    params: np.ndarray,
+    worlds: np.ndarray | None,
+    n_learned: int | None = None,
+    max_samples: int | None = MAX_SAMPLES,
+    sample_rows: np.ndarray | None = None,
 ) -> None:
-    """The law of a request's samples; ValueError naming what is wrong. ``params`` (B, n_learned) float64 with
-    1 <= B <= ``max_samples`` (None: any B >= 1) and ``n_learned`` entries per sample (None: any),
-    ``worlds`` None or (B, 6) float64, finite, with friction and mass scales > 0."""
+    """The law of a request's samples; ValueError naming what is wrong. B samples (1 <= B <= ``max_samples``;
+    None: any B >= 1): ``params`` (B, n_learned) float64 with ``n_learned`` entries per sample (None: any),
+    or, with ``sample_rows`` (B,) int32 / int64 in [0, U), (U, n_learned) with U <= B; ``worlds`` None or
+    (B, 6) float64, finite, with friction and mass scales > 0."""
     p = params
-    B = p.shape[0] if p.ndim == 2 else 0
+    rows = p.shape[0] if p.ndim == 2 else 0
+    if sample_rows is not None and sample_rows.ndim != 1:
+        raise ValueError(f"sample_rows must have shape (B,), got {shape_text(sample_rows.shape)}")
+    B = rows if sample_rows is None else sample_rows.shape[0]
     if p.ndim != 2 or not 1 <= B <= (max_samples or B) or not _float64(p):
         limit = "B >= 1" if max_samples is None else f"1 <= B <= {max_samples}"
+        shape = "(B, n_learned)" if sample_rows is None else "(U, n_learned) with U <= B"
         raise ValueError(
-            f"params must be {PARAM_DTYPE} of shape (B, n_learned) with {limit}, "
-            f"got {p.dtype.name} {shape_text(p.shape)}"
+            f"params must be {PARAM_DTYPE} of shape {shape} with {limit}, got {p.dtype.name} {shape_text(p.shape)}"
         )
     if n_learned is not None and p.shape[1] != n_learned:
         raise ValueError(
             f"params must have {n_learned} entries per sample (the problem's learned entries), got {p.shape[1]}"
         )
+    if sample_rows is not None:
+        r = sample_rows
+        if r.dtype.kind != "i" or r.dtype.itemsize < 4 or not rows <= B or r.min() < 0 or r.max() >= rows:
+            got = f"values {int(r.min())}..{int(r.max())}" if r.dtype.kind == "i" else "values"
+            raise ValueError(
+                f"sample_rows must be int32 or int64, each a row of params in [0, {rows}), with params holding at "
+                f"most B = {B} rows; got {r.dtype.name} {got}"
+            )
     w = worlds
     if w is not None:
         if w.shape != (B, N_WORLD) or not _float64(w):
@@ -84,7 +103,12 @@ class RolloutRequest(BaseModel):
         default=None, description="the problem itself, when the worker may not hold it (else None)"
     )
     params: NDArray = Field(
-        description="(B, n_learned) float64: each sample's learned weights, then goals; NaN allowed (failed result)"
+        description="(B, n_learned) float64: each sample's learned weights, then goals; NaN allowed (failed result); "
+        "with sample_rows: (U, n_learned), the batch's U distinct rows"
+    )
+    sample_rows: NDArray | None = Field(
+        default=None,
+        description="(B,) int32: sample b takes the parameters params[sample_rows[b]]; None: one row per sample",
     )
     worlds: NDArray | None = Field(
         default=None, description="(B, 6) float64: each sample's world (worlds.py); None: all nominal"
@@ -93,7 +117,8 @@ class RolloutRequest(BaseModel):
 
     @model_validator(mode="after")
     def _consistent(self) -> RolloutRequest:
-        check_samples(self.params, self.worlds, None if self.problem is None else self.problem.n_learned)
+        n_learned = None if self.problem is None else self.problem.n_learned
+        check_samples(self.params, self.worlds, n_learned, sample_rows=self.sample_rows)
         return self
 
     @classmethod
@@ -102,11 +127,16 @@ class RolloutRequest(BaseModel):
         float64 slices of arrays that passed :func:`check_samples`, the rest of the right types. Built
         without validating again (``model_construct``): the learner checks a generation's arrays once,
         not each of its hundreds of requests (the receiver validates every request it decodes)."""
-        return cls.model_construct(**{"problem": None, "worlds": None, "include_trajectories": False, **fields})
+        defaults = {"problem": None, "sample_rows": None, "worlds": None, "include_trajectories": False}
+        return cls.model_construct(**{**defaults, **fields})
 
     @property
     def n_samples(self) -> int:
-        return int(self.params.shape[0])
+        return int(self.params.shape[0] if self.sample_rows is None else self.sample_rows.shape[0])
+
+    def sample_params(self) -> np.ndarray:
+        """(B, n_learned) each sample's learned parameters (``params`` itself, or its rows by ``sample_rows``)."""
+        return self.params if self.sample_rows is None else self.params[self.sample_rows]
 
 
 # The wire form of placectl.sim.sample_result.SampleResult, whose shape law it applies when decoded;

@@ -163,8 +163,9 @@ def rollout_problem() -> RolloutProblemModel:
     )
 
 
-def rollout_request(with_problem: bool) -> RolloutRequest:
-    """One sample: the demonstration's own weights, its goals GOAL_OFFSET_M off (refused by the pre-check)."""
+def rollout_request(with_problem: bool, shared: bool = False) -> RolloutRequest:
+    """One sample: the demonstration's own weights, its goals GOAL_OFFSET_M off (refused by the pre-check);
+    ``shared``: two samples sharing that row (``sample_rows``), as a robust generation sends them."""
     segments = encoded_demo().sequence.segments
     weights = np.stack([s.weights for s in segments]).reshape(1, -1)
     goals = np.stack([s.goal for s in segments]).reshape(1, -1) + GOAL_OFFSET_M
@@ -176,12 +177,14 @@ def rollout_request(with_problem: bool) -> RolloutRequest:
         problem_digest=problem_digest(problem),
         problem=problem if with_problem else None,
         params=np.concatenate([weights, goals], axis=1),
+        sample_rows=np.zeros(2, dtype=np.int32) if shared else None,
     )
 
 
 def worker_scenario(send: Send, corpus: Corpus) -> None:
     corpus.exchange(send, rollout_request(with_problem=True), RolloutReply)
     corpus.exchange(send, rollout_request(with_problem=False), RolloutReply)
+    corpus.exchange(send, rollout_request(with_problem=False, shared=True), RolloutReply)
 
 
 def worker_info(worker_id: str = WORKER) -> WorkerInfo:

@@ -125,6 +125,7 @@ def test_learned_parameters_round_trip_bit_for_bit_and_other_entries_must_be_the
 def test_a_generations_requests_are_the_validated_requests_byte_for_byte_and_bad_samples_are_refused_once(
     jobs,
 ) -> None:
+    """Without repeated samples; test_a_robust_generations_requests_share_rows... has them."""
     problem, models = jobs["cma, subspace last"]
     rng = np.random.default_rng(4)
     W, G = (np.repeat(a, 7, axis=0) for a in one_sample(problem))
@@ -154,6 +155,32 @@ def test_a_generations_requests_are_the_validated_requests_byte_for_byte_and_bad
         models.requests("job-1", 5, params[:, 1:], worlds)
     with pytest.raises(ValueError, match=r"with B >= 1, got float64 \(0, "):
         models.requests("job-1", 5, params[:0], None)
+
+
+def test_a_robust_generations_requests_share_each_candidates_row_bit_for_bit(jobs) -> None:
+    problem, models = jobs["cma, subspace last"]
+    rng = np.random.default_rng(5)
+    W, G = (np.repeat(a, 3, axis=0) for a in one_sample(problem))
+    W[:, -1] += rng.normal(0, 1e-3, W[:, -1].shape)
+    W[2, -1, 0, 1] = np.nan  # a NaN row is shared too (bit for bit equal)
+    candidates = models.core.learned_params(W, G)  # 3 distinct candidates
+    params = np.repeat(candidates, [4, 4, 2], axis=0)  # in 4, 4 and 2 worlds (candidate-major)
+    worlds = np.tile(NOMINAL_WORLD, (10, 1))
+    worlds[:, 1] = np.arange(10) * 1e-4
+    factory = models.requests("job-1", 2, params, worlds)
+    sizes = {(0, 4): 1, (2, 4): 2, (3, 5): 2, (6, 4): 2, (8, 2): 1, (0, 10): 3}
+    for (first, n), distinct in sizes.items():
+        req = factory(first, n, False)
+        back = decode_request(encode_message(req), RolloutRequest, max_bytes=1 << 26)
+        assert back.n_samples == n and back.params.shape[0] == distinct
+        assert back.sample_params().tobytes() == params[first : first + n].tobytes()  # bit for bit, NaN too
+        assert back.worlds.tobytes() == worlds[first : first + n].tobytes()
+    one_each = factory(3, 2, False)  # the last of candidate 0 and the first of candidate 1: two rows, none shared
+    assert one_each.sample_rows is None
+    assert (
+        len(encode_message(factory(0, 4, False)))
+        < len(encode_message(models.request("job-1", 2, 0, params[:4], worlds[:4]))) / 2
+    )
 
 
 def test_the_cache_keeps_the_latest_problems_by_count_and_bytes_and_refuses_a_wrong_digest() -> None:
@@ -215,3 +242,14 @@ def test_a_worker_core_evaluates_in_worlds_as_the_local_evaluator_and_asks_for_a
         assert [msgpack.packb(r.model_dump()) for r in results] == local
     assert len(core.problems) == 1 and core.problems.stats.hits >= 1
     assert problem_from_model(models.model).n_learned == params.shape[1]
+    # one candidate in both worlds, as a robust generation sends it: one shared row, the same results
+    shared = models.requests("job-1", 3, np.repeat(params[1:], 2, axis=0), worlds)(0, 2, False)
+    assert shared.params.shape[0] == 1 and shared.sample_rows.tolist() == [0, 0]
+    ok, reply = handle_request(encode_message(shared), settings, core.evaluate)
+    W1, G1 = (np.repeat(a[1:], 2, axis=0) for a in (W, G))
+    local = [msgpack.packb(result_to_model(r).model_dump()) for r in LocalEvaluator(problem)(W1, G1, worlds)]
+    assert (
+        ok
+        and [msgpack.packb(r.model_dump()) for r in decode_message(reply, RolloutReply, max_bytes=1 << 26).results]
+        == local
+    )

@@ -144,6 +144,39 @@ def test_bad_requests_say_what_was_expected(changes: dict, message: str) -> None
     assert message in error_of(**changes)
 
 
+def test_shared_rows_give_each_sample_its_row_and_round_trip() -> None:
+    rows = np.random.default_rng(3).normal(size=(2, N_PARAMS))
+    req = make_request(
+        params=rows, sample_rows=np.array([0, 0, 0, 1], dtype=np.int32), worlds=np.tile([0.0, 0, 0, 0, 1, 1], (4, 1))
+    )
+    assert req.n_samples == 4
+    assert req.sample_params().tobytes() == np.stack([rows[0], rows[0], rows[0], rows[1]]).tobytes()
+    back = decode_message(encode_message(req), RolloutRequest, max_bytes=MAX)
+    assert back.sample_params().tobytes() == req.sample_params().tobytes() and back.sample_rows.dtype == np.int32
+    plain = make_request(B=3)
+    assert plain.sample_rows is None and plain.sample_params() is plain.params
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"sample_rows": np.array([0, 2])}, "each a row of params in [0, 2), with params holding at most B = 2"),
+        ({"sample_rows": np.array([0, -1])}, "got int64 values -1..0"),
+        ({"sample_rows": np.array([0])}, "with params holding at most B = 1 rows"),  # 2 rows for 1 sample
+        ({"sample_rows": np.array([0.0, 1.0])}, "sample_rows must be int32 or int64"),
+        ({"sample_rows": np.array([0, 1], dtype=np.uint8)}, "got uint8 values"),
+        ({"sample_rows": np.zeros((2, 1), dtype=np.int32)}, "sample_rows must have shape (B,), got (2, 1)"),
+        ({"sample_rows": np.zeros(257, dtype=np.int32)}, "with 1 <= B <= 256"),
+        (
+            {"sample_rows": np.zeros(3, dtype=np.int32), "worlds": np.zeros((2, 6))},
+            "worlds must be float64 of shape (3, 6)",
+        ),
+    ],
+)
+def test_bad_shared_rows_say_what_was_expected(changes: dict, message: str) -> None:
+    assert message in error_of(**changes)
+
+
 @pytest.mark.parametrize(
     ("changes", "message"),
     [

@@ -91,24 +91,42 @@ class ProblemModels:
     ) -> RequestFactory:
         """The request factory of one generation: samples ``params`` (N, n_learned) in ``worlds`` (N, 6) or
         None. The arrays are checked here once (schemas/rollout.check_samples, ValueError); each request is
-        then made of read-only slices of them without being validated again: the same request, and the same
-        bytes, as :meth:`request` gives (tested), for a fraction of the cost (benchmarks/bench_request_path.py)."""
+        then made of read-only slices of them without being validated again. Consecutive samples with the
+        same parameters, bit for bit (a robust generation: each candidate in K worlds), share one row
+        (``sample_rows``); a request without such samples is the request, byte for byte, that
+        :meth:`request` gives (tested). benchmarks/bench_request_path.py measures both paths."""
         params = _read_only(params)
         worlds = None if worlds is None else _read_only(worlds)
         check_samples(params, worlds, self.model.n_learned, max_samples=None)
+        bits = params.view(np.uint64)  # bit for bit: -0.0 is not 0.0, a NaN is kept with its payload
+        starts_run = np.ones(params.shape[0], dtype=bool)
+        starts_run[1:] = np.any(bits[1:] != bits[:-1], axis=1)
+        run_of = (np.cumsum(starts_run) - 1).astype(np.int32)  # sample -> its run of equal rows
+        distinct = _frozen(params[starts_run])  # run -> its row
 
         def factory(first: int, n: int, with_problem: bool) -> RolloutRequest:
+            r0, r1 = int(run_of[first]), int(run_of[first + n - 1])
+            if r1 - r0 + 1 == n:
+                rows, sample_rows = params[first : first + n], None
+            else:
+                rows, sample_rows = distinct[r0 : r1 + 1], _frozen(run_of[first : first + n] - r0)
             return RolloutRequest.of_checked(
                 job_id=job_id,
                 iteration=iteration,
                 first_sample=first,
                 problem_digest=self.digest,
                 problem=self.model if with_problem else None,
-                params=params[first : first + n],
+                params=rows,
+                sample_rows=sample_rows,
                 worlds=None if worlds is None else worlds[first : first + n],
             )
 
         return factory
+
+
+def _frozen(arr: np.ndarray) -> np.ndarray:
+    arr.setflags(write=False)
+    return arr
 
 
 def _read_only(arr: np.ndarray) -> np.ndarray:

@@ -35,7 +35,7 @@ class Fault:
     sample: int
 
     def hits(self, req: RolloutRequest) -> bool:
-        return req.iteration == self.iteration and req.first_sample <= self.sample < req.first_sample + len(req.params)
+        return req.iteration == self.iteration and req.first_sample <= self.sample < req.first_sample + req.n_samples
 
 
 def parse_faults(text: str | None) -> tuple[Fault, ...]:

@@ -115,7 +115,7 @@ class WorkerCore:
         simulator = self.simulator(problem.scene)
         if held.evaluator is None or held.evaluator.simulator is not simulator:
             held.evaluator = SampleEvaluator(problem.scene, problem.options(), simulator=simulator)
-        weights, goals = problem.expand(req.params)
+        weights, goals = problem.expand(req.sample_params())
         results = held.evaluator.evaluate(
             problem.sequence, problem.demo_pose, weights, goals, problem.target_end_pose, req.worlds
         )
