@@ -69,11 +69,10 @@ def _clip(text: str) -> str:
 
 def result_from_model(model: SampleResultModel) -> SampleResult:
     """Back to the core value (tool_pose is an empty (0, 6) array when it was not sent)."""
-    return SampleResult(
-        **{name: getattr(model, name) for name in _COPIED_RESULT_FIELDS},
-        reason=model.reason,
-        tool_pose=_NO_TOOL_POSE if model.tool_pose is None else model.tool_pose,
-    )
+    values = dict(model.__dict__)  # the model's fields, as SampleResult names them (of_fields checks the names)
+    if values["tool_pose"] is None:
+        values["tool_pose"] = _NO_TOOL_POSE
+    return SampleResult.of_fields(values)
 
 
 _NO_TOOL_POSE = np.zeros((0, 6))

@@ -198,6 +198,32 @@ def test_result_round_trip_core_wire_core_is_exact() -> None:
     assert result_from_model(result_to_model(r)).tool_pose.shape == (0, 6)
 
 
+def test_a_result_of_fields_is_the_constructors_value_and_takes_the_fast_way_only_for_final_fields() -> None:
+    from placectl.schemas.convert_sim import result_from_model, result_to_model
+
+    r = result()
+    wire = through_msgpack(result_to_model(r, include_trajectory=True))
+    fast = result_from_model(wire)
+    slow = SampleResult(**dict(wire.__dict__))
+    for name, value in vars(slow).items():
+        got = getattr(fast, name)
+        assert got.tobytes() == value.tobytes() if isinstance(value, np.ndarray) else got == value
+        assert type(got) is type(value)
+    assert fast.pose_error is wire.pose_error  # taken as it is: read-only float64 from the wire's bytes
+    odd = dict(vars(r), segment_costs=np.arange(3), placed=1, cost=2)  # an int array, int scalars: converted
+    made = SampleResult.of_fields(odd)
+    assert made.segment_costs.dtype == np.float64 and not made.segment_costs.flags.writeable
+    assert made.placed is True and type(made.cost) is float
+    view = np.zeros(6)
+    ro = view[:]
+    ro.setflags(write=False)  # read-only, but its base can still be written: copied, as the constructor does
+    assert SampleResult.of_fields(dict(vars(r), pose_error=ro)).pose_error is not ro
+    with pytest.raises(ShapeError, match=r"pose_error must have shape \(6,\), got \(5,\)"):
+        SampleResult.of_fields(dict(vars(r), pose_error=np.zeros(5)))
+    with pytest.raises(TypeError):
+        SampleResult.of_fields({**vars(r), "extra": 1})
+
+
 def test_scene_round_trip_core_wire_core_is_exact() -> None:
     from placectl.schemas.convert_sim import scene_config_from_model, scene_to_model
     from placectl.sim.scene import JigPose, SceneConfig

@@ -120,13 +120,15 @@ class RolloutProblem:
                 f"samples must be weights {shape_text(('B', *base_w.shape))} and goals "
                 f"{shape_text(('B', *base_g.shape))}, got {shape_text(weights.shape)} and {shape_text(goals.shape)}"
             )
-        fixed_w, fixed_g = ~self.learned_weights, ~self.learned_goals
         n = weights.shape[0]
-        if not (
-            _same_bits(weights[:, fixed_w], np.broadcast_to(base_w[fixed_w], (n, int(fixed_w.sum()))))
-            and _same_bits(goals[:, fixed_g], np.broadcast_to(base_g[fixed_g], (n, int(fixed_g.sum()))))
-        ):
-            return None
-        return np.ascontiguousarray(
-            np.concatenate([weights[:, self.learned_weights], goals[:, self.learned_goals]], axis=1)
-        )
+        parts = []
+        for samples, base, learned in ((weights, base_w, self.learned_weights), (goals, base_g, self.learned_goals)):
+            flat, mask = samples.reshape(n, -1), learned.ravel()  # one axis of entries: cheaper to index
+            if mask.all():
+                parts.append(flat)
+                continue
+            fixed = ~mask
+            if not _same_bits(flat[:, fixed], np.broadcast_to(base.ravel()[fixed], (n, int(fixed.sum())))):
+                return None
+            parts.append(flat[:, np.flatnonzero(mask)])
+        return np.ascontiguousarray(np.concatenate(parts, axis=1))

@@ -6,12 +6,12 @@ carries it over the wire and back bit for bit.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from placectl.dmp.pose import N_POSE_DOF
-from placectl.frozen import frozen_array
+from placectl.frozen import FLOAT64, frozen_array, is_frozen
 
 RESULT_ARRAYS = ("pose_error", "segment_costs", "tool_pose")
 
@@ -44,6 +44,39 @@ class SampleResult:
             object.__setattr__(self, name, bool(getattr(self, name)))
         for name in ("ik_fraction", "peak_force_n", "cost"):
             object.__setattr__(self, name, float(getattr(self, name)))
+
+    @classmethod
+    def of_fields(cls, fields: dict) -> SampleResult:
+        """``SampleResult(**fields)``, faster when every field already has its final form (bool, float and str
+        scalars; read-only float64 arrays of the right shapes that frozen_array takes as they are, as a
+        decoded wire result's are): then the fields are set as they are, with nothing to convert or copy.
+        Anything else goes through the constructor. The learner turns hundreds of results a generation
+        into core values at the end of the generation (benchmarks/bench_request_path.py)."""
+        if (
+            fields.keys() == _FIELD_NAMES
+            and all(fields[name].__class__ is bool for name in ("placed", "executed"))
+            and all(fields[name].__class__ is float for name in ("ik_fraction", "peak_force_n", "cost"))
+            and fields["reason"].__class__ is str
+            and _final(fields["pose_error"], 1)
+            and fields["pose_error"].shape == (N_POSE_DOF,)
+            and _final(fields["segment_costs"], 1)
+            and _final(fields["tool_pose"], 2)
+            and fields["tool_pose"].shape[1] == N_POSE_DOF
+        ):
+            result = object.__new__(cls)
+            result.__dict__.update(fields)
+            return result
+        return cls(**fields)
+
+
+_FIELD_NAMES = frozenset(f.name for f in fields(SampleResult))
+
+
+def _final(value: object, ndim: int) -> bool:
+    """An array frozen_array takes as it is (float64, read-only all the way down) with ``ndim`` dimensions."""
+    return (
+        value.__class__ is np.ndarray and value.ndim == ndim and value.dtype == FLOAT64 and not value.flags.writeable
+    ) and is_frozen(value)
 
 
 def result_arrays(

@@ -190,6 +190,7 @@ class RemoteEvaluator:
         if params is None:
             models = models.everything
             params = models.core.learned_params(weights, goals)
+        params.setflags(write=False)  # learned_params made it for this call: frozen, the requests slice it uncopied
         iteration = self.iteration
         try:
             factory = models.requests(self.job_id, iteration, params, worlds)
