@@ -27,7 +27,8 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from placectl.frozen import shape_text
+from placectl.dmp.pose import N_POSE_DOF
+from placectl.frozen import REAL_KINDS, shape_text
 from placectl.schemas.arrays import NDArray
 from placectl.schemas.ids import JobId, WorkerId
 from placectl.schemas.keys import worker_info_key, workers_info_selector  # noqa: F401 - key functions re-exported
@@ -160,7 +161,15 @@ class SampleResultModel(BaseModel):
 
     @model_validator(mode="after")
     def _shapes(self) -> SampleResultModel:
-        result_arrays(self.pose_error, self.segment_costs, self.tool_pose, "SampleResultModel")
+        pe, sc, tp = self.pose_error, self.segment_costs, self.tool_pose
+        if not (  # the common case checked inline (a reply has one result per sample); result_arrays says why not
+            pe.shape == (N_POSE_DOF,)
+            and sc.ndim == 1
+            and (tp is None or (tp.ndim == 2 and tp.shape[1] == N_POSE_DOF and tp.dtype.kind in REAL_KINDS))
+            and pe.dtype.kind in REAL_KINDS
+            and sc.dtype.kind in REAL_KINDS
+        ):
+            result_arrays(pe, sc, tp, "SampleResultModel")
         return self
 
 

@@ -175,6 +175,65 @@ def test_the_free_heap_pops_in_the_order_a_sort_before_every_send_gives() -> Non
     assert all(len(w.open) == most for w in workers if not w.suspect)  # every free slot was popped once
 
 
+def brute_force_wake(core: DispatchCore, now_s: float) -> float | None:
+    """next_wake_s as a scan of every request and worker defines it (what the heaps must give)."""
+    wake = [r.deadline for r in core._requests.values() if core._hoped_for(r)]
+    wake += [w.rest_until for w in core._workers.values() if w.alive and w.rest_until > now_s]
+    if (wait := core._wait.next_wake_s()) is not None:
+        wake.append(wait)
+    if core._resend:
+        wake.append(now_s)
+    return min(wake) if wake else None
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_next_wake_and_the_timeouts_are_what_a_scan_of_every_request_gives(seed: int) -> None:
+    """The deadline and rest heaps against a scan: random replies, errors, silences, closes, tokens and ticks."""
+    rng = random.Random(seed)
+    workers = tuple(f"w-{i}" for i in range(5))
+    bench = Bench(workers, request_timeout_s=1.0, max_failures=2, rest_s=0.7, max_attempts=1000, max_sample_tries=1000)
+    for generation in range(3):
+        bench.begin(23, iteration=generation)
+        answered: set[int] = set()
+        for _ in range(400):
+            if not bench.core.active:
+                break
+            open_sends = [s for s in bench.sends if s.rid in bench.core._requests and s.rid not in answered]
+            roll = rng.random()
+            if open_sends and roll < 0.45:
+                send = rng.choice(open_sends)
+                answered.add(send.rid)
+                if rng.random() < 0.8:
+                    bench.answer(send)
+                else:
+                    bench.refuse(send)
+            elif open_sends and roll < 0.5:
+                bench.feed(Closed(rng.choice(open_sends).rid))  # gone without a reply
+            elif roll < 0.55:
+                bench.feed(TokenChanged(rng.choice(workers), rng.random() < 0.6))
+            else:
+                bench.at(bench.now_s + rng.uniform(0.0, 0.6))
+                overdue = [
+                    r.rid
+                    for r in bench.core._requests.values()
+                    if bench.core._hoped_for(r) and r.deadline <= bench.now_s
+                ]
+                assert not overdue  # a tick times out every request past its deadline
+            assert bench.core.next_wake_s(bench.now_s) == brute_force_wake(bench.core, bench.now_s)
+        for w in workers:  # end the generation: every worker back, every open request answered
+            bench.feed(TokenChanged(w, True))
+        while bench.core.active:
+            bench.at(bench.now_s + 1.5)
+            for send in [s for s in bench.sends if s.rid in bench.core._requests and s.rid not in answered]:
+                answered.add(send.rid)
+                bench.answer(send)
+                if not bench.core.active:
+                    break
+        assert bench.core.next_wake_s(bench.now_s) == brute_force_wake(bench.core, bench.now_s)
+    stats = bench.core.stats
+    assert stats.timeouts > 0 and stats.rests > 0 and stats.accepted > 0  # every path was taken
+
+
 def test_a_timeout_sends_the_item_elsewhere_and_a_late_first_answer_still_counts() -> None:
     bench = Bench(request_timeout_s=5.0)
     (a, b) = bench.begin(2)  # one sample each (2 workers)

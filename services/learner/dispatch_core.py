@@ -115,8 +115,7 @@ class DispatchCore(DispatchLedger):
 
     def next_wake_s(self, now_s: float) -> float | None:
         """When the next :class:`Tick` is due (a deadline, a rest's end, the end of the wait for workers)."""
-        wake = [r.deadline for r in self._requests.values() if self._hoped_for(r)]
-        wake += [w.rest_until for w in self._workers.values() if w.alive and w.rest_until > now_s]
+        wake = [t for t in (self._next_deadline(), self._next_rest_end(now_s)) if t is not None]
         if (wait := self._wait.next_wake_s()) is not None:
             wake.append(wait)
         if self._resend:
@@ -124,8 +123,8 @@ class DispatchCore(DispatchLedger):
         return min(wake) if wake else None
 
     def _tick(self, now_s: float) -> None:
-        for req in list(self._requests.values()):
-            if self._hoped_for(req) and now_s >= req.deadline:
+        for req in self._due(now_s):
+            if self._hoped_for(req):  # a timeout before it in this loop may have taken it (the same item)
                 self._stats.timeouts += 1
                 worker = self._workers[req.worker_id]
                 worker.suspect = worker.hung = True
@@ -133,9 +132,10 @@ class DispatchCore(DispatchLedger):
                 self._fail(req, f"worker {req.worker_id} {why}", now_s, struck=True)
         self._send(now_s)
         if self.active:
-            alive = sum(w.alive for w in self._workers.values())
             waiting = len(self._pending) + len(self._isolated)
-            said = self._wait.update(bool(waiting) and not self._usable(now_s), now_s, alive, waiting, self._iteration)
+            no_worker = bool(waiting) and not self._usable(now_s)
+            alive = sum(w.alive for w in self._workers.values()) if no_worker else 0  # said only when waiting
+            said = self._wait.update(no_worker, now_s, alive, waiting, self._iteration)
             self._stats.waits += sum(isinstance(a, Waiting) for a in said)
             self._out += said
 
@@ -206,6 +206,7 @@ class DispatchCore(DispatchLedger):
             # gone, most likely: nothing more for it until its token says (a restart resets the rest), so that
             # requests sent to it before its token goes are not counted as further tries of their samples
             worker.rest_until = max(worker.rest_until, now_s + self.rules.rest_s)
+            self._rested(worker)
             self._fail(req, f"worker {req.worker_id} closed the query with no reply (gone?)", now_s, struck=True)
 
     def _replied(self, event: Replied, now_s: float) -> None:

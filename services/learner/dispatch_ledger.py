@@ -9,6 +9,7 @@ and re-queueing its item, and sending an item again with the problem after ``nee
 
 from __future__ import annotations
 
+import heapq
 import itertools
 from collections import deque
 from dataclasses import replace
@@ -38,6 +39,10 @@ class DispatchLedger:
         self._resend: deque[tuple[Item, str]] = deque()  # (item, worker): send it again there with the problem
         self._results: list = []
         self._left = 0
+        # (deadline, rid) of the requests sent, and (rest until, worker id) of the rests: heaps, so that a tick
+        # and the next wake look at what is due, not at every open request and worker (O(W) an event at 256 workers)
+        self._deadlines: list[tuple[float, int]] = []
+        self._rests: list[tuple[float, str]] = []
         self._wait = WorkerWait(self.rules)
         self._out: list[Action] = []
 
@@ -107,6 +112,39 @@ class DispatchLedger:
             self._ranks[worker_id] = preference(self._salt, worker_id)
         return self._ranks[worker_id]
 
+    def _due(self, now_s: float) -> list[Request]:
+        """The requests hoped for whose deadline has come (``now_s`` >= it), in the order they were sent."""
+        due = []
+        while self._deadlines and self._deadlines[0][0] <= now_s:
+            _, rid = heapq.heappop(self._deadlines)
+            req = self._requests.get(rid)
+            if req is not None and self._hoped_for(req):  # once not hoped for, never again: dropped
+                due.append(req)
+        return sorted(due, key=lambda r: r.rid)
+
+    def _next_deadline(self) -> float | None:
+        """The earliest deadline of a request still hoped for (entries of the others dropped on the way)."""
+        while self._deadlines:
+            deadline, rid = self._deadlines[0]
+            req = self._requests.get(rid)
+            if req is not None and self._hoped_for(req):
+                return deadline
+            heapq.heappop(self._deadlines)
+        return None
+
+    def _rested(self, worker: WorkerState) -> None:
+        heapq.heappush(self._rests, (worker.rest_until, worker.worker_id))
+
+    def _next_rest_end(self, now_s: float) -> float | None:
+        """The earliest end after ``now_s`` of a live worker's rest (ended or superseded rests dropped)."""
+        while self._rests:
+            until, worker_id = self._rests[0]
+            worker = self._workers.get(worker_id)
+            if until > now_s and worker is not None and worker.alive and worker.rest_until == until:
+                return until
+            heapq.heappop(self._rests)
+        return None
+
     def _timeout_s(self, item: Item, worker: WorkerState) -> float:
         """How long the answer of ``item`` sent to ``worker`` now may take: rollout_timeout_s per rollout
         it waits for there (its own and those of the worker's unanswered requests), at most request_timeout_s."""
@@ -122,6 +160,7 @@ class DispatchLedger:
             next(self._rids), self._gen, item, worker.worker_id, deadline, with_problem=with_problem, sent_s=now_s
         )
         self._requests[req.rid] = req
+        heapq.heappush(self._deadlines, (deadline, req.rid))
         worker.open.add(req.rid)
         if with_problem:
             worker.problems.add(self._digest)
@@ -231,6 +270,7 @@ class DispatchLedger:
             worker.failures += 1
             if worker.failures >= self.rules.max_failures and worker.alive:
                 worker.rest_until, worker.failures = now_s + self.rules.rest_s, 0
+                self._rested(worker)
                 self._stats.rests += 1
                 self._out.append(Rested(worker.worker_id, worker.rest_until))
         if not req.requeued and req.gen == self._gen:
