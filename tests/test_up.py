@@ -46,6 +46,10 @@ def alive(pid: int) -> bool:
     return b"placectl" in cmdline and state != "Z"
 
 
+def log_tail(path: Path) -> str:
+    return path.read_text(errors="replace")[-3000:] if path.exists() else "(no log)"
+
+
 def wait_ready(proc: subprocess.Popen, stderr: Path, timeout_s: float = READY_TIMEOUT_S) -> None:
     deadline = time.monotonic() + timeout_s
     while "ready in" not in stderr.read_text():
@@ -93,7 +97,12 @@ def test_up_starts_every_service_serves_clients_and_stops_them_all_on_sigterm(tm
         else:
             assert "no learner" in err.read_text()
         assert set(pids) == expected, out.read_text()
-        assert all(alive(pid) for pid in pids.values()), pids
+        dead = [name for name, pid in pids.items() if not alive(pid)]
+        assert not dead, (
+            f"{dead} not running: "
+            + "".join(f"\n--- {name}.log:\n{log_tail(tmp_path / 'run' / f'{name}.log')}" for name in dead)
+            + f"\n--- placectl up's stderr:\n{err.read_text()[-3000:]}"
+        )
         for name in pids:
             assert (tmp_path / "run" / f"{name}.log").exists()
 
