@@ -46,27 +46,27 @@ class SampleResult:
             object.__setattr__(self, name, float(getattr(self, name)))
 
     @classmethod
-    def of_fields(cls, fields: dict) -> SampleResult:
-        """``SampleResult(**fields)``, faster when every field already has its final form (bool, float and str
+    def of_fields(cls, values: dict) -> SampleResult:
+        """``SampleResult(**values)``, faster when every field already has its final form (bool, float and str
         scalars; read-only float64 arrays of the right shapes that frozen_array takes as they are, as a
         decoded wire result's are): then the fields are set as they are, with nothing to convert or copy.
         Anything else goes through the constructor. The learner turns hundreds of results a generation
         into core values at the end of the generation (benchmarks/bench_request_path.py)."""
         if (
-            fields.keys() == _FIELD_NAMES
-            and all(fields[name].__class__ is bool for name in ("placed", "executed"))
-            and all(fields[name].__class__ is float for name in ("ik_fraction", "peak_force_n", "cost"))
-            and fields["reason"].__class__ is str
-            and _final(fields["pose_error"], 1)
-            and fields["pose_error"].shape == (N_POSE_DOF,)
-            and _final(fields["segment_costs"], 1)
-            and _final(fields["tool_pose"], 2)
-            and fields["tool_pose"].shape[1] == N_POSE_DOF
+            values.keys() == _FIELD_NAMES
+            and all(values[name].__class__ is bool for name in ("placed", "executed"))
+            and all(values[name].__class__ is float for name in ("ik_fraction", "peak_force_n", "cost"))
+            and values["reason"].__class__ is str
+            and _final(values["pose_error"], 1)
+            and values["pose_error"].shape == (N_POSE_DOF,)
+            and _final(values["segment_costs"], 1)
+            and _final(values["tool_pose"], 2)
+            and values["tool_pose"].shape[1] == N_POSE_DOF
         ):
             result = object.__new__(cls)
-            result.__dict__.update(fields)
+            result.__dict__.update(values)
             return result
-        return cls(**fields)
+        return cls(**values)
 
 
 _FIELD_NAMES = frozenset(f.name for f in fields(SampleResult))
