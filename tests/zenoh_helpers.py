@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -35,8 +36,36 @@ TEST_ZENOH_CONFIG = """{
 """
 
 
+LOWEST_TEST_PORT = 10000
+
+
+def ephemeral_ports() -> tuple[int, int]:
+    """The kernel's range of ephemeral ports (Linux: /proc/sys/net/ipv4/ip_local_port_range)."""
+    try:
+        low, high = Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()
+        return int(low), int(high)
+    except (OSError, ValueError):
+        return 32768, 60999
+
+
 def free_tcp_port() -> int:
-    """A TCP port on 127.0.0.1 that was free a moment ago (the caller retries if it is taken)."""
+    """A TCP port on 127.0.0.1 that is free now, drawn at random below the kernel's ephemeral range.
+
+    A port the kernel hands out for ``bind(0)`` is one it also hands to outgoing connections as their
+    local port, and the suite makes hundreds (every zenoh session): such a port, free a moment ago, can be
+    taken before the caller's service binds it (seen: ``placectl up``'s web port). Below the range only
+    another test drawing the same port takes it (1 in about 20,000). Falls back to ``bind(0)`` where the
+    range starts too low to leave room."""
+    low, _ = ephemeral_ports()
+    rng = random.SystemRandom()
+    for _ in range(100 if low - LOWEST_TEST_PORT >= 1000 else 0):
+        port = rng.randrange(LOWEST_TEST_PORT, low)
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+            try:
+                sock.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return port
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
         sock.bind(("127.0.0.1", 0))
         return int(sock.getsockname()[1])
@@ -125,8 +154,8 @@ def running(
 def start_router(config_path: Path | None = None, attempts: int = 5) -> tuple[subprocess.Popen, str]:
     """Start a place-router on a free port of 127.0.0.1 and wait until it listens: (process, endpoint).
 
-    A port found free can be taken before the router binds it (other tests' connections use the same
-    ephemeral range): then it starts again on another port.
+    A port found free can still be taken before the router binds it (another test drawing the same one,
+    free_tcp_port): then it starts again on another port.
     """
     for attempt in range(attempts):
         endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
