@@ -31,7 +31,7 @@ def frozen_array(value: object, where: str, shape: tuple[Dim, ...]) -> np.ndarra
     arr = value if isinstance(value, np.ndarray) else _as_array(value, where)
     if not _fits(arr.shape, shape):
         raise ShapeError(f"{where} must have shape {shape_text(shape)}, got {shape_text(arr.shape)}")
-    if arr.dtype == FLOAT64 and not arr.flags.writeable and is_frozen(arr):
+    if is_final(arr):
         return arr
     if arr.dtype.kind not in REAL_KINDS:
         raise ShapeError(f"{where} must be an array of real numbers (float64), got dtype {arr.dtype.name}")
@@ -42,6 +42,11 @@ def frozen_array(value: object, where: str, shape: tuple[Dim, ...]) -> np.ndarra
 
 def _fits(got: tuple[int, ...], want: tuple[Dim, ...]) -> bool:
     return len(got) == len(want) and all(n == w or w.__class__ is str for n, w in zip(got, want))
+
+
+def is_final(arr: np.ndarray) -> bool:
+    """True when frozen_array takes ``arr`` as it is: float64, read-only all the way down (:func:`is_frozen`)."""
+    return arr.dtype == FLOAT64 and not arr.flags.writeable and is_frozen(arr)
 
 
 def is_frozen(arr: np.ndarray) -> bool:

@@ -27,19 +27,17 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from placectl.dmp.pose import N_POSE_DOF
-from placectl.frozen import REAL_KINDS, shape_text
+from placectl.frozen import FLOAT64, REAL_KINDS, shape_text
 from placectl.schemas.arrays import NDArray
 from placectl.schemas.ids import JobId, WorkerId
 from placectl.schemas.keys import worker_info_key, workers_info_selector  # noqa: F401 - key functions re-exported
 from placectl.schemas.problem import DIGEST_PATTERN, RolloutProblemModel
-from placectl.sim.sample_result import result_arrays
+from placectl.sim.sample_result import result_arrays, result_shapes_fit
 from placectl.sim.worlds import N_WORLD
 
 MAX_SAMPLES = 256
 PARAM_DTYPE = "float64"
 MAX_REASON_CHARS = 4000
-_FLOAT64 = np.dtype(np.float64)
 
 
 def check_samples(
@@ -88,7 +86,7 @@ def check_samples(
 
 
 def _float64(arr: np.ndarray) -> bool:
-    return arr.dtype == _FLOAT64 or arr.dtype.name == PARAM_DTYPE  # the comparison first: .name is slow
+    return arr.dtype == FLOAT64 or arr.dtype.name == PARAM_DTYPE  # the comparison first: .name is slow
 
 
 class RolloutRequest(BaseModel):
@@ -162,13 +160,8 @@ class SampleResultModel(BaseModel):
     @model_validator(mode="after")
     def _shapes(self) -> SampleResultModel:
         pe, sc, tp = self.pose_error, self.segment_costs, self.tool_pose
-        if not (  # the common case checked inline (a reply has one result per sample); result_arrays says why not
-            pe.shape == (N_POSE_DOF,)
-            and sc.ndim == 1
-            and (tp is None or (tp.ndim == 2 and tp.shape[1] == N_POSE_DOF and tp.dtype.kind in REAL_KINDS))
-            and pe.dtype.kind in REAL_KINDS
-            and sc.dtype.kind in REAL_KINDS
-        ):
+        real = all(a is None or a.dtype.kind in REAL_KINDS for a in (pe, sc, tp))
+        if not (real and result_shapes_fit(pe, sc, tp)):  # the common case checked without copies; else why not
             result_arrays(pe, sc, tp, "SampleResultModel")
         return self
 

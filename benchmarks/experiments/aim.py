@@ -73,10 +73,11 @@ def one_fit(args: tuple) -> dict:
     seq, simulator = problem.sequence, Simulator(problem.scene)
     worlds = validation_worlds(spec.robust.uncertainty, m, VALIDATION_SEED, 0)
     weights, planner = seq.weights(), Planner.for_sequence(seq)
+    fit_pose = planner.plan(weights[None], seq.goals()[None], with_acc=False).pos[0]
     shares = {}
     for move in MOVES[mode]:
         if mode == "located":
-            shares[move] = located_share(simulator, planner, seq, worlds, *move[:2], seed)
+            shares[move] = located_share(simulator, fit_pose, seq.dt_s, worlds, *move[:2], seed)
             continue
         dx, dy, dp = move
         goals = seq.goals().copy()
@@ -88,10 +89,11 @@ def one_fit(args: tuple) -> dict:
     return {"variant": variant, "seed": seed, "shares": shares}
 
 
-def located_share(simulator, planner, seq, worlds: np.ndarray, axes: float, error_mm: float, seed: int) -> float:
-    """The fit's plan shifted, world by world, by the jig's true base-frame offset in x (axes 1) or x and y
-    (axes 2), plus a measuring error uniform within +-error_mm (its own generator per fit)."""
-    pose = planner.plan(seq.weights()[None], seq.goals()[None], with_acc=False).pos[0]
+def located_share(
+    simulator, pose: np.ndarray, dt_s: float, worlds: np.ndarray, axes: float, error_mm: float, seed: int
+) -> float:
+    """The fit's plan ``pose`` (T, 6) shifted, world by world, by the jig's true base-frame offset in x (axes 1)
+    or x and y (axes 2), plus a measuring error uniform within +-error_mm (its own generator per fit)."""
     rng = np.random.default_rng(seed)
     n_axes = int(axes)
     placed = 0
@@ -99,7 +101,7 @@ def located_share(simulator, planner, seq, worlds: np.ndarray, axes: float, erro
         shifted = pose.copy()
         if n_axes:
             shifted[:, :n_axes] += world[:n_axes] + rng.uniform(-1, 1, n_axes) * error_mm / 1000
-        placed += simulator.run(shifted, seq.dt_s, world).placed
+        placed += simulator.run(shifted, dt_s, world).placed
     return placed / len(worlds)
 
 

@@ -11,6 +11,7 @@ axis [mm], the probes that met nothing, and the time per world.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
@@ -18,10 +19,15 @@ import numpy as np
 
 
 def main(argv: list[str] | None = None) -> int:
+    sys.path.insert(0, os.path.dirname(__file__))
+    from robust import _tolerance
+
     from placectl.scenes.description import bundled_scene
+    from placectl.schemas.options import Tolerances
+    from placectl.search.robust import uncertainty_of
     from placectl.sim.rollout import Simulator
     from placectl.sim.scene import SceneConfig
-    from placectl.sim.worlds import Uncertainty, validation_worlds
+    from placectl.sim.worlds import validation_worlds
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scene", default="cover_located")
@@ -29,8 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tolerance", default="3,1,2")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    xy, z, yaw = (float(v) for v in args.tolerance.split(","))
-    u = Uncertainty(jig_xy_m=xy / 1000, jig_z_m=z / 1000, jig_yaw_rad=np.radians(yaw), friction=0.3, mass=0.3)
+    u = uncertainty_of(Tolerances(jig_tolerance=_tolerance(args.tolerance), friction_tolerance=0.3, mass_tolerance=0.3))
     sim = Simulator(SceneConfig(scene=bundled_scene(args.scene)))
     locator = sim.locator
     errors, missed = [], 0

@@ -126,18 +126,18 @@ def touch_offs_of(doc: JobResult, source: str) -> tuple:
     """The result's scene's touch-offs as the robot program runs them (robot_touch_off.TouchOff), in the TCP frame
     of the learned sequence; () for a scene without. Their nominal travel comes from simulating each probe in
     the nominal cell (placectl/sim/locate.py)."""
-    from placectl.cli.sim_replay import replay_of_doc
     from placectl.schemas.convert_scene import description_of
 
     if doc.scene is None or not description_of(doc.scene).locate:  # before planning the sequence for the replay
         return ()
-    replay = replay_of_doc(doc, source)
-    config = replay.scene()
+    from placectl.cli.sim_replay import replay_of_doc  # the simulator's imports only for a scene with touch-offs
     from placectl.robot_touch_off import TouchOff
     from placectl.sim.locate import line_start_index
     from placectl.sim.rollout import Simulator
     from placectl.ur5.tcp import T_tool0_tcp
 
+    replay = replay_of_doc(doc, source)
+    config = replay.scene()
     locator = Simulator(config).locator
     T_tool0_prog = T_tool0_tcp(replay.sequence.tcp)
     R_base_F = config.jig_pose.T_base_jig()[:3, :3]

@@ -20,11 +20,10 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
-import mujoco
-import mujoco.rollout
 import numpy as np
 
 from placectl.scenes.description import LocateProbe
+from placectl.sim.ik_types import Q_SEED_RAD
 from placectl.sim.robot_model import TOOL_POS_SENSOR
 from placectl.sim.scene import touch_sensor_adrs
 from placectl.sim.tracking import servo_controls
@@ -66,8 +65,8 @@ def first_reach(force_n: np.ndarray, threshold_n: float) -> int | None:
 
 class Locator:
     """The probes of one simulator's scene: ``offsets_m(model)`` reads them in the model as it is now (a world
-    applied or not); cached per world. ``simulator``: a placectl.sim.rollout.Simulator (its model, data, IK,
-    start state)."""
+    applied or not); cached per world. ``simulator``: a placectl.sim.rollout.Simulator (its model, IK, and
+    its ``controls`` and ``play``, the physics the program runs in)."""
 
     def __init__(self, simulator) -> None:
         self.sim = simulator
@@ -91,15 +90,11 @@ class Locator:
         compares its own travel with this)."""
         probe = self.probes[index]
         T_start = self.tool0_path(probe)[line_start_index(probe)]
-        T_base_F = self.sim.config.jig_pose.T_base_jig()
-        start_F = T_base_F[:3, :3].T @ (T_start[:3, 3] - T_base_F[:3, 3])
-        return probe.direction * (self.nominal[index] - float(start_F[probe.axis]))
+        return probe.direction * (self.nominal[index] - float(self._in_fixture(T_start[:3, 3])[probe.axis]))
 
     def _joint_path(self, probe: LocateProbe) -> np.ndarray:
         sim = self.sim
         T_base_tool0 = self.tool0_path(probe)
-        from placectl.sim.ik_types import Q_SEED_RAD
-
         ik = sim.kinematics.solve_trajectory(T_base_tool0, Q_SEED_RAD, PLAN_DT_S, sim.options.ik)
         if ik.first_failure is not None:
             raise ValueError(f"locate: the {'xy'[probe.axis]} probe is out of the UR5's reach ({ik.reason})")
@@ -108,25 +103,19 @@ class Locator:
     def _read(self, index: int) -> float | None:
         """One probe in the model as it is: tool0's coordinate along the axis in F [m] at first contact."""
         probe, sim = self.probes[index], self.sim
-        m, d = sim.model, sim.data
-        q_cmd, dq_cmd, _ = servo_controls(self._paths[index], PLAN_DT_S, m.opt.timestep)
-        control = np.zeros((q_cmd.shape[0], m.nu + m.neq))
-        control[:, sim._pos_ids] = q_cmd
-        control[:, sim._vel_ids] = dq_cmd
-        control[:, m.nu + sim._weld] = 1.0  # held all along
-        control[:, m.nu + sim._locks] = 1.0  # a compliant tool stays locked: the probe is position-controlled
-        initial = sim.start_state(q_cmd[0], dq_cmd[0])
-        _, sensordata = mujoco.rollout.rollout(
-            m, d, initial, control, control_spec=sim.control_spec, initial_warmstart=np.zeros(m.nv)
-        )
-        sensordata = sensordata[0]
-        at = first_reach(sensordata[:, touch_sensor_adrs(m)].sum(axis=1), probe.force_n)
+        q_cmd, dq_cmd, _ = servo_controls(self._paths[index], PLAN_DT_S, sim.model.opt.timestep)
+        n = q_cmd.shape[0]  # held all along; a compliant tool stays locked: the probe is position-controlled
+        _, sensordata = sim.play(sim.controls(q_cmd, dq_cmd, n, held_steps=n, locked_steps=n), q_cmd[0], dq_cmd[0])
+        at = first_reach(sensordata[:, touch_sensor_adrs(sim.model)].sum(axis=1), probe.force_n)
         if at is None:
             return None
-        adr = m.sensor(TOOL_POS_SENSOR).adr[0]
-        T_base_F = sim.config.jig_pose.T_base_jig()
-        p_F = T_base_F[:3, :3].T @ (sensordata[at, adr : adr + 3] - T_base_F[:3, 3])
-        return float(p_F[probe.axis])
+        adr = sim.model.sensor(TOOL_POS_SENSOR).adr[0]
+        return float(self._in_fixture(sensordata[at, adr : adr + 3])[probe.axis])
+
+    def _in_fixture(self, p_base_m: np.ndarray) -> np.ndarray:
+        """(3,) a point given in the base frame, in the fixture frame F (the job's jig pose) [m]."""
+        T_base_F = self.sim.config.jig_pose.T_base_jig()
+        return T_base_F[:3, :3].T @ (np.asarray(p_base_m) - T_base_F[:3, 3])
 
     def offsets_m(self, world: np.ndarray | None) -> tuple[float | None, ...]:
         """How far the fixture stands off along each probe's axis [m] in the model as it is now (``world``

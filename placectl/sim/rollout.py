@@ -93,7 +93,6 @@ class Simulator:
         self._weld = self.model.equality(WELD).id
         self._locks = lock_ids(self.model)
         self.worlds = WorldModel(self.model, self.config)
-        self.control_spec = CONTROL_SPEC
         self.locator = None
         if self.config.scene.locate:
             from placectl.sim.locate import Locator
@@ -151,22 +150,40 @@ class Simulator:
         return Outcome(ik.ik_fraction, ik.reason, arrays[0], arrays[1], arrays[2], evaluation, warnings)
 
     def _simulate(self, q_plan: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray, int]:
-        m, d = self.model, self.data
+        m = self.model
         q_cmd, dq_cmd, r = servo_controls(q_plan, dt_s, m.opt.timestep)
         n_settle = int(round(self.options.settle_s / m.opt.timestep))
         n_move = q_cmd.shape[0]
-        control = np.zeros((n_move + n_settle, m.nu + m.neq))
+        unlock = unlock_step(n_move, m.opt.timestep, self.config.compliance)
+        control = self.controls(q_cmd, dq_cmd, n_move + n_settle, held_steps=n_move, locked_steps=unlock)
+        state, sensordata = self.play(control, q_cmd[0], dq_cmd[0])
+        return state, sensordata, r
+
+    def controls(
+        self, q_cmd: np.ndarray, dq_cmd: np.ndarray, n_steps: int, *, held_steps: int, locked_steps: int
+    ) -> np.ndarray:
+        """(n_steps, nu + neq) physics-step controls: the servo commands q_cmd, dq_cmd (S, n_joints) [rad,
+        rad/s], then q_cmd[-1] held still with zero velocity feed-forward; the gripper holding the part for
+        the first ``held_steps``, a compliant tool locked for the first ``locked_steps``."""
+        m = self.model
+        n_move = q_cmd.shape[0]
+        control = np.zeros((n_steps, m.nu + m.neq))
         control[:n_move, self._pos_ids] = q_cmd
         control[:n_move, self._vel_ids] = dq_cmd
-        control[n_move:, self._pos_ids] = q_cmd[-1]  # hold still, zero velocity feed-forward
-        control[:n_move, m.nu + self._weld] = 1.0  # gripper holds, then lets go
-        control[: unlock_step(n_move, m.opt.timestep, self.config.compliance), m.nu + self._locks] = 1.0
+        control[n_move:, self._pos_ids] = q_cmd[-1]
+        control[:held_steps, m.nu + self._weld] = 1.0
+        control[:locked_steps, m.nu + self._locks] = 1.0
+        return control
 
-        initial = self.start_state(q_cmd[0], dq_cmd[0])
+    def play(self, control: np.ndarray, q0_rad: np.ndarray, dq0_rad_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The physics under ``control`` (:meth:`controls`) from the arm at q0, dq0 with the part held at its
+        grasp (:meth:`start_state`), warm start zeroed: (state (steps, n), sensordata (steps, n_sensors))."""
+        m, d = self.model, self.data
+        initial = self.start_state(q0_rad, dq0_rad_s)
         state, sensordata = mujoco.rollout.rollout(
             m, d, initial, control, control_spec=CONTROL_SPEC, initial_warmstart=np.zeros(m.nv)
         )
-        return state[0], sensordata[0], r
+        return state[0], sensordata[0]
 
     def start_state(self, q0_rad: np.ndarray, dq0_rad_s: np.ndarray) -> np.ndarray:
         """The full physics state at rest-or-moving arm joints q0, dq0 with the part held at its grasp."""

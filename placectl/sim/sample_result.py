@@ -11,7 +11,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from placectl.dmp.pose import N_POSE_DOF
-from placectl.frozen import FLOAT64, frozen_array, is_frozen
+from placectl.frozen import frozen_array, is_final
 
 RESULT_ARRAYS = ("pose_error", "segment_costs", "tool_pose")
 
@@ -52,16 +52,14 @@ class SampleResult:
         decoded wire result's are): then the fields are set as they are, with nothing to convert or copy.
         Anything else goes through the constructor. The learner turns hundreds of results a generation
         into core values at the end of the generation (benchmarks/bench_request_path.py)."""
+        arrays = [values.get(name) for name in RESULT_ARRAYS]
         if (
             values.keys() == _FIELD_NAMES
             and all(values[name].__class__ is bool for name in ("placed", "executed"))
             and all(values[name].__class__ is float for name in ("ik_fraction", "peak_force_n", "cost"))
             and values["reason"].__class__ is str
-            and _final(values["pose_error"], 1)
-            and values["pose_error"].shape == (N_POSE_DOF,)
-            and _final(values["segment_costs"], 1)
-            and _final(values["tool_pose"], 2)
-            and values["tool_pose"].shape[1] == N_POSE_DOF
+            and all(a.__class__ is np.ndarray and is_final(a) for a in arrays)
+            and result_shapes_fit(*arrays)
         ):
             result = object.__new__(cls)
             result.__dict__.update(values)
@@ -72,11 +70,14 @@ class SampleResult:
 _FIELD_NAMES = frozenset(f.name for f in fields(SampleResult))
 
 
-def _final(value: object, ndim: int) -> bool:
-    """An array frozen_array takes as it is (float64, read-only all the way down) with ``ndim`` dimensions."""
+def result_shapes_fit(pose_error: np.ndarray, segment_costs: np.ndarray, tool_pose: np.ndarray | None) -> bool:
+    """The shapes of :func:`result_arrays`'s law, checked without converting anything: pose_error (6,),
+    segment_costs (n_seg,), tool_pose (T, 6) or None (the fast check before it; it says why not)."""
     return (
-        value.__class__ is np.ndarray and value.ndim == ndim and value.dtype == FLOAT64 and not value.flags.writeable
-    ) and is_frozen(value)
+        pose_error.shape == (N_POSE_DOF,)
+        and segment_costs.ndim == 1
+        and (tool_pose is None or (tool_pose.ndim == 2 and tool_pose.shape[1] == N_POSE_DOF))
+    )
 
 
 def result_arrays(
