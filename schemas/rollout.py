@@ -160,7 +160,8 @@ class SampleResultModel(BaseModel):
     @model_validator(mode="after")
     def _shapes(self) -> SampleResultModel:
         pe, sc, tp = self.pose_error, self.segment_costs, self.tool_pose
-        real = all(a is None or a.dtype.kind in REAL_KINDS for a in (pe, sc, tp))
+        real = pe.dtype.kind in REAL_KINDS and sc.dtype.kind in REAL_KINDS
+        real = real and (tp is None or tp.dtype.kind in REAL_KINDS)
         if not (real and result_shapes_fit(pe, sc, tp)):  # the common case checked without copies; else why not
             result_arrays(pe, sc, tp, "SampleResultModel")
         return self

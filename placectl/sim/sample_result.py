@@ -52,14 +52,19 @@ class SampleResult:
         decoded wire result's are): then the fields are set as they are, with nothing to convert or copy.
         Anything else goes through the constructor. The learner turns hundreds of results a generation
         into core values at the end of the generation (benchmarks/bench_request_path.py)."""
-        arrays = [values.get(name) for name in RESULT_ARRAYS]
+        pose_error, segment_costs, tool_pose = (values.get(name) for name in RESULT_ARRAYS)
         if (
             values.keys() == _FIELD_NAMES
-            and all(values[name].__class__ is bool for name in ("placed", "executed"))
-            and all(values[name].__class__ is float for name in ("ik_fraction", "peak_force_n", "cost"))
+            and values["placed"].__class__ is bool
+            and values["executed"].__class__ is bool
+            and values["ik_fraction"].__class__ is float
+            and values["peak_force_n"].__class__ is float
+            and values["cost"].__class__ is float
             and values["reason"].__class__ is str
-            and all(a.__class__ is np.ndarray and is_final(a) for a in arrays)
-            and result_shapes_fit(*arrays)
+            and _final(pose_error)
+            and _final(segment_costs)
+            and _final(tool_pose)
+            and result_shapes_fit(pose_error, segment_costs, tool_pose)
         ):
             result = object.__new__(cls)
             result.__dict__.update(values)
@@ -68,6 +73,10 @@ class SampleResult:
 
 
 _FIELD_NAMES = frozenset(f.name for f in fields(SampleResult))
+
+
+def _final(value: object) -> bool:
+    return value.__class__ is np.ndarray and is_final(value)
 
 
 def result_shapes_fit(pose_error: np.ndarray, segment_costs: np.ndarray, tool_pose: np.ndarray | None) -> bool:
